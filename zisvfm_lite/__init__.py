@@ -1,0 +1,29 @@
+"""zisvfm-lite: a tutorial and reproducibility kit for ZISVFM (zero-shot unseen object instance
+segmentation in indoor robot scenes from RGB-D, with SAM and DINOv2).
+
+Layout (one sub-package per concern):
+  algorithms/   the weight-free parts of the paper, one function per equation / algorithm
+  models/       the three model roles (interfaces.py) and the real SAM / DINOv2 backends
+  standins/     weight-free classical stand-ins for the two models (teaching and tests)
+  scenes/       the Scene type, bundled synthetic scenes, OCID / OSD / HIOD loaders
+  evaluation/   the UOIS protocol (overlap / boundary P, R, F and F@.75)
+  pipeline.py   PipelineConfig and ZISVFM, the three stages wired together
+  reproduce/    the resumable, sharded reproduction runner for the paper's tables
+"""
+from .algorithms.background import (attention_entropy, background_patch_index, background_similarity,
+                                    entropy_weights, mask_background_scores, remove_background_masks)
+from .algorithms.depth_colormap import RELEASED_COLORIZATION, colorize_depth
+from .algorithms.independent_masks import make_masks_independent
+from .algorithms.label_maps import masks_to_labels
+from .algorithms.prompts import box_prompt, kmedoids, sample_point_prompts
+from .evaluation.metrics import evaluate_dataset, evaluate_frame
+from .pipeline import PipelineConfig, SegmentationResult, ZISVFM
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "colorize_depth", "RELEASED_COLORIZATION", "make_masks_independent", "attention_entropy",
+    "entropy_weights", "background_patch_index", "background_similarity", "mask_background_scores",
+    "remove_background_masks", "kmedoids", "sample_point_prompts", "box_prompt", "masks_to_labels",
+    "evaluate_frame", "evaluate_dataset", "PipelineConfig", "SegmentationResult", "ZISVFM",
+]

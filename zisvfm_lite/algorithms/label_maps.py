@@ -1,0 +1,62 @@
+"""Turning a set of instance masks into the label map that the UOIS evaluation reads."""
+from __future__ import annotations
+
+import numpy as np
+
+from ..validation import as_mask_stack
+
+#: Sec. IV-C-1: for the comparison with SAM, predicted masks under 500 pixels and over 80 % of
+#: the image count as background.
+BASELINE_MIN_AREA = 500
+BASELINE_MAX_FRACTION = 0.8
+
+
+def masks_to_labels(masks, min_area: int = 0, max_fraction: float = 1.0) -> np.ndarray:
+    """Label map (H, W) int32 from masks (M, H, W): 0 = not an object, mask i -> label i + 1.
+
+    Where masks overlap (stage 3's prompted masks may), the smaller mask wins: masks are
+    painted from the largest to the smallest, so a small object in front of a large one
+    is not swallowed. Masks with fewer than ``min_area`` pixels or more than
+    ``max_fraction`` of the image are dropped first (Sec. IV-C-1 uses 500 and 0.8).
+    A label whose mask is entirely covered by smaller masks does not appear.
+    """
+    m = as_mask_stack(masks)
+    labels = np.zeros(m.shape[1:], np.int32)
+    if m.shape[0] == 0:
+        return labels
+    areas = m.reshape(m.shape[0], -1).sum(axis=1)
+    keep = (areas >= min_area) & (areas <= max_fraction * labels.size) & (areas > 0)
+    for i in sorted(np.flatnonzero(keep), key=lambda j: (-areas[j], j)):
+        labels[m[i]] = i + 1
+    return labels
+
+
+def largest_component(masks) -> np.ndarray:
+    """The released code's option: keep only the largest 8-connected component of each mask.
+
+    Uses OpenCV's connected components; an empty mask stays empty. Returns (M, H, W) bool."""
+    import cv2
+
+    m = as_mask_stack(masks)
+    out = np.zeros_like(m)
+    for i, mask in enumerate(m):
+        n, comp, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+        if n >= 2:
+            out[i] = comp == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    return out
+
+
+def depth_noise_filter(masks, depth_mm, min_depth_mm: float = 200.0) -> np.ndarray:
+    """The released code's noise filter: keep a mask when the mean of the nearest quarter of
+    its depth values (holes count as 0 mm) reaches ``min_depth_mm``; masks made mostly of
+    holes or of implausibly near pixels are dropped. Returns keep flags (M,) bool."""
+    m = as_mask_stack(masks)
+    depth = np.asarray(depth_mm, np.float64)
+    if depth.shape != m.shape[1:]:
+        raise ValueError(f"depth_mm: expected shape {m.shape[1:]}, got {depth.shape}")
+    keep = np.zeros(m.shape[0], bool)
+    for i, mask in enumerate(m):
+        values = np.sort(depth[mask])
+        quarter = values[: int(values.size * 0.25)]
+        keep[i] = quarter.size > 0 and quarter.mean() >= min_depth_mm
+    return keep

@@ -1,0 +1,105 @@
+"""Stage 3: point and box prompts sampled inside each object proposal (Sec. III-E, Table V)."""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.distance import cdist
+
+from ..validation import check_positive_int, to_numpy
+
+PROMPT_METHODS = ("kmedoids", "random")
+
+#: Masks with more pixels are subsampled (seeded, uniformly without replacement) before
+#: K-Medoids, whose distance matrix is quadratic in the number of points.
+DEFAULT_MAX_POINTS = 1500
+
+
+def kmedoids(points, k: int = 3, seed: int = 0, max_points: int | None = DEFAULT_MAX_POINTS,
+             max_iter: int = 100) -> np.ndarray:
+    """The simple and fast K-Medoids of Park & Jun (2009), the paper's reference [park2009simple].
+
+    Hand-written because no well-kept library offers this variant (scikit-learn has no
+    K-Medoids; scikit-learn-extra's uses other initialisations and is unmaintained):
+      1. initial medoids: the k points with the smallest v_j = sum_i d_ij / sum_l d_il
+         (points that are close to everyone relative to how far their neighbours are);
+      2. assign every point to its nearest medoid;
+      3. replace each medoid by the member minimising the total distance to its cluster;
+      4. repeat 2-3 until the medoids stop changing.
+    The algorithm is deterministic; ``seed`` only drives the subsampling of more than
+    ``max_points`` points. Ties resolve to the lowest index. Fewer distinct points than
+    k give fewer medoids.
+
+    points: (n, 2) coordinates. Returns (k', 2) medoid coordinates, rows taken from points.
+    """
+    pts = to_numpy(points, "points").astype(np.float64)
+    if pts.ndim != 2 or pts.shape[0] == 0:
+        raise ValueError(f"points: expected a non-empty (n, D) array, got shape {pts.shape}")
+    k = check_positive_int(k, "k")
+    if max_points is not None and pts.shape[0] > max_points:
+        rng = np.random.default_rng(seed)
+        pts = pts[np.sort(rng.choice(pts.shape[0], size=max_points, replace=False))]
+    unique = np.unique(pts, axis=0)
+    if unique.shape[0] <= k:
+        return unique
+    dist = cdist(pts, pts)
+    row_sums = dist.sum(axis=1, keepdims=True)
+    v = (dist / np.where(row_sums > 0, row_sums, 1.0)).sum(axis=0)
+    medoids = _distinct_first(np.argsort(v, kind="stable"), pts, k)
+    for _ in range(max_iter):
+        labels = np.argmin(dist[:, medoids], axis=1)
+        updated = medoids.copy()
+        for c in range(len(medoids)):
+            members = np.flatnonzero(labels == c)
+            updated[c] = members[np.argmin(dist[np.ix_(members, members)].sum(axis=1))]
+        if np.array_equal(updated, medoids):
+            break
+        medoids = updated
+    return pts[medoids]
+
+
+def _distinct_first(order: np.ndarray, pts: np.ndarray, k: int) -> np.ndarray:
+    """The first k indices in ``order`` whose points are pairwise distinct (duplicates would
+    make two medoids share one cluster)."""
+    chosen: list[int] = []
+    for i in order:
+        if all(np.any(pts[i] != pts[j]) for j in chosen):
+            chosen.append(int(i))
+            if len(chosen) == k:
+                break
+    return np.asarray(chosen)
+
+
+def _mask_pixels(mask) -> np.ndarray:
+    m = to_numpy(mask, "mask")
+    if m.ndim != 2:
+        raise ValueError(f"mask: expected one (H, W) mask, got shape {m.shape}")
+    ys, xs = np.nonzero(m)
+    if ys.size == 0:
+        raise ValueError("mask: expected a non-empty mask to place prompts in, got an empty one")
+    return np.stack([xs, ys], axis=1)
+
+
+def sample_point_prompts(mask, n: int = 3, method: str = "kmedoids", seed: int = 0,
+                         max_points: int | None = DEFAULT_MAX_POINTS) -> np.ndarray:
+    """Positive point prompts inside one proposal (Sec. III-E; Table V "cluster centers" / "random").
+
+    method: ``"kmedoids"`` - the K-Medoids cluster centres of the mask's pixels (the paper);
+        ``"random"`` - n distinct pixels drawn uniformly (seeded).
+    Returns (n', 2) int64 (x, y) pixel coordinates, every one inside the mask; n' < n only
+    when the mask has fewer than n pixels.
+    """
+    n = check_positive_int(n, "n")
+    if method not in PROMPT_METHODS:
+        raise ValueError(f"method: expected one of {PROMPT_METHODS}, got {method!r}")
+    pixels = _mask_pixels(mask)
+    if method == "random":
+        rng = np.random.default_rng(seed)
+        pick = rng.choice(pixels.shape[0], size=min(n, pixels.shape[0]), replace=False)
+        return pixels[np.sort(pick)].astype(np.int64)
+    return kmedoids(pixels, k=n, seed=seed, max_points=max_points).astype(np.int64)
+
+
+def box_prompt(mask) -> np.ndarray:
+    """The box prompt of Table V: the mask's tight box as XYXY (x0, y0, x1, y1), inclusive
+    pixel coordinates like SAM's ``batched_mask_to_box``. Returns (4,) int64."""
+    pixels = _mask_pixels(mask)
+    return np.array([pixels[:, 0].min(), pixels[:, 1].min(), pixels[:, 0].max(), pixels[:, 1].max()], np.int64)

@@ -1,0 +1,47 @@
+"""Benchmarks that print figures (speed targets live here, not in timed tests).
+
+``python -m zisvfm_lite.bench [algorithm1|evaluation|standins|models ...]`` runs the chosen
+benchmark modules of ``zisvfm_lite.benchmarks`` (all by default), each on one thread.
+"""
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+
+SUITES = ("algorithm1", "evaluation", "standins", "models")
+
+
+def single_thread() -> None:
+    """Pin numeric libraries to one thread so figures read as 'on one core'."""
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    try:
+        import cv2
+
+        cv2.setNumThreads(1)
+    except ImportError:  # pragma: no cover
+        pass
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover
+        pass
+
+
+def main(argv=None) -> int:
+    names = list(sys.argv[1:] if argv is None else argv) or list(SUITES)
+    unknown = [n for n in names if n not in SUITES]
+    if unknown:
+        print(f"unknown benchmark(s) {unknown}; choose from {SUITES}")
+        return 2
+    single_thread()
+    for name in names:
+        print(f"== {name} ==")
+        importlib.import_module(f"zisvfm_lite.benchmarks.{name}").run(print_fn=print)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

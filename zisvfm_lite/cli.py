@@ -1,0 +1,65 @@
+"""Command line: ``python -m zisvfm_lite COMMAND``.
+
+  run-notebooks   execute the notebook sequence with papermill into runs/ (the kit's main job)
+  scenes          list the bundled scenes and any shared or user folder with object counts
+  fetch-models    download the official SAM / DINOv2 checkpoints into the cache
+  reproduce       run a method over a dataset, resumable and sharded (the paper's tables)
+  merge           combine the shards of a reproduction into one summary
+  bench           print the benchmark figures (Algorithm 1, evaluation, stand-ins, models)
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _run_notebooks(argv):
+    from .notebook_runner import main as run
+
+    return run(argv)
+
+
+def _scenes(argv):
+    from .scenes import list_scenes_report
+
+    parser = argparse.ArgumentParser(prog="python -m zisvfm_lite scenes")
+    parser.add_argument("folders", nargs="*", help="extra folders of *_rgb.png / *_depth.png / *_label.png")
+    args = parser.parse_args(argv)
+    print(list_scenes_report(args.folders))
+    return 0
+
+
+def _fetch_models(argv):
+    from .models.checkpoints import fetch_main
+
+    return fetch_main(argv)
+
+
+def _reproduce(argv):
+    from .reproduce.cli import reproduce_main
+
+    return reproduce_main(argv)
+
+
+def _merge(argv):
+    from .reproduce.cli import merge_main
+
+    return merge_main(argv)
+
+
+def _bench(argv):
+    from .bench import main as bench
+
+    return bench(argv)
+
+
+COMMANDS = {"run-notebooks": _run_notebooks, "scenes": _scenes, "fetch-models": _fetch_models,
+            "reproduce": _reproduce, "merge": _merge, "bench": _bench}
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
+        print(__doc__.strip())
+        return 0 if argv and argv[0] in ("-h", "--help") else 2
+    return int(COMMANDS[argv[0]](argv[1:]) or 0)
