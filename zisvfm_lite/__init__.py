@@ -13,17 +13,22 @@ Layout (one sub-package per concern):
 from .algorithms.background import (attention_entropy, background_patch_index, background_similarity,
                                     entropy_weights, mask_background_scores, remove_background_masks)
 from .algorithms.depth_colormap import RELEASED_COLORIZATION, colorize_depth
-from .algorithms.independent_masks import make_masks_independent
+from .algorithms.independent_masks import UnionMaskReport, find_union_masks, make_masks_independent, subtract_overlaps
 from .algorithms.label_maps import masks_to_labels
 from .algorithms.prompts import box_prompt, kmedoids, sample_point_prompts
-from .evaluation.metrics import evaluate_dataset, evaluate_frame
+from .evaluation.metrics import METRIC_KEYS, evaluate_dataset, evaluate_frame, summarize
 from .pipeline import PipelineConfig, SegmentationResult, ZISVFM
+from .scenes import (BUNDLED_DIR, Intrinsics, Scene, bundled_scenes, generate_scene, list_scenes_report, load_scene,
+                     open_dataset, scene_gallery, shared_sample_scenes)
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "colorize_depth", "RELEASED_COLORIZATION", "make_masks_independent", "attention_entropy",
+    "colorize_depth", "RELEASED_COLORIZATION", "make_masks_independent", "find_union_masks", "UnionMaskReport",
+    "subtract_overlaps", "attention_entropy",
     "entropy_weights", "background_patch_index", "background_similarity", "mask_background_scores",
     "remove_background_masks", "kmedoids", "sample_point_prompts", "box_prompt", "masks_to_labels",
-    "evaluate_frame", "evaluate_dataset", "PipelineConfig", "SegmentationResult", "ZISVFM",
+    "evaluate_frame", "evaluate_dataset", "summarize", "METRIC_KEYS", "PipelineConfig", "SegmentationResult", "ZISVFM",
+    "Scene", "Intrinsics", "load_scene", "open_dataset", "bundled_scenes", "shared_sample_scenes", "scene_gallery",
+    "generate_scene", "list_scenes_report", "BUNDLED_DIR",
 ]

@@ -1,0 +1,36 @@
+"""Evaluation: the UOIS protocol of the paper's Sec. IV-B (overlap / boundary P/R/F, F@.75)."""
+from zisvfm_lite.evaluation.metrics import (
+    BOUNDARY_FRACTION,
+    F_THRESHOLD,
+    METRIC_KEYS,
+    RESULT_KEYS,
+    boundary_prf,
+    boundary_radius,
+    evaluate_dataset,
+    evaluate_frame,
+    f_at_threshold,
+    f_measure,
+    match_objects,
+    outer_contour_map,
+    overlap_prf,
+    pairwise_overlap,
+    summarize,
+)
+
+__all__ = [
+    "BOUNDARY_FRACTION",
+    "F_THRESHOLD",
+    "METRIC_KEYS",
+    "RESULT_KEYS",
+    "boundary_prf",
+    "boundary_radius",
+    "evaluate_dataset",
+    "evaluate_frame",
+    "f_at_threshold",
+    "f_measure",
+    "match_objects",
+    "outer_contour_map",
+    "overlap_prf",
+    "pairwise_overlap",
+    "summarize",
+]

@@ -1,0 +1,351 @@
+"""Readers for OCID, OSD, HIOD and plain folders of ``*_rgb.png`` / ``*_depth.png`` / ``*_label.png``.
+
+Every reader walks a dataset root laid out as its authors publish it, lists the frames
+once in a stable (sorted) order and then gives ``len(reader)``, ``reader[i]`` (a
+:class:`~zisvfm_lite.scenes.scene.Scene`) and ``reader.frame_id(i)`` (a stable string such as
+``ARID20/table/top/seq05/result_2018-08-20-14-36-02``), so a long evaluation can be sharded
+(``reader.shard_indices(n, k)``) and resumed by frame id.
+
+Label handling follows the UOIS evaluation code that the ZISVFM authors say they used
+(their README: "The code used to evaluate model performance in this project is from
+UOAIS", github.com/gist-ailab/uoais, ``eval/eval_utils.py``):
+
+* OCID: label 0 is unlabelled background and label 1 the floor; in the sequences recorded
+  on a table (path component ``table``) label 2 is the table. UOAIS removes
+  ``BG_LABELS = {"floor": [0, 1], "table": [0, 1, 2]}`` chosen by the ``floor`` / ``table``
+  folder of the frame. UCN (NVlabs/UnseenObjectClustering, ``lib/datasets/ocid_object.py``)
+  does the same: ``labels[labels == 1] = 0`` always and ``labels[labels == 2] = 0`` when
+  ``'table'`` is in the file name, then renumbers the remaining labels consecutively.
+  Here the ``table`` test looks only at the path *below the dataset root* (UCN tests the
+  whole path string, so a root such as ``/data/tables/OCID`` would trigger it), and a
+  frame under neither a ``floor`` nor a ``table`` folder is treated as ``floor`` (only
+  label 1 removed), which is what UCN does for it.
+* OSD: ``annotation/`` holds 0 = background and 1..K objects, and both UCN
+  (``lib/datasets/osd_object.py``, ``process_label``) and UOAIS (``eval_visible_on_OSD``:
+  only ``BACKGROUND_LABEL = 0`` is excluded) treat every non-zero label as an object; there
+  is no table label to remove. Depth is read from ``disparity/``, which despite its name
+  holds 16-bit depth in millimetres (UOAIS reads it as millimetres).
+* HIOD and folders (the layout of the shared samples and of the bundled ``data/``): labels
+  are already 0 = not an object, 1..K objects.
+
+All readers renumber object labels to consecutive 1..K with 0 kept as 0 (UCN's
+``process_label`` maps the sorted unique labels to 0..K-1, which is the same whenever 0
+occurs, and would turn the first object into background when it does not).
+"""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterator
+
+import numpy as np
+
+from .scene import Intrinsics, Scene, _as_intrinsics, load_scene
+
+#: The repository's ``data/`` folder (bundled synthetic scenes).
+BUNDLED_DIR = Path(__file__).resolve().parents[2] / "data"
+#: The real sample scenes beside the repository (``../shared/samples``), present only in the
+#: development workspace, never in a user's clone.
+SHARED_SAMPLES_DIR = Path(__file__).resolve().parents[3] / "shared" / "samples"
+
+OCID_BACKGROUND_LABELS = {"floor": (0, 1), "table": (0, 1, 2)}
+
+
+@dataclass(frozen=True)
+class FrameFiles:
+    """The files of one frame and what the reader needs to interpret its labels."""
+
+    frame_id: str
+    rgb: Path
+    depth: Path
+    label: Path | None
+    meta: dict = field(default_factory=dict, compare=False, hash=False)
+
+
+def ocid_instance_labels(raw: np.ndarray, support: str) -> np.ndarray:
+    """OCID raw labels -> instance labels: background and support labels set to 0.
+
+    support: ``"floor"`` (labels 0 and 1 are not objects) or ``"table"`` (0, 1 and 2), as in
+    UOAIS ``eval_utils.BG_LABELS`` and UCN ``ocid_object.py``. The caller renumbers.
+    """
+    if support not in OCID_BACKGROUND_LABELS:
+        raise ValueError(f"support: expected 'floor' or 'table', got {support!r}")
+    out = np.asarray(raw).astype(np.int32, copy=True)
+    out[np.isin(out, OCID_BACKGROUND_LABELS[support])] = 0
+    return out
+
+
+def ocid_support(relative_path) -> str:
+    """``"table"`` when a folder of the path below the OCID root is named ``table``, else ``"floor"``."""
+    parts = Path(relative_path).parts[:-1]
+    return "table" if "table" in parts else "floor"
+
+
+class DatasetReader:
+    """Base class: a sorted list of :class:`FrameFiles`, loaded into scenes on access."""
+
+    kind = "dataset"
+
+    def __init__(self, root, intrinsics=None):
+        self.root = Path(root).expanduser()
+        self.intrinsics = _as_intrinsics(intrinsics)
+        self._frames: list[FrameFiles] = self._list_frames()
+        self._index = {f.frame_id: i for i, f in enumerate(self._frames)}
+
+    # subclasses -------------------------------------------------------------------------
+    def _list_frames(self) -> list[FrameFiles]:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def _label_transform(self, frame: FrameFiles) -> Callable | None:
+        return None
+
+    # sequence protocol ------------------------------------------------------------------
+    def __len__(self) -> int:
+        return len(self._frames)
+
+    def _check_index(self, i) -> int:
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
+            raise TypeError(f"index: expected an integer, got {type(i).__name__}")
+        n = len(self._frames)
+        if not -n <= i < n:
+            raise IndexError(f"index {i} out of range for {self.kind} reader of {n} frames at {self.root}")
+        return int(i) % n
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        frame = self._frames[self._check_index(i)]
+        return load_scene(frame.rgb, frame.depth, frame.label, name=frame.frame_id, dataset=self.kind,
+                          intrinsics=self.intrinsics, label_transform=self._label_transform(frame))
+
+    def __iter__(self) -> Iterator[Scene]:
+        for i in range(len(self)):
+            yield self[i]
+
+    def frame_id(self, i) -> str:
+        """Stable identifier of frame ``i`` (relative path without extension)."""
+        return self._frames[self._check_index(i)].frame_id
+
+    def frame_files(self, i) -> FrameFiles:
+        return self._frames[self._check_index(i)]
+
+    def frame_ids(self) -> list[str]:
+        return [f.frame_id for f in self._frames]
+
+    def index_of(self, frame_id: str) -> int:
+        """Index of ``frame_id`` (KeyError naming the reader when it is not there)."""
+        try:
+            return self._index[frame_id]
+        except KeyError:
+            raise KeyError(f"frame {frame_id!r} is not in the {self.kind} reader at {self.root}") from None
+
+    def shard_indices(self, num_shards: int, shard: int) -> list[int]:
+        """Indices of shard ``shard`` of ``num_shards`` (round robin, stable)."""
+        if isinstance(num_shards, bool) or not isinstance(num_shards, (int, np.integer)) or num_shards < 1:
+            raise ValueError(f"num_shards: expected an integer >= 1, got {num_shards!r}")
+        if isinstance(shard, bool) or not isinstance(shard, (int, np.integer)) or not 0 <= shard < num_shards:
+            raise ValueError(f"shard: expected an integer in [0, {num_shards}), got {shard!r}")
+        return list(range(int(shard), len(self), int(num_shards)))
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(root={str(self.root)!r}, frames={len(self)})"
+
+    # helpers ----------------------------------------------------------------------------
+    def _require_dir(self, path: Path, expected: str) -> Path:
+        if not path.is_dir():
+            raise FileNotFoundError(f"{self.kind} dataset: expected a folder at {path} ({expected}), "
+                                    "but it does not exist")
+        return path
+
+
+def _sorted_pngs(folder: Path) -> list[Path]:
+    return sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() == ".png")
+
+
+class OCIDDataset(DatasetReader):
+    """OCID (Suchi et al. 2019) as published: ``<root>/{ARID10,ARID20,YCB10}/.../seqNN/{rgb,depth,label}``.
+
+    ``root`` may be the ``OCID-dataset`` folder or any folder below it (one of ARID10 /
+    ARID20 / YCB10, or a single sequence). Every folder that contains an ``rgb/`` folder
+    is a sequence; its frames are ``rgb/*.png`` with the same file names in ``depth/``
+    (16-bit millimetres) and ``label/``. Frames are sorted by (sequence path, file name).
+    Labels: see the module docstring (floor / table handling of the UOIS protocol).
+    """
+
+    kind = "ocid"
+
+    def _list_frames(self):
+        self._require_dir(self.root, "the OCID-dataset folder with ARID10/, ARID20/, YCB10/ sequences, each "
+                                     "holding rgb/, depth/ and label/")
+        sequences = []
+        for dirpath, dirnames, _ in os.walk(self.root, followlinks=True):
+            dirnames.sort()
+            if "rgb" in dirnames:
+                sequences.append(Path(dirpath))
+                dirnames[:] = [d for d in dirnames if d not in ("rgb", "depth", "label", "pcd")]
+        if not sequences:
+            raise FileNotFoundError(f"ocid dataset: no sequence folder (one holding rgb/, depth/, label/) found under "
+                                    f"{self.root}; expected e.g. {self.root}/ARID20/table/top/seq05/rgb/*.png")
+        frames = []
+        for seq in sorted(sequences, key=lambda p: p.relative_to(self.root).as_posix()):
+            rel_seq = seq.relative_to(self.root)
+            depth_dir = self._require_dir(seq / "depth", f"16-bit depth PNGs of sequence {rel_seq}")
+            label_dir = self._require_dir(seq / "label", f"label PNGs of sequence {rel_seq}")
+            for rgb in _sorted_pngs(seq / "rgb"):
+                depth, label = depth_dir / rgb.name, label_dir / rgb.name
+                for path, what in ((depth, "depth"), (label, "label")):
+                    if not path.is_file():
+                        raise FileNotFoundError(f"ocid dataset: expected the {what} image {path} for {rgb}, "
+                                                "but it does not exist")
+                rel = (rel_seq / rgb.stem).as_posix()
+                frames.append(FrameFiles(rel, rgb, depth, label, {"support": ocid_support(rel_seq / rgb.name)}))
+        return frames
+
+    def _label_transform(self, frame):
+        support = frame.meta["support"]
+        return lambda raw: ocid_instance_labels(raw, support)
+
+
+class OSDDataset(DatasetReader):
+    """OSD (Richtsfeld et al. 2012) as used by UOIS: ``image_color/``, ``disparity/``, ``annotation/``.
+
+    ``disparity/*.png`` holds 16-bit depth in millimetres; ``annotation/*.png`` 0 =
+    background, 1..K objects (no table label to remove, see the module docstring).
+    """
+
+    kind = "osd"
+
+    def _list_frames(self):
+        self._require_dir(self.root, "the OSD folder holding image_color/, disparity/ and annotation/")
+        color = self._require_dir(self.root / "image_color", "8-bit RGB PNGs")
+        disparity = self._require_dir(self.root / "disparity", "16-bit depth PNGs in millimetres")
+        annotation = self._require_dir(self.root / "annotation", "8-bit instance label PNGs")
+        frames = []
+        for rgb in _sorted_pngs(color):
+            depth, label = disparity / rgb.name, annotation / rgb.name
+            for path, what in ((depth, "depth (disparity/)"), (label, "annotation")):
+                if not path.is_file():
+                    raise FileNotFoundError(f"osd dataset: expected the {what} image {path} for {rgb}, "
+                                            "but it does not exist")
+            frames.append(FrameFiles(rgb.stem, rgb, depth, label))
+        if not frames:
+            raise FileNotFoundError(f"osd dataset: no PNG found in {color}")
+        return frames
+
+
+class FolderDataset(DatasetReader):
+    """A folder of ``<name>_rgb.png`` + ``<name>_depth.png`` (16-bit mm) [+ ``<name>_label.png``].
+
+    The layout of the shared samples and of the bundled ``data/`` folder. ``recursive``
+    also looks in sub-folders (frame ids then keep the relative folder). A frame without a
+    label file is loaded with ``labels=None`` unless ``require_labels``.
+    """
+
+    kind = "folder"
+
+    def __init__(self, root, intrinsics=None, recursive: bool = False, require_labels: bool = False,
+                 kind: str | None = None):
+        self.recursive, self.require_labels = recursive, require_labels
+        if kind is not None:
+            self.kind = kind
+        super().__init__(root, intrinsics)
+
+    def _list_frames(self):
+        self._require_dir(self.root, "a folder of <name>_rgb.png, <name>_depth.png and <name>_label.png files")
+        pattern = "**/*_rgb.png" if self.recursive else "*_rgb.png"
+        frames = []
+        for rgb in sorted(self.root.glob(pattern), key=lambda p: p.relative_to(self.root).as_posix()):
+            stem = rgb.name[: -len("_rgb.png")]
+            depth, label = rgb.with_name(f"{stem}_depth.png"), rgb.with_name(f"{stem}_label.png")
+            if not depth.is_file():
+                raise FileNotFoundError(f"{self.kind} dataset: expected the depth image {depth} beside {rgb}, "
+                                        "but it does not exist")
+            if not label.is_file():
+                if self.require_labels:
+                    raise FileNotFoundError(f"{self.kind} dataset: expected the label image {label} beside {rgb}, "
+                                            "but it does not exist")
+                label = None
+            frame_id = (rgb.parent.relative_to(self.root) / stem).as_posix()
+            frames.append(FrameFiles(frame_id, rgb, depth, label))
+        if not frames:
+            raise FileNotFoundError(f"{self.kind} dataset: no *_rgb.png file found in {self.root}"
+                                    f"{' or its sub-folders' if self.recursive else ''}; expected "
+                                    "<name>_rgb.png with <name>_depth.png (and <name>_label.png)")
+        return frames
+
+
+class HIODDataset(FolderDataset):
+    """HIOD (the ZISVFM authors' hierarchical indoor dataset, Sec. IV-B).
+
+    The full dataset has no public download layout; the authors publish frames such as
+    ``scene1_N5_A_001`` as ``*_rgb.png`` / ``*_depth.png`` (and ground-truth *overlay*
+    pictures, ``*_gt.png``, which are not label images). This reader takes the folder
+    layout with ``<name>_label.png`` index images, searching sub-folders (one per scene
+    category: cabinet, drawer, sofa-desktop, handheld).
+    """
+
+    kind = "hiod"
+
+    def __init__(self, root, intrinsics=None, require_labels: bool = False):
+        super().__init__(root, intrinsics, recursive=True, require_labels=require_labels)
+
+
+def _bundled_intrinsics(root: Path) -> Intrinsics:
+    manifest = root / "scenes.json"
+    if manifest.is_file():
+        camera = json.loads(manifest.read_text()).get("camera", {})
+        if {"fx", "fy", "cx", "cy"} <= set(camera):
+            return Intrinsics(camera["fx"], camera["fy"], camera["cx"], camera["cy"], defaulted=False)
+    from .synthetic import CX, CY, FX, FY
+
+    return Intrinsics(FX, FY, CX, CY)
+
+
+class BundledDataset(FolderDataset):
+    """The synthetic scenes committed under ``data/`` (exact labels, known intrinsics)."""
+
+    kind = "bundled"
+
+    def __init__(self, root=None, intrinsics=None):
+        root = Path(root) if root is not None else BUNDLED_DIR
+        if not root.is_dir():
+            raise FileNotFoundError(f"bundled scenes: expected the folder {root}; recreate it with "
+                                    "`python -m zisvfm_lite.scenes.synthetic --regenerate`")
+        super().__init__(root, intrinsics if intrinsics is not None else _bundled_intrinsics(root),
+                         require_labels=True)
+
+
+DATASETS = {"ocid": OCIDDataset, "osd": OSDDataset, "hiod": HIODDataset, "folder": FolderDataset,
+            "bundled": BundledDataset}
+
+
+def open_dataset(kind: str, root=None, **kwargs) -> DatasetReader:
+    """Open a dataset reader by name: ``"ocid"``, ``"osd"``, ``"hiod"``, ``"folder"`` or ``"bundled"``.
+
+    ``root`` is required except for ``"bundled"`` (default: the repository's ``data/``).
+    Extra keyword arguments go to the reader (e.g. ``intrinsics=``).
+    """
+    key = str(kind).lower()
+    if key not in DATASETS:
+        raise ValueError(f"kind: expected one of {sorted(DATASETS)}, got {kind!r}")
+    if root is None and key != "bundled":
+        raise ValueError(f"root: the {key} reader needs the dataset folder, got None")
+    return DATASETS[key](root, **kwargs)
+
+
+def bundled_scenes() -> list[Scene]:
+    """All bundled synthetic scenes (``data/``), in sorted name order."""
+    return list(BundledDataset())
+
+
+def shared_sample_scenes(root=None) -> list[Scene]:
+    """The real sample scenes in ``../shared/samples`` (empty list when that folder is absent).
+
+    Their intrinsics are not published, so they carry the defaults marked ``defaulted``.
+    """
+    root = Path(root) if root is not None else SHARED_SAMPLES_DIR
+    if not root.is_dir() or not any(root.glob("*_rgb.png")):
+        return []
+    return list(FolderDataset(root, kind="samples"))

@@ -1,0 +1,338 @@
+"""The :class:`Scene` type (one RGB-D frame with instance labels) and file loading.
+
+Conventions used everywhere in zisvfm-lite:
+
+* ``rgb``: (H, W, 3) uint8 in RGB order (OpenCV reads BGR; the loaders here convert).
+* ``depth``: (H, W) float32 in millimetres, 0 = hole (no measurement).
+* ``labels``: (H, W) int32 instance labels, 0 = not an object (background, table, floor,
+  furniture), 1..K = one object each; ``None`` when a frame has no ground truth.
+* ``intrinsics``: pinhole fx, fy, cx, cy in pixels. When a dataset does not publish them
+  the defaults fx = fy = 570, cx = 319.5, cy = 239.5 (an ASUS Xtion / Kinect-class sensor
+  at 640x480) are used and ``intrinsics.defaulted`` is True, so a result that depends
+  on them can say so.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..validation import as_label_map, as_rgb_image, to_numpy
+
+DEFAULT_FX = 570.0
+DEFAULT_FY = 570.0
+DEFAULT_CX = 319.5
+DEFAULT_CY = 239.5
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole camera intrinsics in pixels; ``defaulted`` records that they were not known."""
+
+    fx: float = DEFAULT_FX
+    fy: float = DEFAULT_FY
+    cx: float = DEFAULT_CX
+    cy: float = DEFAULT_CY
+    defaulted: bool = False
+
+    def __post_init__(self):
+        for name in ("fx", "fy"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0:
+                raise ValueError(f"intrinsics.{name}: expected a focal length > 0 in pixels, got {value!r}")
+        for name in ("cx", "cy"):
+            if not np.isfinite(getattr(self, name)):
+                raise ValueError(f"intrinsics.{name}: expected a finite principal point, got {getattr(self, name)!r}")
+
+    @classmethod
+    def default(cls) -> "Intrinsics":
+        """The defaults (fx = fy = 570, cx = 319.5, cy = 239.5), marked as defaulted."""
+        return cls(defaulted=True)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """The 3x3 camera matrix K."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    def scaled(self, sx: float, sy: float) -> "Intrinsics":
+        """Intrinsics for the image resized by (sx, sy) (pixel centres kept aligned)."""
+        return Intrinsics(self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5,
+                          self.defaulted)
+
+
+def _as_intrinsics(value) -> Intrinsics:
+    if value is None:
+        return Intrinsics.default()
+    if isinstance(value, Intrinsics):
+        return value
+    if isinstance(value, dict):
+        return Intrinsics(**value)
+    array = np.asarray(value, dtype=float)
+    if array.shape == (3, 3):
+        return Intrinsics(array[0, 0], array[1, 1], array[0, 2], array[1, 2])
+    if array.shape == (4,):
+        return Intrinsics(*array)
+    raise ValueError(f"intrinsics: expected an Intrinsics, a dict, (fx, fy, cx, cy) or a 3x3 matrix, got {value!r}")
+
+
+@dataclass(frozen=True)
+class SceneSource:
+    """Where a scene came from: the dataset kind and the file (or recipe) it was read from."""
+
+    dataset: str
+    path: str
+
+    def __str__(self) -> str:
+        return f"{self.dataset}:{self.path}"
+
+
+@dataclass
+class Scene:
+    """One RGB-D frame with optional instance labels (see the module docstring for conventions)."""
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    labels: np.ndarray | None = None
+    intrinsics: Intrinsics = field(default_factory=Intrinsics.default)
+    name: str = "scene"
+    source: SceneSource = field(default_factory=lambda: SceneSource("memory", ""))
+
+    def __post_init__(self):
+        self.rgb = as_rgb_image(self.rgb, "rgb")
+        self.depth = _check_depth_array(self.depth, f"depth of scene {self.name!r}")
+        if self.depth.shape != self.rgb.shape[:2]:
+            raise ValueError(f"depth: expected the RGB image size {self.rgb.shape[:2]} (H, W) in scene "
+                             f"{self.name!r}, got {self.depth.shape}")
+        if self.labels is not None:
+            self.labels = as_label_map(self.labels, "labels", self.rgb.shape[:2]).astype(np.int32)
+        self.intrinsics = _as_intrinsics(self.intrinsics)
+        if isinstance(self.source, str):
+            dataset, _, path = self.source.partition(":")
+            self.source = SceneSource(dataset, path)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(H, W) of the frame."""
+        return self.rgb.shape[:2]
+
+    @property
+    def object_ids(self) -> np.ndarray:
+        """Sorted object labels present in ``labels`` (0 left out); empty when unlabelled."""
+        if self.labels is None:
+            return np.zeros(0, np.int32)
+        ids = np.unique(self.labels)
+        return ids[ids > 0]
+
+    @property
+    def num_objects(self) -> int:
+        """Number of labelled objects (0 for an unlabelled frame)."""
+        return int(self.object_ids.size)
+
+    @property
+    def valid_depth(self) -> np.ndarray:
+        """(H, W) bool, True where depth was measured."""
+        return self.depth > 0
+
+    def object_masks(self) -> np.ndarray:
+        """(K, H, W) bool stack, one mask per object id in ``object_ids`` order."""
+        ids = self.object_ids
+        if self.labels is None:
+            return np.zeros((0,) + self.shape, bool)
+        return self.labels[None] == ids[:, None, None]
+
+    def points(self) -> np.ndarray:
+        """(H, W, 3) float32 back-projected camera-frame points in millimetres (0 at holes)."""
+        h, w = self.shape
+        k = self.intrinsics
+        u = np.arange(w, dtype=np.float32)[None, :]
+        v = np.arange(h, dtype=np.float32)[:, None]
+        z = self.depth.astype(np.float32)
+        return np.stack([(u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z], axis=-1)
+
+    def __repr__(self) -> str:
+        h, w = self.shape
+        holes = 100.0 * float(np.mean(self.depth == 0))
+        objects = "unlabelled" if self.labels is None else f"{self.num_objects} objects"
+        return (f"Scene(name={self.name!r}, {w}x{h}, {objects}, holes={holes:.1f}%, "
+                f"source={str(self.source)!r}, intrinsics={'default' if self.intrinsics.defaulted else 'known'})")
+
+
+def _check_depth_array(depth, name: str) -> np.ndarray:
+    """Depth as float32 millimetres, 0 = hole; NaN is read as a hole (as the UOIS loaders do)."""
+    array = to_numpy(depth, name)
+    if array.ndim != 2:
+        raise ValueError(f"{name}: expected a single-channel (H, W) depth image in millimetres, got shape "
+                         f"{array.shape}")
+    if array.dtype.kind not in "iuf" or array.dtype == np.int8 or array.dtype == np.uint8:
+        raise ValueError(f"{name}: expected 16-bit integer or floating-point depth in millimetres, got dtype "
+                         f"{array.dtype}")
+    out = array.astype(np.float32)
+    out[~np.isfinite(out)] = 0.0
+    if (out < 0).any():
+        raise ValueError(f"{name}: expected depth >= 0 millimetres (0 = hole), found {out.min()}")
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Reading image files
+# --------------------------------------------------------------------------------------------
+
+def _require_file(path, what: str) -> Path:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{what}: expected a file at {path}, but it does not exist")
+    return path
+
+
+def read_rgb(path) -> np.ndarray:
+    """Read an 8-bit colour image as (H, W, 3) uint8 RGB (alpha dropped, palette expanded)."""
+    from PIL import Image
+
+    path = _require_file(path, "rgb image")
+    try:
+        with Image.open(path) as image:
+            mode = image.mode
+            if mode in ("P", "PA", "RGBA", "CMYK", "YCbCr", "LA"):
+                image = image.convert("RGB")
+                mode = "RGB"
+            array = np.array(image)
+    except OSError as exc:
+        raise ValueError(f"rgb image {path}: could not be decoded ({exc})") from exc
+    if mode != "RGB" or array.ndim != 3 or array.shape[2] != 3 or array.dtype != np.uint8:
+        raise ValueError(f"rgb image {path}: expected an 8-bit 3-channel colour image, got PIL mode {mode!r} "
+                         f"with shape {array.shape} and dtype {array.dtype}")
+    return array
+
+
+def read_depth(path, depth_scale: float = 1.0) -> np.ndarray:
+    """Read a depth image as (H, W) float32 millimetres (0 = hole).
+
+    Accepted: 16-bit single-channel PNG / TIFF (values in units of ``depth_scale`` mm; 1.0 for
+    OCID, OSD, HIOD), floating-point TIFF / EXR, or ``.npy``. 8-bit or multi-channel images
+    are refused: an 8-bit "depth" is almost always a visualisation, not a measurement.
+    """
+    import cv2
+
+    path = _require_file(path, "depth image")
+    if path.suffix.lower() == ".npy":
+        array = np.load(path)
+    else:
+        array = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if array is None:
+            raise ValueError(f"depth image {path}: could not be decoded by OpenCV")
+    if array.ndim == 3:
+        raise ValueError(f"depth image {path}: expected a single-channel 16-bit or float image in millimetres, "
+                         f"got {array.shape[2]} channels (a colorized depth picture is not depth)")
+    if array.dtype not in (np.uint16, np.int16, np.int32, np.uint32) and array.dtype.kind != "f":
+        raise ValueError(f"depth image {path}: expected 16-bit integer (millimetres) or float depth, got dtype "
+                         f"{array.dtype}; an 8-bit image cannot hold metric depth")
+    depth = _check_depth_array(array, f"depth image {path}")
+    if depth_scale != 1.0:
+        depth = (depth * np.float32(depth_scale)).astype(np.float32)
+    return depth
+
+
+def read_label(path) -> np.ndarray:
+    """Read an instance index image as (H, W) int32 (palette images give their indices).
+
+    A 3-channel image whose channels are identical is read as its first channel; a colour
+    (RGB) label picture is refused because colours are not instance indices.
+    """
+    from PIL import Image
+
+    path = _require_file(path, "label image")
+    try:
+        with Image.open(path) as image:
+            mode = image.mode
+            array = np.array(image)  # mode 'P' gives palette indices, 'I;16' gives uint16
+    except OSError as exc:
+        raise ValueError(f"label image {path}: could not be decoded ({exc})") from exc
+    if array.ndim == 3:
+        channels = array[..., :3]
+        if channels.shape[2] == 3 and (channels == channels[..., :1]).all():
+            array = channels[..., 0]
+        else:
+            raise ValueError(f"label image {path}: expected a single-channel index image (0 = not an object, "
+                             f"1..K = objects), got a {array.shape[2]}-channel colour image (PIL mode {mode!r}); "
+                             "convert colour-coded masks to indices first")
+    if array.dtype.kind not in "iub":
+        raise ValueError(f"label image {path}: expected integer indices, got dtype {array.dtype}")
+    if array.dtype.kind == "i" and array.size and array.min() < 0:
+        raise ValueError(f"label image {path}: expected indices >= 0, found {array.min()}")
+    return array.astype(np.int32)
+
+
+def relabel_consecutive(labels: np.ndarray) -> np.ndarray:
+    """Renumber object labels to 1..K in increasing order of the old label, 0 kept as 0."""
+    from skimage.segmentation import relabel_sequential
+
+    out, _, _ = relabel_sequential(np.asarray(labels).astype(np.int32, copy=False))
+    return out.astype(np.int32)
+
+
+def load_scene(rgb_path, depth_path, label_path=None, *, name: str | None = None, dataset: str = "file",
+               intrinsics=None, depth_scale: float = 1.0, label_transform=None) -> Scene:
+    """Load one RGB-D frame (and its instance labels) from image files.
+
+    rgb_path: 8-bit colour image (read as RGB, not OpenCV's BGR).
+    depth_path: 16-bit PNG in millimetres (0 = hole), float TIFF/EXR, or .npy; multiplied by
+        ``depth_scale`` to get millimetres.
+    label_path: optional index image (0 = not an object, 1..K objects, any integer depth).
+    label_transform: optional ``f(raw_labels) -> labels`` applied before renumbering (the
+        dataset readers pass their protocol's background/table handling here). Labels are
+        always renumbered to consecutive 1..K.
+    intrinsics: ``Intrinsics``, dict, (fx, fy, cx, cy) or 3x3 K; when omitted the defaults
+        (fx = fy = 570, cx = 319.5, cy = 239.5) are used and marked ``defaulted``.
+    Raises FileNotFoundError for a missing file and ValueError (naming the file) for a wrong
+    format or an RGB / depth / label size mismatch.
+    """
+    rgb_path, depth_path = Path(rgb_path), Path(depth_path)
+    rgb = read_rgb(rgb_path)
+    depth = read_depth(depth_path, depth_scale)
+    if depth.shape != rgb.shape[:2]:
+        raise ValueError(f"depth image {depth_path}: expected the size of the RGB image {rgb_path} "
+                         f"({rgb.shape[1]}x{rgb.shape[0]}), got {depth.shape[1]}x{depth.shape[0]}")
+    labels = None
+    if label_path is not None:
+        label_path = Path(label_path)
+        labels = read_label(label_path)
+        if labels.shape != rgb.shape[:2]:
+            raise ValueError(f"label image {label_path}: expected the size of the RGB image {rgb_path} "
+                             f"({rgb.shape[1]}x{rgb.shape[0]}), got {labels.shape[1]}x{labels.shape[0]}")
+        if label_transform is not None:
+            labels = label_transform(labels)
+        labels = relabel_consecutive(labels)
+    if name is None:
+        name = rgb_path.stem[:-4] if rgb_path.stem.endswith("_rgb") else rgb_path.stem
+    return Scene(rgb=rgb, depth=depth, labels=labels, intrinsics=_as_intrinsics(intrinsics), name=name,
+                 source=SceneSource(dataset, str(rgb_path)))
+
+
+def save_scene(scene: Scene, folder, name: str | None = None) -> dict[str, Path]:
+    """Write a scene as ``<name>_rgb.png``, ``<name>_depth.png`` (uint16 mm), ``<name>_label.png``.
+
+    Depth is rounded to whole millimetres; labels are written as 8-bit when K < 256, else
+    16-bit. This is the layout :class:`~zisvfm_lite.scenes.datasets.FolderDataset` reads.
+    """
+    import cv2
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    name = name or scene.name
+    paths = {"rgb": folder / f"{name}_rgb.png", "depth": folder / f"{name}_depth.png"}
+    _imwrite(paths["rgb"], cv2.cvtColor(scene.rgb, cv2.COLOR_RGB2BGR))
+    depth = np.clip(np.floor(scene.depth.astype(np.float64) + 0.5), 0, 65535).astype(np.uint16)
+    _imwrite(paths["depth"], depth)
+    if scene.labels is not None:
+        paths["label"] = folder / f"{name}_label.png"
+        dtype = np.uint8 if scene.labels.max(initial=0) < 256 else np.uint16
+        _imwrite(paths["label"], scene.labels.astype(dtype))
+    return paths
+
+
+def _imwrite(path: Path, array: np.ndarray) -> None:
+    import cv2
+
+    if not cv2.imwrite(str(path), array, [cv2.IMWRITE_PNG_COMPRESSION, 9]):
+        raise OSError(f"could not write {path}")
