@@ -5,6 +5,8 @@
   fetch-models    download the official SAM / DINOv2 checkpoints into the cache
   reproduce       run a method over a dataset, resumable and sharded (the paper's tables)
   merge           combine the shards of a reproduction into one summary
+  table           print several runs side by side in the paper's layout
+  sweep           recompute the tau sweep (Fig. 9) of a ZISVFM- run from its stored scores
   bench           print the benchmark figures (Algorithm 1, evaluation, stand-ins, models)
 """
 from __future__ import annotations
@@ -47,6 +49,18 @@ def _merge(argv):
     return merge_main(argv)
 
 
+def _table(argv):
+    from .reproduce.cli import table_main
+
+    return table_main(argv)
+
+
+def _sweep(argv):
+    from .reproduce.cli import sweep_main
+
+    return sweep_main(argv)
+
+
 def _bench(argv):
     from .bench import main as bench
 
@@ -54,7 +68,7 @@ def _bench(argv):
 
 
 COMMANDS = {"run-notebooks": _run_notebooks, "scenes": _scenes, "fetch-models": _fetch_models,
-            "reproduce": _reproduce, "merge": _merge, "bench": _bench}
+            "reproduce": _reproduce, "merge": _merge, "table": _table, "sweep": _sweep, "bench": _bench}
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,14 @@
+"""The resumable, sharded reproduction runner for the paper's tables and ablations.
+
+``run_reproduction`` runs a method over a dataset (one crash-safe record per frame),
+``merge_runs`` combines shards, ``tau_sweep`` recomputes Fig. 9 from stored scores, and
+``tables`` writes the paper's layout with the published values beside ours.
+"""
+from .published import published_match, published_results, published_row
+from .runner import METHODS, RunMismatchError, merge_runs, run_reproduction
+from .sweep import save_tau_sweep, tau_sweep
+from .tables import STANDIN_NOTE, TableRow, table_for_runs, to_csv, to_latex, to_markdown, write_tables
+
+__all__ = ["run_reproduction", "merge_runs", "tau_sweep", "save_tau_sweep", "METHODS", "RunMismatchError",
+           "published_results", "published_row", "published_match", "table_for_runs", "write_tables",
+           "to_csv", "to_markdown", "to_latex", "TableRow", "STANDIN_NOTE"]

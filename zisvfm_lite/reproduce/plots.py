@@ -1,0 +1,96 @@
+"""Figures of a reproduction: the tau sweep (like Fig. 9), per-frame F histograms, worst frames.
+
+Drawn with matplotlib's object API on an Agg canvas (no pyplot, so a notebook's backend is
+left alone) and written atomically as PNG.
+"""
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+
+from .records import atomic_write_bytes, read_label_png
+
+
+def _figure(width: float, height: float):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(width, height), dpi=90, layout="constrained")
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def _save(figure, path) -> Path:
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png")
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def plot_tau_sweep(sweep: dict, path, title: str = "tau sweep") -> Path:
+    """Overlap and boundary P / R / F (percent) against tau, with the run's tau marked."""
+    figure = _figure(9, 3.6)
+    taus = np.asarray(sweep["taus"])
+    for col, (group, prefix) in enumerate((("Overlap", "overlap"), ("Boundary", "boundary"))):
+        ax = figure.add_subplot(1, 2, col + 1)
+        for name, key, style in (("P", "precision", "-"), ("R", "recall", "--"), ("F", "f", "-.")):
+            ax.plot(taus, 100 * np.asarray(sweep["metrics"][f"{prefix}_{key}"]), style, label=name)
+        ax.axvline(sweep.get("run_tau", 0.47), color="grey", lw=0.8, ls=":")
+        ax.set(xlabel="tau", ylabel="percent", title=group, ylim=(0, 100), xlim=(taus.min(), taus.max()))
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right")
+    figure.suptitle(title, fontsize=9)
+    return _save(figure, path)
+
+
+def plot_f_histograms(records, path, title: str = "per-frame F") -> Path:
+    """Histograms of the per-frame overlap F and boundary F (evaluated frames only)."""
+    figure = _figure(8, 3.2)
+    evaluated = [r for r in records if r.get("metrics") is not None]
+    bins = np.linspace(0, 1, 21)
+    for col, (key, name) in enumerate((("overlap_f", "Overlap F"), ("boundary_f", "Boundary F"))):
+        ax = figure.add_subplot(1, 2, col + 1)
+        values = [r["metrics"][key] for r in evaluated]
+        ax.hist(values, bins=bins, color="C0" if col == 0 else "C1", edgecolor="white")
+        if values:
+            ax.axvline(float(np.mean(values)), color="k", lw=1, ls="--", label=f"mean {np.mean(values):.3f}")
+            ax.legend(loc="upper left")
+        ax.set(xlabel=name, ylabel="frames", xlim=(0, 1))
+    figure.suptitle(f"{title} ({len(evaluated)} frames)", fontsize=9)
+    return _save(figure, path)
+
+
+def colorize_labels(labels: np.ndarray) -> np.ndarray:
+    """Label map -> RGB (0 black, objects from the tab20 colours, repeating)."""
+    from matplotlib import colormaps
+
+    palette = (np.asarray(colormaps["tab20"].colors) * 255).astype(np.uint8)
+    labels = np.asarray(labels)
+    out = palette[(labels - 1) % len(palette)]
+    out[labels == 0] = 0
+    return out
+
+
+def plot_worst_frames(records, reader, run_dirs, path, k: int = 6, key: str = "overlap_f",
+                      title: str = "worst frames") -> Path | None:
+    """A gallery of the ``k`` frames with the lowest ``key``: RGB, ground truth, prediction."""
+    evaluated = sorted((r for r in records if r.get("metrics") is not None),
+                       key=lambda r: (r["metrics"][key], r["index"]))[:k]
+    if not evaluated:
+        return None
+    run_dirs = [Path(d) for d in run_dirs]
+    figure = _figure(9, 2.6 * len(evaluated))
+    for row, record in enumerate(evaluated):
+        scene = reader[record["index"]]
+        folder = Path(record.get("run_dir", run_dirs[0]))
+        prediction = read_label_png(folder / record["prediction"])
+        panels = (("RGB", scene.rgb), ("ground truth", colorize_labels(scene.labels)),
+                  (f"prediction ({key} {record['metrics'][key]:.3f})", colorize_labels(prediction)))
+        for col, (name, image) in enumerate(panels):
+            ax = figure.add_subplot(len(evaluated), 3, 3 * row + col + 1)
+            ax.imshow(image)
+            ax.set_axis_off()
+            ax.set_title(f"{record['frame_id']}: {name}" if col == 0 else name, fontsize=8)
+    figure.suptitle(title, fontsize=9)
+    return _save(figure, path)

@@ -1,0 +1,219 @@
+"""Result tables in the paper's layout: Overlap P R F, Boundary P R F, F@.75, percent, one decimal.
+
+Each metric column is followed by the paper's published value and the difference (ours minus
+the paper's, computed from the one-decimal figures as printed) when any row has a published
+counterpart. The same table is written as CSV, Markdown and LaTeX; a run that used the
+stand-in backend is marked in every form (:data:`STANDIN_NOTE`).
+"""
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..evaluation.metrics import METRIC_KEYS
+from .published import published_match
+
+STANDIN_NOTE = ("stand-in models, not the paper's SAM/DINOv2: differences from the published numbers "
+                "are expected")
+
+METRIC_HEADERS = {"overlap_precision": "Overlap P", "overlap_recall": "Overlap R", "overlap_f": "Overlap F",
+                  "boundary_precision": "Boundary P", "boundary_recall": "Boundary R", "boundary_f": "Boundary F",
+                  "f_at_075": "F@.75"}
+METHOD_LABELS = {"zisvfm": "ZISVFM", "zisvfm-": "ZISVFM-", "sam-rgb": "SAM (RGB)", "sam-depth": "SAM (Depth)"}
+LEADING_HEADERS = ("Method", "Dataset", "Frames", "Models")
+TEXT_HEADERS = ("Method", "Dataset", "Models", "Paper ref")
+
+
+@dataclass
+class TableRow:
+    """One line of a results table.
+
+    values: {metric: fraction in [0, 1] or None}; published: {metric: percent} or None;
+    reference: where the published values come from ("Table I, ZISVFM" or "-").
+    """
+
+    label: str
+    dataset: str
+    n_frames: int
+    is_standin: bool
+    values: dict
+    published: dict | None = None
+    reference: str = "-"
+    notes: list = field(default_factory=list)
+
+    @property
+    def models(self) -> str:
+        return "stand-in" if self.is_standin else "foundation"
+
+
+def method_label(method: str, config: dict) -> str:
+    """The paper's name of a method, with the ablation setting when it is not the default."""
+    label = METHOD_LABELS.get(method, method)
+    if method in ("zisvfm", "zisvfm-"):
+        extras = []
+        if not config.get("entropy_weighting", True):
+            extras.append("w/o weighting")
+        if method == "zisvfm" and config.get("prompt_type", "kmedoids") != "kmedoids":
+            extras.append(f"{config['prompt_type']} prompts")
+        if abs(float(config.get("tau", 0.47)) - 0.47) > 1e-9:
+            extras.append(f"tau={float(config['tau']):g}")
+        if extras:
+            label += " (" + ", ".join(extras) + ")"
+    return label
+
+
+def row_from_summary(summary: dict) -> TableRow:
+    """A table row from a run's (or a merge's) summary dict."""
+    match = published_match(summary["method"], summary["dataset"], summary["config"])
+    return TableRow(label=method_label(summary["method"], summary["config"]), dataset=summary["dataset"],
+                    n_frames=int(summary["n_evaluated"]), is_standin=bool(summary["is_standin"]),
+                    values=dict(summary["metrics"]), published=match.values,
+                    reference=match.reference, notes=[match.reason])
+
+
+def _percent(value) -> str | None:
+    return None if value is None else f"{100.0 * float(value):.1f}"
+
+
+def _difference(ours: str | None, paper) -> str | None:
+    if ours is None or paper is None:
+        return None
+    diff = round(float(ours) - float(paper), 1)
+    return "0.0" if diff == 0 else f"{diff:+.1f}"
+
+
+def _with_published(rows) -> bool:
+    return any(r.published for r in rows)
+
+
+def table_header(rows) -> list[str]:
+    header = list(LEADING_HEADERS)
+    for key in METRIC_KEYS:
+        name = METRIC_HEADERS[key]
+        header.append(name)
+        if _with_published(rows):
+            header += [f"{name} (paper)", f"{name} (diff)"]
+    if _with_published(rows):
+        header.append("Paper ref")
+    return header
+
+
+def table_cells(rows) -> list[list[str | None]]:
+    """The body of the table, one list per row; None marks an empty cell (no value)."""
+    body = []
+    published_columns = _with_published(rows)
+    for row in rows:
+        cells = [row.label, row.dataset, str(row.n_frames), row.models]
+        for key in METRIC_KEYS:
+            ours = _percent(row.values.get(key))
+            cells.append(ours)
+            if published_columns:
+                paper = (row.published or {}).get(key)
+                cells += [None if paper is None else f"{float(paper):.1f}", _difference(ours, paper)]
+        if published_columns:
+            cells.append(row.reference)
+        body.append(cells)
+    return body
+
+
+def uses_standin(rows) -> bool:
+    return any(r.is_standin for r in rows)
+
+
+def to_csv(rows) -> str:
+    """CSV: the header row, then one line per run; empty cells where there is no value."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(table_header(rows))
+    for cells in table_cells(rows):
+        writer.writerow(["" if c is None else c for c in cells])
+    return out.getvalue()
+
+
+def to_markdown(rows) -> str:
+    """A GitHub Markdown table ('-' in empty cells), preceded by the stand-in note when it applies."""
+    header = table_header(rows)
+    lines = []
+    if uses_standin(rows):
+        lines += [f"**Note:** {STANDIN_NOTE}.", ""]
+    lines.append("| " + " | ".join(header) + " |")
+    lines.append("|" + "|".join("---" if h in TEXT_HEADERS else "---:" for h in header) + "|")
+    for cells in table_cells(rows):
+        lines.append("| " + " | ".join("-" if c is None else c.replace("|", "\\|") for c in cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+_LATEX_SPECIALS = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
+                   "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}"}
+
+
+def latex_escape(text: str) -> str:
+    return "".join(_LATEX_SPECIALS.get(ch, ch) for ch in str(text))
+
+
+def to_latex(rows) -> str:
+    """A ``tabular`` in the paper's layout: metric groups over (ours, paper, $\\Delta$) columns."""
+    published_columns = _with_published(rows)
+    per_metric = 3 if published_columns else 1
+    n_cols = len(LEADING_HEADERS) + per_metric * len(METRIC_KEYS) + (1 if published_columns else 0)
+    spec = "llrl" + "|".join("c" * per_metric for _ in METRIC_KEYS) + ("|l" if published_columns else "")
+    lines = ["% generated by zisvfm_lite.reproduce.tables; values in percent"]
+    if uses_standin(rows):
+        lines.append(f"% NOTE: {STANDIN_NOTE}")
+    lines += [f"\\begin{{tabular}}{{{spec}}}", "\\hline"]
+    if published_columns:
+        groups = " & ".join(f"\\multicolumn{{3}}{{c}}{{{latex_escape(METRIC_HEADERS[k])}}}" for k in METRIC_KEYS)
+        lines.append(" & " * (len(LEADING_HEADERS) - 1) + " & " + groups + " & \\\\")
+        sub = " & ".join("ours & paper & $\\Delta$" for _ in METRIC_KEYS)
+        lines.append(" & ".join(LEADING_HEADERS) + " & " + sub + " & Paper ref \\\\")
+    else:
+        lines.append(" & ".join(LEADING_HEADERS) + " & "
+                     + " & ".join(latex_escape(METRIC_HEADERS[k]) for k in METRIC_KEYS) + " \\\\")
+    lines.append("\\hline")
+    for cells in table_cells(rows):
+        assert len(cells) == n_cols
+        lines.append(" & ".join("--" if c is None else latex_escape(c) for c in cells) + " \\\\")
+    lines += ["\\hline", "\\end{tabular}"]
+    if uses_standin(rows):
+        lines.append(f"\\\\[2pt]\\footnotesize{{Note: {latex_escape(STANDIN_NOTE)}.}}")
+    return "\n".join(lines) + "\n"
+
+
+def format_console(rows) -> str:
+    """What the runner prints: the Markdown table, the stand-in note and the published references."""
+    text = to_markdown(rows)
+    for row in rows:
+        for note in row.notes:
+            text += f"  {row.label} on {row.dataset}: {note}\n"
+    if uses_standin(rows):
+        text += f"  NOTE: {STANDIN_NOTE}.\n"
+    return text
+
+
+def write_tables(rows, prefix) -> dict[str, Path]:
+    """Write ``PREFIX.csv``, ``PREFIX.md`` and ``PREFIX.tex``; returns the three paths."""
+    prefix = Path(prefix)
+    prefix.parent.mkdir(parents=True, exist_ok=True)
+    from .records import atomic_write_bytes
+
+    paths = {}
+    for ext, render in (("csv", to_csv), ("md", to_markdown), ("tex", to_latex)):
+        paths[ext] = atomic_write_bytes(prefix.with_name(prefix.name + f".{ext}"), render(rows).encode())
+    return paths
+
+
+def table_for_runs(run_dirs, prefix=None) -> list[TableRow]:
+    """One row per run (or merged) folder, read from each folder's ``summary.json``."""
+    from .records import SUMMARY_FILE, read_json
+
+    rows = []
+    for folder in run_dirs:
+        path = Path(folder) / SUMMARY_FILE
+        if not path.exists():
+            raise FileNotFoundError(f"{folder}: no {SUMMARY_FILE}; finish (or merge) that run first")
+        rows.append(row_from_summary(read_json(path)))
+    if prefix is not None:
+        write_tables(rows, prefix)
+    return rows
