@@ -33,3 +33,18 @@ __all__ = [
     "Scene", "Intrinsics", "load_scene", "open_dataset", "bundled_scenes", "shared_sample_scenes", "scene_gallery",
     "generate_scene", "list_scenes_report", "BUNDLED_DIR", "run_reproduction", "merge_runs", "tau_sweep",
 ]
+
+# The real backends need torch, timm and segment-anything: their names resolve on first use
+# (PEP 562), so `import zisvfm_lite` stays light for the weight-free parts.
+_MODEL_NAMES = ("build_foundation_backends", "fetch_models", "checkpoints_available", "resolve_checkpoint",
+                "SamProposalGenerator", "SamPromptedSegmenter", "DinoV2Descriptor", "PAPER_AMG_SETTINGS",
+                "load_sam", "load_dinov2", "SAM_CHECKPOINTS", "DINOV2_CHECKPOINTS", "DINOV2_VARIANTS")
+__all__ += list(_MODEL_NAMES)
+
+
+def __getattr__(name):
+    if name in _MODEL_NAMES:
+        from . import models
+
+        return getattr(models, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

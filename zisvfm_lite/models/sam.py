@@ -1,0 +1,303 @@
+"""SAM (``segment-anything``) in the two roles ZISVFM gives it.
+
+* :class:`SamProposalGenerator` - stage 1 (Sec. III-C-2): ``SamAutomaticMaskGenerator`` run on
+  the colorized depth image with the paper's settings (:data:`PAPER_AMG_SETTINGS`).
+* :class:`SamPromptedSegmenter` - stage 3 (Sec. III-E): ``SamPredictor`` on the RGB image,
+  one image embedding per frame, then every object's point (or box) prompts decoded in
+  batches through ``predict_torch``.
+
+Both wrap the official classes unchanged; nothing of SAM is re-implemented here.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from ..validation import as_rgb_image, check_positive_int, to_numpy
+from .checkpoints import (check_state_dict_fits, checkpoint_spec, load_state_dict_file,
+                          resolve_checkpoint, resolve_device)
+
+#: ``SamAutomaticMaskGenerator`` settings of the paper (Sec. IV-A): box_nms_thresh 0.5,
+#: crop_overlap_ratio 0, min_mask_region_area 0, points_per_batch 64,
+#: stability_score_thresh 0.95; every other argument at segment-anything's default
+#: (the authors' config, github.com/Yinmlmaoliang/zisvfm ``config/configs.yaml``, agrees).
+PAPER_AMG_SETTINGS: dict = {
+    "points_per_side": 32,
+    "points_per_batch": 64,
+    "pred_iou_thresh": 0.88,
+    "stability_score_thresh": 0.95,
+    "stability_score_offset": 1.0,
+    "box_nms_thresh": 0.5,
+    "crop_n_layers": 0,
+    "crop_nms_thresh": 0.7,
+    "crop_overlap_ratio": 0.0,
+    "crop_n_points_downscale_factor": 1,
+    "point_grids": None,
+    "min_mask_region_area": 0,
+    "output_mode": "binary_mask",
+}
+
+#: Encoder width of each official SAM type, used to recognise a checkpoint's type.
+SAM_EMBED_DIMS: dict[str, int] = {"vit_h": 1280, "vit_l": 1024, "vit_b": 768}
+
+
+def sam_type_of(sam) -> str:
+    """``"vit_h"``/``"vit_l"``/``"vit_b"`` from the encoder width, else ``"custom-<dim>"``."""
+    dim = _check_sam(sam).image_encoder.patch_embed.proj.out_channels
+    return {v: k for k, v in SAM_EMBED_DIMS.items()}.get(dim, f"custom-{dim}")
+
+
+def _check_sam(sam):
+    from segment_anything.modeling import Sam
+
+    if not isinstance(sam, Sam):
+        raise ValueError(f"sam: expected a segment_anything Sam model, got {type(sam).__name__}")
+    return sam
+
+
+def _prepare(sam, device):
+    """Move ``sam`` to the device (CUDA when present) and switch it to eval mode."""
+    return _check_sam(sam).to(resolve_device(device)).eval()
+
+
+# ----------------------------------------------------------------------------- loading
+
+def _check_sam_width(state: dict, own_dim: int, file_label: str, expected: str) -> None:
+    """One-sentence ValueError unless ``state`` is a SAM state dict of encoder width ``own_dim``."""
+    weight = state.get("image_encoder.patch_embed.proj.weight")
+    if weight is None:
+        raise ValueError(f"{file_label} is not a SAM checkpoint (no 'image_encoder.patch_embed.proj.weight'); "
+                         f"expected SAM {expected}")
+    if weight.shape[0] != own_dim:
+        found = {v: k for k, v in SAM_EMBED_DIMS.items()}.get(weight.shape[0], f"a model of width {weight.shape[0]}")
+        raise ValueError(f"{file_label} holds SAM {found} weights, not the expected SAM {expected} "
+                         f"(encoder width {weight.shape[0]} instead of {own_dim})")
+
+
+def load_sam_state_dict(sam, state, file_label: str = "state dict", expected: str | None = None):
+    """Load a SAM ``state_dict`` (the official layout) into ``sam``; one-sentence ValueError on mismatch."""
+    _check_sam(sam)
+    expected = expected or sam_type_of(sam)
+    _check_sam_width(state, sam.image_encoder.patch_embed.proj.out_channels, file_label, expected)
+    check_state_dict_fits(sam, state, file_label, f"SAM {expected}")
+    sam.load_state_dict(state, strict=True)
+    return sam
+
+
+def load_sam(sam_type: str = "vit_h", checkpoint=None, device=None, cache_dir=None):
+    """Build ``segment_anything.sam_model_registry[sam_type]`` and load the official weights.
+
+    ``checkpoint``: a file (or a folder holding the official file name); default: the cache
+    (see :mod:`zisvfm_lite.models.checkpoints`). Loads with ``weights_only=True``; a wrong
+    type or a damaged file raises ValueError, a missing one FileNotFoundError with the
+    fetch command. Returns the model in eval mode on ``device`` (CUDA when present).
+    """
+    from segment_anything import sam_model_registry
+
+    spec = checkpoint_spec("sam", sam_type)
+    path = resolve_checkpoint("sam", sam_type, checkpoint, cache_dir)
+    state = load_state_dict_file(path, spec.label, spec.fetch_command(cache_dir))
+    _check_sam_width(state, SAM_EMBED_DIMS[sam_type], path.name, sam_type)  # fail before building a big model
+    sam = sam_model_registry[sam_type](checkpoint=None)
+    load_sam_state_dict(sam, state, path.name, sam_type)
+    return _prepare(sam, device)
+
+
+# ----------------------------------------------------------------------------- stage 1
+
+def paper_amg_settings(**overrides) -> dict:
+    """:data:`PAPER_AMG_SETTINGS` with ``overrides`` applied (unknown names raise ValueError)."""
+    unknown = sorted(set(overrides) - set(PAPER_AMG_SETTINGS))
+    if unknown:
+        raise ValueError(f"amg settings: unknown name(s) {unknown}; expected some of {sorted(PAPER_AMG_SETTINGS)}")
+    settings = {**PAPER_AMG_SETTINGS, **overrides}
+    if settings["output_mode"] != "binary_mask":
+        raise ValueError("output_mode: expected 'binary_mask' (stage 1 records carry (H, W) bool masks), "
+                         f"got {settings['output_mode']!r}")
+    return settings
+
+
+class SamProposalGenerator:
+    """Stage 1: SAM's automatic mask generator on the colorized depth (Sec. III-C-2).
+
+    ``SamProposalGenerator(sam, **amg_overrides)`` builds
+    ``SamAutomaticMaskGenerator(sam, **PAPER_AMG_SETTINGS)`` with any setting overridden;
+    ``self.settings`` holds the effective ones. ``generate`` returns SAM's own records.
+    """
+
+    is_standin = False
+
+    def __init__(self, sam, device=None, **amg_overrides):
+        from segment_anything import SamAutomaticMaskGenerator
+
+        self.sam = _prepare(sam, device)
+        self.settings = paper_amg_settings(**amg_overrides)
+        self.generator = SamAutomaticMaskGenerator(self.sam, **self.settings)
+        self.name = f"SAM {sam_type_of(self.sam)} automatic mask generator (colorized depth)"
+
+    def changed_settings(self) -> dict:
+        """The settings that differ from the paper's (:data:`PAPER_AMG_SETTINGS`)."""
+        changed = {}
+        for key, value in self.settings.items():
+            paper = PAPER_AMG_SETTINGS[key]
+            same = value is paper if paper is None or value is None else value == paper
+            if not same:
+                changed[key] = "custom grids" if key == "point_grids" else value
+        return changed
+
+    def generate(self, colorized_depth: np.ndarray, depth_mm: np.ndarray | None = None) -> list[dict]:
+        """SAM AMG records for ``colorized_depth`` (H, W, 3) uint8; ``depth_mm`` is not used by SAM."""
+        image = as_rgb_image(colorized_depth, "colorized_depth")
+        with torch.inference_mode():
+            return self.generator.generate(np.ascontiguousarray(image))
+
+
+# ----------------------------------------------------------------------------- stage 3
+
+def pad_point_sets(point_sets: list[np.ndarray], n_points: int | None = None) -> np.ndarray:
+    """Stack point sets of different lengths into ``(M, n, 2)`` by repeating each set's points.
+
+    SAM's ``predict_torch`` decodes a batch of prompts that all have the same number of
+    points. A mask that gave fewer than ``n`` K-Medoids points (a tiny region) is padded by
+    cycling through its own points, so the padded prompt contains only points of that
+    object (``n`` defaults to the longest set).
+    """
+    n = max(len(p) for p in point_sets) if n_points is None else n_points
+    return np.stack([np.resize(np.asarray(p, dtype=np.float64), (n, 2)) for p in point_sets])
+
+
+class SamPromptedSegmenter:
+    """Stage 3: SAM's predictor prompted on the RGB image (Sec. III-E; Table V for boxes).
+
+    ``set_image`` computes the image embedding once per frame; ``segment`` then decodes all
+    objects' prompts in batches of ``batch_size`` through ``SamPredictor.predict_torch``
+    (coordinates mapped with ``predictor.transform.apply_coords_torch``), not one call per object.
+
+    Which mask is kept (``multimask_output``):
+
+    * ``"auto"`` (default): a prompt set with two or more distinct points, or a box, is
+      decoded with ``multimask_output=False`` and its single mask is kept. SAM's authors
+      recommend this for unambiguous prompts ("for non-ambiguous prompts, such as multiple
+      input prompts, multimask_output=False can give better results", ``SamPredictor.predict``),
+      and the paper's K-Medoids prompts are several points spread over one object. A set
+      with a single distinct point (a region too small for more medoids) is the ambiguous
+      single-click case; it is decoded as that one point with ``multimask_output=True`` and
+      the mask with the highest predicted IoU is kept, as SAM's README does for one click.
+    * ``False`` / ``True``: the same rule for every prompt (True: highest predicted IoU of three).
+
+    Point sets shorter than the longest are padded by repeating their own points
+    (:func:`pad_point_sets`). ``self.last_scores`` holds SAM's predicted IoU of each returned mask.
+    """
+
+    is_standin = False
+
+    def __init__(self, sam, device=None, batch_size: int = 64, multimask_output="auto"):
+        from segment_anything import SamPredictor
+
+        if multimask_output not in ("auto", True, False):
+            raise ValueError(f"multimask_output: expected 'auto', True or False, got {multimask_output!r}")
+        self.sam = _prepare(sam, device)
+        self.predictor = SamPredictor(self.sam)
+        self.batch_size = check_positive_int(batch_size, "batch_size")
+        self.multimask_output = multimask_output
+        self.image_shape: tuple[int, int] | None = None
+        self.last_scores: np.ndarray | None = None
+        self.name = f"SAM {sam_type_of(self.sam)} predictor (prompts on RGB)"
+
+    def set_image(self, rgb: np.ndarray) -> None:
+        """Embed the RGB image (H, W, 3) uint8 once; later ``segment`` calls reuse it."""
+        image = as_rgb_image(rgb, "rgb")
+        with torch.inference_mode():
+            self.predictor.set_image(np.ascontiguousarray(image), image_format="RGB")
+        self.image_shape = image.shape[:2]
+
+    # -- input checks
+    def _check_points(self, points) -> list[np.ndarray]:
+        if isinstance(points, np.ndarray) and points.ndim == 3:
+            points = list(points)
+        if not isinstance(points, (list, tuple)):
+            raise ValueError(f"points: expected a list of (n_i, 2) arrays, got {type(points).__name__}")
+        height, width = self.image_shape
+        checked = []
+        for i, p in enumerate(points):
+            p = to_numpy(p, f"points[{i}]").astype(np.float64)
+            if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] == 0:
+                raise ValueError(f"points[{i}]: expected shape (n, 2) with n >= 1 (x, y pixels), got {p.shape}")
+            if not np.all(np.isfinite(p)):
+                raise ValueError(f"points[{i}]: expected finite coordinates")
+            if (p[:, 0] < 0).any() or (p[:, 0] > width - 1).any() or (p[:, 1] < 0).any() or (p[:, 1] > height - 1).any():
+                raise ValueError(f"points[{i}]: expected (x, y) inside the {width}x{height} image, got {p.tolist()} "
+                                 "(are the columns swapped?)")
+            checked.append(p)
+        return checked
+
+    def _check_boxes(self, boxes) -> np.ndarray:
+        b = to_numpy(boxes, "boxes").astype(np.float64)
+        if b.ndim != 2 or b.shape[1] != 4:
+            raise ValueError(f"boxes: expected shape (M, 4) XYXY, got {b.shape}")
+        if not np.all(np.isfinite(b)) or (b[:, 2] < b[:, 0]).any() or (b[:, 3] < b[:, 1]).any():
+            raise ValueError("boxes: expected finite XYXY boxes with x1 >= x0 and y1 >= y0")
+        return b
+
+    # -- decoding
+    def _decode(self, coords: np.ndarray | None, boxes: np.ndarray | None, multimask: bool):
+        """Decode prompts (B, n, 2) points or (B, 4) boxes in batches; return masks, scores."""
+        device = self.predictor.device
+        original = self.image_shape
+        total = len(coords) if coords is not None else len(boxes)
+        masks = np.zeros((total, *original), dtype=bool)
+        scores = np.zeros(total, dtype=np.float32)
+        with torch.inference_mode():
+            for start in range(0, total, self.batch_size):
+                stop = min(start + self.batch_size, total)
+                point_t = label_t = box_t = None
+                if coords is not None:
+                    point_t = torch.as_tensor(coords[start:stop], dtype=torch.float, device=device)
+                    point_t = self.predictor.transform.apply_coords_torch(point_t, original)
+                    label_t = torch.ones(point_t.shape[:2], dtype=torch.int, device=device)
+                else:
+                    box_t = torch.as_tensor(boxes[start:stop], dtype=torch.float, device=device)
+                    box_t = self.predictor.transform.apply_boxes_torch(box_t, original)
+                out, iou, _ = self.predictor.predict_torch(point_t, label_t, box_t, multimask_output=multimask)
+                best = iou.argmax(dim=1)  # a single column when multimask is False
+                rows = torch.arange(out.shape[0], device=out.device)
+                masks[start:stop] = out[rows, best].cpu().numpy()
+                scores[start:stop] = iou[rows, best].float().cpu().numpy()
+        return masks, scores
+
+    def segment(self, points: list[np.ndarray] | None = None, boxes: np.ndarray | None = None,
+                proposals: np.ndarray | None = None) -> np.ndarray:
+        """Return (M, H, W) bool, one mask per prompt set, in prompt order.
+
+        points: M arrays (n_i, 2) of positive (x, y) pixel prompts; boxes: (M, 4) XYXY,
+        used when points is None. ``proposals`` is ignored (SAM needs no prior).
+        """
+        if self.image_shape is None:
+            raise RuntimeError("SamPromptedSegmenter.segment: call set_image(rgb) first")
+        if points is None and boxes is None:
+            raise ValueError("points, boxes: expected point prompts or box prompts, got neither")
+        if points is not None:
+            sets = self._check_points(points)
+            count = len(sets)
+        else:
+            box_array = self._check_boxes(boxes)
+            count = len(box_array)
+        masks = np.zeros((count, *self.image_shape), dtype=bool)
+        scores = np.zeros(count, dtype=np.float32)
+        if count == 0:
+            self.last_scores = scores
+            return masks
+        if points is None:
+            masks[:], scores[:] = self._decode(None, box_array, multimask=self.multimask_output is True)
+        elif self.multimask_output == "auto":
+            single = np.array([len(np.unique(p, axis=0)) == 1 for p in sets])
+            for flag, multimask in ((True, True), (False, False)):
+                idx = np.flatnonzero(single == flag)
+                if len(idx):
+                    # ambiguous sets: their one distinct point; others: padded to the longest set
+                    group = [sets[i][:1] for i in idx] if flag else [sets[i] for i in idx]
+                    masks[idx], scores[idx] = self._decode(pad_point_sets(group), None, multimask)
+        else:
+            masks[:], scores[:] = self._decode(pad_point_sets(sets), None, bool(self.multimask_output))
+        self.last_scores = scores
+        return masks
