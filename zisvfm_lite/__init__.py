@@ -18,6 +18,8 @@ from .algorithms.label_maps import masks_to_labels
 from .algorithms.prompts import box_prompt, kmedoids, sample_point_prompts
 from .evaluation.metrics import METRIC_KEYS, evaluate_dataset, evaluate_frame, summarize
 from .pipeline import PipelineConfig, SegmentationResult, ZISVFM
+from .standins import (DepthProposalGenerator, GrabCutPromptedSegmenter, HandcraftedPatchDescriptor,
+                       build_standin_backends)
 from .reproduce import merge_runs, run_reproduction, tau_sweep
 from .scenes import (BUNDLED_DIR, Intrinsics, Scene, bundled_scenes, generate_scene, list_scenes_report, load_scene,
                      open_dataset, scene_gallery, shared_sample_scenes)
@@ -32,6 +34,7 @@ __all__ = [
     "evaluate_frame", "evaluate_dataset", "summarize", "METRIC_KEYS", "PipelineConfig", "SegmentationResult", "ZISVFM",
     "Scene", "Intrinsics", "load_scene", "open_dataset", "bundled_scenes", "shared_sample_scenes", "scene_gallery",
     "generate_scene", "list_scenes_report", "BUNDLED_DIR", "run_reproduction", "merge_runs", "tau_sweep",
+    "build_standin_backends", "DepthProposalGenerator", "HandcraftedPatchDescriptor", "GrabCutPromptedSegmenter",
 ]
 
 # The real backends need torch, timm and segment-anything: their names resolve on first use

@@ -1,0 +1,344 @@
+"""The weight-free stand-ins: interface contract, determinism, and the properties that make
+them a faithful teaching substitute (proposals with objects / unions / planes, SAM's
+stability score, focused vs diffuse heads, GrabCut tightening a proposal)."""
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import torch
+from backend_contract import check_patch_descriptor, check_prompted_segmenter, check_proposal_generator
+
+from zisvfm_lite.algorithms.background import (background_patch_index, background_similarity, entropy_weights,
+                                               patch_coverage)
+from zisvfm_lite.algorithms.depth_colormap import colorize_depth
+from zisvfm_lite.models.interfaces import Backends
+from zisvfm_lite.standins import (DepthProposalGenerator, GrabCutPromptedSegmenter, HandcraftedPatchDescriptor,
+                                  build_standin_backends)
+from zisvfm_lite.standins.regions import BorderStats, agglomerate
+
+SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
+H, W = 240, 320
+
+
+def two_boxes_on_a_plane():
+    """A slightly tilted plane (~1000 mm) with two touching boxes of different heights.
+
+    Box A (top at 880 mm) and box B (top at 900 mm) share an edge: their 20 mm step (2.2 %
+    of the depth) is a wall at the "object" tolerance (1.2 %) but not at the "union" one
+    (3.5 %); the 100+ mm steps to the plane are walls everywhere. Each box's bounding box
+    covers a third of the union's, so box NMS at 0.5 keeps all three.
+    """
+    yy, xx = np.mgrid[0:H, 0:W]
+    depth = 1000.0 + 0.3 * (yy - H / 2)
+    a = (yy >= 60) & (yy < 140) & (xx >= 80) & (xx < 160)
+    b = (yy >= 100) & (yy < 180) & (xx >= 160) & (xx < 240)
+    depth[a] = 880.0
+    depth[b] = 900.0
+    rgb = np.full((H, W, 3), 128, np.uint8)
+    rgb[a] = (200, 40, 40)
+    rgb[b] = (40, 40, 200)
+    return rgb, depth, a, b
+
+
+def iou(m, g):
+    return (m & g).sum() / (m | g).sum()
+
+
+def best_iou(records, target):
+    return max(iou(np.asarray(r["segmentation"]), target) for r in records)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return two_boxes_on_a_plane()
+
+
+@pytest.fixture(scope="module")
+def proposals(scene):
+    rgb, depth, a, b = scene
+    gen = DepthProposalGenerator(points_per_side=16)
+    return gen, check_proposal_generator(gen, colorize_depth(depth), depth)
+
+
+# ------------------------------------------------------------------ backends / contract
+def test_build_standin_backends_are_marked_and_configurable():
+    backends = build_standin_backends(seed=3, proposals_points_per_side=8, segmenter_iterations=2)
+    assert isinstance(backends, Backends) and backends.is_standin
+    assert backends.proposals.points_per_side == 8 and backends.segmenter.iterations == 2
+    assert backends.segmenter.seed == 3
+    for model in (backends.proposals, backends.descriptor, backends.segmenter):
+        assert model.is_standin is True and "stand-in" in model.name
+    assert "STAND-IN" in backends.describe()
+    with pytest.raises(ValueError, match="points_per_side"):
+        build_standin_backends(points_per_side=8)
+    with pytest.raises(ValueError, match="options"):
+        build_standin_backends(proposals_no_such_option=1)
+
+
+def test_descriptor_contract_on_a_480x640_image():
+    rgb = np.random.default_rng(0).integers(0, 256, (480, 640, 3), dtype=np.uint8)
+    f = check_patch_descriptor(HandcraftedPatchDescriptor(), rgb)
+    assert f.grid_shape == (35, 46) and f.padded_shape == (490, 644)
+    assert f.attention.shape[0] == 6 and len(f.head_names) == 6
+
+
+def test_segmenter_contract_points_and_boxes(scene):
+    rgb, depth, a, b = scene
+    seg = GrabCutPromptedSegmenter()
+    pts = [np.array([[120, 100]]), np.array([[200, 140]])]
+    check_prompted_segmenter(seg, rgb, points=pts, proposals=np.stack([a, b]))
+    check_prompted_segmenter(seg, rgb, points=pts)
+    check_prompted_segmenter(seg, rgb, boxes=np.array([[80, 60, 159, 139]]))
+
+
+def test_bad_inputs_raise_value_errors(scene):
+    rgb, depth, a, b = scene
+    gen = DepthProposalGenerator(points_per_side=4)
+    with pytest.raises(ValueError, match="depth_mm"):
+        gen.generate(colorize_depth(depth), depth_mm=np.full((H, W), np.nan))
+    with pytest.raises(ValueError, match="colorized_depth"):
+        gen.generate(None, None)
+    with pytest.raises(ValueError, match="points_per_side"):
+        DepthProposalGenerator(points_per_side=0)
+    with pytest.raises(ValueError, match="soft_logits"):
+        DepthProposalGenerator().soft_logits((1, 1))
+    with pytest.raises(ValueError, match="rgb"):
+        HandcraftedPatchDescriptor().describe(rgb.astype(np.float32))
+    seg = GrabCutPromptedSegmenter()
+    with pytest.raises(ValueError, match="set_image"):
+        seg.segment(points=[np.array([[1, 1]])])
+    seg.set_image(rgb)
+    with pytest.raises(ValueError, match="neither"):
+        seg.segment()
+    with pytest.raises(ValueError, match="proposals"):
+        seg.segment(points=[np.array([[1, 1]])], proposals=np.stack([a, b]))
+
+
+# ------------------------------------------------------------------ stage 1
+def test_proposals_contain_each_box_their_union_and_the_plane(scene, proposals):
+    rgb, depth, a, b = scene
+    gen, records = proposals
+    assert best_iou(records, a) > 0.9
+    assert best_iou(records, b) > 0.9
+    assert best_iou(records, a | b) > 0.9
+    assert best_iou(records, ~(a | b)) > 0.9
+    granularity = {r["granularity"] for r in records if iou(r["segmentation"], a | b) > 0.9}
+    assert granularity == {"union"}
+    # SAM's grid, kept for the notebook; every point has one detail per granularity.
+    assert gen.last_point_grid.shape == (16 * 16, 2)
+    assert len(gen.last_point_details) == 16 * 16 * 3
+    assert sum(d.status == "kept" for d in gen.last_point_details) == len(records)
+
+
+def test_proposals_from_the_colorized_depth_alone(scene):
+    """Without depth_mm the stand-in inverts the viridis colours to a relative depth."""
+    rgb, depth, a, b = scene
+    records = DepthProposalGenerator(points_per_side=16).generate(colorize_depth(depth))
+    assert best_iou(records, a) > 0.9 and best_iou(records, b) > 0.9
+
+
+def test_stability_score_is_sams_on_the_tolerance_margin_logits():
+    """Oracle: segment_anything's calculate_stability_score on soft_logits equals the
+    stability the generator reports (area ratio of the nested regions at 1 -/+ offset)."""
+    from segment_anything.utils.amg import calculate_stability_score
+
+    rng = np.random.default_rng(1)
+    yy, xx = np.mgrid[0:H, 0:W]
+    depth = 1000.0 + 0.3 * (yy - H / 2) + rng.normal(0, 2.0, (H, W))
+    for cy, cx, r, dz in ((80, 90, 35, 60), (150, 220, 40, 15), (170, 80, 30, 12)):
+        blob = (yy - cy) ** 2 + (xx - cx) ** 2 < r ** 2
+        depth[blob] -= dz
+    gen = DepthProposalGenerator(points_per_side=6, stability_score_thresh=0.0)
+    gen.generate(None, depth)
+    details = [d for d in gen.last_point_details if d.status != "hole"]
+    assert min(d.stability for d in details) < 0.95          # not all trivially stable
+    sample = [d for d in details if d.stability < 0.95][:6] + details[::6]
+    checked = 0
+    for d in sample:
+        logits = torch.from_numpy(gen.soft_logits(d.point, d.granularity))[None]
+        expected = calculate_stability_score(logits, 0.0, gen.stability_offset).item()
+        assert d.stability == pytest.approx(expected, abs=1e-6)   # SAM computes in float32
+        checked += 1
+    assert checked >= 15
+
+
+def test_stability_threshold_filters_leaky_regions(scene):
+    rgb, depth, a, b = scene
+    loose = DepthProposalGenerator(points_per_side=8, stability_score_thresh=0.0).generate(None, depth)
+    strict = DepthProposalGenerator(points_per_side=8, stability_score_thresh=1.0).generate(None, depth)
+    assert all(r["stability_score"] >= 1.0 for r in strict)
+    assert len(strict) <= len(loose)
+
+
+def test_agglomerate_matches_skimage_merge_hierarchical():
+    """Oracle: the heap-based merging gives the same partitions as
+    skimage.graph.merge_hierarchical with a mean-boundary weight."""
+    from skimage.graph import RAG, merge_hierarchical
+
+    rng = np.random.default_rng(4)
+    n = 60
+    labels = np.arange(1, n + 1).reshape(6, 10)
+    pairs = {}
+    for (y, x) in np.ndindex(labels.shape):
+        for dy, dx in ((0, 1), (1, 0)):
+            if y + dy < 6 and x + dx < 10:
+                key = tuple(sorted((labels[y, x], labels[y + dy, x + dx])))
+                pairs[key] = (rng.uniform(0, 2), rng.integers(1, 6))
+    keys = sorted(pairs)
+    stats = BorderStats(a=np.array([k[0] for k in keys]), b=np.array([k[1] for k in keys]),
+                        total=np.array([pairs[k][0] * pairs[k][1] for k in keys]),
+                        count=np.array([float(pairs[k][1]) for k in keys]), clear=np.zeros(len(keys)))
+    areas = np.ones(n + 1, int)
+    for t in (0.5, 1.0, 1.3):
+        ours = agglomerate(n, stats, areas, [t])[0].root[labels]
+        rag = RAG()
+        for i in range(1, n + 1):
+            rag.add_node(i, labels=[i])
+        for k in keys:
+            rag.add_edge(*k, weight=pairs[k][0], count=pairs[k][1])
+
+        def weight(graph, src, dst, nb):
+            e1, e2 = graph[src].get(nb), graph[dst].get(nb)
+            c = (e1["count"] if e1 else 0) + (e2["count"] if e2 else 0)
+            s = (e1["weight"] * e1["count"] if e1 else 0) + (e2["weight"] * e2["count"] if e2 else 0)
+            return {"weight": s / c, "count": c}
+
+        theirs = merge_hierarchical(labels, rag, t, rag_copy=False, in_place_merge=True,
+                                    merge_func=lambda g, s, d: None, weight_func=weight)
+        same_ours = ours.ravel()[:, None] == ours.ravel()[None, :]
+        same_theirs = theirs.ravel()[:, None] == theirs.ravel()[None, :]
+        assert np.array_equal(same_ours, same_theirs), t
+
+
+def test_proposals_are_deterministic(scene):
+    rgb, depth, a, b = scene
+    r1 = DepthProposalGenerator(points_per_side=8).generate(None, depth)
+    r2 = DepthProposalGenerator(points_per_side=8).generate(None, depth)
+    assert len(r1) == len(r2)
+    for x, y in zip(r1, r2):
+        assert np.array_equal(x["segmentation"], y["segmentation"]) and x["bbox"] == y["bbox"]
+
+
+# ------------------------------------------------------------------ stage 2
+def test_descriptor_separates_background_from_objects():
+    """Uniform textured background + two coloured squares: Eq. (3) picks a background patch,
+    Eq. (5) similarity is near 1 on the background and below tau = 0.47 on the objects."""
+    rng = np.random.default_rng(2)
+    rgb = np.clip(rng.normal(120, 6, (224, 280, 3)), 0, 255).astype(np.uint8)
+    objects = np.zeros((224, 280), bool)
+    rgb[28:84, 42:112] = (220, 40, 30)
+    rgb[140:196, 168:238] = (30, 60, 210)
+    objects[28:84, 42:112] = objects[140:196, 168:238] = True
+    f = HandcraftedPatchDescriptor().describe(rgb)
+    w = entropy_weights(f.attention)
+    index = background_patch_index(f.attention, w)
+    cover = patch_coverage(objects[None], f.grid_shape)[0].ravel()
+    assert cover[index] == 0
+    sim = background_similarity(f.keys, w, index)
+    assert np.median(sim[cover == 0]) > 0.9
+    assert sim[cover == 1].max() < 0.47
+    # The weighted attention concentrates on the objects (patches touching them; the
+    # local-contrast head looks at their outlines rather than their flat interiors).
+    touching = cover > 0
+    mass = (w @ f.attention) / w.sum()
+    assert mass[touching].sum() > 3 * touching.mean()
+    assert f.attention[f.head_names.index("colour"), cover == 1].sum() > 0.9
+
+
+def test_heads_differ_in_focus():
+    """Entropy weighting needs heads that differ: on a colour-only difference, the colour
+    head is more focused (lower entropy) than the texture head."""
+    from zisvfm_lite.algorithms.background import attention_entropy
+
+    rng = np.random.default_rng(3)
+    rgb = np.clip(rng.normal(120, 8, (224, 224, 3)), 0, 255).astype(np.uint8)
+    rgb[56:112, 56:112] = np.clip(rng.normal(120, 8, (56, 56, 3)) + [80, -60, -60], 0, 255).astype(np.uint8)
+    desc = HandcraftedPatchDescriptor()
+    e = dict(zip(desc.head_names, attention_entropy(desc.describe(rgb).attention)))
+    assert e["colour"] < e["texture"] - 0.5
+    assert len({round(v, 3) for v in e.values()}) > 1
+
+
+# ------------------------------------------------------------------ stage 3
+def _square_scene():
+    rng = np.random.default_rng(5)
+    rgb = np.clip(rng.normal(110, 10, (160, 200, 3)), 0, 255).astype(np.uint8)
+    truth = np.zeros((160, 200), bool)
+    truth[50:110, 60:140] = True
+    rgb[truth] = np.clip(rng.normal((210, 60, 50), 10, (truth.sum(), 3)), 0, 255).astype(np.uint8)
+    return rgb, truth
+
+
+def test_grabcut_tightens_a_loose_proposal_to_the_colour_edges():
+    rgb, truth = _square_scene()
+    loose = cv2.dilate(truth.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)   # 4 px too big
+    seg = GrabCutPromptedSegmenter()
+    seg.set_image(rgb)
+    mask = seg.segment(points=[np.array([[100, 80], [80, 70], [120, 95]])], proposals=loose[None])[0]
+    assert seg.last_fallbacks == [False]
+    assert iou(mask, truth) > 0.97 > iou(loose, truth)
+
+
+def test_grabcut_box_prompt_and_collapse_guard():
+    rgb, truth = _square_scene()
+    seg = GrabCutPromptedSegmenter()
+    seg.set_image(rgb)
+    assert iou(seg.segment(boxes=np.array([[55, 45, 145, 115]]))[0], truth) > 0.95
+    # A guard that tolerates no change at all: every result falls back to the proposal.
+    strict = GrabCutPromptedSegmenter(min_keep=1.0, max_grow=1.0)
+    strict.set_image(rgb)
+    loose = cv2.dilate(truth.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
+    out = strict.segment(points=[np.array([[100, 80]])], proposals=loose[None])
+    assert strict.last_fallbacks == [True] and np.array_equal(out[0], loose)
+
+
+def test_grabcut_is_deterministic_for_a_seed():
+    rgb, truth = _square_scene()
+    noisy = truth.copy()
+    noisy[50:60, 60:140] = False      # a proposal that misses the top rows
+    outs = []
+    for _ in range(2):
+        seg = GrabCutPromptedSegmenter(seed=7)
+        seg.set_image(rgb)
+        outs.append(seg.segment(points=[np.array([[100, 80]])], proposals=noisy[None]))
+    assert np.array_equal(outs[0], outs[1])
+
+
+# ------------------------------------------------------------------ whole pipeline
+def _evaluate(scenes):
+    from zisvfm_lite.benchmarks.standins import evaluate_scene
+    from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
+
+    model = ZISVFM(PipelineConfig(backend="standin"), verbose=False)
+    return {s.name: evaluate_scene(model, s)[0] for s in scenes}
+
+
+def _assert_stages_earn_their_place(results):
+    stage = lambda name, key: np.mean([r[name][key] for r in results.values()])  # noqa: E731
+    assert stage("- bg", "overlap_precision") > stage("raw", "overlap_precision") + 0.3
+    assert stage("+ prompts", "boundary_f") >= stage("- bg", "boundary_f")
+
+
+def test_standin_pipeline_on_the_bundled_scenes():
+    from zisvfm_lite.scenes import bundled_scenes
+
+    results = _evaluate(bundled_scenes())
+    f = [r["+ prompts"]["overlap_f"] for r in results.values()]
+    assert np.mean(f) >= 0.85           # measured 0.89
+    _assert_stages_earn_their_place(results)
+
+
+@pytest.mark.skipif(not SAMPLES.is_dir(), reason="../shared/samples is not present")
+def test_standin_pipeline_on_the_real_samples():
+    from zisvfm_lite.scenes import shared_sample_scenes
+
+    results = _evaluate(shared_sample_scenes(SAMPLES))
+    if not results:
+        pytest.skip("no sample scenes in ../shared/samples")
+    measured = {"hiod_cabinet": 0.88, "ocid_a": 0.78, "ocid_b": 0.71}
+    for name, r in results.items():
+        if name in measured:
+            assert r["+ prompts"]["overlap_f"] >= measured[name] - 0.06, name
+    assert np.mean([r["+ prompts"]["overlap_f"] for r in results.values()]) >= 0.72   # measured 0.79
+    _assert_stages_earn_their_place(results)

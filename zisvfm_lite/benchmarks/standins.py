@@ -1,0 +1,117 @@
+"""Speed and quality of the weight-free STAND-IN pipeline (not the paper's SAM / DINOv2).
+
+Run ``python -m zisvfm_lite.benchmarks.standins``. On every bundled synthetic scene and on
+the real samples in ``../shared/samples`` (when present) it runs
+``ZISVFM(PipelineConfig(backend="standin")).segment(rgb, depth)`` on one thread and prints
+
+* the time of every stage per scene (the first frame is run once beforehand, so imports
+  and first-call setup are not counted);
+* overlap and boundary P / R / F and F@.75 per scene and averaged per scene group;
+* the ablation that shows what each stage earns, from the same run: the independent
+  proposals of stage 1 + Algorithm 1 ("raw"), after stage 2's background removal
+  ("- bg"), and after stage 3's prompted masks ("+ prompts", the final output).
+
+Every number printed is stand-in output; the paper's figures come from SAM + DINOv2.
+"""
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # effective only if numpy is not imported yet
+
+import numpy as np  # noqa: E402
+
+from zisvfm_lite.algorithms.label_maps import masks_to_labels  # noqa: E402
+from zisvfm_lite.evaluation.metrics import evaluate_frame  # noqa: E402
+
+STAGES = ("raw", "- bg", "+ prompts")
+STAGE_TITLES = {"raw": "raw (stage 1 + Alg. 1)", "- bg": "- bg (after stage 2)", "+ prompts": "+ prompts (stage 3)"}
+METRICS = ("overlap_precision", "overlap_recall", "overlap_f", "boundary_precision", "boundary_recall",
+           "boundary_f", "f_at_075")
+SHORT = ("OP", "OR", "OF", "BP", "BR", "BF", "F@.75")
+TIMING_KEYS = ("stage1_proposals", "algorithm1", "stage2_descriptor", "stage2_scoring", "stage3_prompts", "total")
+
+
+def _one_thread():
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover - torch is a dependency
+        pass
+    import cv2
+
+    cv2.setNumThreads(1)
+
+
+def evaluate_scene(model, scene) -> tuple[dict, dict]:
+    """Run one scene; returns ({stage: metrics}, timings)."""
+    result = model.segment(scene.rgb, scene.depth)
+    gt = np.asarray(scene.labels)
+    metrics = {
+        "raw": evaluate_frame(masks_to_labels(result.independent_proposals), gt),
+        "- bg": evaluate_frame(masks_to_labels(result.kept_proposals), gt),
+        "+ prompts": evaluate_frame(result.labels, gt),
+    }
+    metrics["counts"] = result.counts()
+    return metrics, dict(result.timings)
+
+
+def _scene_groups():
+    from zisvfm_lite.scenes import bundled_scenes, shared_sample_scenes
+
+    groups = [("bundled (synthetic)", bundled_scenes())]
+    real = shared_sample_scenes()
+    if real:
+        groups.append(("real samples (../shared/samples)", real))
+    return groups
+
+
+def _row(name: str, m: dict) -> str:
+    return f"  {name:28s}" + "".join(f"{100 * m[k]:7.1f}" for k in METRICS)
+
+
+def run(print_fn=print, groups=None) -> dict:
+    """Print the timing and quality tables; returns {group: {scene: {stage: metrics}}}."""
+    from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
+
+    _one_thread()
+    model = ZISVFM(PipelineConfig(backend="standin"), verbose=False)
+    print_fn("STAND-IN pipeline (weight-free classical models, NOT the paper's SAM/DINOv2)")
+    print_fn(model.backends.describe())
+    groups = groups if groups is not None else _scene_groups()
+    if groups and groups[0][1]:
+        model.segment(groups[0][1][0].rgb, groups[0][1][0].depth)     # warm-up: imports, caches
+    results: dict = {}
+    timings_all = []
+    for title, scenes in groups:
+        print_fn(f"\n== {title}: {len(scenes)} scenes")
+        print_fn(f"  {'seconds per stage':26s}" + "  ".join(f"{k:>17s}" for k in TIMING_KEYS) + "   counts")
+        per_scene = {}
+        for scene in scenes:
+            metrics, timings = evaluate_scene(model, scene)
+            per_scene[scene.name] = metrics
+            timings_all.append(timings["total"])
+            print_fn(f"  {scene.name:26s}" + "  ".join(f"{timings.get(k, float('nan')):17.2f}" for k in TIMING_KEYS)
+                     + f"   {metrics['counts']}")
+        results[title] = per_scene
+        print_fn(f"\n  final output (+ prompts), per scene, % {'':5s}" + "".join(f"{s:>7s}" for s in SHORT))
+        for name, metrics in per_scene.items():
+            print_fn(_row(name, metrics["+ prompts"]))
+        print_fn(_row("average", _mean([m["+ prompts"] for m in per_scene.values()])))
+        print_fn(f"\n  ablation (average over scenes), % {'':12s}" + "".join(f"{s:>7s}" for s in SHORT))
+        for stage in STAGES:
+            print_fn(_row(STAGE_TITLES[stage], _mean([m[stage] for m in per_scene.values()])))
+    if timings_all:
+        print_fn(f"\nwhole stand-in pipeline, one thread: median {np.median(timings_all):.2f} s, "
+                 f"max {np.max(timings_all):.2f} s per frame (stand-in output)")
+    return results
+
+
+def _mean(records: list[dict]) -> dict:
+    return {k: float(np.mean([r[k] for r in records])) for k in METRICS}
+
+
+if __name__ == "__main__":
+    run()

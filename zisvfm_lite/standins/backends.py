@@ -1,0 +1,37 @@
+"""``build_standin_backends``: the three weight-free stand-ins as one :class:`Backends`."""
+from __future__ import annotations
+
+from ..models.interfaces import Backends
+from .descriptor import HandcraftedPatchDescriptor
+from .proposals import DepthProposalGenerator
+from .segmenter import GrabCutPromptedSegmenter
+
+_PREFIXES = {"proposals_": DepthProposalGenerator, "descriptor_": HandcraftedPatchDescriptor,
+             "segmenter_": GrabCutPromptedSegmenter}
+
+
+def build_standin_backends(seed: int = 0, **options) -> Backends:
+    """Stand-ins for SAM (stage 1 and 3) and DINOv2 (stage 2), deterministic for ``seed``.
+
+    options are passed to the constructors, prefixed by role: ``proposals_points_per_side=16``,
+    ``descriptor_temperature=0.5``, ``segmenter_iterations=2``. An unprefixed or unknown
+    option raises ``ValueError``.
+    """
+    kwargs = {cls: {} for cls in _PREFIXES.values()}
+    for key, value in options.items():
+        for prefix, cls in _PREFIXES.items():
+            if key.startswith(prefix):
+                kwargs[cls][key[len(prefix):]] = value
+                break
+        else:
+            raise ValueError(f"{key}: expected an option prefixed by one of {sorted(_PREFIXES)}, "
+                             "e.g. proposals_points_per_side=16")
+    try:
+        proposals = DepthProposalGenerator(**kwargs[DepthProposalGenerator])
+        descriptor = HandcraftedPatchDescriptor(**kwargs[HandcraftedPatchDescriptor])
+        segmenter = GrabCutPromptedSegmenter(seed=seed, **kwargs[GrabCutPromptedSegmenter])
+    except TypeError as exc:
+        raise ValueError(f"options: {exc}") from exc
+    notes = ["STAND-IN backends: classical, weight-free teaching models with the interfaces of SAM and "
+             "DINOv2; their numbers are not the paper's."]
+    return Backends(proposals=proposals, descriptor=descriptor, segmenter=segmenter, notes=notes)

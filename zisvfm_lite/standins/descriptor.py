@@ -1,0 +1,184 @@
+"""Stage-2 stand-in: hand-crafted patch cues in the shape of DINOv2's last attention layer.
+
+DINOv2 gives, per head of its last block, the CLS token's attention over the patches
+(high on salient objects, low on background) and a key vector per patch (similar for
+similar-looking patches). ZISVFM uses both: entropy weights heads by how focused their
+attention is (Eq. (1)-(2)), the least-attended patch is the background patch (Eq. (3)),
+and cosine similarity of the weighted keys to it scores every mask (Eq. (4)-(5)).
+
+:class:`HandcraftedPatchDescriptor` fills the same two arrays from six interpretable
+cues, one per "head", on the same 14-pixel patch grid (image padded at the bottom and
+right to a multiple of 14; 480 x 640 -> 35 x 46 patches):
+
+=====================  ==========================================================
+head                   patch descriptor (its "key")
+=====================  ==========================================================
+``colour``             mean CIELAB L*, a*, b*
+``chroma``             mean and spread of a*, b*
+``texture``            8-bin histogram of gradient orientations (weighted by |grad L*|)
+``gradient energy``    mean / spread of |grad L*| and mean |grad a*| + |grad b*|
+``local contrast``     spread of L* and its 10-90 percentile range
+``saturation``         mean / spread of HSV saturation, mean value
+=====================  ==========================================================
+
+Keys: each feature is turned into a robust z-score against the whole image (minus the
+image median, divided by 1.4826 x the median absolute deviation), the head's z-vector is
+divided by ``spread`` * sqrt(#features), and a constant 1 is prepended:
+``key = [1, z / (spread sqrt(D))]``. The median patch (the background, which covers most
+of a tabletop image) has key ~ [1, 0], so its cosine similarity to another patch is
+1 / |key|: about 0.9 for other background patches, whose z-scores are of order 1, and
+well below tau = 0.47 for objects, which sit many deviations away from the median.
+
+Frequent appearances count as background: a patch's z-vector is multiplied by a rarity
+gain that is ~1 when few patches look like it and falls to 0 when more than twice
+``common_share`` (5 %) of the patches do (:func:`rarity_gain`, kernel density in the
+z-space), so a second large background surface (a wall behind the table, a white
+sheet on a shelf) is not mistaken for an object because it is far from the median.
+
+Attention: a head's distinctiveness of patch p is log(1 + RMS z-score); the attention
+row is softmax(distinctiveness / temperature), one distribution over the patches per
+head. Cues on which the objects stand out strongly give a peaked row (low entropy,
+large Eq. (2) weight); cues on which background and objects look alike give a flat row.
+
+This is *not* DINOv2: it knows nothing about objects, only how unusual each patch looks
+compared with the rest of the image.
+"""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from ..models.interfaces import PatchFeatures
+from ..validation import as_rgb_image, check_positive_int
+
+HEAD_NAMES = ("colour", "chroma", "texture", "gradient energy", "local contrast", "saturation")
+N_ORIENTATION_BINS = 8
+
+
+def pad_to_patches(image: np.ndarray, patch_size: int) -> np.ndarray:
+    """Pad at the bottom and right to a multiple of ``patch_size`` (edge replication, so the
+    padding adds no artificial edge; DINOv2 pads its normalised input with zeros)."""
+    h, w = image.shape[:2]
+    ph, pw = -h % patch_size, -w % patch_size
+    return cv2.copyMakeBorder(image, 0, ph, 0, pw, cv2.BORDER_REPLICATE)
+
+
+def _blocks(channel: np.ndarray, k: int) -> np.ndarray:
+    """(H, W) -> (h, w, k*k) pixel values of each patch."""
+    h, w = channel.shape[0] // k, channel.shape[1] // k
+    return channel.reshape(h, k, w, k).transpose(0, 2, 1, 3).reshape(h, w, k * k)
+
+
+def patch_cues(rgb: np.ndarray, patch_size: int = 14) -> dict[str, np.ndarray]:
+    """The raw descriptor of every patch for every head: name -> (h, w, D_head)."""
+    k = patch_size
+    img = pad_to_patches(rgb, k)
+    lab = cv2.cvtColor(img.astype(np.float32) / 255.0, cv2.COLOR_RGB2LAB)
+    hsv = cv2.cvtColor(img, cv2.COLOR_RGB2HSV).astype(np.float32) / 255.0
+    L, a, b = lab[..., 0], lab[..., 1], lab[..., 2]
+    gx = cv2.Sobel(L, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(L, cv2.CV_32F, 0, 1, ksize=3)
+    mag = np.hypot(gx, gy)
+    chroma_grad = (np.abs(cv2.Sobel(a, cv2.CV_32F, 1, 0)) + np.abs(cv2.Sobel(a, cv2.CV_32F, 0, 1))
+                   + np.abs(cv2.Sobel(b, cv2.CV_32F, 1, 0)) + np.abs(cv2.Sobel(b, cv2.CV_32F, 0, 1)))
+    bins = (np.floor((np.arctan2(gy, gx) % np.pi) / np.pi * N_ORIENTATION_BINS).astype(int)
+            % N_ORIENTATION_BINS)
+
+    Lb, ab, bb = _blocks(L, k), _blocks(a, k), _blocks(b, k)
+    Sb, Vb, Mb = _blocks(hsv[..., 1], k), _blocks(hsv[..., 2], k), _blocks(mag, k)
+    hist = np.stack([(Mb * (_blocks(bins, k) == i)).mean(axis=-1) for i in range(N_ORIENTATION_BINS)], axis=-1)
+    p10, p90 = np.percentile(Lb, [10, 90], axis=-1)
+    return {
+        "colour": np.stack([Lb.mean(-1), ab.mean(-1), bb.mean(-1)], -1),
+        "chroma": np.stack([ab.mean(-1), bb.mean(-1), ab.std(-1), bb.std(-1)], -1),
+        "texture": np.sqrt(hist),
+        "gradient energy": np.stack([Mb.mean(-1), Mb.std(-1), _blocks(chroma_grad, k).mean(-1)], -1),
+        "local contrast": np.stack([Lb.std(-1), p90 - p10], -1),
+        "saturation": np.stack([Sb.mean(-1), Sb.std(-1), Vb.mean(-1)], -1),
+    }
+
+
+def robust_z(features: np.ndarray, floor: float = 1e-3) -> np.ndarray:
+    """(N_p, D) -> robust z-scores: (f - median) / (1.4826 MAD), MAD floored at ``floor`` x the
+    feature's overall scale so a perfectly uniform background does not divide by zero."""
+    med = np.median(features, axis=0)
+    mad = 1.4826 * np.median(np.abs(features - med), axis=0)
+    scale = np.maximum(mad, floor * (np.abs(features).max(axis=0) + 1e-6))
+    return (features - med) / scale
+
+
+def appearance_share(z: np.ndarray, bandwidth: float) -> np.ndarray:
+    """(N_p, D) -> (N_p,): the share of the image's patches that look like each patch
+    (Gaussian kernel density in the robust-z space, bandwidth in RMS deviations)."""
+    sq = np.sum(z * z, axis=1)
+    d2 = np.maximum(sq[:, None] + sq[None, :] - 2.0 * z @ z.T, 0.0)
+    return np.exp(-d2 / (2.0 * bandwidth ** 2)).mean(axis=1)
+
+
+def rarity_gain(z: np.ndarray, bandwidth: float, common_share: float) -> np.ndarray:
+    """exp(-share / common_share), cut linearly to 0 between one and two ``common_share``:
+    ~1 for rare appearances, 0 for appearances shared by more than twice ``common_share`` of
+    the patches. This is the global-contrast saliency prior (Cheng et al., CVPR 2011): what
+    covers a large part of the image is background, even when it is not the median."""
+    share = appearance_share(z, bandwidth) / common_share
+    return np.exp(-share) * np.clip(2.0 - share, 0.0, 1.0)
+
+
+class HandcraftedPatchDescriptor:
+    """Weight-free STAND-IN for DINOv2's last-layer CLS attention and patch keys.
+
+    patch_size: 14 like DINOv2. temperature: softmax temperature of the attention rows
+    (smaller = more peaked). spread: how many robust deviations count as "one unit" in a
+    key (larger = background patches more similar to each other and to objects).
+    common_share / bandwidth: the rarity gain (module docstring); ``common_share=None``
+    turns it off.
+    Output: :class:`~zisvfm_lite.models.interfaces.PatchFeatures` with 6 heads
+    (:data:`HEAD_NAMES`), keys of dimension 1 + 8 (shorter cue vectors are zero-padded,
+    which does not change any cosine), ``attention_mass`` all ones.
+    """
+
+    name = "stand-in: hand-crafted patch cues (colour, chroma, texture, gradients, contrast, saturation), not DINOv2"
+    is_standin = True
+
+    def __init__(self, patch_size: int = 14, temperature: float = 0.5, spread: float = 2.0,
+                 common_share: float | None = 0.05, bandwidth: float = 0.5):
+        self.patch_size = check_positive_int(patch_size, "patch_size", minimum=2)
+        if not (temperature > 0 and np.isfinite(temperature)):
+            raise ValueError(f"temperature: expected a positive number, got {temperature}")
+        if not (spread > 0 and np.isfinite(spread)):
+            raise ValueError(f"spread: expected a positive number, got {spread}")
+        self.temperature = float(temperature)
+        self.spread = float(spread)
+        if common_share is not None and not (0 < common_share <= 1):
+            raise ValueError(f"common_share: expected a share in (0, 1] or None, got {common_share}")
+        self.common_share = common_share
+        if not (bandwidth > 0 and np.isfinite(bandwidth)):
+            raise ValueError(f"bandwidth: expected a positive number, got {bandwidth}")
+        self.bandwidth = float(bandwidth)
+        self.head_names = list(HEAD_NAMES)
+
+    def describe(self, rgb: np.ndarray) -> PatchFeatures:
+        rgb = as_rgb_image(rgb, "rgb")
+        k = self.patch_size
+        cues = patch_cues(rgb, k)
+        grid = next(iter(cues.values())).shape[:2]
+        n_p = grid[0] * grid[1]
+        d = 1 + max(c.shape[-1] for c in cues.values())
+        keys = np.zeros((len(HEAD_NAMES), n_p, d))
+        attention = np.zeros((len(HEAD_NAMES), n_p))
+        for i, head in enumerate(HEAD_NAMES):
+            f = cues[head].reshape(n_p, -1).astype(np.float64)
+            z = robust_z(f)
+            dim = f.shape[1]
+            if self.common_share is not None:
+                z = z * rarity_gain(z / np.sqrt(dim), self.bandwidth, self.common_share)[:, None]
+            keys[i, :, 0] = 1.0
+            keys[i, :, 1:1 + dim] = z / (self.spread * np.sqrt(dim))
+            distinct = np.log1p(np.sqrt((z ** 2).mean(axis=1)))
+            logits = distinct / self.temperature
+            logits -= logits.max()
+            e = np.exp(logits)
+            attention[i] = e / e.sum()
+        return PatchFeatures(attention=attention, keys=keys, grid_shape=(int(grid[0]), int(grid[1])),
+                             patch_size=k, padded_shape=(grid[0] * k, grid[1] * k),
+                             head_names=list(HEAD_NAMES), attention_mass=np.ones(len(HEAD_NAMES)))

@@ -1,0 +1,203 @@
+"""Depth geometry for the stage-1 stand-in: hole filling, surface normals, boundary cues.
+
+These are the cues a person would use to cut a depth image into surfaces, and the
+ones :class:`~zisvfm_lite.standins.proposals.DepthProposalGenerator` grows regions over:
+
+* **depth jumps** (occlusion boundaries): neighbouring pixels whose depths differ by
+  more than a fraction of the depth itself;
+* **creases**: the angle between surface normals on either side of a pixel;
+* **concavity**: whether a crease is a valley (an object standing on its support, two
+  walls meeting) or a ridge (the edge of a box). Regions may grow across ridges but
+  not across valleys at the "object" granularity: the classical local-convexity idea
+  (Stein et al., LCCP, CVPR 2014) that objects are mostly convex.
+
+Nothing here is learned. SAM sees only the colorized depth image; the stand-in reads
+the depth in millimetres instead (or recovers a relative depth from the colours).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+from ..validation import as_depth_image
+
+#: Focal length used when none is given: OCID/HIOD sensors (ASUS Xtion class, Fetch head
+#: camera) have fx = fy ~ 570 px at 640x480; the principal point defaults to the centre.
+DEFAULT_FOCAL_PX = 570.0
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole camera intrinsics in pixels."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    @classmethod
+    def default_for(cls, shape: tuple[int, int]) -> "Intrinsics":
+        """fx = fy = 570 px scaled to the image width (640 px reference), centred principal point."""
+        h, w = shape
+        f = DEFAULT_FOCAL_PX * w / 640.0
+        return cls(f, f, (w - 1) / 2.0, (h - 1) / 2.0)
+
+
+def fill_holes_nearest(depth_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Replace holes (depth 0) by the nearest measured depth.
+
+    Returns (filled depth, hole mask). Uses the exact Euclidean distance transform's
+    nearest-index output, so it is one pass however large the holes are. A frame without
+    any measurement is returned as ones (a flat wall at 1 mm) with every pixel a hole.
+    """
+    d = as_depth_image(depth_mm, "depth_mm")
+    holes = d <= 0
+    if not holes.any():
+        return d, holes
+    if holes.all():
+        return np.ones_like(d), holes
+    _, (iy, ix) = ndimage.distance_transform_edt(holes, return_indices=True)
+    return d[iy, ix], holes
+
+
+def smooth_depth(depth_mm: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian-smoothed depth that ignores holes (normalised convolution)."""
+    d = as_depth_image(depth_mm, "depth_mm")
+    valid = (d > 0).astype(np.float64)
+    if sigma <= 0:
+        return d
+    num = cv2.GaussianBlur(d * valid, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
+    den = cv2.GaussianBlur(valid, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
+    return np.divide(num, den, out=np.zeros_like(num), where=den > 1e-6)
+
+
+def back_project(depth_mm: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
+    """3-D points (H, W, 3) in millimetres: X = (u - cx) z / fx, Y = (v - cy) z / fy, Z = z."""
+    h, w = depth_mm.shape
+    u = np.arange(w, dtype=np.float64)[None, :]
+    v = np.arange(h, dtype=np.float64)[:, None]
+    z = depth_mm
+    return np.stack([(u - intrinsics.cx) * z / intrinsics.fx, (v - intrinsics.cy) * z / intrinsics.fy, z], axis=-1)
+
+
+def surface_normals(points: np.ndarray) -> np.ndarray:
+    """Unit surface normals (H, W, 3) from a point image: the cross product of the image
+    derivatives dP/du x dP/dv (central differences), oriented towards the camera."""
+    pu = np.gradient(points, axis=1)
+    pv = np.gradient(points, axis=0)
+    n = np.cross(pu, pv)
+    # Orient towards the camera (the camera sits at the origin, so n . P < 0).
+    flip = np.sum(n * points, axis=-1) > 0
+    n[flip] *= -1
+    norm = np.linalg.norm(n, axis=-1, keepdims=True)
+    return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
+
+
+@dataclass
+class BoundaryCues:
+    """Per-pixel boundary cues of a depth image (all (H, W) float64 unless said).
+
+    jump: relative depth jump, max |z(p) - z(q)| / z(p) over the 4 neighbours q.
+    crease_deg: angle in degrees between the normals ``crease_radius`` pixels on either
+        side of p (max over the horizontal and vertical direction).
+    concave: bool, the crease of largest angle at p is a valley (not a ridge).
+    holes: bool, no depth measured.
+    depth: the hole-filled depth in mm; normals: (H, W, 3); points: (H, W, 3) mm.
+    """
+
+    jump: np.ndarray
+    crease_deg: np.ndarray
+    concave: np.ndarray
+    holes: np.ndarray
+    depth: np.ndarray
+    normals: np.ndarray
+    points: np.ndarray
+
+
+def depth_jumps(depth_filled: np.ndarray) -> np.ndarray:
+    """Relative depth jump at each pixel: max over its 4 neighbours of |z_p - z_q| / z_p.
+
+    Both pixels on either side of an occlusion edge get the jump, so a wall is two
+    pixels thick. Image borders compare with themselves (jump 0).
+    """
+    z = depth_filled
+    padded = np.pad(z, 1, mode="edge")
+    centre = padded[1:-1, 1:-1]
+    diffs = [np.abs(centre - padded[1:-1, :-2]), np.abs(centre - padded[1:-1, 2:]),
+             np.abs(centre - padded[:-2, 1:-1]), np.abs(centre - padded[2:, 1:-1])]
+    return np.maximum.reduce(diffs) / np.maximum(z, 1e-6)
+
+
+def crease_cues(points: np.ndarray, normals: np.ndarray, radius: int) -> tuple[np.ndarray, np.ndarray]:
+    """Crease angle (degrees) and concavity at each pixel.
+
+    For the horizontal and the vertical direction, the normals n_a, n_b and points P_a,
+    P_b ``radius`` pixels before and after p are compared: the angle is
+    arccos(n_a . n_b), and the crease is concave (a valley) when
+    (n_b - n_a) . (P_b - P_a) < 0, convex (a ridge) otherwise: on a convex surface the
+    normal turns the way one walks (the LCCP convexity criterion). The direction with
+    the larger angle decides the concavity.
+    """
+    r = int(radius)
+    pn = np.pad(normals, ((r, r), (r, r), (0, 0)), mode="edge")
+    pp = np.pad(points, ((r, r), (r, r), (0, 0)), mode="edge")
+    h, w = normals.shape[:2]
+    best_angle = np.zeros((h, w))
+    concave = np.zeros((h, w), bool)
+    for (ay, ax), (by, bx) in (((r, 0), (r, 2 * r)), ((0, r), (2 * r, r))):
+        na, nb = pn[ay:ay + h, ax:ax + w], pn[by:by + h, bx:bx + w]
+        xa, xb = pp[ay:ay + h, ax:ax + w], pp[by:by + h, bx:bx + w]
+        cos = np.clip(np.sum(na * nb, axis=-1), -1.0, 1.0)
+        angle = np.degrees(np.arccos(cos))
+        valley = np.sum((nb - na) * (xb - xa), axis=-1) < 0
+        take = angle > best_angle
+        best_angle = np.where(take, angle, best_angle)
+        concave = np.where(take, valley, concave)
+    return best_angle, concave
+
+
+def boundary_cues(depth_mm, intrinsics: Intrinsics | None = None, smoothing_sigma: float = 2.0,
+                  crease_radius: int = 3) -> BoundaryCues:
+    """All cues of one depth image (see :class:`BoundaryCues`).
+
+    Jumps are read from the hole-filled depth after a 5x5 median filter (removes single
+    flying pixels, keeps steps sharp); normals from a Gaussian-smoothed depth
+    (``smoothing_sigma`` px, holes ignored), because raw sensor depth is quantised in
+    steps of a few millimetres and per-pixel normals would be noise.
+    """
+    d = as_depth_image(depth_mm, "depth_mm")
+    if intrinsics is None:
+        intrinsics = Intrinsics.default_for(d.shape)
+    filled, holes = fill_holes_nearest(d)
+    median = cv2.medianBlur(filled.astype(np.float32), 5).astype(np.float64)
+    jump = depth_jumps(median)
+    smooth = smooth_depth(np.where(holes, 0.0, median), smoothing_sigma)
+    smooth = np.where(smooth > 0, smooth, filled)
+    points = back_project(smooth, intrinsics)
+    normals = surface_normals(points)
+    crease, concave = crease_cues(points, normals, crease_radius)
+    return BoundaryCues(jump=jump, crease_deg=crease, concave=concave, holes=holes, depth=filled,
+                        normals=normals, points=points)
+
+
+def depth_from_colorized(colorized_depth: np.ndarray, colormap: str = "viridis",
+                         near_mm: float = 500.0, far_mm: float = 2000.0) -> np.ndarray:
+    """Recover a relative depth from a colorized depth image by inverting the colormap.
+
+    Each pixel takes the index of the nearest colormap entry (k-d tree over the 256
+    entries), mapped linearly to [near_mm, far_mm]; pixels far from every entry (the
+    black hole colour) become holes (0). The true scale is lost in colorization, so this
+    is only a fallback for when ``depth_mm`` is not given.
+    """
+    import matplotlib
+    from scipy.spatial import cKDTree
+
+    lut = matplotlib.colormaps[colormap](np.linspace(0.0, 1.0, 256))[:, :3] * 255.0
+    img = np.asarray(colorized_depth, dtype=np.float64).reshape(-1, 3)
+    dist, index = cKDTree(lut).query(img)
+    depth = near_mm + index.astype(np.float64) / 255.0 * (far_mm - near_mm)
+    depth[dist > 20.0] = 0.0
+    return depth.reshape(colorized_depth.shape[:2])

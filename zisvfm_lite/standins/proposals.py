@@ -1,0 +1,407 @@
+"""Stage-1 stand-in: multi-granularity region growing on depth, in the shape of SAM's AMG.
+
+SAM's automatic mask generator (``SamAutomaticMaskGenerator``) does, per image:
+
+1. lay a regular grid of ``points_per_side`` x ``points_per_side`` point prompts;
+2. for every point predict three masks at different granularities (sub-part, part,
+   whole) together with a predicted IoU (the mask decoder's quality head);
+3. drop masks with predicted IoU < ``pred_iou_thresh`` (0.88);
+4. drop masks whose *stability score* < ``stability_score_thresh`` (0.95): the IoU of the
+   mask logits thresholded at +offset and at -offset (offset 1.0);
+5. box non-maximum suppression at ``box_nms_thresh`` (0.7 by default, 0.5 in ZISVFM);
+6. return records with ``segmentation``, ``area``, ``bbox`` (XYWH), ``predicted_iou``,
+   ``point_coords``, ``stability_score`` and ``crop_box``.
+
+:class:`DepthProposalGenerator` keeps steps 1 and 3-6 as they are (it calls SAM's own
+grid builder and torchvision's NMS) and replaces the network of step 2 by region growing
+on the depth image (:mod:`~zisvfm_lite.standins.geometry` computes the cues): every
+pixel gets a boundary strength b(p), in units of a tolerance, from its relative depth
+jump and the crease angle of its surface normals; at three tolerance sets (the three
+"granularities", :data:`DEFAULT_GRANULARITIES`) a pixel is a wall where b >= 1:
+
+``part``   walls at small depth jumps and at every crease (ridge or valley): box faces,
+           the top of a can, flat patches of a plane;
+``object`` walls at depth jumps and at *concave* creases only: a convex object is one
+           region, and it is cut from the table it stands on (the valley at its foot);
+``union``  walls only at large jumps and sharp valleys: touching objects merge, objects
+           merge with what they lean on: the "unions" ZISVFM's Algorithm 1 removes.
+
+Growing pixel by pixel (flood fill) leaks through the first one-pixel gap in an edge, so
+the region grows over superpixels instead (:mod:`~zisvfm_lite.standins.regions`): the
+image is cut into ~10 px superpixels along the strength ridges, and adjacent regions are
+merged, weakest shared border first, while the *mean* strength along their border is
+below the tolerance. A grid point's mask at a granularity is the region that holds it.
+The same region hit by several points is reported once (SAM would return near-identical
+masks that NMS removes).
+
+The soft "logit" of a mask is the tolerance margin: logit(p) = 1 - t*(p), t*(p) the
+tolerance at which p joins the seed's region. SAM's stability score,
+IoU(logit > +offset, logit > -offset), is then the IoU of the regions grown at
+tolerance 1 - offset and 1 + offset (nested, so the ratio of their areas): a mask is
+stable when tightening or loosening every tolerance by ``stability_offset`` (5 %) hardly
+changes it, and unstable when it is about to merge with a neighbour.
+:meth:`DepthProposalGenerator.soft_logits` builds the logit map so that SAM's
+``calculate_stability_score`` can be applied to it directly (the tests check both agree).
+
+The predicted quality (SAM's ``predicted_iou``) is replaced by an edge-support score:
+the share of the region's outer border (pixel pairs; the image border does not count)
+that is a *clear* wall of the ``object`` granularity (strength at least
+``quality_margin`` = 1.3 tolerances) or a hole, times the granularity's ``prior``
+(SAM's IoU head prefers whole objects to sub-parts and unions), and scaled down for
+slivers thinner than ``min_thickness_px``. Its scale is not SAM's, so
+``pred_iou_thresh`` defaults to :data:`DEFAULT_PRED_IOU_THRESH` (SAM: 0.88).
+
+Inputs: the stand-in reads ``depth_mm`` (the metric depth) because the cues it needs
+(relative jumps, normals) are geometric; it does not look at the colours of the
+colorized image except to recover a relative depth when ``depth_mm`` is not given
+(:func:`~zisvfm_lite.standins.geometry.depth_from_colorized`). This is *not* SAM.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+from skimage.segmentation import expand_labels
+
+from ..validation import as_depth_image, check_positive_int, check_probability, to_numpy
+from .geometry import BoundaryCues, Intrinsics, boundary_cues, depth_from_colorized
+from .regions import HOLE, Snapshot, agglomerate, border_statistics, oversegment
+
+#: SAM's parameters at ZISVFM's values (Sec. IV-A): stability 0.95, box NMS 0.5.
+SAM_STABILITY_SCORE_THRESH = 0.95
+ZISVFM_BOX_NMS_THRESH = 0.5
+#: The stand-in's edge-support score is not SAM's learned IoU, so SAM's 0.88 does not carry
+#: over: a region is kept when at least 70 % of its outline is a clear object wall.
+DEFAULT_PRED_IOU_THRESH = 0.7
+
+
+@dataclass(frozen=True)
+class Granularity:
+    """One tolerance set of the region growing (one of SAM's "multimask" outputs).
+
+    jump: relative depth jump |dz| / z that makes a wall (0.01 = 1 cm at 1 m).
+    crease_deg: normal angle that makes a wall; ``None`` = creases are no walls.
+    concave_only: only valleys count as crease walls (ridges are crossed).
+    prior: factor on the predicted quality of this level's masks (SAM's IoU head, trained
+        on single objects, scores whole objects above sub-parts and unions); it decides
+        which mask survives box NMS when a part, an object and a union overlap.
+    """
+
+    name: str
+    jump: float
+    crease_deg: float | None
+    concave_only: bool
+    prior: float = 1.0
+
+
+#: The three granularities, finest first (SAM's multimask order: sub-part, part, whole).
+DEFAULT_GRANULARITIES = (
+    Granularity("part", jump=0.008, crease_deg=35.0, concave_only=False, prior=0.9),
+    Granularity("object", jump=0.012, crease_deg=35.0, concave_only=True, prior=1.0),
+    Granularity("union", jump=0.035, crease_deg=70.0, concave_only=True, prior=0.9),
+)
+
+
+def boundary_strength(cues: BoundaryCues, granularity: Granularity) -> np.ndarray:
+    """b(p) in units of the tolerance: a pixel is a wall at tolerance t when b(p) >= t.
+
+    b = max(jump / jump_tol, crease / crease_tol [valleys only if concave_only]); holes
+    are walls at every tolerance (b = inf).
+    """
+    b = cues.jump / granularity.jump
+    if granularity.crease_deg is not None:
+        crease = cues.crease_deg / granularity.crease_deg
+        if granularity.concave_only:
+            crease = np.where(cues.concave, crease, 0.0)
+        b = np.maximum(b, crease)
+    return np.where(cues.holes, np.inf, b)
+
+
+@dataclass
+class PointDetail:
+    """What one grid point produced at one granularity (kept for the notebook)."""
+
+    point: tuple[float, float]
+    granularity: str
+    region: int                 # region id at the nominal tolerance (0 = on a hole)
+    area: int = 0
+    stability: float = 0.0
+    quality: float = 0.0
+    status: str = ""            # "kept", "hole", "duplicate", "low quality", "unstable", "small", "nms"
+
+
+@dataclass
+class LevelMaps:
+    """One granularity after agglomeration: ``labels`` is the region map at the nominal
+    tolerance (0 = hole), ``tight`` / ``loose`` the maps at tolerance 1 -/+ offset."""
+
+    granularity: Granularity
+    strength: np.ndarray
+    labels: np.ndarray
+    tight: np.ndarray
+    loose: np.ndarray
+    snapshots: list
+    details: list = field(default_factory=list)
+
+
+class DepthProposalGenerator:
+    """Weight-free STAND-IN for SAM's automatic mask generator on colorized depth.
+
+    Parameters that mirror SAM's mean the same thing: points_per_side (32),
+    pred_iou_thresh (:data:`DEFAULT_PRED_IOU_THRESH`; SAM's 0.88 applies to its learned
+    IoU head, another scale), stability_score_thresh (0.95), stability_offset (the
+    tolerance margin, 10 %; SAM's offset is 1.0 logit), box_nms_thresh (0.5 as in ZISVFM),
+    min_mask_region_area (0 as in ZISVFM).
+    Stand-in specific: granularities (:data:`DEFAULT_GRANULARITIES`), intrinsics (default
+    fx = fy = 570 px at 640 px width), smoothing_sigma / crease_radius of the normals,
+    superpixel_spacing, strength_cap (see :func:`~.regions.border_statistics`),
+    quality_margin (a "clear" wall is at least this many tolerances strong), hole_px
+    (regions are grown this far into holes, whose pixels have no depth).
+
+    After :meth:`generate`, ``last_point_grid`` ((N, 2) pixel x, y), ``last_point_details``
+    (one :class:`PointDetail` per point and granularity), ``last_cues``,
+    ``last_superpixels`` and ``last_levels`` (:class:`LevelMaps` per granularity) are kept
+    for inspection.
+    """
+
+    name = "stand-in: depth region growing (multi-granularity region merging), not SAM"
+    is_standin = True
+
+    def __init__(self, points_per_side: int = 32, pred_iou_thresh: float = DEFAULT_PRED_IOU_THRESH,
+                 stability_score_thresh: float = SAM_STABILITY_SCORE_THRESH, stability_offset: float = 0.05,
+                 box_nms_thresh: float = ZISVFM_BOX_NMS_THRESH, min_mask_region_area: int = 0,
+                 granularities: tuple[Granularity, ...] = DEFAULT_GRANULARITIES,
+                 intrinsics: Intrinsics | None = None, smoothing_sigma: float = 3.0, crease_radius: int = 3,
+                 superpixel_spacing: int = 10, strength_cap: float = 3.0, quality_margin: float = 1.3,
+                 hole_px: int = 3, quality_reference: str = "object", min_thickness_px: float = 5.0,
+                 colormap: str = "viridis"):
+        self.points_per_side = check_positive_int(points_per_side, "points_per_side")
+        self.pred_iou_thresh = check_probability(pred_iou_thresh, "pred_iou_thresh")
+        self.stability_score_thresh = check_probability(stability_score_thresh, "stability_score_thresh")
+        self.stability_offset = check_probability(stability_offset, "stability_offset", 0.0, 0.9)
+        self.box_nms_thresh = check_probability(box_nms_thresh, "box_nms_thresh")
+        self.min_mask_region_area = check_positive_int(min_mask_region_area, "min_mask_region_area", minimum=0)
+        if not granularities or not all(isinstance(g, Granularity) for g in granularities):
+            raise ValueError("granularities: expected a non-empty sequence of Granularity")
+        self.granularities = tuple(granularities)
+        if intrinsics is not None:
+            if not all(hasattr(intrinsics, k) for k in ("fx", "fy", "cx", "cy")):
+                raise ValueError(f"intrinsics: expected an object with fx, fy, cx, cy (pixels) or None, "
+                                 f"got {type(intrinsics).__name__}")
+            intrinsics = Intrinsics(*(float(getattr(intrinsics, k)) for k in ("fx", "fy", "cx", "cy")))
+        self.intrinsics = intrinsics
+        self.smoothing_sigma = float(smoothing_sigma)
+        self.crease_radius = check_positive_int(crease_radius, "crease_radius")
+        self.superpixel_spacing = check_positive_int(superpixel_spacing, "superpixel_spacing", minimum=2)
+        self.strength_cap = float(strength_cap)
+        self.quality_margin = float(quality_margin)
+        self.hole_px = check_positive_int(hole_px, "hole_px", minimum=0)
+        self.quality_reference = self._granularity(quality_reference).name
+        self.min_thickness_px = float(min_thickness_px)
+        self.colormap = colormap
+        self.last_point_grid: np.ndarray | None = None
+        self.last_point_details: list[PointDetail] = []
+        self.last_cues: BoundaryCues | None = None
+        self.last_superpixels: np.ndarray | None = None
+        self.last_levels: dict[str, LevelMaps] = {}
+        self._reference_clear: np.ndarray | None = None
+
+    # ----------------------------------------------------------------- helpers
+    def point_grid(self, shape: tuple[int, int]) -> np.ndarray:
+        """SAM's point grid (``segment_anything.utils.amg.build_point_grid``) in pixels (x, y)."""
+        from segment_anything.utils.amg import build_point_grid
+
+        h, w = shape
+        return build_point_grid(self.points_per_side) * np.array([w, h], dtype=np.float64)
+
+    def _depth(self, colorized_depth, depth_mm) -> np.ndarray:
+        image = None
+        if colorized_depth is not None:
+            image = to_numpy(colorized_depth, "colorized_depth")
+            if image.ndim != 3 or image.shape[2] != 3:
+                raise ValueError(f"colorized_depth: expected (H, W, 3), got shape {image.shape}")
+        if depth_mm is not None:
+            depth = as_depth_image(depth_mm, "depth_mm")
+            if image is not None and image.shape[:2] != depth.shape:
+                raise ValueError(f"colorized_depth: expected size {depth.shape} like depth_mm, got {image.shape[:2]}")
+            return depth
+        if image is None:
+            raise ValueError("colorized_depth: expected an (H, W, 3) image when depth_mm is None, got None")
+        return depth_from_colorized(image, self.colormap)
+
+    def _granularity(self, granularity) -> Granularity:
+        if isinstance(granularity, (int, np.integer)):
+            return self.granularities[int(granularity)]
+        for g in self.granularities:
+            if g.name == granularity:
+                return g
+        raise ValueError(f"granularity: expected one of {[g.name for g in self.granularities]}, got {granularity!r}")
+
+    def _merge(self, strength: np.ndarray, tolerances) -> list[Snapshot]:
+        sp = self.last_superpixels
+        stats = border_statistics(sp, strength, self.strength_cap, self.quality_margin)
+        if self._reference_clear is not None:
+            # Quality is judged against the reference granularity's walls at every level
+            # (same superpixel pairs, same order), so a part whose border with its sibling
+            # part is only a ridge scores low, as SAM scores sub-parts low.
+            stats.clear = self._reference_clear
+        return agglomerate(int(sp.max()), stats, np.bincount(sp.ravel(), minlength=int(sp.max()) + 1),
+                           tolerances)
+
+    def _level_maps(self, g: Granularity) -> LevelMaps:
+        b = boundary_strength(self.last_cues, g)
+        off = self.stability_offset
+        snaps = self._merge(b, (1.0 - off, 1.0, 1.0 + off))
+        sp = self.last_superpixels
+        tight, nominal, loose = (s.root[sp] for s in snaps)
+        return LevelMaps(g, b, nominal, tight, loose, snaps)
+
+    def soft_logits(self, point: tuple[float, float], granularity: str | int = "object",
+                    ladder=None) -> np.ndarray:
+        """The soft "mask logit" of one seed at one granularity, for the notebook.
+
+        logit(p) = 1 - t*(p), where t*(p) is the tolerance at which p joins the seed's
+        region, located on ``ladder`` (default 0.5 .. 2.0 plus 1 -/+ offset): between the
+        last ladder tolerance at which p is outside and the first at which it is inside;
+        the midpoint of the two is used. Pixels never reached, and holes, get
+        1 - 2 * max(ladder). Thresholding at +offset and -offset gives the regions at
+        tolerance 1 - offset and 1 + offset (both are on the ladder), so
+        ``segment_anything.utils.amg.calculate_stability_score(logits, 0.0, offset)`` equals
+        the stability score :meth:`generate` reports. Requires a previous :meth:`generate`.
+        """
+        if self.last_cues is None or self.last_superpixels is None:
+            raise ValueError("soft_logits: call generate() first")
+        g = self._granularity(granularity)
+        off = self.stability_offset
+        if ladder is None:
+            ladder = np.concatenate([np.linspace(0.5, 2.0, 16), [1.0 - off, 1.0, 1.0 + off]])
+        ladder = np.unique(np.asarray(ladder, dtype=np.float64))
+        sp = self.last_superpixels
+        x, y = int(point[0]), int(point[1])
+        seed = sp[y, x]
+        barrier = np.full(sp.shape, 2.0 * ladder[-1])
+        if seed == HOLE:
+            return 1.0 - barrier
+        snaps = self._merge(boundary_strength(self.last_cues, g), ladder)
+        lower = np.concatenate([[0.0], ladder[:-1]])
+        for snap, below in zip(reversed(snaps), reversed(lower)):
+            barrier[snap.root[sp] == snap.root[seed]] = 0.5 * (below + snap.tolerance)
+        barrier[sp == HOLE] = 2.0 * ladder[-1]
+        return 1.0 - barrier
+
+    # ----------------------------------------------------------------- main
+    def generate(self, colorized_depth: np.ndarray, depth_mm: np.ndarray | None = None) -> list[dict]:
+        """Proposals as SAM AMG records (see the module docstring for what is computed).
+
+        Besides SAM's keys each record carries ``granularity`` (which tolerance set made it).
+        """
+        import torch
+        from torchvision.ops import batched_nms
+
+        depth = self._depth(colorized_depth, depth_mm)
+        h, w = depth.shape
+        cues = boundary_cues(depth, self.intrinsics or Intrinsics.default_for((h, w)),
+                             self.smoothing_sigma, self.crease_radius)
+        # Superpixels follow the ridges of the finest cue set, so every level's borders exist.
+        finest = np.maximum.reduce([boundary_strength(cues, g) for g in self.granularities])
+        sp = oversegment(finest, cues.holes, self.superpixel_spacing)
+        if self.hole_px:
+            sp = expand_labels(sp, self.hole_px)      # holes at object borders take the nearest region
+        grid = self.point_grid((h, w))
+        px = np.clip(np.floor(grid[:, 0]).astype(int), 0, w - 1)
+        py = np.clip(np.floor(grid[:, 1]).astype(int), 0, h - 1)
+        self.last_point_grid, self.last_cues, self.last_superpixels, self.last_levels = grid, cues, sp, {}
+        self._reference_clear = None
+        ref = boundary_strength(cues, self._granularity(self.quality_reference))
+        self._reference_clear = border_statistics(sp, ref, self.strength_cap, self.quality_margin).clear
+        details: list[PointDetail] = []
+        candidates = []   # (mask, box_xyxy, quality, stability, detail)
+        for g in self.granularities:
+            maps = self._level_maps(g)
+            self.last_levels[g.name] = maps
+            tight_s, nominal_s, loose_s = maps.snapshots
+            best: dict[int, PointDetail] = {}
+            for x, y, gx, gy in zip(px, py, grid[:, 0], grid[:, 1]):
+                s = int(sp[y, x])
+                region = int(nominal_s.root[s])
+                d = PointDetail((float(gx), float(gy)), g.name, region)
+                details.append(d)
+                maps.details.append(d)
+                if s == HOLE:
+                    d.status = "hole"
+                    continue
+                # Stability (SAM's definition on the tolerance-margin logit): IoU of the regions
+                # holding the seed at tolerance 1 - offset and 1 + offset. They are nested, so
+                # the IoU is the ratio of their areas.
+                d.area = nominal_s.area[region]
+                d.stability = tight_s.area[int(tight_s.root[s])] / loose_s.area[int(loose_s.root[s])]
+                d.quality = nominal_s.quality[region] * g.prior
+                prev = best.get(region)
+                if prev is None or d.stability > prev.stability:
+                    if prev is not None:
+                        prev.status = "duplicate"
+                    best[region] = d
+                else:
+                    d.status = "duplicate"
+            objects = ndimage.find_objects(maps.labels)
+            for region, d in best.items():
+                if d.quality < self.pred_iou_thresh:
+                    d.status = "low quality"
+                    continue
+                if d.stability < self.stability_score_thresh:
+                    d.status = "unstable"
+                    continue
+                ys, xs = objects[region - 1]
+                mask = np.zeros((h, w), bool)
+                mask[ys, xs] = maps.labels[ys, xs] == region
+                # Thin slivers along an edge are what SAM's quality head scores lowest.
+                thickness = float(ndimage.distance_transform_edt(np.pad(mask[ys, xs], 1)).max())
+                if thickness < self.min_thickness_px:
+                    d.quality *= thickness / self.min_thickness_px
+                    if d.quality < self.pred_iou_thresh:
+                        d.status = "low quality"
+                        continue
+                if self.min_mask_region_area > 0:
+                    mask = _remove_small_regions(mask, self.min_mask_region_area)
+                    if not mask.any():
+                        d.status = "small"
+                        continue
+                    ys, xs = ndimage.find_objects(mask.astype(np.int8))[0]
+                # XYXY with inclusive maxima, as SAM's batched_mask_to_box (its NMS input).
+                candidates.append((mask, [xs.start, ys.start, xs.stop - 1, ys.stop - 1], d.quality, d.stability, d))
+        self.last_point_details = details
+        if not candidates:
+            return []
+        # SAM's AMG: box NMS over all masks of the crop, scored by predicted IoU.
+        boxes = torch.tensor([c[1] for c in candidates], dtype=torch.float32)
+        scores = torch.tensor([c[2] for c in candidates], dtype=torch.float32)
+        keep = batched_nms(boxes, scores, torch.zeros(len(candidates), dtype=torch.int64),
+                           self.box_nms_thresh).tolist()
+        for c in candidates:
+            c[4].status = "nms"
+        records = []
+        for i in keep:
+            mask, box, quality, stability, d = candidates[i]
+            d.status = "kept"
+            x0, y0, x1, y1 = box
+            records.append({
+                "segmentation": mask,
+                "area": int(mask.sum()),
+                "bbox": [int(x0), int(y0), int(x1 - x0), int(y1 - y0)],     # XYWH as SAM: w = x1 - x0
+                "predicted_iou": float(quality),
+                "point_coords": [[float(d.point[0]), float(d.point[1])]],
+                "stability_score": float(stability),
+                "crop_box": [0, 0, w, h],
+                "granularity": d.granularity,
+            })
+        return records
+
+
+def _remove_small_regions(mask: np.ndarray, area: int) -> np.ndarray:
+    """SAM's min_mask_region_area post-processing (``segment_anything.utils.amg.remove_small_regions``)."""
+    from segment_anything.utils.amg import remove_small_regions
+
+    mask, _ = remove_small_regions(mask, area, mode="holes")
+    mask, _ = remove_small_regions(mask, area, mode="islands")
+    return mask

@@ -1,0 +1,199 @@
+"""Stage-3 stand-in: GrabCut prompted by points (or a box), with the depth proposal as prior.
+
+SAM's predictor turns a few positive points into a mask that follows the *colour* edges
+of the RGB image; ZISVFM uses it to repair the ragged borders of depth-based proposals
+(Sec. III-E). :class:`GrabCutPromptedSegmenter` plays that role with ``cv2.grabCut``
+(Rother et al., SIGGRAPH 2004: colour GMMs for foreground and background plus a graph
+cut that prefers boundaries on colour edges), run in a crop around each object:
+
+* points -> sure foreground (small discs of ``point_radius`` px);
+* the proposal -> probable foreground, its core (eroded by ``core_px``) sure foreground;
+* a ring of ``band_px`` px around the proposal -> probable background, so the cut may
+  move the border by up to ``band_px`` px in either direction to snap it to colour edges;
+* further out -> sure background; so are the other objects' proposal cores, so one
+  object's mask cannot swallow its neighbour.
+
+Box prompts (the Table V ablation) initialise GrabCut from the rectangle
+(``GC_INIT_WITH_RECT``), as the paper does with SAM's box prompt; the proposal is not used.
+Points without a proposal use a square of ``2 * band_px`` px around the points as the
+probable-foreground region.
+
+Guard against collapse: GrabCut can shrink a mask to the seeds or flood the whole crop
+when the colour models of object and background overlap. If the result has less than
+``min_keep`` or more than ``max_grow`` times the prior's area, or loses the seed points,
+the prior (the proposal, or the box) is returned instead; ``last_fallbacks`` records
+which objects fell back. The result is kept to the connected components touching the
+sure-foreground seeds, with holes filled.
+Deterministic: ``cv2.setRNGSeed(seed)`` before every GrabCut call (its GMM
+initialisation uses k-means with random centres). This is *not* SAM.
+"""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+from ..validation import as_mask_stack, as_rgb_image, check_positive_int, to_numpy
+
+
+def _disc(radius: int) -> np.ndarray:
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+
+
+class GrabCutPromptedSegmenter:
+    """Weight-free STAND-IN for SAM's prompted predictor on RGB (see the module docstring)."""
+
+    name = "stand-in: GrabCut (colour GMM + graph cut) seeded by the prompts, not SAM"
+    is_standin = True
+
+    def __init__(self, iterations: int = 3, band_px: int = 6, core_px: int = 6, point_radius: int = 3,
+                 margin_px: int = 20, min_keep: float = 0.5, max_grow: float = 1.6, seed: int = 0):
+        self.iterations = check_positive_int(iterations, "iterations")
+        self.band_px = check_positive_int(band_px, "band_px")
+        self.core_px = check_positive_int(core_px, "core_px", minimum=0)
+        self.point_radius = check_positive_int(point_radius, "point_radius", minimum=0)
+        self.margin_px = check_positive_int(margin_px, "margin_px")
+        if not (0.0 <= min_keep <= 1.0 <= max_grow):
+            raise ValueError(f"min_keep, max_grow: expected 0 <= min_keep <= 1 <= max_grow, got {min_keep}, {max_grow}")
+        self.min_keep, self.max_grow = float(min_keep), float(max_grow)
+        self.seed = int(seed)
+        self._image: np.ndarray | None = None
+        self.last_fallbacks: list[bool] = []
+
+    def set_image(self, rgb: np.ndarray) -> None:
+        """Keep the image (GrabCut has no embedding to precompute; OpenCV wants BGR order,
+        which only permutes the colour axes of its GMMs and changes nothing)."""
+        self._image = np.ascontiguousarray(as_rgb_image(rgb, "rgb"))
+
+    # ---------------------------------------------------------------- helpers
+    def _grabcut(self, crop: np.ndarray, labels: np.ndarray | None, rect=None) -> np.ndarray | None:
+        cv2.setRNGSeed(self.seed)
+        bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
+        try:
+            if rect is not None:
+                mask = np.zeros(crop.shape[:2], np.uint8)
+                cv2.grabCut(crop, mask, rect, bgd, fgd, self.iterations, cv2.GC_INIT_WITH_RECT)
+            else:
+                mask = labels.copy()
+                cv2.grabCut(crop, mask, None, bgd, fgd, self.iterations, cv2.GC_INIT_WITH_MASK)
+        except cv2.error:
+            return None             # e.g. no background sample at all: caller falls back
+        return (mask == cv2.GC_FGD) | (mask == cv2.GC_PR_FGD)
+
+    @staticmethod
+    def _seeded_components(mask: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+        labels, n = ndimage.label(mask)
+        if n <= 1:
+            return ndimage.binary_fill_holes(mask)
+        keep = np.unique(labels[seeds & mask])
+        keep = keep[keep > 0]
+        if keep.size == 0:
+            return np.zeros_like(mask)
+        return ndimage.binary_fill_holes(np.isin(labels, keep))
+
+    def _crop(self, region: np.ndarray, pad: int):
+        ys, xs = np.nonzero(region)
+        h, w = region.shape
+        return (slice(max(ys.min() - pad, 0), min(ys.max() + pad + 1, h)),
+                slice(max(xs.min() - pad, 0), min(xs.max() + pad + 1, w)))
+
+    def _segment_prior(self, prior: np.ndarray, pts: np.ndarray, others: np.ndarray | None) -> tuple[np.ndarray, bool]:
+        """One object from a prior region (the proposal, or a square around the points)."""
+        h, w = prior.shape
+        sl = self._crop(prior, self.band_px + self.margin_px)
+        p = prior[sl].astype(np.uint8)
+        labels = np.full(p.shape, cv2.GC_BGD, np.uint8)
+        ring = cv2.dilate(p, _disc(self.band_px)).astype(bool)
+        labels[ring] = cv2.GC_PR_BGD
+        labels[p.astype(bool)] = cv2.GC_PR_FGD
+        core = cv2.erode(p, _disc(self.core_px)).astype(bool) if self.core_px else p.astype(bool)
+        labels[core] = cv2.GC_FGD
+        if others is not None:
+            other_core = cv2.erode(others[sl].astype(np.uint8), _disc(max(self.core_px, 1))).astype(bool)
+            labels[other_core & ~p.astype(bool)] = cv2.GC_BGD
+        seeds = np.zeros(p.shape, bool)
+        for x, y in pts:
+            cx, cy = int(round(x)) - sl[1].start, int(round(y)) - sl[0].start
+            if 0 <= cy < p.shape[0] and 0 <= cx < p.shape[1]:
+                cv2.circle(labels, (cx, cy), self.point_radius, int(cv2.GC_FGD), -1)
+                seeds[cy, cx] = True
+        seeds |= labels == cv2.GC_FGD
+        prior_area = int(p.sum())
+        cut = None
+        if (labels == cv2.GC_BGD).any() or (labels == cv2.GC_PR_BGD).any():
+            cut = self._grabcut(self._image[sl], labels)
+        if cut is not None:
+            cut = self._seeded_components(cut, seeds)
+        area = int(cut.sum()) if cut is not None else 0
+        ok = cut is not None and self.min_keep * prior_area <= area <= self.max_grow * max(prior_area, 1)
+        out = np.zeros((h, w), bool)
+        out[sl] = cut if ok else p.astype(bool)
+        return out, not ok
+
+    def _segment_box(self, box) -> tuple[np.ndarray, bool]:
+        h, w = self._image.shape[:2]
+        x0, y0, x1, y1 = (int(round(v)) for v in box)
+        x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w - 1), min(y1, h - 1)
+        out = np.zeros((h, w), bool)
+        if x1 <= x0 or y1 <= y0:
+            return out, True
+        box_mask = np.zeros((h, w), bool)
+        box_mask[y0:y1 + 1, x0:x1 + 1] = True
+        sl = self._crop(box_mask, self.margin_px)
+        rect = (x0 - sl[1].start, y0 - sl[0].start, x1 - x0 + 1, y1 - y0 + 1)
+        cut = self._grabcut(self._image[sl], None, rect)
+        box_area = (x1 - x0 + 1) * (y1 - y0 + 1)
+        if cut is None or cut.sum() < 0.05 * box_area:
+            out[y0:y1 + 1, x0:x1 + 1] = True      # fall back to the box itself
+            return out, True
+        out[sl] = cut
+        return out, False
+
+    # ---------------------------------------------------------------- main
+    def segment(self, points: list[np.ndarray] | None = None, boxes: np.ndarray | None = None,
+                proposals: np.ndarray | None = None) -> np.ndarray:
+        """(M, H, W) bool, one mask per prompt (see the module docstring)."""
+        if self._image is None:
+            raise ValueError("segment: call set_image(rgb) first")
+        h, w = self._image.shape[:2]
+        props = None
+        if proposals is not None:
+            props = as_mask_stack(proposals, "proposals", image_shape=(h, w))
+        masks, fallbacks = [], []
+        if points is not None:
+            if not isinstance(points, (list, tuple)):
+                raise ValueError("points: expected a list of (n_i, 2) arrays, one per object")
+            if props is not None and len(props) != len(points):
+                raise ValueError(f"proposals: expected one proposal per point set ({len(points)}), got {len(props)}")
+            union = props.any(axis=0) if props is not None and len(props) else None
+            for i, pts in enumerate(points):
+                pts = to_numpy(pts, f"points[{i}]").astype(np.float64).reshape(-1, 2) if len(pts) else np.zeros((0, 2))
+                if props is not None:
+                    prior = props[i]
+                    others = union & ~prior if union is not None else None
+                else:
+                    others = None
+                    prior = np.zeros((h, w), bool)
+                    if len(pts):
+                        x0, y0 = np.clip(pts.min(0) - 2 * self.band_px, 0, None).astype(int)
+                        x1, y1 = np.minimum(pts.max(0) + 2 * self.band_px, [w - 1, h - 1]).astype(int)
+                        prior[y0:y1 + 1, x0:x1 + 1] = True
+                if not prior.any():
+                    masks.append(prior)
+                    fallbacks.append(True)
+                    continue
+                mask, fell_back = self._segment_prior(prior, pts, others)
+                masks.append(mask)
+                fallbacks.append(fell_back)
+        elif boxes is not None:
+            b = to_numpy(boxes, "boxes").astype(np.float64)
+            if b.ndim != 2 or b.shape[1] != 4:
+                raise ValueError(f"boxes: expected (M, 4) XYXY boxes, got shape {b.shape}")
+            for box in b:
+                mask, fell_back = self._segment_box(box)
+                masks.append(mask)
+                fallbacks.append(fell_back)
+        else:
+            raise ValueError("points, boxes: expected point prompts or box prompts, got neither")
+        self.last_fallbacks = fallbacks
+        return np.stack(masks) if masks else np.zeros((0, h, w), bool)
