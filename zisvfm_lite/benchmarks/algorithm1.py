@@ -16,15 +16,14 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ.setdefault(_var, "1")  # effective only if numpy is not imported yet
 
 import contextlib  # noqa: E402
-import importlib.util  # noqa: E402
 import itertools  # noqa: E402
 import time  # noqa: E402
-from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 from scipy import ndimage  # noqa: E402
 
 from zisvfm_lite.algorithms.independent_masks import find_union_masks, make_masks_independent  # noqa: E402
+from . import load_test_module  # noqa: E402
 
 ORACLE_BUDGET_S = 60.0
 SIZES = (20, 40, 80)
@@ -120,15 +119,6 @@ def sam_like_proposals(n: int, image_shape: tuple[int, int] = IMAGE_SHAPE, seed:
 
 # --------------------------------------------------------------------------- timing
 
-def _load_oracle():
-    path = Path(__file__).resolve().parents[2] / "tests" / "algorithm1_oracle.py"
-    if not path.exists():
-        return None
-    spec = importlib.util.spec_from_file_location("algorithm1_oracle", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
 
 def _seconds_per_combination(masks: np.ndarray, oracle, samples: int = 200) -> float:
     """Time the oracle's inner step (union of a 3-combination + IoU) on these masks."""
@@ -163,7 +153,7 @@ def _thread_limit():
 
 def run(print_fn=print, sizes=SIZES, oracle_budget_s: float = ORACLE_BUDGET_S, seed: int = 0) -> list[dict]:
     """Print (and return) oracle time, fast time and ratio for each N in ``sizes``."""
-    oracle = _load_oracle()
+    oracle = load_test_module("algorithm1_oracle")
     results = []
     limit, how = _thread_limit()
     with limit:

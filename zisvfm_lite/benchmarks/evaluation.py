@@ -14,14 +14,13 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ.setdefault(_var, "1")  # effective only if numpy is not imported yet
 
 import contextlib  # noqa: E402
-import importlib.util  # noqa: E402
 import time  # noqa: E402
-from pathlib import Path  # noqa: E402
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from zisvfm_lite.evaluation import METRIC_KEYS, evaluate_frame  # noqa: E402
+from . import load_test_module  # noqa: E402
 
 IMAGE_SHAPE = (480, 640)
 N_OBJECTS = 20
@@ -63,15 +62,6 @@ def benchmark_frame(seed: int = 0, n_objects: int = N_OBJECTS, image_shape=IMAGE
     return pred.astype(np.int64), gt.astype(np.int64)
 
 
-def _load_reference():
-    path = Path(__file__).resolve().parents[2] / "tests" / "uois_reference.py"
-    if not path.exists():
-        return None
-    spec = importlib.util.spec_from_file_location("uois_reference", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
 
 def _median_time(fn, repeats: int) -> float:
     times = []
@@ -93,7 +83,7 @@ def _thread_limit():
 def run(print_fn=print, seed: int = 0, repeats: int = 21, reference_repeats: int = 3) -> dict:
     """Print (and return) the median times of ``evaluate_frame`` and of the reference."""
     pred, gt = benchmark_frame(seed)
-    reference = _load_reference()
+    reference = load_test_module("uois_reference")
     previous_threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:

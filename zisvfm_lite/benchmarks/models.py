@@ -20,23 +20,13 @@ which ``full_size=True`` times with randomly initialised full-size architectures
 """
 from __future__ import annotations
 
-import importlib.util
 import time
-from pathlib import Path
 
 import numpy as np
+from . import load_test_module
 
 FRAME_SHAPE = (480, 640)
 
-
-def _load_tiny_models():
-    path = Path(__file__).resolve().parents[2] / "tests" / "tiny_models.py"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} not found: this benchmark needs a source checkout (tests/tiny_models.py)")
-    spec = importlib.util.spec_from_file_location("tiny_models", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def _timed(fn, repeat: int = 1):
@@ -49,7 +39,7 @@ def _timed(fn, repeat: int = 1):
 
 
 def _frame(seed: int = 0):
-    tiny = _load_tiny_models()
+    tiny = load_test_module("tiny_models", required=True)
     rgb = tiny.blob_image(*FRAME_SHAPE, seed=seed)
     rng = np.random.default_rng(seed)
     centres = rng.uniform((40, 40), (FRAME_SHAPE[1] - 40, FRAME_SHAPE[0] - 40), size=(20, 2))
