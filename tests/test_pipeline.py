@@ -119,3 +119,12 @@ def test_bad_frame_inputs():
         pipe.segment(rgb, depth[:-1])
     with pytest.raises(ValueError, match="rgb"):
         pipe.segment(rgb.astype(float), depth)
+
+
+def test_auto_backend_picks_standin_without_checkpoints(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("ZISVFM_CHECKPOINTS", str(tmp_path))
+    monkeypatch.setenv("TORCH_HOME", str(tmp_path / "torch"))
+    model = ZISVFM(PipelineConfig(backend="auto"), verbose=True)
+    out = capsys.readouterr().out
+    assert model.is_standin
+    assert "backend='auto' chose 'standin'" in out and "not present" in out and "STAND-IN" in out

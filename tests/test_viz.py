@@ -1,0 +1,280 @@
+"""Tests of the notebooks' figure and table functions (zisvfm_lite.viz)."""
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from zisvfm_lite import evaluate_frame  # noqa: E402
+from zisvfm_lite.models.interfaces import PatchFeatures  # noqa: E402
+from zisvfm_lite.viz import common, evaluation, stage1, stage2, stage3  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+# ----------------------------------------------------------------------------- common
+
+def test_format_table_rounds_aligns_and_never_prints_negative_zero():
+    text = common.format_table([{"name": "a", "x": -0.0004, "ok": True, "n": 3},
+                                {"name": "long name", "x": 1.23456, "ok": False, "n": 12}],
+                               ["x", "ok", "n"], index="name")
+    lines = text.splitlines()
+    assert lines[0].split() == ["name", "x", "ok", "n"]
+    assert lines[2].split() == ["a", "0.000", "yes", "3"]
+    assert lines[3].split()[-3:] == ["1.235", "no", "12"]
+    assert lines[3].startswith("long name  ")                # text left-aligned
+    assert lines[2].index("0.000") == lines[3].index("1.235")  # numbers right-aligned
+    assert lines[2].rindex("3") == lines[3].rindex("2")
+    assert "nan" in common.format_table([{"v": float("nan")}], ["v"])
+
+
+def test_figure_saver_writes_only_with_an_output_dir(tmp_path):
+    fig, _ = plt.subplots()
+    common.FigureSaver(None).save(fig, "nothing")          # no folder: nothing written, no error
+    saver = common.FigureSaver(tmp_path / "figs")
+    saver.save(fig, "stage_1.gallery")
+    assert (tmp_path / "figs" / "stage_1.gallery.png").stat().st_size > 0
+    assert saver.saved == [tmp_path / "figs" / "stage_1.gallery.png"]
+    with pytest.raises(ValueError, match="name"):
+        saver.save(fig, "../escape")
+
+
+def test_setup_notebook_fixes_seeds_and_threads():
+    import cv2
+
+    common.setup_notebook(seed=5)
+    a = np.random.random(3)
+    common.setup_notebook(seed=5)
+    np.testing.assert_array_equal(a, np.random.random(3))
+    assert cv2.getNumThreads() == 1
+
+
+def test_backend_tag_follows_is_standin():
+    class Fake:
+        is_standin = True
+
+    assert common.backend_tag(Fake()) == common.STANDIN_TAG
+    assert common.backend_tag(False) == common.FOUNDATION_TAG
+    assert common.titled("x", True).endswith(common.STANDIN_TAG)
+    assert common.titled("x") == "x"
+    with pytest.raises(ValueError, match="source"):
+        common.backend_tag("standin")
+
+
+def test_overlay_masks_tints_only_mask_pixels():
+    image = np.full((6, 8, 3), 100, np.uint8)
+    mask = np.zeros((1, 6, 8), bool)
+    mask[0, 1:5, 2:6] = True
+    out = common.overlay_masks(image, mask, alpha=0.5, colors=[[1.0, 0.0, 0.0]], outline=False)
+    np.testing.assert_array_equal(out[~mask[0]], image[~mask[0]])
+    # inside: 0.5 * 100/255 + 0.5 * (1, 0, 0), back to 8 bits
+    np.testing.assert_array_equal(out[2, 3], [178, 50, 50])
+    with pytest.raises(ValueError, match="masks"):
+        common.overlay_masks(image, np.zeros((1, 5, 8), bool))
+
+
+def test_instance_colors_are_distinct_for_twenty():
+    colors = common.instance_colors(20)
+    assert len({tuple(c) for c in np.round(colors, 6)}) == 20
+    assert common.instance_colors(45).shape == (45, 3)
+
+
+# ----------------------------------------------------------------------------- evaluation
+
+def test_toy_example_matches_the_hand_computation():
+    gt, pred = evaluation.toy_example()
+    result = evaluate_frame(pred, gt)
+    # Hand: pairs (gt1, pred1) 12 px, (gt2, pred2) 9 px, gt3 unmatched (F = 0);
+    # predicted pixels 16 + 9 + 3 + 8 = 36, ground-truth pixels 12 + 12 + 10 = 34.
+    p, r = 21 / 36, 21 / 34
+    assert result["overlap_precision"] == pytest.approx(p)
+    assert result["overlap_recall"] == pytest.approx(r)
+    assert result["overlap_f"] == pytest.approx(2 * p * r / (p + r))
+    assert result["f_at_075"] == pytest.approx(2 / 3)
+    text = evaluation.toy_hand_computation(gt, pred)
+    assert "21/36 = 0.583" in text and "21/34 = 0.618" in text and "2/3 = 0.667" in text
+    m = evaluation.match(pred, gt)
+    assert (0, 0) in m.pairs and (1, 1) in m.pairs
+    assert m.f[0, 0] == pytest.approx(2 * 0.75 * 1.0 / 1.75)
+
+
+def test_failure_cases_on_the_toy_example_and_a_merge():
+    gt, pred = evaluation.toy_example()
+    f = evaluation.failure_cases(pred, gt)
+    assert f == {"over": [2], "under": [], "missed": [3], "false_positive": [4]}
+    merged = np.where(np.isin(gt, [1, 2]), 7, 0)            # one prediction over objects 1 and 2
+    f = evaluation.failure_cases(merged, gt)
+    assert f["under"] == [(7, [1, 2])] and f["missed"] == [3] and f["over"] == []
+
+
+def test_show_matching_outlines_one_cell_per_matched_pair():
+    gt, pred = evaluation.toy_example()
+    fig = evaluation.show_matching(gt, pred)
+    rects = [p for p in fig.axes[2].patches]
+    assert len(rects) == 3                                   # min(n_gt, n_pred) pairs
+
+
+# ----------------------------------------------------------------------------- stage 1
+
+def test_union_table_names_the_parts_of_a_union_mask():
+    masks = np.zeros((3, 10, 10), bool)
+    masks[0, :, :5] = True
+    masks[1, :, 5:] = True
+    masks[2] = masks[0] | masks[1]                           # exactly the union of 0 and 1
+    report = stage1.union_report(masks)
+    assert stage1.union_table(report) == "mask   2 = 0 + 1   IoU 1.000"
+    fig = stage1.show_union_masks(np.zeros((10, 10, 3), np.uint8), masks, report, source=True)
+    assert common.STANDIN_TAG in fig._suptitle.get_text()
+    assert [ax.get_title() for ax in fig.axes[1:3]] == ["= #0", "+ #1"]
+    counts = stage1.algorithm1_counts(masks, report, masks[:2])
+    assert "union masks removed (Part 1): 1" in counts and "independent masks M':        2" in counts
+
+
+def test_point_grid_falls_back_to_sams_grid():
+    class NoGrid:
+        points_per_side = 4
+
+    grid = stage1.generator_point_grid(NoGrid(), (40, 80))
+    assert grid.shape == (16, 2)
+    np.testing.assert_allclose(np.unique(grid[:, 0]), [10, 30, 50, 70])   # (i + 0.5) / 4 * 80
+    assert "does not report" in stage1.point_status_table(NoGrid())
+
+
+# ----------------------------------------------------------------------------- stage 2
+
+def _features(grid=(2, 3), k=4, heads=2):
+    n_p = grid[0] * grid[1]
+    att = np.arange(heads * n_p, dtype=float).reshape(heads, n_p) + 1
+    att /= att.sum(axis=1, keepdims=True)
+    return PatchFeatures(att, np.ones((heads, n_p, 2)), grid, k, (grid[0] * k, grid[1] * k))
+
+
+def test_patch_map_to_image_repeats_each_patch_and_crops_the_padding():
+    f = _features()
+    image = stage2.patch_map_to_image(np.arange(6), f, (7, 10))
+    assert image.shape == (7, 10)
+    assert image[0, 0] == 0 and image[3, 3] == 0 and image[0, 4] == 1 and image[0, 9] == 2
+    assert image[4, 0] == 3 and image[6, 9] == 5
+
+
+def test_stage2_figures_mark_the_background_patch_and_count_kept_masks():
+    f = _features()
+    rgb = np.zeros((7, 10, 3), np.uint8)
+    fig = stage2.show_background_patch(rgb, f, np.ones(2), index=4, source=False)
+    rect = fig.axes[0].patches[0]
+    assert rect.get_xy() == (4 - 0.5, 4 - 0.5)               # patch 4 = row 1, col 1 of a 3-wide grid
+    scores = np.array([0.2, 0.6, np.nan])
+    fig = stage2.show_scores_vs_tau(scores, 0.47)
+    assert "kept (green) 1 / removed (grey) 2" in fig.axes[0].get_title()
+    text = stage2.weights_table([1.0, 2.0], [0.5, 0.25])
+    assert text.splitlines()[2].split() == ["head", "0", "1.000", "0.500"]
+
+
+# ----------------------------------------------------------------------------- stage 3
+
+def test_edge_changes_counts_added_and_removed_pixels():
+    prop = np.zeros((1, 5, 5), bool)
+    prop[0, 1:4, 1:4] = True                                   # 9 px
+    final = np.zeros((1, 5, 5), bool)
+    final[0, 1:4, 2:5] = True                                  # shifted right by one
+    (row,) = stage3.edge_changes(prop, final)
+    assert row == {"object": 0, "proposal px": 9, "prompted px": 9, "added": 3, "removed": 3, "IoU": 6 / 12}
+    with pytest.raises(ValueError, match="final"):
+        stage3.edge_changes(prop, np.zeros((2, 5, 5), bool))
+
+
+# ----------------------------------------------------------------------------- ablations / reproduce
+# One stand-in run on two small synthetic scenes, shared by the tests below.
+
+@pytest.fixture(scope="module")
+def small_runs():
+    import cv2
+
+    from zisvfm_lite import PipelineConfig, ZISVFM
+    from zisvfm_lite.scenes import generate_scene
+
+    cv2.setNumThreads(1)
+    scenes = [generate_scene("tabletop_stacked", 1, size=(160, 120)), generate_scene("floor_clutter", 5, size=(160, 120))]
+    model = ZISVFM(PipelineConfig(backend="standin"), verbose=False)
+    return model, scenes, evaluation.evaluate_scenes(model, scenes)
+
+
+def _summary_of(model_config_changes, small_runs):
+    from zisvfm_lite import ZISVFM
+    from zisvfm_lite.evaluation.metrics import summarize
+
+    model, scenes, _ = small_runs
+    variant = ZISVFM(model.config, backends=model.backends, verbose=False, **model_config_changes)
+    return summarize([evaluate_frame(variant.segment(s.rgb, s.depth).labels, s.labels) for s in scenes])
+
+
+def test_tau_sweep_and_weighting_rows_equal_full_pipeline_runs(small_runs):
+    from zisvfm_lite.viz import ablations
+
+    model, _, evaluations = small_runs
+    sweep = ablations.tau_sweep(model, evaluations, taus=(0.2, 0.47))
+    assert sweep[0.47] == pytest.approx(_summary_of({"point_prompts": False}, small_runs))
+    assert sweep[0.2] == pytest.approx(_summary_of({"point_prompts": False, "tau": 0.2}, small_runs))
+    weighting = ablations.entropy_weighting_ablation(model, evaluations)
+    assert weighting["w"] == pytest.approx(sweep[0.47])
+    assert weighting["w/o"] == pytest.approx(_summary_of({"point_prompts": False, "entropy_weighting": False},
+                                                         small_runs))
+    assert ablations.best_tau({0.1: {"overlap_f": 0.5}, 0.3: {"overlap_f": 0.7}, 0.5: {"overlap_f": 0.7}}) == 0.3
+
+
+def test_prompt_variants_reproduce_the_pipelines_prompts(small_runs):
+    from zisvfm_lite.evaluation.metrics import summarize
+    from zisvfm_lite.viz import ablations
+
+    model, _, evaluations = small_runs
+    e = evaluations[0]
+    variants = stage3.prompt_variants(model, e["scene"].rgb, e["result"].kept_proposals, ("kmedoids", "box"))
+    np.testing.assert_array_equal(variants["kmedoids"].masks, e["result"].final_masks)
+    assert variants["box"].points == [] and variants["box"].boxes.shape == (len(e["result"].kept_proposals), 4)
+    table = ablations.prompt_ablation(model, evaluations, ("kmedoids",))
+    assert table["kmedoids"] == pytest.approx(summarize([x["metrics"] for x in evaluations]))
+
+
+def test_comparison_table_marks_sources_and_missing_values():
+    from zisvfm_lite.viz import ablations
+
+    ours = {"w": {"overlap_precision": 0.5, "overlap_recall": 0.25, "overlap_f": 1 / 3}}
+    paper = {"w": ablations.published_table("IV", "ocid", "w"), "x": {}}
+    text = ablations.comparison_table(ours, paper, ablations.OVERLAP_KEYS, paper_label="paper, OCID")
+    lines = text.splitlines()
+    assert lines[2].split() == ["this", "run", "w", "50.0", "25.0", "33.3"]
+    assert lines[3].split() == ["paper,", "OCID", "w", "90.8", "85.7", "88.2"]   # Table IV, OCID, "w"
+    assert len(lines) == 4                                                   # the empty row is left out
+    assert ablations.published_table("IV", "nowhere", "w") == {}
+
+
+def test_run_methods_writes_resumable_runs_and_their_tau_sweep(small_runs, tmp_path):
+    from zisvfm_lite.scenes import save_scene
+    from zisvfm_lite.viz import ablations, reproduce
+
+    model, scenes, evaluations = small_runs
+    for s in scenes:
+        save_scene(s, tmp_path / "data")
+    runs = reproduce.run_methods("folder", tmp_path / "data", ["zisvfm-"], tmp_path / "runs", model.config,
+                                 taus="0.2,0.47", backends=model.backends)
+    sweep = reproduce.sweep_from_run(runs["zisvfm-"])
+    assert sorted(sweep) == [0.2, 0.47]
+    # The runner re-read the scenes from PNG (depth rounded to whole mm), so compare with the same files.
+    from zisvfm_lite.scenes import open_dataset
+
+    reread = evaluation.evaluate_scenes(model, list(open_dataset("folder", tmp_path / "data")))
+    assert sweep[0.47] == pytest.approx({k: v for k, v in ablations.tau_sweep(model, reread, (0.47,))[0.47].items()
+                                         if k in sweep[0.47]})
+    text = reproduce.results_table(runs)
+    assert "| ZISVFM- | folder | 2 | stand-in |" in text and "stand-in models" in text
+    assert "reports no numbers for 'folder'" in reproduce.published_reference("folder")
+    assert reproduce.published_reference("ocid").startswith("published, Table I (OCID")
+    assert "overlap F peaks at tau = " in reproduce.sweep_summary(runs)
+    with pytest.raises(ValueError, match="methods"):
+        reproduce.run_methods("folder", tmp_path / "data", ["zisvfm+"], tmp_path / "runs", model.config)

@@ -1,0 +1,34 @@
+"""Figure and table functions for the tutorial notebooks, one module per notebook topic.
+
+The notebooks stay thin: each code cell calls one or two of these and draws. Every figure
+function returns a matplotlib ``Figure``; outputs of the models carry the backend in their
+title (:data:`STANDIN_TAG` for the weight-free stand-ins). Text functions return strings
+with rounded numbers, so the notebooks' printed output is stable for ``pytest --nbval``.
+
+  common      set-up (seeds, threads, matplotlib), saving into ``output_dir``, overlays, tables
+  data        notebook 00: scenes, label conventions, the pipeline at a glance
+  stage1      notebook 01: colorized depth, the automatic mask generator, Algorithm 1
+  stage2      notebook 02: attention heads, Eq. (1)-(5), background scores against tau
+  stage3      notebook 03: point / box prompts and what prompting changes
+  evaluation  notebook 04: the UOIS metrics on a toy example, per-scene scores, failure cases
+  ablations   notebook 05: Table IV, Fig. 9 and Table V beside the paper's numbers
+  reproduce   notebook 06: the reproduction runner over a dataset, its tables and plots
+"""
+from .ablations import (best_tau, comparison_table, entropy_weighting_ablation, prompt_ablation, published_table,
+                        show_comparison, show_tau_sweep, tau_sweep, tau_table)
+from .common import (FOUNDATION_TAG, STANDIN_TAG, FigureSaver, backend_tag, format_table, instance_colors,
+                     label_image, overlay_labels, overlay_masks, setup_notebook, titled)
+from .data import (label_conventions, load_scenes, ocid_label_demo, pick_scene, scene_summary,
+                   show_label_convention, show_pipeline_overview, show_scene, show_scenes)
+from .evaluation import (evaluate_scenes, failure_cases, failure_table, match, metrics_table, show_boundaries,
+                         show_failure_cases, show_matching, show_predictions, toy_example, toy_hand_computation,
+                         worst_scene)
+from .stage1 import (algorithm1_counts, point_status_table, show_colorizations, show_overlap_removal, union_demo_masks,
+                     show_point_grid, show_proposal_gallery, show_rgb_vs_depth_edges, show_stability,
+                     show_stability_of, show_union_masks, union_report, union_table)
+from .stage2 import (score_table, show_attention_heads, show_background_patch, show_entropy_weights,
+                     show_kept_removed, show_scores_vs_tau, show_similarity_map, weights_table)
+from .stage3 import (edge_change_table, prompt_variants, prompting_gain_table, show_edge_changes,
+                     show_point_prompts, show_prompt_comparison)
+from .reproduce import (published_reference, reproduction_folder, results_table, run_methods, show_run_sweep,
+                        show_runs, show_worst_frames, sweep_summary)

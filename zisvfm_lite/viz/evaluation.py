@@ -1,0 +1,288 @@
+"""Figures and tables for notebook 04: the UOIS metrics on a toy example, per-scene scores,
+and the failure cases of Sec. IV-E (over- and under-segmentation)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..evaluation.metrics import (METRIC_KEYS, evaluate_frame, match_objects, pairwise_f_measure,
+                                  pairwise_overlap)
+from ..validation import as_label_map
+from .common import format_table, hide_axes, label_image, overlay_labels, titled
+
+#: Short column titles of the seven figures, in the paper's table order.
+METRIC_TITLES = {"overlap_precision": "O-P", "overlap_recall": "O-R", "overlap_f": "O-F",
+                 "boundary_precision": "B-P", "boundary_recall": "B-R", "boundary_f": "B-F",
+                 "f_at_075": "F@.75"}
+
+
+def toy_example() -> tuple[np.ndarray, np.ndarray]:
+    """A 6 x 10 ground truth (3 objects) and prediction (4 objects) small enough to score by hand.
+
+    ground truth: 1 = rows 0-3 x cols 0-2 (12 px), 2 = rows 0-3 x cols 4-6 (12 px),
+    3 = rows 4-5 x cols 5-9 (10 px).
+    prediction: 1 = rows 0-3 x cols 0-3 (16 px, object 1 plus a column of background),
+    2 = rows 0-2 x cols 4-6 (9 px) and 3 = row 3 x cols 4-6 (3 px) split object 2,
+    4 = rows 4-5 x cols 0-3 (8 px) lies on background; object 3 is missed.
+    """
+    gt = np.zeros((6, 10), np.int32)
+    gt[0:4, 0:3] = 1
+    gt[0:4, 4:7] = 2
+    gt[4:6, 5:10] = 3
+    pred = np.zeros((6, 10), np.int32)
+    pred[0:4, 0:4] = 1
+    pred[0:3, 4:7] = 2
+    pred[3, 4:7] = 3
+    pred[4:6, 0:4] = 4
+    return gt, pred
+
+
+@dataclass
+class Matching:
+    """The pairwise overlap of every (ground truth j, prediction i) pair and the Hungarian match."""
+
+    gt_ids: np.ndarray
+    pred_ids: np.ndarray
+    tp: np.ndarray            # (n_gt, n_pred) |g_j & p_i|
+    pred_area: np.ndarray
+    gt_area: np.ndarray
+    f: np.ndarray             # (n_gt, n_pred) pairwise overlap F
+    pairs: list = field(default_factory=list)   # [(gt index, pred index)]
+
+
+def match(prediction, ground_truth) -> Matching:
+    """Pairwise intersections, pairwise F and the Hungarian matching (the metric module's own
+    functions), with the original label ids kept for the drawings."""
+    from skimage.segmentation import relabel_sequential
+
+    pred = as_label_map(prediction, "prediction")
+    gt = as_label_map(ground_truth, "ground_truth", pred.shape)
+    p_c, p_fwd, _ = relabel_sequential(pred)
+    g_c, g_fwd, _ = relabel_sequential(gt)
+    pred_ids, gt_ids = np.unique(pred[pred > 0]), np.unique(gt[gt > 0])
+    tp, pred_area, gt_area = pairwise_overlap(np.asarray(p_c, np.int64), len(pred_ids), np.asarray(g_c, np.int64),
+                                              len(gt_ids))
+    f = pairwise_f_measure(tp, pred_area, gt_area)
+    rows, cols = match_objects(f) if f.size else (np.zeros(0, int), np.zeros(0, int))
+    return Matching(gt_ids, pred_ids, tp, pred_area, gt_area, f, [(int(r), int(c)) for r, c in zip(rows, cols)])
+
+
+def toy_hand_computation(ground_truth, prediction) -> str:
+    """The Sec. IV-B formulas written out with the toy example's pixel counts, next to what
+    ``evaluate_frame`` returns for the same maps."""
+    m = match(prediction, ground_truth)
+    lines = ["matched pairs (Hungarian, maximising the sum of pairwise F):"]
+    for j, i in m.pairs:
+        lines.append(f"  gt {m.gt_ids[j]} <-> pred {m.pred_ids[i]}: |g & p| = {m.tp[j, i]}, |p| = {m.pred_area[i]}, "
+                     f"|g| = {m.gt_area[j]}, F = {m.f[j, i]:.3f}")
+    hits = sum(int(m.tp[j, i]) for j, i in m.pairs)
+    p_tot, g_tot = int(m.pred_area.sum()), int(m.gt_area.sum())
+    precision, recall = hits / p_tot, hits / g_tot
+    f = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
+    good = sum(1 for j, i in m.pairs if m.f[j, i] > 0.75)
+    lines += [f"P = sum|p & g(p)| / sum|p| = {hits}/{p_tot} = {precision:.3f}",
+              f"R = sum|p & g(p)| / sum|g| = {hits}/{g_tot} = {recall:.3f}",
+              f"F = 2PR / (P + R) = {f:.3f}",
+              f"F@.75 = objects with matched F > 0.75 / objects = {good}/{len(m.gt_ids)} = {good / len(m.gt_ids):.3f}"]
+    result = evaluate_frame(prediction, ground_truth)
+    lines.append("evaluate_frame: " + ", ".join(f"{METRIC_TITLES[k]} {result[k]:.3f}" for k in METRIC_KEYS))
+    return "\n".join(lines)
+
+
+def show_matching(ground_truth, prediction, title: str = "Hungarian matching on the toy example"):
+    """Ground truth and prediction with their ids written on every pixel, and the pairwise
+    F matrix with the Hungarian pairs outlined."""
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    gt = as_label_map(ground_truth, "ground_truth")
+    pred = as_label_map(prediction, "prediction", gt.shape)
+    m = match(pred, gt)
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.2), gridspec_kw={"width_ratios": [1, 1, 0.9]})
+    for ax, lab, name in ((axes[0], gt, "ground truth"), (axes[1], pred, "prediction")):
+        ax.imshow(label_image(lab))
+        for (r, c), v in np.ndenumerate(lab):
+            ax.text(c, r, str(v), ha="center", va="center", fontsize=7, color="white" if v == 0 else "black")
+        ax.set_title(f"{name} ({len(np.unique(lab[lab > 0]))} objects, 0 = background)")
+        hide_axes(ax)
+    im = axes[2].imshow(m.f, cmap="Greens", vmin=0, vmax=1)
+    fig.colorbar(im, ax=axes[2], fraction=0.046, pad=0.02)
+    for (j, i), v in np.ndenumerate(m.f):
+        axes[2].text(i, j, f"{v:.2f}", ha="center", va="center", fontsize=8)
+    for j, i in m.pairs:
+        axes[2].add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, fill=False, ec="red", lw=2.5))
+    axes[2].set_xticks(range(len(m.pred_ids)), [f"pred {i}" for i in m.pred_ids])
+    axes[2].set_yticks(range(len(m.gt_ids)), [f"gt {j}" for j in m.gt_ids])
+    axes[2].set_title("pairwise overlap F (red: matched)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def evaluate_scenes(model, scenes) -> list[dict]:
+    """Run ``model`` (a ``ZISVFM``) on every labelled scene; one dict per scene with the
+    ``scene``, the ``result`` (``SegmentationResult``) and the ``metrics`` of ``evaluate_frame``."""
+    out = []
+    for s in scenes:
+        if s.labels is None:
+            continue
+        result = model.segment(s.rgb, s.depth)
+        out.append({"scene": s, "result": result, "metrics": evaluate_frame(result.labels, s.labels)})
+    return out
+
+
+def metrics_table(evaluations, keys=METRIC_KEYS, mean: bool = True) -> str:
+    """Per-scene metrics (in %, one decimal, as the paper's tables), the object counts, and the
+    mean over scenes."""
+    rows = []
+    for e in evaluations:
+        row = {"scene": e["scene"].name if hasattr(e["scene"], "name") else str(e["scene"])}
+        row.update({METRIC_TITLES[k]: 100 * float(e["metrics"][k]) for k in keys})
+        row.update({"#pred": int(e["metrics"]["n_pred"]), "#gt": int(e["metrics"]["n_gt"])})
+        rows.append(row)
+    if mean and rows:
+        avg = {"scene": "mean"}
+        for col in [METRIC_TITLES[k] for k in keys]:
+            avg[col] = float(np.mean([r[col] for r in rows]))
+        avg.update({"#pred": "", "#gt": ""})
+        rows.append(avg)
+    return format_table(rows, [METRIC_TITLES[k] for k in keys] + ["#pred", "#gt"], index="scene", digits=1)
+
+
+def show_predictions(evaluations, source=None, max_scenes: int = 6):
+    """One row per scene: RGB, ground truth and prediction (with its overlap F and F@.75)."""
+    import matplotlib.pyplot as plt
+
+    evaluations = list(evaluations)[:max_scenes]
+    if not evaluations:
+        raise ValueError("evaluations: expected at least one evaluated scene, got none")
+    fig, axes = plt.subplots(len(evaluations), 3, figsize=(10, 2.8 * len(evaluations)), squeeze=False)
+    for row, e in zip(axes, evaluations):
+        s, r, mtr = e["scene"], e["result"], e["metrics"]
+        row[0].imshow(s.rgb)
+        row[0].set_title(s.name)
+        row[1].imshow(overlay_labels(s.rgb, s.labels))
+        row[1].set_title(f"ground truth ({mtr['n_gt']} objects)")
+        row[2].imshow(overlay_labels(s.rgb, r.labels))
+        row[2].set_title(f"prediction ({mtr['n_pred']}): O-F {100 * mtr['overlap_f']:.1f}, "
+                         f"F@.75 {100 * mtr['f_at_075']:.1f}")
+    hide_axes(axes)
+    fig.suptitle(titled("ZISVFM on the scenes", source if source is not None else evaluations[0]["result"]))
+    fig.tight_layout()
+    return fig
+
+
+# ----------------------------------------------------------------------------- failure cases
+
+def failure_cases(prediction, ground_truth, share: float = 0.5, min_part: float = 0.1) -> dict:
+    """Classify the errors of one frame, in the categories of Sec. IV-E.
+
+    * ``over``: ground-truth objects split into >= 2 predictions, each lying mostly
+      (> ``share`` of its pixels) inside the object and covering >= ``min_part`` of it;
+    * ``under``: predictions covering > ``share`` of each of >= 2 ground-truth objects (merges);
+    * ``missed``: ground-truth objects of which predictions cover <= ``share`` in total;
+    * ``false_positive``: predictions lying mostly (> 1 - ``share``) on background.
+    Returns lists of label ids: ``{"over": [gt ids], "under": [(pred id, [gt ids])],
+    "missed": [gt ids], "false_positive": [pred ids]}``.
+    """
+    m = match(prediction, ground_truth)
+    pred = as_label_map(prediction, "prediction")
+    gt = as_label_map(ground_truth, "ground_truth", pred.shape)
+    inside = m.tp / np.maximum(m.pred_area[None, :], 1)        # share of prediction i inside gt j
+    covers = m.tp / np.maximum(m.gt_area[:, None], 1)          # share of gt j covered by prediction i
+    over = [int(m.gt_ids[j]) for j in range(len(m.gt_ids))
+            if np.count_nonzero((inside[j] > share) & (covers[j] >= min_part)) >= 2]
+    under = [(int(m.pred_ids[i]), [int(g) for g in m.gt_ids[covers[:, i] > share]])
+             for i in range(len(m.pred_ids)) if np.count_nonzero(covers[:, i] > share) >= 2]
+    covered = np.array([np.count_nonzero((gt == g) & (pred > 0)) for g in m.gt_ids]) / np.maximum(m.gt_area, 1)
+    missed = [int(g) for g, c in zip(m.gt_ids, covered) if c <= share]
+    on_background = np.array([np.count_nonzero((pred == p) & (gt == 0)) for p in m.pred_ids]) \
+        / np.maximum(m.pred_area, 1)
+    false_positive = [int(p) for p, b in zip(m.pred_ids, on_background) if b > 1 - share]
+    return {"over": over, "under": under, "missed": missed, "false_positive": false_positive}
+
+
+def failure_table(evaluations) -> str:
+    """One row per scene: how many objects were over-segmented, under-segmented (merged into
+    one prediction), missed, and how many predictions are false positives."""
+    rows = []
+    for e in evaluations:
+        f = failure_cases(e["result"].labels, e["scene"].labels)
+        rows.append({"scene": e["scene"].name, "over-seg.": len(f["over"]),
+                     "under-seg. (merges)": len(f["under"]), "missed": len(f["missed"]),
+                     "false pos.": len(f["false_positive"]), "gt objects": e["scene"].num_objects})
+    return format_table(rows, ["over-seg.", "under-seg. (merges)", "missed", "false pos.", "gt objects"],
+                        index="scene")
+
+
+def show_failure_cases(evaluation, source=None):
+    """The failure categories of one scene drawn on the image: over-segmented objects (their
+    predictions), merges, missed objects and false positives."""
+    import matplotlib.pyplot as plt
+
+    s, r = evaluation["scene"], evaluation["result"]
+    f = failure_cases(r.labels, s.labels)
+    over_preds = np.isin(r.labels, np.unique(r.labels[np.isin(s.labels, f["over"]) & (r.labels > 0)]))
+    panels = [
+        (f"over-segmentation: {len(f['over'])} objects split", np.where(over_preds, r.labels, 0)),
+        (f"under-segmentation: {len(f['under'])} merges", np.where(np.isin(r.labels, [p for p, _ in f["under"]]),
+                                                                 r.labels, 0)),
+        (f"missed: {len(f['missed'])} objects", np.where(np.isin(s.labels, f["missed"]), s.labels, 0)),
+        (f"false positives: {len(f['false_positive'])}", np.where(np.isin(r.labels, f["false_positive"]),
+                                                                  r.labels, 0)),
+    ]
+    fig, axes = plt.subplots(1, 4, figsize=(13, 2.9))
+    for ax, (name, lab) in zip(axes, panels):
+        ax.imshow(overlay_labels(s.rgb, lab, alpha=0.65))
+        ax.set_title(name, fontsize=8)
+    hide_axes(axes)
+    fig.suptitle(titled(f"{s.name}: failure cases (Sec. IV-E)", source if source is not None else r))
+    fig.tight_layout()
+    return fig
+
+
+
+def worst_scene(evaluations, key: str = "overlap_f") -> dict:
+    """The evaluation with the lowest ``key`` (ties: the first)."""
+    evaluations = list(evaluations)
+    if not evaluations:
+        raise ValueError("evaluations: expected at least one evaluated scene, got none")
+    return evaluations[int(np.argmin([e["metrics"][key] for e in evaluations]))]
+
+
+def show_boundaries(ground_truth, prediction, title: str = "boundary P / R: contours within a tolerance"):
+    """The boundary measure: one-pixel outer contours of the ground truth and prediction
+    (``outer_contour_map``), and the tolerance ``boundary_radius`` around the ground truth's
+    (a predicted contour pixel inside it counts for precision)."""
+    import cv2
+    import matplotlib.pyplot as plt
+    from skimage.morphology import disk
+
+    from ..evaluation.metrics import boundary_radius, outer_contour_map
+
+    gt = as_label_map(ground_truth, "ground_truth")
+    pred = as_label_map(prediction, "prediction", gt.shape)
+    radius = boundary_radius(gt.shape)
+
+    def contours(lab):
+        out = np.zeros(lab.shape, bool)
+        for v in np.unique(lab[lab > 0]):
+            out |= outer_contour_map(lab == v)
+        return out
+
+    g, p = contours(gt), contours(pred)
+    band = cv2.dilate(g.astype(np.uint8), disk(radius).astype(np.uint8)).astype(bool)
+    picture = np.zeros(gt.shape + (3,))
+    picture[band] = (0.25, 0.25, 0.25)
+    picture[g] = (1.0, 1.0, 1.0)
+    picture[p & band] = (0.1, 0.9, 0.1)
+    picture[p & ~band] = (1.0, 0.1, 0.1)
+    fig, ax = plt.subplots(figsize=(6, 4.6))
+    ax.imshow(picture)
+    ax.set_title(f"gt contour (white), tolerance {radius} px (grey); predicted contour inside (green) / "
+                 f"outside (red)", fontsize=8)
+    hide_axes(ax)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
