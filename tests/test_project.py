@@ -55,3 +55,20 @@ def test_cli_lists_commands_and_rejects_unknown():
     assert out.returncode == 0 and "run-notebooks" in out.stdout and "reproduce" in out.stdout
     bad = subprocess.run([sys.executable, "-m", "zisvfm_lite", "frobnicate"], capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2
+
+
+def test_main_job_never_writes_over_an_earlier_run(tmp_path):
+    earlier = tmp_path / "run"
+    earlier.mkdir()
+    (earlier / "mine.txt").write_text("results a user keeps")
+    out = subprocess.run([sys.executable, "-m", "zisvfm_lite", "run-notebooks", "--out", str(earlier)],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 2 and "already holds files" in out.stderr
+    assert (earlier / "mine.txt").read_text() == "results a user keeps"
+
+
+def test_notebook_sequence_is_numbered_and_complete():
+    from zisvfm_lite.notebook_runner import notebook_sequence
+
+    names = [p.name for p in notebook_sequence()]
+    assert [n[:2] for n in names] == [f"{i:02d}" for i in range(len(names))] and len(names) == 7

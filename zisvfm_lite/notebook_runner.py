@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import argparse
 import ast
+import contextlib
+import os
+import sys
 import time
 from datetime import datetime
 from pathlib import Path
@@ -30,6 +33,22 @@ def _parse_parameter(text: str) -> tuple[str, object]:
         return name, ast.literal_eval(value)
     except (ValueError, SyntaxError):
         return name, value
+
+
+@contextlib.contextmanager
+def stderr_to(path: Path):
+    """Send this process's stderr, and so the kernels' (they inherit it), to ``path``: the
+    kernel's start-up warnings belong in a log, not between the progress lines."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with open(path, "ab") as log:
+        os.dup2(log.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
 
 
 def main(argv=None) -> int:
@@ -60,9 +79,10 @@ def main(argv=None) -> int:
         parameters = {"output_dir": str(figures), **dict(args.parameter)}
         t = time.perf_counter()
         print(f"[{number}/{len(notebooks)}] {path.name} ...", flush=True)
-        papermill.execute_notebook(str(path), str(out / path.name), parameters=parameters, cwd=str(path.parent),
-                                   kernel_name="python3", progress_bar=False)
+        with stderr_to(out / "kernel.log"):
+            papermill.execute_notebook(str(path), str(out / path.name), parameters=parameters,
+                                       cwd=str(path.parent), kernel_name="python3", progress_bar=False)
         print(f"[{number}/{len(notebooks)}] {path.name} done in {time.perf_counter() - t:.1f} s", flush=True)
     print(f"executed {len(notebooks)} notebooks in {time.perf_counter() - start:.1f} s")
-    print(f"results: {out} (executed notebooks) and {out / 'figures'} (figures)")
+    print(f"results: {out} (executed notebooks), {out / 'figures'} (figures), {out / 'kernel.log'} (kernel log)")
     return 0
