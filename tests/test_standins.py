@@ -260,6 +260,31 @@ def test_heads_differ_in_focus():
     assert len({round(v, 3) for v in e.values()}) > 1
 
 
+def test_layout_head_is_diffuse_and_position_dependent(scene):
+    """The layout head stands in for DINOv2's non-object-centric heads: the flattest
+    attention (highest Eq. (1) entropy, so the smallest Eq. (2) weight), and keys that
+    make far-apart patches of the same uniform surface look different."""
+    from zisvfm_lite.algorithms.background import attention_entropy
+
+    rgb = scene[0]
+    desc = HandcraftedPatchDescriptor()
+    f = desc.describe(rgb)
+    e = attention_entropy(f.attention)
+    layout = f.head_names.index("layout")
+    assert np.argmax(e) == layout and np.argmin(entropy_weights(f.attention)) == layout
+    assert e[layout] > np.log2(f.attention.shape[1]) - 0.2          # near-uniform row
+    # Two corners of the uniform grey plane: identical appearance keys, different layout keys.
+    grid = f.grid_shape
+    top_left, bottom_right = 0, grid[0] * grid[1] - 1
+    k = f.keys / np.linalg.norm(f.keys, axis=2, keepdims=True)
+    cos = (k[:, top_left] * k[:, bottom_right]).sum(axis=1)
+    others = [i for i in range(len(f.head_names)) if i != layout]
+    assert cos[others].min() > 0.99 and cos[layout] < 0.5
+    # layout_gain = 0 makes the head's key [1, 0] everywhere, i.e. uninformative.
+    flat = HandcraftedPatchDescriptor(layout_gain=0.0).describe(rgb).keys[layout]
+    assert np.allclose(flat[:, 1:], 0) and np.allclose(flat[:, 0], 1)
+
+
 # ------------------------------------------------------------------ stage 3
 def _square_scene():
     rng = np.random.default_rng(5)
@@ -312,6 +337,37 @@ def _evaluate(scenes):
 
     model = ZISVFM(PipelineConfig(backend="standin"), verbose=False)
     return {s.name: evaluate_scene(model, s)[0] for s in scenes}
+
+
+def test_entropy_weighting_raises_precision_on_the_bundled_scenes():
+    """Table IV's mechanism on the stand-in: the same proposals and patch features scored
+    with Eq. (2) weights and with all weights 1. Without weighting the diffuse layout head
+    lets a background mask (a table far from the background patch) through; with it, the
+    focused heads decide, so overlap precision and F rise and recall does not fall."""
+    from zisvfm_lite.algorithms.background import remove_background_masks
+    from zisvfm_lite.algorithms.independent_masks import make_masks_independent
+    from zisvfm_lite.algorithms.label_maps import masks_to_labels
+    from zisvfm_lite.evaluation.metrics import evaluate_dataset, evaluate_frame
+    from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
+    from zisvfm_lite.scenes import bundled_scenes
+
+    weighted = ZISVFM(PipelineConfig(backend="standin"), verbose=False)
+    unweighted = ZISVFM(PipelineConfig(backend="standin", entropy_weighting=False), verbose=False)
+    frames = {True: [], False: []}
+    for s in bundled_scenes():
+        _, _, raw = weighted.propose(s.depth)
+        c = weighted.config
+        independent = make_masks_independent(weighted.clean_proposals(raw, s.depth), c.iou_threshold,
+                                              c.max_combination)
+        features = weighted.backends.descriptor.describe(s.rgb)
+        for flag, model in ((True, weighted), (False, unweighted)):
+            *_, scores = model.background_scores(features, independent)
+            kept, _ = remove_background_masks(independent, scores, model.config.tau)
+            frames[flag].append(evaluate_frame(masks_to_labels(kept), np.asarray(s.labels)))
+    w, wo = evaluate_dataset(frames[True]), evaluate_dataset(frames[False])
+    assert w["overlap_precision"] >= wo["overlap_precision"] + 0.08     # measured +0.116
+    assert w["overlap_f"] >= wo["overlap_f"] + 0.05                     # measured +0.083
+    assert w["overlap_recall"] >= wo["overlap_recall"] - 1e-9
 
 
 def _assert_stages_earn_their_place(results):

@@ -7,8 +7,9 @@ attention is (Eq. (1)-(2)), the least-attended patch is the background patch (Eq
 and cosine similarity of the weighted keys to it scores every mask (Eq. (4)-(5)).
 
 :class:`HandcraftedPatchDescriptor` fills the same two arrays from six interpretable
-cues, one per "head", on the same 14-pixel patch grid (image padded at the bottom and
-right to a multiple of 14; 480 x 640 -> 35 x 46 patches):
+cues, one per "head" (five object-focused appearance cues and one diffuse layout cue),
+on the same 14-pixel patch grid (image padded at the bottom and right to a multiple of
+14; 480 x 640 -> 35 x 46 patches):
 
 =====================  ==========================================================
 head                   patch descriptor (its "key")
@@ -18,7 +19,9 @@ head                   patch descriptor (its "key")
 ``texture``            8-bin histogram of gradient orientations (weighted by |grad L*|)
 ``gradient energy``    mean / spread of |grad L*| and mean |grad a*| + |grad b*|
 ``local contrast``     spread of L* and its 10-90 percentile range
-``saturation``         mean / spread of HSV saturation, mean value
+``layout``             patch row, patch column, large-scale brightness (L* blurred
+                       with sigma = 1/8 of the image side): where the patch is and
+                       how the room light falls there (diffuse, see below)
 =====================  ==========================================================
 
 Keys: each feature is turned into a robust z-score against the whole image (minus the
@@ -40,6 +43,22 @@ row is softmax(distinctiveness / temperature), one distribution over the patches
 head. Cues on which the objects stand out strongly give a peaked row (low entropy,
 large Eq. (2) weight); cues on which background and objects look alike give a flat row.
 
+The ``layout`` head plays the part of the DINOv2 heads that are *not* object-centric
+(paper Sec. III-D, Fig. 3): their attention spreads over the whole frame, background
+included, and their keys encode where a patch is rather than what it shows. Its cue is
+a smooth field (position and large-scale shading change slowly and say nothing about
+objects), so its distinctiveness varies gently over the frame and, with the higher
+``layout_temperature``, its attention row is close to uniform: the highest entropy of
+the six heads, hence the smallest Eq. (2) weight. Its key is deliberately unreliable for
+the background test: two table patches at opposite ends of the frame, or one in the
+light and one in the shade, get different layout keys, so without entropy weighting a
+large background mask far from the background patch of Eq. (3) scores below tau and
+survives (lower precision, Table IV "w/o"). It gets no rarity gain (every value of a
+smooth field is shared by a band of patches, the gain would simply erase it) and its
+key is scaled by ``layout_gain`` so that its pull is comparable to the appearance
+heads'. With Eq. (2), its smaller weight shrinks that pull below the threshold and the
+focused heads decide (Table IV "w": higher precision).
+
 This is *not* DINOv2: it knows nothing about objects, only how unusual each patch looks
 compared with the rest of the image.
 """
@@ -51,7 +70,9 @@ import numpy as np
 from ..models.interfaces import PatchFeatures
 from ..validation import as_rgb_image, check_positive_int
 
-HEAD_NAMES = ("colour", "chroma", "texture", "gradient energy", "local contrast", "saturation")
+HEAD_NAMES = ("colour", "chroma", "texture", "gradient energy", "local contrast", "layout")
+#: The diffuse, not object-centric head (module docstring).
+LAYOUT_HEAD = "layout"
 N_ORIENTATION_BINS = 8
 
 
@@ -74,7 +95,6 @@ def patch_cues(rgb: np.ndarray, patch_size: int = 14) -> dict[str, np.ndarray]:
     k = patch_size
     img = pad_to_patches(rgb, k)
     lab = cv2.cvtColor(img.astype(np.float32) / 255.0, cv2.COLOR_RGB2LAB)
-    hsv = cv2.cvtColor(img, cv2.COLOR_RGB2HSV).astype(np.float32) / 255.0
     L, a, b = lab[..., 0], lab[..., 1], lab[..., 2]
     gx = cv2.Sobel(L, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(L, cv2.CV_32F, 0, 1, ksize=3)
@@ -85,7 +105,7 @@ def patch_cues(rgb: np.ndarray, patch_size: int = 14) -> dict[str, np.ndarray]:
             % N_ORIENTATION_BINS)
 
     Lb, ab, bb = _blocks(L, k), _blocks(a, k), _blocks(b, k)
-    Sb, Vb, Mb = _blocks(hsv[..., 1], k), _blocks(hsv[..., 2], k), _blocks(mag, k)
+    Mb = _blocks(mag, k)
     hist = np.stack([(Mb * (_blocks(bins, k) == i)).mean(axis=-1) for i in range(N_ORIENTATION_BINS)], axis=-1)
     p10, p90 = np.percentile(Lb, [10, 90], axis=-1)
     return {
@@ -94,8 +114,19 @@ def patch_cues(rgb: np.ndarray, patch_size: int = 14) -> dict[str, np.ndarray]:
         "texture": np.sqrt(hist),
         "gradient energy": np.stack([Mb.mean(-1), Mb.std(-1), _blocks(chroma_grad, k).mean(-1)], -1),
         "local contrast": np.stack([Lb.std(-1), p90 - p10], -1),
-        "saturation": np.stack([Sb.mean(-1), Sb.std(-1), Vb.mean(-1)], -1),
+        "layout": layout_cue(L, k),
     }
+
+
+def layout_cue(lightness: np.ndarray, patch_size: int) -> np.ndarray:
+    """The ``layout`` head's descriptor, (h, w, 3): patch row and column in [0, 1] and the
+    mean of L* low-passed with a Gaussian of sigma = 1/8 of the longer image side (the
+    large-scale illumination: a lamp's fall-off, a shadowed half of the table)."""
+    k = patch_size
+    h, w = lightness.shape[0] // k, lightness.shape[1] // k
+    shading = cv2.GaussianBlur(lightness, (0, 0), max(lightness.shape) / 8.0)
+    rows, cols = np.mgrid[0:h, 0:w].astype(np.float32)
+    return np.stack([rows / max(h - 1, 1), cols / max(w - 1, 1), _blocks(shading, k).mean(-1)], -1)
 
 
 def robust_z(features: np.ndarray, floor: float = 1e-3) -> np.ndarray:
@@ -127,9 +158,12 @@ def rarity_gain(z: np.ndarray, bandwidth: float, common_share: float) -> np.ndar
 class HandcraftedPatchDescriptor:
     """Weight-free STAND-IN for DINOv2's last-layer CLS attention and patch keys.
 
-    patch_size: 14 like DINOv2. temperature: softmax temperature of the attention rows
-    (smaller = more peaked). spread: how many robust deviations count as "one unit" in a
-    key (larger = background patches more similar to each other and to objects).
+    patch_size: 14 like DINOv2. temperature: softmax temperature of the appearance heads'
+    attention rows (smaller = more peaked). layout_temperature: the same for the diffuse
+    ``layout`` head (larger = flatter). layout_gain: scale of the layout head's key
+    (0 makes its key [1, 0] everywhere, i.e. harmless). spread: how many robust deviations
+    count as "one unit" in a key (larger = background patches more similar to each other
+    and to objects).
     common_share / bandwidth: the rarity gain (module docstring); ``common_share=None``
     turns it off.
     Output: :class:`~zisvfm_lite.models.interfaces.PatchFeatures` with 6 heads
@@ -137,14 +171,20 @@ class HandcraftedPatchDescriptor:
     which does not change any cosine), ``attention_mass`` all ones.
     """
 
-    name = "stand-in: hand-crafted patch cues (colour, chroma, texture, gradients, contrast, saturation), not DINOv2"
+    name = "stand-in: hand-crafted patch cues (colour, chroma, texture, gradients, contrast, layout), not DINOv2"
     is_standin = True
 
-    def __init__(self, patch_size: int = 14, temperature: float = 0.5, spread: float = 2.0,
-                 common_share: float | None = 0.05, bandwidth: float = 0.5):
+    def __init__(self, patch_size: int = 14, temperature: float = 0.25, spread: float = 2.0,
+                 common_share: float | None = 0.05, bandwidth: float = 0.5,
+                 layout_temperature: float = 2.0, layout_gain: float = 2.4):
         self.patch_size = check_positive_int(patch_size, "patch_size", minimum=2)
-        if not (temperature > 0 and np.isfinite(temperature)):
-            raise ValueError(f"temperature: expected a positive number, got {temperature}")
+        for value, label in ((temperature, "temperature"), (layout_temperature, "layout_temperature")):
+            if not (value > 0 and np.isfinite(value)):
+                raise ValueError(f"{label}: expected a positive number, got {value}")
+        if not (layout_gain >= 0 and np.isfinite(layout_gain)):
+            raise ValueError(f"layout_gain: expected a non-negative number, got {layout_gain}")
+        self.layout_temperature = float(layout_temperature)
+        self.layout_gain = float(layout_gain)
         if not (spread > 0 and np.isfinite(spread)):
             raise ValueError(f"spread: expected a positive number, got {spread}")
         self.temperature = float(temperature)
@@ -170,12 +210,13 @@ class HandcraftedPatchDescriptor:
             f = cues[head].reshape(n_p, -1).astype(np.float64)
             z = robust_z(f)
             dim = f.shape[1]
-            if self.common_share is not None:
+            layout = head == LAYOUT_HEAD
+            if self.common_share is not None and not layout:
                 z = z * rarity_gain(z / np.sqrt(dim), self.bandwidth, self.common_share)[:, None]
             keys[i, :, 0] = 1.0
-            keys[i, :, 1:1 + dim] = z / (self.spread * np.sqrt(dim))
+            keys[i, :, 1:1 + dim] = (self.layout_gain if layout else 1.0) * z / (self.spread * np.sqrt(dim))
             distinct = np.log1p(np.sqrt((z ** 2).mean(axis=1)))
-            logits = distinct / self.temperature
+            logits = distinct / (self.layout_temperature if layout else self.temperature)
             logits -= logits.max()
             e = np.exp(logits)
             attention[i] = e / e.sum()
