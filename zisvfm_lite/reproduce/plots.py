@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..scenes.gallery import colorize_labels
 from .records import atomic_write_bytes, read_label_png
 
 
@@ -59,17 +60,6 @@ def plot_f_histograms(records, path, title: str = "per-frame F") -> Path:
         ax.set(xlabel=name, ylabel="frames", xlim=(0, 1))
     figure.suptitle(f"{title} ({len(evaluated)} frames)", fontsize=9)
     return _save(figure, path)
-
-
-def colorize_labels(labels: np.ndarray) -> np.ndarray:
-    """Label map -> RGB (0 black, objects from the tab20 colours, repeating)."""
-    from matplotlib import colormaps
-
-    palette = (np.asarray(colormaps["tab20"].colors) * 255).astype(np.uint8)
-    labels = np.asarray(labels)
-    out = palette[(labels - 1) % len(palette)]
-    out[labels == 0] = 0
-    return out
 
 
 def plot_worst_frames(records, reader, run_dirs, path, k: int = 6, key: str = "overlap_f",
