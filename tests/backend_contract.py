@@ -5,6 +5,8 @@ pipeline tests: each ``check_*`` function runs the role on the given input, asse
 interface of ``zisvfm_lite.models.interfaces`` (types, shapes, dtypes, value ranges, SAM's
 record keys) and returns the output for further, implementation-specific assertions.
 """
+import inspect
+
 import numpy as np
 
 from zisvfm_lite.models.interfaces import PatchDescriptor, PatchFeatures, PromptedSegmenter, ProposalGenerator
@@ -23,6 +25,9 @@ def _check_identity(model, protocol):
 def check_proposal_generator(gen, colorized_depth: np.ndarray, depth_mm: np.ndarray | None = None) -> list[dict]:
     """Stage 1: SAM ``SamAutomaticMaskGenerator.generate`` records."""
     _check_identity(gen, ProposalGenerator)
+    if getattr(gen, "accepts_intrinsics", False):
+        # The pipeline passes the camera only to generators that say they use it.
+        assert "intrinsics" in inspect.signature(gen.generate).parameters
     h, w = colorized_depth.shape[:2]
     records = gen.generate(colorized_depth, depth_mm=depth_mm)
     assert isinstance(records, list)

@@ -51,3 +51,18 @@ def test_prompted_segmenter_contract(backends, frame, prompt):
         masks = check_prompted_segmenter(backends.segmenter, rgb, proposals=proposals,
                                          boxes=np.stack([box_prompt(m) for m in proposals]))
     assert masks.shape == proposals.shape
+
+
+def test_intrinsics_do_not_reach_sam(backends, frame):
+    """SAM sees only the colorized depth: the pipeline passes the camera to generators that
+    declare ``accepts_intrinsics`` (the stand-in), and SAM's wrapper gets the same call as
+    without them."""
+    from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
+
+    assert not getattr(backends.proposals, "accepts_intrinsics", False)
+    model = ZISVFM(PipelineConfig(backend="foundation"), backends=backends, verbose=False)
+    depth = frame[1]
+    _, with_camera, _ = model.propose(depth, intrinsics=(100.0, 100.0, 64.0, 48.0))
+    _, without, _ = model.propose(depth)
+    assert len(with_camera) == len(without)
+    assert all(np.array_equal(a["segmentation"], b["segmentation"]) for a, b in zip(with_camera, without))

@@ -138,12 +138,13 @@ def test_sam_wrong_type_and_damaged_files(tmp_path):
 
     data = path.read_bytes()
     truncated = tmp_path / "sam_vit_h_4b8939.pth"
-    truncated.write_bytes(data[: len(data) // 2])
-    with pytest.raises(ValueError) as info:
-        load_sam("vit_h", checkpoint=truncated)
-    message = str(info.value)
-    assert "sam_vit_h_4b8939.pth" in message and "SAM vit_h" in message and "truncated" in message
-    assert "fetch-models --sam vit_h" in message
+    for size in (len(data) // 2, 5000):  # cut in half, and cut very short (torch raises OSError then)
+        truncated.write_bytes(data[:size])
+        with pytest.raises(ValueError) as info:
+            load_sam("vit_h", checkpoint=truncated)
+        message = str(info.value)
+        assert "sam_vit_h_4b8939.pth" in message and "SAM vit_h" in message and "truncated" in message
+        assert "fetch-models --sam vit_h" in message
     (tmp_path / "junk.pth").write_bytes(b"not a checkpoint at all")
     with pytest.raises(ValueError, match="junk.pth"):
         load_state_dict_file(tmp_path / "junk.pth", "SAM vit_b")
@@ -320,3 +321,43 @@ def test_foundation_backends_from_given_models_and_missing_weights(tmp_path):
         build_foundation_backends(sam=sam, device="cpu")
     with pytest.raises(ValueError, match="sam"):
         build_foundation_backends(sam="vit_h", dinov2=dino, device="cpu")
+
+
+def test_present_but_damaged_files_are_fetched_again(tmp_path, payload, capsys):
+    """A zero-byte, truncated or (with --verify) corrupted file already in the cache is not
+    "already present": it is named, downloaded again, and the good file replaces it."""
+    digest = hashlib.sha256(payload).hexdigest()
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    target = cache / "sam_vit_b_01ec64.pth"
+    with _Server({"/sam.pth": (payload, len(payload))}) as server:
+        spec = CheckpointSpec("sam", "vit_b", "sam_vit_b_01ec64.pth", server.url + "/sam.pth", sha256=digest,
+                              size=len(payload))
+        ck.SAM_CHECKPOINTS["vit_b"], original = spec, ck.SAM_CHECKPOINTS["vit_b"]
+        try:
+            for damaged in (b"", payload[: len(payload) // 2]):
+                target.write_bytes(damaged)
+                assert fetch_main(["--sam", "vit_b", "--cache-dir", str(cache), "--no-progress"]) == 0
+                out = capsys.readouterr().out
+                assert f"the file at {target} is" in out and "downloading it again" in out
+                assert target.read_bytes() == payload
+            flipped = bytearray(payload)
+            flipped[100] ^= 0xFF
+            target.write_bytes(bytes(flipped))  # same size: only the full hash finds it
+            assert fetch_main(["--sam", "vit_b", "--cache-dir", str(cache), "--no-progress"]) == 0
+            assert "already present" in capsys.readouterr().out and target.read_bytes() != payload
+            assert fetch_main(["--list", "--verify", "--cache-dir", str(cache)]) == 1
+            assert "DAMAGED" in capsys.readouterr().out
+            assert fetch_main(["--sam", "vit_b", "--cache-dir", str(cache), "--no-progress", "--verify"]) == 0
+            assert "has SHA-256" in capsys.readouterr().out and target.read_bytes() == payload
+            assert fetch_main(["--sam", "vit_b", "--cache-dir", str(cache), "--no-progress", "--verify"]) == 0
+            out = capsys.readouterr().out
+            assert "already present" in out and "(verified)" in out
+        finally:
+            ck.SAM_CHECKPOINTS["vit_b"] = original
+    assert server.hits == ["/sam.pth"] * 3
+
+
+def test_registry_sizes_are_the_official_files():
+    assert {k: v.size for k, v in ck.SAM_CHECKPOINTS.items()} == {
+        "vit_h": 2564550879, "vit_l": 1249524607, "vit_b": 375042383}

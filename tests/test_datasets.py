@@ -11,9 +11,9 @@ from PIL import Image
 
 from zisvfm_lite.scenes import (BUNDLED, FolderDataset, HIODDataset, OCIDDataset, OSDDataset, ocid_instance_labels,
                                 open_dataset, shared_sample_scenes)
-from zisvfm_lite.scenes.datasets import ocid_support
+from zisvfm_lite.scenes.datasets import SHARED_SAMPLES_DIR, ocid_support
 
-SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
+SAMPLES = SHARED_SAMPLES_DIR
 H, W = 6, 8
 
 
@@ -257,3 +257,29 @@ def test_shared_samples_load_when_present():
 
 def test_shared_samples_absent_gives_empty_list(tmp_path):
     assert shared_sample_scenes(tmp_path / "nowhere") == []
+
+
+def test_data_and_samples_folders_come_from_one_setting(tmp_path, monkeypatch):
+    from zisvfm_lite import paths
+
+    monkeypatch.delenv(paths.DATA_DIR_ENV, raising=False)
+    monkeypatch.delenv(paths.SHARED_SAMPLES_ENV, raising=False)
+    assert paths.data_dir() == paths.CHECKOUT_DIR / "data" and (paths.data_dir() / "scenes.json").is_file()
+    assert paths.shared_samples_dir() == paths.CHECKOUT_DIR.parent / "shared" / "samples"
+    monkeypatch.setenv(paths.DATA_DIR_ENV, str(tmp_path / "elsewhere"))
+    monkeypatch.setenv(paths.SHARED_SAMPLES_ENV, str(tmp_path / "samples"))
+    assert paths.data_dir() == tmp_path / "elsewhere" and paths.shared_samples_dir() == tmp_path / "samples"
+    monkeypatch.setenv(paths.DATA_DIR_ENV, "")      # empty: the default
+    assert paths.data_dir() == paths.CHECKOUT_DIR / "data"
+
+
+def test_bundled_dir_follows_the_environment_variable(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    code = ("from zisvfm_lite.scenes import BUNDLED_DIR, SHARED_SAMPLES_DIR; "
+            "print(BUNDLED_DIR); print(SHARED_SAMPLES_DIR)")
+    env = dict(os.environ, ZISVFM_DATA_DIR=str(tmp_path / "d"), ZISVFM_SHARED_SAMPLES=str(tmp_path / "s"))
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+    assert out.split() == [str(tmp_path / "d"), str(tmp_path / "s")]

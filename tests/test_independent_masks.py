@@ -2,23 +2,18 @@
 hand-computed cases, properties and input checks."""
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from algorithm1_oracle import iou_literal, make_masks_independent_oracle  # noqa: E402
-
-from zisvfm_lite.algorithms.independent_masks import (  # noqa: E402
+from zisvfm_lite.algorithms.independent_masks import (
     UnionMaskReport,
     find_union_masks,
     make_masks_independent,
     mask_atoms,
     subtract_overlaps,
 )
-from zisvfm_lite.benchmarks.algorithm1 import sam_like_proposals  # noqa: E402
+from zisvfm_lite.benchmarks.algorithm1 import sam_like_proposals
+from zisvfm_lite.reference.algorithm1_oracle import iou_literal, make_masks_independent_oracle
 
 H, W = 40, 50
 

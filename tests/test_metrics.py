@@ -2,17 +2,14 @@
 
 Checks: hand-computed frames, the standard code's edge cases, invariances (label ids,
 swapped roles), input validation, and agreement with the pair-by-pair reference transcription
-(tests/uois_reference.py) on random, touching, many-object and real frames.
+(zisvfm_lite/reference/uois_reference.py) on random, touching, many-object and real frames.
 """
 from __future__ import annotations
-
-from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
-from uois_reference import reference_metrics
 from zisvfm_lite.evaluation import (
     METRIC_KEYS,
     RESULT_KEYS,
@@ -23,8 +20,10 @@ from zisvfm_lite.evaluation import (
     outer_contour_map,
     summarize,
 )
+from zisvfm_lite.paths import shared_samples_dir
+from zisvfm_lite.reference.uois_reference import reference_metrics
 
-SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
+SAMPLES = shared_samples_dir()
 
 
 # ----------------------------------------------------------------------------------------

@@ -1,4 +1,7 @@
-"""The kit's set-up contract: lock file, README commands, CI entry point, CLI."""
+"""The kit's set-up contract: lock file, README commands, CI entry point, CLI, the ``kit`` script.
+
+The notebook sequence itself is tested in ``tests/test_notebooks.py``.
+"""
 import re
 import subprocess
 import sys
@@ -67,8 +70,114 @@ def test_main_job_never_writes_over_an_earlier_run(tmp_path):
     assert (earlier / "mine.txt").read_text() == "results a user keeps"
 
 
-def test_notebook_sequence_is_numbered_and_complete():
-    from zisvfm_lite.notebook_runner import notebook_sequence
+def test_kit_lists_its_commands():
+    out = subprocess.run(["bash", str(ROOT / "kit")], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 2
+    for command in ("./kit run", "./kit test [PATHS]", "./kit lab", "./kit site", "./kit lock", "./kit shell"):
+        assert command in out.stdout, command
 
-    names = [p.name for p in notebook_sequence()]
-    assert [n[:2] for n in names] == [f"{i:02d}" for i in range(len(names))] and len(names) == 7
+
+def test_kit_test_runs_only_the_paths_it_is_given():
+    """``./kit test PATH [pytest options]`` collects PATH only (here one test, collected not run)."""
+    target = "tests/test_project.py::test_cli_lists_commands_and_rejects_unknown"
+    out = subprocess.run(["bash", str(ROOT / "kit"), "test", target, "--collect-only", "-p", "no:cacheprovider"],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stdout + out.stderr
+    collected = [line for line in out.stdout.splitlines() if "::" in line]
+    assert collected == [target], out.stdout
+
+
+# ----------------------------------------------------------------------------------------------
+# One home per concept, no import cycles, one lazy-import mechanism, the linter
+# ----------------------------------------------------------------------------------------------
+
+def _run_python(code: str, *options: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, *options, "-c", code], capture_output=True, text=True, cwd=ROOT)
+
+
+def test_pipeline_defaults_are_the_constants_module():
+    from zisvfm_lite import constants
+    from zisvfm_lite.pipeline import PipelineConfig
+    from zisvfm_lite.scenes import Intrinsics
+
+    c = PipelineConfig()
+    assert (c.tau, c.iou_threshold, c.max_combination, c.n_points, c.patch_size, c.coverage_threshold) == \
+        (constants.PAPER_TAU, constants.ALGORITHM1_THETA, constants.ALGORITHM1_K_MAX, constants.N_POINTS,
+         constants.PATCH_SIZE, constants.COVERAGE_THRESHOLD)
+    assert (constants.PAPER_TAU, constants.ALGORITHM1_THETA, constants.ALGORITHM1_K_MAX) == (0.47, 0.8, 3)
+    assert PipelineConfig.released().noise_filter_mm == constants.RELEASED_NOISE_FILTER_MM == 200.0
+    i = Intrinsics()
+    assert (i.fx, i.fy, i.cx, i.cy) == (570.0, 570.0, 319.5, 239.5)
+
+
+def test_the_papers_numbers_are_written_once_in_the_package():
+    """No numeric literal tau / default intrinsics outside constants.py (docstrings may quote them)."""
+    import ast
+
+    found = []
+    for path in sorted((ROOT / "zisvfm_lite").rglob("*.py")):
+        if path.name == "constants.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Constant) and type(node.value) in (int, float) \
+                    and node.value in (0.47, 570, 319.5, 239.5) and not path.match("scenes/synthetic/recipes.py"):
+                found.append(f"{path.relative_to(ROOT)}:{node.lineno}: {node.value}")
+    assert not found, found
+
+
+def _imported_siblings(path: Path) -> set[str]:
+    """The modules of the same package that ``path`` imports anywhere (top level or inside functions)."""
+    import ast
+
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.level == 1:
+            names.update([node.module.split(".")[0]] if node.module else [a.name for a in node.names])
+    return names
+
+
+def test_the_reproduce_modules_import_each_other_without_a_cycle():
+    folder = ROOT / "zisvfm_lite" / "reproduce"
+    graph = {p.stem: _imported_siblings(p) & {q.stem for q in folder.glob("*.py")} for p in folder.glob("*.py")
+             if p.stem != "__init__"}
+    assert "runner" not in graph["sweep"] and "sweep" in graph["runner"]   # the cycle of issue 18 is gone
+    done, active = set(), []
+
+    def visit(module):
+        assert module not in active, f"import cycle: {' -> '.join(active + [module])}"
+        if module in done:
+            return
+        active.append(module)
+        for other in sorted(graph.get(module, ())):
+            visit(other)
+        active.pop()
+        done.add(module)
+
+    for module in sorted(graph):
+        visit(module)
+
+
+def test_lazy_names_resolve_on_first_use_only():
+    code = ("import sys, zisvfm_lite; assert 'zisvfm_lite.models.checkpoints' not in sys.modules; "
+            "f = zisvfm_lite.checkpoints_available; from zisvfm_lite.models import checkpoints; "
+            "assert f is checkpoints.checkpoints_available and 'torch' not in sys.modules; "
+            "from zisvfm_lite import scenes; assert scenes.generate_scene is scenes.synthetic."
+            "generate_scene\n"
+            "try:\n    zisvfm_lite.no_such_name\nexcept AttributeError as e:\n    print(e)")
+    out = _run_python(code)
+    assert out.returncode == 0, out.stderr
+    assert "module 'zisvfm_lite' has no attribute 'no_such_name'" in out.stdout
+
+
+def test_synthetic_runs_as_a_module_without_runpys_warning():
+    command = [sys.executable, "-W", "error::RuntimeWarning", "-m", "zisvfm_lite.scenes.synthetic", "--help"]
+    out = subprocess.run(command, capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0 and "RuntimeWarning" not in out.stderr and "--regenerate" in out.stdout
+
+
+def test_ruff_is_configured_and_run_first_by_the_whole_suite():
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["ruff"]
+    assert config["line-length"] == 120 and {"E", "F", "W"} <= set(config["lint"]["select"])
+    kit = (ROOT / "kit").read_text()
+    test_block = kit[kit.index("    test)"):kit.index(";;", kit.index("    test)"))]
+    assert test_block.index("ruff check zisvfm_lite tests") < test_block.index("-m pytest")

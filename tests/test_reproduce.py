@@ -393,7 +393,7 @@ def test_tau_sweep_equals_full_reruns_at_each_tau(scenes_root, tmp_path):
 
 def test_tau_sweep_written_and_refused_for_prompted_runs(scenes_root, tmp_path):
     out = tmp_path / "sweep"
-    run(scenes_root, out, limit=2, tau_sweep="0:1:0.25")
+    run(scenes_root, out, limit=2, taus="0:1:0.25")
     rows = lines(out / "tau_sweep.csv")
     assert rows[0].startswith("tau,Overlap P") and [r.split(",")[0] for r in rows[1:]] == \
         ["0", "0.25", "0.5", "0.75", "1"]
@@ -409,10 +409,6 @@ def test_tau_sweep_written_and_refused_for_prompted_runs(scenes_root, tmp_path):
 # ------------------------------------------------------------------------------------------------
 
 def test_bundled_scenes_with_the_standin_backend(tmp_path, capsys):
-    from zisvfm_lite import standins
-
-    if not hasattr(standins, "build_standin_backends"):
-        pytest.skip("stand-in backends not available yet")
     out = tmp_path / "bundled"
     # Shard 1/5 of the five bundled scenes is one frame (flat_and_thin): quick, and through the CLI.
     code = reproduce_main(["--dataset", "bundled", "--method", "zisvfm-", "--backend", "standin", "--out", str(out),

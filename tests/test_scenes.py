@@ -345,6 +345,35 @@ def test_synthetic_cli_renders_a_recipe(tmp_path):
 # Gallery and report
 # ------------------------------------------------------------------------------------------
 
+def test_stress_recipe_is_seeded_and_has_the_cases_real_frames_show():
+    """The stand-ins' tuning set: the same seed renders the same arrays, another seed other
+    arrays; the cases of real frames are there (far wall at ~9 m with depth, touching
+    balls, a ball on a box, thin / dark / reflective objects, missing depth)."""
+    from zisvfm_lite.scenes.synthetic import STRESS
+
+    assert set(recipe for recipe, _ in STRESS.values()) == {"household_clutter"} and len(STRESS) >= 3
+    spec = make_spec("household_clutter", 1, (160, 120))
+    a, b = render(spec), render(make_spec("household_clutter", 1, (160, 120)))
+    assert all(np.array_equal(a[k], b[k]) for k in ("rgb", "depth", "labels"))
+    assert not np.array_equal(a["depth"], render(make_spec("household_clutter", 2, (160, 120)))["depth"])
+    kinds = " | ".join(o.kind for o in spec.objects)
+    for case in ("wall at ~9 m", "touching", "ball on the box", "pen", "card", "dark box", "shiny bag"):
+        assert case in kinds, case
+    assert a["depth"].max() > 8000 and spec.max_range_mm == 10000.0     # far depth is measured
+    assert 0.01 < np.mean(a["depth"] == 0) < 0.2                        # holes, not an empty frame
+    assert int(a["labels"].max()) == spec.designed_objects
+
+
+def test_synthetic_package_runs_as_a_module_without_warnings():
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-W", "error", "-m", "zisvfm_lite.scenes.synthetic", "--help"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "RuntimeWarning" not in out.stderr and "--regenerate" in out.stdout
+
+
 def test_gallery_uses_colorize_and_draws_background_black():
     calls = []
 

@@ -138,3 +138,26 @@ def test_row_from_summary_and_labels():
     assert row.label == "ZISVFM- (w/o weighting)" and row.reference == "Table IV, w/o"
     assert row.published["overlap_f"] == 71.9
     assert method_label("zisvfm", {"prompt_type": "box", "tau": 0.5}) == "ZISVFM (box prompts, tau=0.5)"
+
+
+def test_rows_name_their_model_pair_and_only_the_papers_pair_meets_published_numbers():
+    from zisvfm_lite.reproduce.published import published_match
+    from zisvfm_lite.reproduce.tables import row_from_summary
+
+    metrics = {k: 0.5 for k in ("overlap_precision", "overlap_recall", "overlap_f", "boundary_precision",
+                                "boundary_recall", "boundary_f", "f_at_075")}
+    paper = {"tau": 0.47, "sam_model_type": "vit_h", "dinov2_variant": "vitb14_reg"}
+    newer = dict(paper, sam_model_type="sam2.1_hiera_large", dinov2_variant="dinov3_vitb16")
+    assert published_match("zisvfm", "ocid", paper).values is not None
+    for method, config in (("zisvfm", newer), ("zisvfm", dict(paper, dinov2_variant="dinov3_vitb16")),
+                           ("sam-rgb", dict(paper, sam_model_type="sam2.1_hiera_tiny"))):
+        match = published_match(method, "ocid", config)
+        assert match.values is None and "nothing published" in match.reason, (method, config)
+    # The SAM baselines use no descriptor: another DINO does not matter for them.
+    assert published_match("sam-rgb", "ocid", dict(paper, dinov2_variant="dinov3_vitb16")).values is not None
+
+    summary = {"method": "zisvfm", "dataset": "ocid", "config": newer, "n_evaluated": 3, "is_standin": False,
+               "metrics": metrics}
+    assert row_from_summary(summary).models == "SAM 2.1 hiera_large + DINOv3 vitb16"
+    assert row_from_summary(dict(summary, method="sam-rgb")).models == "SAM 2.1 hiera_large"
+    assert row_from_summary(dict(summary, is_standin=True)).models == "stand-in"

@@ -1,4 +1,6 @@
 """Tests of the notebooks' figure and table functions (zisvfm_lite.viz)."""
+from types import SimpleNamespace
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -7,8 +9,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from zisvfm_lite import evaluate_frame  # noqa: E402
+from zisvfm_lite import METRIC_KEYS, evaluate_frame  # noqa: E402
 from zisvfm_lite.models.interfaces import PatchFeatures  # noqa: E402
+from zisvfm_lite.reproduce import experiments  # noqa: E402
 from zisvfm_lite.viz import common, evaluation, stage1, stage2, stage3  # noqa: E402
 
 
@@ -118,6 +121,9 @@ def test_show_matching_outlines_one_cell_per_matched_pair():
     fig = evaluation.show_matching(gt, pred)
     rects = [p for p in fig.axes[2].patches]
     assert len(rects) == 3                                   # min(n_gt, n_pred) pairs
+    # gt 3 is only assigned to pred 3 (F = 0): drawn grey and dashed, not as a red match
+    assert [r.get_linestyle() for r in rects] == ["-", "-", "--"]
+    assert "as good as unmatched" in evaluation.toy_hand_computation(gt, pred)
 
 
 # ----------------------------------------------------------------------------- stage 1
@@ -173,7 +179,7 @@ def test_stage2_figures_mark_the_background_patch_and_count_kept_masks():
     fig = stage2.show_scores_vs_tau(scores, 0.47)
     assert "kept (green) 1 / removed (grey) 2" in fig.axes[0].get_title()
     text = stage2.weights_table([1.0, 2.0], [0.5, 0.25])
-    assert text.splitlines()[2].split() == ["head", "0", "1.000", "0.500"]
+    assert text.splitlines()[2].split() == ["head", "0", "1.00", "0.50"]        # two decimals: float32 values
 
 
 # ----------------------------------------------------------------------------- stage 3
@@ -200,9 +206,10 @@ def small_runs():
     from zisvfm_lite.scenes import generate_scene
 
     cv2.setNumThreads(1)
-    scenes = [generate_scene("tabletop_stacked", 1, size=(160, 120)), generate_scene("floor_clutter", 5, size=(160, 120))]
+    scenes = [generate_scene("tabletop_stacked", 1, size=(160, 120)),
+              generate_scene("floor_clutter", 5, size=(160, 120))]
     model = ZISVFM(PipelineConfig(backend="standin"), verbose=False)
-    return model, scenes, evaluation.evaluate_scenes(model, scenes)
+    return model, scenes, experiments.evaluate_scenes(model, scenes)
 
 
 def _summary_of(model_config_changes, small_runs):
@@ -218,10 +225,12 @@ def test_tau_sweep_and_weighting_rows_equal_full_pipeline_runs(small_runs):
     from zisvfm_lite.viz import ablations
 
     model, _, evaluations = small_runs
-    sweep = ablations.tau_sweep(model, evaluations, taus=(0.2, 0.47))
+    sweep = experiments.scene_tau_sweep(model, evaluations, taus=(0.2, 0.47))
+    assert isinstance(sweep, experiments.TauSweepResult) and list(sweep) == [0.2, 0.47]
     assert sweep[0.47] == pytest.approx(_summary_of({"point_prompts": False}, small_runs))
     assert sweep[0.2] == pytest.approx(_summary_of({"point_prompts": False, "tau": 0.2}, small_runs))
-    weighting = ablations.entropy_weighting_ablation(model, evaluations)
+    weighting = experiments.entropy_weighting_ablation(model, evaluations)
+    assert list(weighting) == ["w/o", "w"] and weighting["w"] is weighting.weighted
     assert weighting["w"] == pytest.approx(sweep[0.47])
     assert weighting["w/o"] == pytest.approx(_summary_of({"point_prompts": False, "entropy_weighting": False},
                                                          small_runs))
@@ -230,15 +239,29 @@ def test_tau_sweep_and_weighting_rows_equal_full_pipeline_runs(small_runs):
 
 def test_prompt_variants_reproduce_the_pipelines_prompts(small_runs):
     from zisvfm_lite.evaluation.metrics import summarize
-    from zisvfm_lite.viz import ablations
 
     model, _, evaluations = small_runs
     e = evaluations[0]
-    variants = stage3.prompt_variants(model, e["scene"].rgb, e["result"].kept_proposals, ("kmedoids", "box"))
+    variants = experiments.prompt_variants(model, e["scene"].rgb, e["result"].kept_proposals, ("kmedoids", "box"))
     np.testing.assert_array_equal(variants["kmedoids"].masks, e["result"].final_masks)
     assert variants["box"].points == [] and variants["box"].boxes.shape == (len(e["result"].kept_proposals), 4)
-    table = ablations.prompt_ablation(model, evaluations, ("kmedoids",))
+    table = experiments.prompt_ablation(model, evaluations, ("kmedoids",))
     assert table["kmedoids"] == pytest.approx(summarize([x["metrics"] for x in evaluations]))
+
+
+def test_tau_sweep_results_in_memory_and_stored_have_one_form():
+    from zisvfm_lite import viz
+
+    stored = {"taus": [0.2, 0.5], "metrics": {k: [0.25, 0.75] for k in METRIC_KEYS}, "n_frames": 3}
+    sweep = experiments.TauSweepResult.from_stored(stored)
+    assert list(sweep) == [0.2, 0.5] and sweep[0.5] == {k: 0.75 for k in METRIC_KEYS}
+    assert sweep == {0.2: {k: 0.25 for k in METRIC_KEYS}, 0.5: {k: 0.75 for k in METRIC_KEYS}}
+    assert viz.best_tau(sweep) == 0.5 and "25.0" in viz.tau_table(sweep, every=1)   # in percent
+    assert "75.0" in viz.tau_table(sweep, every=1)
+    with pytest.raises(ValueError, match="summaries"):
+        experiments.TauSweepResult((0.1, 0.2), ({},))
+    # One tau_sweep in the package: the stored one; viz draws, it runs no sweep of its own.
+    assert not hasattr(viz, "tau_sweep") and not hasattr(viz.ablations, "tau_sweep")
 
 
 def test_comparison_table_marks_sources_and_missing_values():
@@ -256,7 +279,7 @@ def test_comparison_table_marks_sources_and_missing_values():
 
 def test_run_methods_writes_resumable_runs_and_their_tau_sweep(small_runs, tmp_path):
     from zisvfm_lite.scenes import save_scene
-    from zisvfm_lite.viz import ablations, reproduce
+    from zisvfm_lite.viz import reproduce
 
     model, scenes, evaluations = small_runs
     for s in scenes:
@@ -268,13 +291,227 @@ def test_run_methods_writes_resumable_runs_and_their_tau_sweep(small_runs, tmp_p
     # The runner re-read the scenes from PNG (depth rounded to whole mm), so compare with the same files.
     from zisvfm_lite.scenes import open_dataset
 
-    reread = evaluation.evaluate_scenes(model, list(open_dataset("folder", tmp_path / "data")))
-    assert sweep[0.47] == pytest.approx({k: v for k, v in ablations.tau_sweep(model, reread, (0.47,))[0.47].items()
+    reread = experiments.evaluate_scenes(model, list(open_dataset("folder", tmp_path / "data")))
+    in_memory = experiments.scene_tau_sweep(model, reread, (0.47,))[0.47]
+    assert sweep[0.47] == pytest.approx({k: v for k, v in in_memory.items()
                                          if k in sweep[0.47]})
-    text = reproduce.results_table(runs)
-    assert "| ZISVFM- | folder | 2 | stand-in |" in text and "stand-in models" in text
-    assert "reports no numbers for 'folder'" in reproduce.published_reference("folder")
-    assert reproduce.published_reference("ocid").startswith("published, Table I (OCID")
+    table = reproduce.results_table(runs)
+    markdown, text = table._repr_markdown_(), repr(table)
+    assert "| ZISVFM- | folder | 2 | stand-in |" in markdown and "|---|" in markdown
+    assert "ZISVFM-" in text and "|" not in text and text.count("stand-in models, not the paper's") == 1
+    assert text.count("reports no numbers") == 1 and "(all rows)" in text
+    assert "reports no numbers for 'folder'" in repr(reproduce.published_reference("folder"))
+    assert "published, Table I (OCID" in repr(reproduce.published_reference("ocid"))
     assert "overlap F peaks at tau = " in reproduce.sweep_summary(runs)
     with pytest.raises(ValueError, match="methods"):
         reproduce.run_methods("folder", tmp_path / "data", ["zisvfm+"], tmp_path / "runs", model.config)
+
+
+# ----------------------------------------------------------------------------- style: readable figures
+
+def _scene(name="tabletop_stacked", seed=1):
+    from zisvfm_lite.scenes import generate_scene
+
+    return generate_scene(name, seed, size=(160, 120))
+
+
+def _figures():
+    """One figure of each kind the lessons draw (those that need no model run)."""
+    from zisvfm_lite.scenes import scene_gallery
+    from zisvfm_lite.viz import ablations, data
+
+    common.setup_notebook(0)
+    gt, pred = evaluation.toy_example()
+    masks = np.zeros((3, 10, 10), bool)
+    masks[0, :, :5] = True
+    masks[1, :, 5:] = True
+    masks[2] = masks[0] | masks[1]
+    image = np.zeros((10, 10, 3), np.uint8)
+    sweep = {t: {k: 0.5 for k in ablations.OVERLAP_KEYS + ablations.BOUNDARY_KEYS} for t in (0.1, 0.47, 0.9)}
+    scene = _scene()
+    return {
+        "matching": evaluation.show_matching(gt, pred),
+        "boundaries": evaluation.show_boundaries(gt, pred),
+        "union_masks": stage1.show_union_masks(image, masks, stage1.union_report(masks), source=True),
+        "proposal_gallery": stage1.show_proposal_gallery(image, masks, source=True),
+        "overlap_removal": stage1.show_overlap_removal(image, masks[:2], masks[:2], source=True),
+        "attention_heads": stage2.show_attention_heads(np.zeros((8, 12, 3), np.uint8), _features(), [1.0, 2.0],
+                                                       [0.5, 0.25], source=True),
+        "entropy_weights": stage2.show_entropy_weights([1.0, 2.0], [0.5, 0.25], _features(), source=True),
+        "scores_vs_tau": stage2.show_scores_vs_tau(np.array([0.2, 0.6, 0.3]), 0.47, source=True),
+        "tau_sweep": ablations.show_tau_sweep(sweep, note="a footnote that is long enough to wrap " * 4, source=True),
+        "comparison": ablations.show_comparison({"w": sweep[0.47]}, {}, ablations.OVERLAP_KEYS, "Table IV",
+                                                "this run", "paper", source=True),
+        "scene": data.show_scene(scene),
+        "label_convention": data.show_label_convention(scene),
+        "gallery": scene_gallery([scene], colorbars=True),
+        "failure_cases": evaluation.show_failure_cases(
+            {"scene": scene, "result": SimpleNamespace(labels=np.where(scene.labels == 1, 0, scene.labels),
+                                                       is_standin=True)}),
+    }
+
+
+@pytest.fixture(scope="module")
+def lesson_figures():
+    figures = _figures()
+    yield figures
+    plt.close("all")
+
+
+def test_the_style_sets_a_resolution_and_fonts_readable_at_100_percent():
+    from zisvfm_lite.viz import style
+
+    rc = style.figure_style()
+    sizes = [v for k, v in rc.items() if k.endswith("size") and not k.startswith("figure.figsize")]
+    assert min(sizes) * rc["figure.dpi"] / 72 >= style.MIN_TEXT_PX + 3        # 10 pt at 100 dpi = 13.9 px
+    with pytest.raises(ValueError, match="dpi"):
+        style.figure_style(30)
+
+
+@pytest.mark.parametrize("name", ["matching", "boundaries", "union_masks", "proposal_gallery", "overlap_removal",
+                                  "attention_heads", "entropy_weights", "scores_vs_tau", "tau_sweep", "comparison",
+                                  "scene", "label_convention", "gallery", "failure_cases"])
+def test_every_text_of_a_lesson_figure_is_at_least_10_px_and_fits_the_output_area(lesson_figures, name):
+    from zisvfm_lite.viz import style
+
+    fig = lesson_figures[name]
+    small = [(t, round(px, 1)) for t, px in style.text_sizes_px(fig) if px < style.MIN_TEXT_PX * 1.35]
+    assert not small, f"{name}: texts under 13.5 px (10 pt at 100 dpi): {small}"
+    assert fig.get_figwidth() <= style.MAX_FIGURE_WIDTH_IN + 1e-9, f"{name}: {fig.get_figwidth()} in wide"
+
+
+@pytest.mark.parametrize("name", ["attention_heads", "proposal_gallery", "union_masks", "gallery", "matching",
+                                  "failure_cases"])
+def test_titles_do_not_overlap_other_axes_or_titles(lesson_figures, name):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = lesson_figures[name]
+    canvas = FigureCanvasAgg(fig)          # the figure may have been closed by pyplot already
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    boxes = []
+    for ax in fig.axes:
+        if ax.get_title():
+            boxes.append((ax, ax.title.get_window_extent(renderer)))
+    images = [ax for ax in fig.axes if ax.images]
+    for ax, box in boxes:
+        for other in images:
+            if other is not ax:
+                assert not box.overlaps(other.get_window_extent(renderer)), \
+                    f"{name}: the title {ax.get_title()!r} runs into another panel"
+        for other, other_box in boxes:
+            if other is not ax:
+                assert not box.overlaps(other_box), f"{name}: titles {ax.get_title()!r} / {other.get_title()!r} overlap"
+
+
+def test_scene_gallery_has_colour_bars_with_units():
+    from zisvfm_lite.scenes import scene_gallery
+
+    fig = scene_gallery([_scene()], colorbars=True)
+    labels = [ax.get_ylabel() for ax in fig.axes]
+    assert "depth (mm)" in labels and "object id" in labels
+
+
+def test_depth_panel_uses_viridis_with_holes_outside_the_colormap_and_a_mm_colour_bar():
+    from zisvfm_lite.viz import data
+
+    depth = np.full((10, 10), 1000.0)
+    depth[:, 5:] = 2000.0
+    depth[0, 0] = 0.0
+    fig, ax = plt.subplots()
+    image = data.show_depth(ax, depth)
+    assert image.get_cmap().name.startswith("viridis") and "holes (black)" in ax.get_title()
+    assert fig.axes[1].get_ylabel() == "depth (mm)"
+
+
+# ----------------------------------------------------------------------------- one palette, matched colours
+
+def test_viz_and_scenes_draw_labels_with_the_same_palette():
+    from zisvfm_lite.scenes import colorize_labels
+
+    labels = np.arange(25).reshape(5, 5)
+    np.testing.assert_array_equal(common.label_image(labels), colorize_labels(labels))
+    assert len({tuple(c) for c in np.round(common.instance_colors(20), 6)}) == 20
+
+
+def test_predictions_take_the_colour_of_the_object_they_are_matched_to():
+    gt, pred = evaluation.toy_example()
+    colors = evaluation.matched_colors(pred, gt)
+    gt_colors = common.label_colors(gt)
+    np.testing.assert_array_equal(colors[1], gt_colors[1])
+    np.testing.assert_array_equal(colors[2], gt_colors[2])
+    # pred 3 is only assigned to gt 3 with F = 0, pred 4 is unmatched: neither looks like a ground-truth object
+    for label in (3, 4):
+        assert not any(np.allclose(colors[label], c) for c in gt_colors.values())
+    assert not np.allclose(colors[3], colors[4])
+    picture = common.label_image(pred, colors)
+    np.testing.assert_array_equal(picture[0, 0], common.label_image(gt)[0, 0])   # both objects 1 drawn alike
+
+
+# ----------------------------------------------------------------------------- printed numbers (issue 10)
+
+def test_stable_format_rounds_and_reports_its_margin():
+    from zisvfm_lite.viz import style
+
+    assert style.stable_format(0.1234, 1, 100) == "12.3"
+    assert style.stable_format(-0.0004, 2) == "0.00"
+    assert style.stable_format(float("nan")) == "nan" and style.stable_format(7, 0) == "7"
+    assert style.rounding_margin(0.125, 2) == pytest.approx(0.0)
+    assert style.rounding_margin(0.1234, 2) == pytest.approx(0.16)
+    with pytest.raises(ValueError, match="digits"):
+        style.stable_format(1.0, -1)
+
+
+def test_rich_table_renders_markdown_and_prints_the_same_numbers_as_text():
+    table = common.RichTable([{"method": "a", "P": 0.25, "n": 3}, {"method": "b", "P": "-", "n": 4}],
+                             ["method", "P", "n"], digits=2, notes=["note x", "note x", "note y"])
+    markdown = table._repr_markdown_()
+    assert markdown.splitlines()[:3] == ["| method | P | n |", "|---|---:|---:|", "| a | 0.25 | 3 |"]
+    assert markdown.count("note x") == 1
+    text = repr(table)
+    assert text.splitlines()[2].split() == ["a", "0.25", "3"] and text.endswith("note x\nnote y")
+
+
+def test_stage2_printed_values_sit_away_from_rounding_boundaries():
+    """Notebook 02 prints the stand-in's head entropies and weights and the background scores to two
+    decimals. The exact values move by about 1e-6 with the CPU's SIMD kernels; a printed digit is stable
+    when the value lies at least 0.01 of a last-digit unit (1e-4) from a rounding boundary."""
+    from zisvfm_lite import PipelineConfig, ZISVFM
+    from zisvfm_lite.viz import data, style
+
+    scene = data.pick_scene(data.load_scenes("bundled"), "tabletop_stacked")
+    result = ZISVFM(PipelineConfig(backend="standin"), verbose=False).segment(scene.rgb, scene.depth)
+    similarity = np.asarray(result.similarity, float)
+    values = (list(result.entropies) + list(result.weights) + [v for v in result.scores if np.isfinite(v)]
+              + [similarity.min(), similarity.max()])
+    fragile = [float(v) for v in values if style.rounding_margin(v, 2) < 0.01]
+    assert not fragile, f"values printed to 2 decimals within 1e-4 of a rounding boundary: {fragile}"
+    # The background patch l (printed as an index) is an argmin: its runner-up must not be a near tie.
+    combined = np.sort(np.asarray(result.weights, float) @ np.asarray(result.features.attention, float))
+    assert combined[1] - combined[0] > 1e-6 * max(abs(combined[0]), 1e-12)
+    assert int(np.argmin(np.asarray(result.weights) @ result.features.attention)) == result.background_patch
+
+
+# ----------------------------------------------------------------------------- sliders
+
+def test_sliders_redraw_only_when_moved_and_print_a_fixed_sentence():
+    pytest.importorskip("ipywidgets")
+    from zisvfm_lite.viz import interactive
+
+    masks = np.zeros((3, 6, 6), bool)
+    masks[0, :2] = True
+    masks[1, 2:4] = True
+    masks[2, 4:] = True
+    widget = interactive.tau_slider(np.zeros((6, 6, 3), np.uint8), masks, np.array([0.1, 0.5, 0.9]), 0.47)
+    assert repr(widget) == "[tau slider over 3 stored scores: move it in JupyterLab]"
+    slider, status, out = widget.children[0].children[0], widget.children[1], widget.children[2]
+    assert status.value == "move a slider to redraw" and out.outputs == ()
+    slider.value = 0.6
+    assert status.value == "tau = 0.60: kept 2, removed 1"
+    with pytest.raises(ValueError, match="scores"):
+        interactive.tau_slider(np.zeros((6, 6, 3), np.uint8), masks, np.zeros(2))
+    union = np.concatenate([masks[:2], (masks[0] | masks[1])[None]])
+    widget = interactive.algorithm1_slider(np.zeros((6, 6, 3), np.uint8), union)
+    theta, k_max = widget.children[0].children
+    theta.value = 0.9
+    assert widget.children[1].value == "theta = 0.90, k_max = 3: 1 of 3 masks are unions"

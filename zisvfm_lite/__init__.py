@@ -10,8 +10,10 @@ Layout (one sub-package per concern):
   pipeline.py   PipelineConfig and ZISVFM, the three stages wired together
   reproduce/    the resumable, sharded reproduction runner for the paper's tables
 """
+from ._lazy import lazy_getattr
 from .algorithms.background import (attention_entropy, background_patch_index, background_similarity,
-                                    entropy_weights, mask_background_scores, remove_background_masks)
+                                    cls_softmax_attention, entropy_weights, mask_background_scores,
+                                    remove_background_masks)
 from .algorithms.depth_colormap import RELEASED_COLORIZATION, colorize_depth
 from .algorithms.independent_masks import UnionMaskReport, find_union_masks, make_masks_independent, subtract_overlaps
 from .algorithms.label_maps import masks_to_labels
@@ -28,7 +30,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "colorize_depth", "RELEASED_COLORIZATION", "make_masks_independent", "find_union_masks", "UnionMaskReport",
-    "subtract_overlaps", "attention_entropy",
+    "subtract_overlaps", "attention_entropy", "cls_softmax_attention",
     "entropy_weights", "background_patch_index", "background_similarity", "mask_background_scores",
     "remove_background_masks", "kmedoids", "sample_point_prompts", "box_prompt", "masks_to_labels",
     "evaluate_frame", "evaluate_dataset", "summarize", "METRIC_KEYS", "PipelineConfig", "SegmentationResult", "ZISVFM",
@@ -44,10 +46,4 @@ _MODEL_NAMES = ("build_foundation_backends", "fetch_models", "checkpoints_availa
                 "load_sam", "load_dinov2", "SAM_CHECKPOINTS", "DINOV2_CHECKPOINTS", "DINOV2_VARIANTS")
 __all__ += list(_MODEL_NAMES)
 
-
-def __getattr__(name):
-    if name in _MODEL_NAMES:
-        from . import models
-
-        return getattr(models, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, dict.fromkeys(_MODEL_NAMES, ".models"), globals())

@@ -32,6 +32,10 @@ def single_thread() -> None:
 
 def main(argv=None) -> int:
     names = list(sys.argv[1:] if argv is None else argv) or list(SUITES)
+    if "--full-size" in names:  # `bench models --full-size [options]`: real architectures (issue 15)
+        from .benchmarks.full_size import main as full_size_main
+
+        return full_size_main([n for n in names if n not in ("models", "--full-size")])
     unknown = [n for n in names if n not in SUITES]
     if unknown:
         print(f"unknown benchmark(s) {unknown}; choose from {SUITES}")

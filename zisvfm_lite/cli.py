@@ -1,6 +1,7 @@
 """Command line: ``python -m zisvfm_lite COMMAND``.
 
   run-notebooks   execute the notebook sequence with papermill into runs/ (the kit's main job)
+  site            build the lessons as static HTML pages with an index (./kit site)
   scenes          list the bundled scenes and any shared or user folder with object counts
   fetch-models    download the official SAM / DINOv2 checkpoints into the cache
   reproduce       run a method over a dataset, resumable and sharded (the paper's tables)
@@ -8,6 +9,7 @@
   table           print several runs side by side in the paper's layout
   sweep           recompute the tau sweep (Fig. 9) of a ZISVFM- run from its stored scores
   bench           print the benchmark figures (Algorithm 1, evaluation, stand-ins, models)
+  export-grasp-input  a frame's masks, depth (m), RGB and K as Contact-GraspNet's --np_path .npy
 """
 from __future__ import annotations
 
@@ -19,6 +21,12 @@ def _run_notebooks(argv):
     from .notebook_runner import main as run
 
     return run(argv)
+
+
+def _site(argv):
+    from .notebook_runner import site_main
+
+    return site_main(argv)
 
 
 def _scenes(argv):
@@ -61,14 +69,21 @@ def _sweep(argv):
     return sweep_main(argv)
 
 
+def _export_grasp_input(argv):
+    from .robot.cli import export_main
+
+    return export_main(argv)
+
+
 def _bench(argv):
     from .bench import main as bench
 
     return bench(argv)
 
 
-COMMANDS = {"run-notebooks": _run_notebooks, "scenes": _scenes, "fetch-models": _fetch_models,
-            "reproduce": _reproduce, "merge": _merge, "table": _table, "sweep": _sweep, "bench": _bench}
+COMMANDS = {"run-notebooks": _run_notebooks, "site": _site, "scenes": _scenes, "fetch-models": _fetch_models,
+            "reproduce": _reproduce, "merge": _merge, "table": _table, "sweep": _sweep, "bench": _bench,
+            "export-grasp-input": _export_grasp_input}
 
 
 def main(argv=None) -> int:

@@ -4,6 +4,9 @@
 in order into a new folder ``runs/notebooks-<timestamp>/`` (never over an earlier run), passing
 each notebook an ``output_dir`` parameter where it saves its figures, and prints one progress
 line per notebook and where the results are.
+
+``./kit site`` (= ``python -m zisvfm_lite site``) renders the committed lessons and their
+solutions as static HTML pages with an index (nbconvert), for a course page.
 """
 from __future__ import annotations
 
@@ -11,18 +14,51 @@ import argparse
 import ast
 import contextlib
 import os
+import re
 import sys
 import time
 from datetime import datetime
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+from .paths import checkout_dir
+
+#: The checkout whose notebooks run (:mod:`zisvfm_lite.paths`, the one place the kit's folders are found).
+REPO_ROOT = checkout_dir()
 NOTEBOOK_DIR = REPO_ROOT / "notebooks"
+#: The worked solutions of the lessons' exercises, one notebook per lesson.
+SOLUTIONS_DIR = NOTEBOOK_DIR / "solutions"
+#: The kernel the lessons name in their metadata (``./kit`` registers it inside .venv).
+KERNEL_NAME = "zisvfm-lite"
+#: The kernel headless runs use: ipykernel's built-in spec, i.e. the interpreter running the
+#: kit, which is .venv's, so a fresh clone runs without any registered kernel.
+HEADLESS_KERNEL = "python3"
 
 
 def notebook_sequence(folder: Path = NOTEBOOK_DIR) -> list[Path]:
     """The numbered notebooks (``00_...ipynb``, ``01_...``) in order."""
     return sorted(p for p in Path(folder).glob("[0-9][0-9]_*.ipynb"))
+
+
+def kernel_config():
+    """The kernel-manager settings of headless runs: IPC transport (local sockets) on POSIX, so the
+    kernels do not warn "Kernel is running over TCP without encryption"; TCP elsewhere.
+
+    Returns
+    -------
+    traitlets.config.Config
+        Pass as ``config=`` to ``papermill.execute_notebook``.
+    """
+    from jupyter_core.paths import jupyter_runtime_dir
+    from traitlets.config import Config
+
+    config = Config()
+    if os.name == "posix":
+        config.KernelManager.transport = "ipc"
+        # The socket files go to Jupyter's runtime folder, not into the notebooks' folder.
+        runtime = Path(jupyter_runtime_dir())
+        runtime.mkdir(parents=True, exist_ok=True)
+        config.KernelManager.ip = str(runtime / "zisvfm-kernel")
+    return config
 
 
 def _parse_parameter(text: str) -> tuple[str, object]:
@@ -81,8 +117,108 @@ def main(argv=None) -> int:
         print(f"[{number}/{len(notebooks)}] {path.name} ...", flush=True)
         with stderr_to(out / "kernel.log"):
             papermill.execute_notebook(str(path), str(out / path.name), parameters=parameters,
-                                       cwd=str(path.parent), kernel_name="python3", progress_bar=False)
+                                       cwd=str(path.parent), kernel_name=HEADLESS_KERNEL, progress_bar=False,
+                                       config=kernel_config())
         print(f"[{number}/{len(notebooks)}] {path.name} done in {time.perf_counter() - t:.1f} s", flush=True)
     print(f"executed {len(notebooks)} notebooks in {time.perf_counter() - start:.1f} s")
     print(f"results: {out} (executed notebooks), {out / 'figures'} (figures), {out / 'kernel.log'} (kernel log)")
+    return 0
+
+
+def solution_notebooks(folder: Path = SOLUTIONS_DIR) -> list[Path]:
+    """The solution notebooks (``solutions/NN_...ipynb``) in order."""
+    return sorted(p for p in Path(folder).glob("[0-9][0-9]_*.ipynb"))
+
+
+def notebook_title(path: Path) -> str:
+    """The first Markdown heading of a notebook (its file stem when it has none)."""
+    import nbformat
+
+    for cell in nbformat.read(str(path), as_version=4).cells:
+        if cell.cell_type == "markdown":
+            for line in cell.source.splitlines():
+                if line.startswith("#"):
+                    return line.lstrip("#").strip()
+    return Path(path).stem
+
+
+def _page(exporter, path: Path, back: str) -> str:
+    import html
+
+    import nbformat
+
+    body, _ = exporter.from_notebook_node(nbformat.read(str(path), as_version=4))
+    # Links between lessons and solutions point at notebooks; on the site they point at their pages.
+    body = re.sub(r'href="(?![a-z]+:)([^"#]+)\.ipynb(#[^"]*)?"', r'href="\1.html\2"', body)
+    nav = f'<p class="kit-nav"><a href="{back}">&larr; all lessons</a></p>'
+    head, sep, rest = body.partition("<body")
+    if not sep:
+        return nav + body
+    tag_end = rest.index(">") + 1
+    return head + sep + rest[:tag_end] + "\n" + nav + rest[tag_end:] + f"<!-- {html.escape(path.name)} -->"
+
+
+def build_site(out: Path, lessons=None, solutions=None) -> list[Path]:
+    """Render ``lessons`` (default: the numbered notebooks) and ``solutions`` (default: those in
+    ``notebooks/solutions``) with their saved outputs as HTML into ``out``, with ``index.html``.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        A folder that does not exist yet or is empty.
+    lessons, solutions : list of pathlib.Path, optional
+        The notebooks to render.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The pages written, ``index.html`` first. Images are embedded in the pages (data URIs),
+        so the folder can be copied anywhere.
+    """
+    import html
+
+    from nbconvert import HTMLExporter
+
+    out = Path(out)
+    if out.exists() and any(out.iterdir()):
+        raise ValueError(f"out: {out} already holds files; choose a new folder")
+    lessons = notebook_sequence() if lessons is None else [Path(p) for p in lessons]
+    solutions = solution_notebooks() if solutions is None else [Path(p) for p in solutions]
+    (out / "solutions").mkdir(parents=True, exist_ok=True)
+    exporter = HTMLExporter(template_name="lab")
+    answers = {p.name[:2]: p for p in solutions}
+    pages, items = [], []
+    for path in lessons:
+        page = out / f"{path.stem}.html"
+        page.write_text(_page(exporter, path, "index.html"), encoding="utf-8")
+        pages.append(page)
+        item = f'<li><a href="{page.name}">{html.escape(notebook_title(path))}</a>'
+        if path.name[:2] in answers:
+            answer = out / "solutions" / f"{answers[path.name[:2]].stem}.html"
+            answer.write_text(_page(exporter, answers[path.name[:2]], "../index.html"), encoding="utf-8")
+            pages.append(answer)
+            item += f' &middot; <a href="solutions/{answer.name}">solutions</a>'
+        items.append(item + "</li>")
+    index = out / "index.html"
+    index.write_text("<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>zisvfm-lite lessons</title></head>\n"
+                     "<body><h1>zisvfm-lite: the lessons</h1>\n<p>ZISVFM (IEEE T-RO 2025, "
+                     "<a href=\"https://doi.org/10.1109/TRO.2025.3539198\">doi:10.1109/TRO.2025.3539198</a>) taken "
+                     "apart stage by stage. The pages show the outputs saved in the repository (stand-in models on "
+                     "the bundled scenes).</p>\n<ol start=\"0\">\n" + "\n".join(items) + "\n</ol></body></html>\n",
+                     encoding="utf-8")
+    return [index] + pages
+
+
+def site_main(argv=None) -> int:
+    """``./kit site [--out DIR]``: build the static pages; prints where they are."""
+    parser = argparse.ArgumentParser(prog="./kit site", description="build the lessons as static HTML with an index")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output folder (default: runs/site-<timestamp>); must not hold files yet")
+    args = parser.parse_args(argv)
+    out = args.out or REPO_ROOT / "runs" / f"site-{datetime.now():%Y%m%d-%H%M%S}"
+    try:
+        pages = build_site(out)
+    except ValueError as exc:
+        parser.error(f"--out: {exc}")
+    print(f"wrote {len(pages)} pages; open {pages[0]}")
     return 0

@@ -3,10 +3,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..constants import COVERAGE_THRESHOLD, PAPER_TAU, PATCH_SIZE
 from ..validation import as_mask_stack, check_ndim, check_positive_int, check_probability, to_numpy
 
-#: Patch-to-mask assignments offered by :func:`mask_background_scores`.
-PATCH_ASSIGNMENTS = ("pixel", "majority")
+#: Patch-to-mask assignments offered by :func:`mask_background_scores`; the first is the default.
+PATCH_ASSIGNMENTS = ("majority", "pixel")
+
+#: The constant the released code adds inside Eq. (1): -sum (p + eps) log2(p + eps)
+#: (Yinmlmaoliang/zisvfm ``model/descriptor_model.py``, ``compute_attention_entropy_weights``).
+ENTROPY_EPSILON = 1e-10
 
 
 def _as_attention(cls_attention, name: str = "cls_attention") -> np.ndarray:
@@ -19,32 +24,70 @@ def _as_attention(cls_attention, name: str = "cls_attention") -> np.ndarray:
     return att
 
 
-def attention_entropy(cls_attention) -> np.ndarray:
+def cls_softmax_attention(attention, attention_mass=None) -> np.ndarray:
+    """The a_pi of Eq. (3): each head's CLS-to-patch attention as the softmax gave it.
+
+    Parameters
+    ----------
+    attention : array_like
+        (N_h, N_p), each head's CLS-to-patch attention renormalised over the patches (the
+        descriptor's ``PatchFeatures.attention``).
+    attention_mass : array_like or None
+        (N_h,), the share of each head's softmax that fell on the patches (the rest went to
+        the CLS and register tokens); None means 1 for every head (no such tokens).
+
+    Returns
+    -------
+    numpy.ndarray
+        (N_h, N_p) float64, ``attention * attention_mass[:, None]``: the raw softmax values,
+        whose rows sum to each head's patch share. The paper's Eq. (3) and the released code
+        sum these; with registers the share differs per head, so renormalised rows would
+        weigh the heads differently and can pick another background patch.
+    """
+    att = _as_attention(attention, "attention")
+    if attention_mass is None:
+        return att
+    mass = to_numpy(attention_mass, "attention_mass").astype(np.float64).reshape(-1)
+    if mass.shape != (att.shape[0],) or not np.all(np.isfinite(mass)) or (mass < 0).any():
+        raise ValueError(f"attention_mass: expected {att.shape[0]} finite, non-negative shares (one per head), "
+                         f"got shape {mass.shape}")
+    return att * mass[:, None]
+
+
+def attention_entropy(cls_attention, epsilon: float = ENTROPY_EPSILON) -> np.ndarray:
     """Eq. (1): entropy E(a_i) of each head's CLS-to-patch attention, in bits.
 
-    Each row is first normalised to sum to one (the paper's P(.)); a row of zeros has
-    entropy 0. Zero entries contribute 0 (the limit of p log p), so no epsilon is added
-    and a one-hot row has entropy exactly 0. Returns (N_h,).
+    The distribution is the paper's P(a_i): each head's CLS-to-patch row (CLS and register
+    columns left out) normalised to sum to one over the patches, so raw softmax rows and
+    renormalised rows give the same entropy. As in the released code,
+    E = -sum_p (P_p + epsilon) log2(P_p + epsilon) with epsilon = 1e-10, so a one-hot row
+    has a tiny positive entropy (about 3.3e-9 bits per empty patch) and no log of 0 is
+    taken; ``epsilon=0`` gives the textbook entropy (0 log 0 = 0). A row of zeros has
+    entropy 0. Returns (N_h,).
     """
     att = _as_attention(cls_attention)
+    eps = float(epsilon)
+    if not (np.isfinite(eps) and eps >= 0):
+        raise ValueError(f"epsilon: expected a finite number >= 0, got {epsilon}")
     totals = att.sum(axis=1, keepdims=True)
-    p = np.divide(att, totals, out=np.zeros_like(att), where=totals > 0)
+    p = np.divide(att, totals, out=np.zeros_like(att), where=totals > 0) + eps
     logs = np.log2(p, out=np.zeros_like(p), where=p > 0)
-    return -(p * logs).sum(axis=1)
+    entropy = -(p * logs).sum(axis=1)
+    return np.where(totals[:, 0] > 0, entropy, 0.0)
 
 
 def entropy_weights(cls_attention) -> np.ndarray:
     """Eq. (1)-(2): head weights w_i = -ln(E(a_i) / sum_j E(a_j)) for attention (N_h, N_p).
 
-    Entropies use log base 2 (Eq. (1)); Eq. (2) uses the natural log. Neither base changes
-    the method: a different base multiplies every weight by one constant, which leaves the
-    argmin of Eq. (3) and the cosine similarity of Eq. (5) unchanged.
-    Zero attention entries count as 0 log 0 = 0 (see :func:`attention_entropy`).
-    Edge cases, all documented choices: a head with zero entropy (all attention on one
-    patch) would get an infinite weight; its ratio is clamped at 1e-12, giving it weight
-    ~27.6, far above any other head. If every head has zero entropy the heads are equally
-    focused and all get weight 1. With a single head Eq. (2) gives 0; weighting is
-    meaningless there, so that head gets weight 1.
+    Entropies use log base 2 (Eq. (1), :func:`attention_entropy`, with the released code's
+    epsilon); Eq. (2) uses the natural log, as the released code's
+    ``log(sum_j E_j / E_i)``. Neither base changes the method: a different base multiplies
+    every weight by one constant, which leaves the argmin of Eq. (3) and the cosine
+    similarity of Eq. (5) unchanged.
+    Edge cases, all documented choices (no DINOv2 variant reaches them): a head with zero
+    entropy would get an infinite weight; its ratio is clamped at 1e-12 (weight ~27.6). If
+    the entropies sum to zero or less, all heads get weight 1. With a single head Eq. (2)
+    gives 0 (the released code then zeroes every weight); here that head gets weight 1.
     Returns (N_h,) float64.
     """
     entropy = attention_entropy(cls_attention)
@@ -66,6 +109,8 @@ def _as_weights(weights, n_heads: int) -> np.ndarray:
 def background_patch_index(cls_attention, weights) -> int:
     """Eq. (3): the background patch l = argmin_p sum_i w_i a_pi.
 
+    cls_attention: (N_h, N_p) the raw softmax CLS-to-patch values a_pi (see
+    :func:`cls_softmax_attention`; the paper and the released code do not renormalise them).
     Ties go to the first patch in row-major order. Pass ``weights = np.ones(N_h)`` for the
     unweighted ablation (Table IV, "w/o").
     """
@@ -100,12 +145,26 @@ def background_similarity(keys, weights, index: int) -> np.ndarray:
     return unit @ unit[int(index)]
 
 
-def patch_coverage(masks, grid_shape: tuple[int, int], patch_size: int = 14) -> np.ndarray:
-    """Fraction of each patch's pixels covered by each mask: (M, h, w).
+def patch_coverage(masks, grid_shape: tuple[int, int], patch_size: int = PATCH_SIZE) -> np.ndarray:
+    """Fraction of each patch's pixels covered by each mask.
 
     Masks are padded with zeros at the bottom and right to the (h*K, w*K) patch grid,
     the same padding the descriptor applies to the image, so patch (r, c) is exactly
     pixels [r*K:(r+1)*K, c*K:(c+1)*K].
+
+    Parameters
+    ----------
+    masks : array-like (M, H, W) bool
+        The masks.
+    grid_shape : (int, int)
+        The patch grid (h, w).
+    patch_size : int
+        K, the patch side in pixels (14 for DINOv2 ViT-B/14).
+
+    Returns
+    -------
+    ndarray (M, h, w) float32
+        The covered fraction of every patch, per mask.
     """
     m = as_mask_stack(masks)
     h, w = (check_positive_int(v, "grid_shape") for v in grid_shape)
@@ -119,10 +178,21 @@ def patch_coverage(masks, grid_shape: tuple[int, int], patch_size: int = 14) -> 
     return padded.reshape(m.shape[0], h, k, w, k).mean(axis=(2, 4))
 
 
-def assign_patches_to_masks(coverage: np.ndarray, coverage_threshold: float = 0.4) -> np.ndarray:
-    """The released code's patch assignment: each patch goes to the mask covering most of it,
-    if that coverage exceeds ``coverage_threshold``. Returns (h, w) owner index, -1 for none.
-    Ties go to the lower mask index."""
+def assign_patches_to_masks(coverage: np.ndarray, coverage_threshold: float = COVERAGE_THRESHOLD) -> np.ndarray:
+    """The released code's patch assignment: each patch goes to the mask covering most of it.
+
+    Parameters
+    ----------
+    coverage : ndarray (M, h, w)
+        As :func:`patch_coverage` returns.
+    coverage_threshold : float
+        A patch is assigned only when its best coverage exceeds this (0.4 in the released code).
+
+    Returns
+    -------
+    ndarray (h, w) int64
+        The owner mask of every patch, -1 for none; ties go to the lower mask index.
+    """
     cov = np.asarray(coverage)
     if cov.shape[0] == 0:
         return np.full(cov.shape[1:], -1, np.int64)
@@ -131,22 +201,40 @@ def assign_patches_to_masks(coverage: np.ndarray, coverage_threshold: float = 0.
     return np.where(best > coverage_threshold, owner, -1)
 
 
-def mask_background_scores(masks, similarity, grid_shape: tuple[int, int], patch_size: int = 14,
-                           assignment: str = "pixel", coverage_threshold: float = 0.4) -> np.ndarray:
+def mask_background_scores(masks, similarity, grid_shape: tuple[int, int], patch_size: int = PATCH_SIZE,
+                           assignment: str = "majority", coverage_threshold: float = COVERAGE_THRESHOLD) -> np.ndarray:
     """End of Sec. III-D: a mask's score is the mean background similarity of its patches.
 
-    similarity: (N_p,) or (h, w), the output of :func:`background_similarity`.
-    assignment: how a mask's patches are chosen.
-      * ``"pixel"`` (default, the paper's wording read literally): every pixel of the mask
-        takes the similarity of the patch it lies in, and the score is the mean over the
-        mask's pixels, i.e. patches weighted by how much of them the mask covers. Every
-        non-empty mask gets a score.
-      * ``"majority"`` (the released code): each patch is given to the mask covering most of
-        it when that coverage exceeds ``coverage_threshold`` (0.4); the score is the plain
-        mean over the mask's patches. A mask left with no patch (smaller than a patch, or
-        always outvoted) has no score in that code, which then drops it as background; here
-        it gets ``NaN``, and :func:`remove_background_masks` removes NaN scores, matching it.
-    An empty mask gets NaN in both modes. Returns (M,) float64.
+    The paper averages "the scores corresponding to the image patches of masks". With
+    ``assignment="majority"`` (default, the released code) each patch is given to the mask
+    covering most of it when that coverage exceeds ``coverage_threshold`` (0.4); the score
+    is the plain mean over the mask's patches. A mask left with no patch (smaller than a
+    patch, or always outvoted) has no score in that code, which then drops it as
+    background; here it gets ``NaN``, and :func:`remove_background_masks` removes NaN
+    scores, matching it. With ``"pixel"`` (another reading of the paper's words) every pixel
+    of the mask takes the similarity of the patch it lies in, and the score is the mean over
+    the mask's pixels, i.e. patches weighted by how much of them the mask covers; every
+    non-empty mask gets a score. An empty mask gets NaN in both modes.
+
+    Parameters
+    ----------
+    masks : array-like (M, H, W) bool
+        The masks.
+    similarity : array-like (N_p,) or (h, w)
+        The output of :func:`background_similarity`.
+    grid_shape : (int, int)
+        The patch grid (h, w).
+    patch_size : int
+        The patch side in pixels.
+    assignment : str
+        "majority" or "pixel" (:data:`PATCH_ASSIGNMENTS`).
+    coverage_threshold : float
+        For "majority": the coverage a patch's owner must exceed.
+
+    Returns
+    -------
+    ndarray (M,) float64
+        The background score of every mask (NaN: no patch).
     """
     m = as_mask_stack(masks)
     h, w = grid_shape
@@ -169,11 +257,24 @@ def mask_background_scores(masks, similarity, grid_shape: tuple[int, int], patch
     return scores
 
 
-def remove_background_masks(masks, scores, tau: float = 0.47) -> tuple[np.ndarray, np.ndarray]:
+def remove_background_masks(masks, scores, tau: float = PAPER_TAU) -> tuple[np.ndarray, np.ndarray]:
     """End of Sec. III-D: drop every mask whose background score exceeds tau (0.47 in the paper).
 
     A mask with a NaN score (no patch, see :func:`mask_background_scores`) is removed.
-    Returns (kept masks (K, H, W) bool, keep flags (M,) bool).
+
+    Parameters
+    ----------
+    masks : array-like (M, H, W) bool
+        The masks.
+    scores : array-like (M,)
+        Their background scores.
+    tau : float
+        The threshold (:data:`zisvfm_lite.constants.PAPER_TAU`).
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        The kept masks (K, H, W) bool and the keep flags (M,) bool.
     """
     m = as_mask_stack(masks)
     s = to_numpy(scores, "scores").astype(np.float64).reshape(-1)

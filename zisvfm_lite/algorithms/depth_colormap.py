@@ -9,19 +9,48 @@ from ..validation import as_depth_image, check_probability
 #: entry is (68, 1, 84)), so with the paper's colormap a hole never looks like a real depth.
 HOLE_COLOR = (0, 0, 0)
 
-#: Keyword arguments that reproduce the authors' released code instead of the paper:
-#: inverse depth (1 / d), min-max normalised over all pixels (holes included, as 0), through 'inferno'.
+#: What the released code adds to the depth before inverting it: 1 / (d + 1e-6)
+#: (Yinmlmaoliang/zisvfm ``model/zisvfm.py``, ``_depth_to_colored_image``).
+INVERSE_DEPTH_OFFSET = 1e-6
+
+#: Keyword arguments of :func:`colorize_depth` that reproduce the authors' released code
+#: instead of the paper: valid pixels -> 1 / (d + 1e-6), holes -> 0, min-max normalised over
+#: all pixels (holes included), then matplotlib's 'inferno' as ``(cmap(x) * 255).astype(uint8)``.
 RELEASED_COLORIZATION = {"colormap": "inferno", "inverse": True, "percentiles": None, "holes_in_range": True}
 
 
-def _lookup_table(colormap: str) -> np.ndarray:
+def _colormap(colormap: str):
     import matplotlib
 
     try:
-        cmap = matplotlib.colormaps[colormap]
+        return matplotlib.colormaps[colormap]
     except KeyError as exc:
         raise ValueError(f"colormap: expected a matplotlib colormap name such as 'viridis', got {colormap!r}") from exc
-    return (cmap(np.linspace(0.0, 1.0, 256))[:, :3] * 255.0 + 0.5).astype(np.uint8)
+
+
+def _check_percentiles(percentiles) -> None:
+    if percentiles is None:
+        return
+    low_p, high_p = percentiles
+    check_probability(low_p, "percentiles[0]", 0.0, 100.0)
+    check_probability(high_p, "percentiles[1]", 0.0, 100.0)
+    if low_p >= high_p:
+        raise ValueError(f"percentiles: expected (low, high) with low < high, got {percentiles}")
+
+
+def _value_range(values, valid, inverse, percentiles, depth_range, holes_in_range) -> tuple[float, float]:
+    """(low, high) of the normalisation: explicit, percentiles or min-max of the sample."""
+    if depth_range is not None:
+        near, far = (float(v) for v in depth_range)
+        if not (0 < near < far):
+            raise ValueError(f"depth_range: expected (near, far) millimetres with 0 < near < far, got {depth_range}")
+        if inverse:
+            return 1.0 / (far + INVERSE_DEPTH_OFFSET), 1.0 / (near + INVERSE_DEPTH_OFFSET)
+        return near, far
+    sample = values if holes_in_range else values[valid]
+    if percentiles is None:
+        return float(sample.min()), float(sample.max())
+    return float(np.percentile(sample, percentiles[0])), float(np.percentile(sample, percentiles[1]))
 
 
 def colorize_depth(depth, colormap: str = "viridis", *, inverse: bool = False,
@@ -32,50 +61,47 @@ def colorize_depth(depth, colormap: str = "viridis", *, inverse: bool = False,
     """Map a depth image to an RGB image through a colormap (Sec. III-C-1, "viridis").
 
     The paper converts depth "to the RGB color space using the viridis color map" so that
-    SAM, trained on colour images, sees geometry instead of texture.
+    SAM, trained on colour images, sees geometry instead of texture; it says nothing about
+    the value range or holes. The defaults here (1-99 percentile range of the valid pixels,
+    holes black) are the kit's own choices; :data:`RELEASED_COLORIZATION` gives the
+    authors' released code exactly.
 
     depth: (H, W) depth in millimetres, 0 = hole (no measurement); numpy or torch.
     colormap: any matplotlib colormap; the paper uses 'viridis' (near = dark purple,
         far = yellow).
-    inverse: map 1 / depth instead of depth (the released code does, with 'inferno').
-    percentiles: the robust range: values are normalised between these percentiles of
-        the *valid* pixels and clipped, so a few far outliers or flying pixels do not
-        squeeze the whole scene into one colour. ``None`` uses the plain min and max.
+    inverse: map 1 / (depth + 1e-6) instead of depth (the released code does, with 'inferno').
+    percentiles: the kit's robust range: values are normalised between these percentiles
+        of the *valid* pixels and clipped, so a few far outliers or flying pixels do not
+        squeeze the whole scene into one colour. ``None`` uses the plain min and max
+        (the released code).
     depth_range: an explicit (near, far) range in millimetres; overrides percentiles, e.g.
         to colour a sequence of frames consistently.
     hole_color: the one colour every hole gets (default black); holes never enter the
-        normalisation unless ``holes_in_range`` (released-code behaviour: holes count as 0).
-    Returns (H, W, 3) uint8. A frame with no valid pixel is all ``hole_color``.
+        normalisation unless ``holes_in_range`` (the released code: a hole counts as the
+        value 0 inside the range and is coloured like it).
+    The normalised value x in [0, 1] is coloured by matplotlib itself,
+    ``cmap(x, bytes=True)`` (entry ``min(floor(256 x), 255)`` of the colormap's table,
+    times 255 truncated to uint8), which is what ``(cmap(x) * 255).astype(uint8)`` of
+    the released code gives.
+    Returns (H, W, 3) uint8. A frame with no valid pixel is all ``hole_color`` (all the
+    colormap's first colour with ``holes_in_range``); a constant frame gets the first colour.
     """
     d = as_depth_image(depth, "depth")
     valid = d > 0
-    if percentiles is not None:
-        low_p, high_p = percentiles
-        check_probability(low_p, "percentiles[0]", 0.0, 100.0)
-        check_probability(high_p, "percentiles[1]", 0.0, 100.0)
-        if low_p >= high_p:
-            raise ValueError(f"percentiles: expected (low, high) with low < high, got {percentiles}")
-    lut = _lookup_table(colormap)
+    _check_percentiles(percentiles)
+    cmap = _colormap(colormap)
     out = np.empty(d.shape + (3,), np.uint8)
     out[...] = np.asarray(hole_color, np.uint8)
-    if not valid.any():
-        return out
-
     values = np.zeros_like(d)
-    values[valid] = 1.0 / d[valid] if inverse else d[valid]
-    if depth_range is not None:
-        near, far = (float(v) for v in depth_range)
-        if not (0 < near < far):
-            raise ValueError(f"depth_range: expected (near, far) millimetres with 0 < near < far, got {depth_range}")
-        low, high = (1.0 / far, 1.0 / near) if inverse else (near, far)
-    else:
-        sample = values if holes_in_range else values[valid]
-        low, high = ((np.percentile(sample, percentiles[0]), np.percentile(sample, percentiles[1]))
-                     if percentiles is not None else (sample.min(), sample.max()))
+    values[valid] = 1.0 / (d[valid] + INVERSE_DEPTH_OFFSET) if inverse else d[valid]
+    if not valid.any():
+        if holes_in_range:
+            out[...] = cmap(values, bytes=True)[..., :3]
+        return out
+    low, high = _value_range(values, valid, inverse, percentiles, depth_range, holes_in_range)
     span = high - low
     scaled = np.clip((values - low) / span, 0.0, 1.0) if span > 0 else np.zeros_like(values)
-    index = np.rint(scaled * 255.0).astype(np.intp)
-    colored = lut[index]
+    colored = cmap(scaled, bytes=True)[..., :3]
     region = np.ones_like(valid) if holes_in_range else valid
     out[region] = colored[region]
     return out

@@ -12,7 +12,7 @@ SAM's automatic mode returns overlapping proposals: objects, parts of objects an
   it; masks left with no pixel are dropped.
 
 The result is *exactly* what the literal pseudocode returns (the test-suite checks it
-against a line-by-line transcription, ``tests/algorithm1_oracle.py``), but it is much
+against a line-by-line transcription, :mod:`zisvfm_lite.reference.algorithm1_oracle`), but it is much
 faster, through three exact shortcuts:
 
 1. **Atoms.** IoUs of unions only depend on how many pixels have each membership
@@ -46,7 +46,8 @@ from math import comb
 
 import numpy as np
 
-from zisvfm_lite.validation import as_mask_stack, check_positive_int
+from ..constants import ALGORITHM1_K_MAX, ALGORITHM1_THETA
+from ..validation import as_mask_stack, check_positive_int
 
 __all__ = [
     "UnionMaskReport",
@@ -372,15 +373,28 @@ def _find_union_masks(atoms: _Atoms, n_masks: int, theta: float, k_max: int) -> 
                            tuple(int(x) for x in np.rint(areas)), oracle_count)
 
 
-def find_union_masks(masks, iou_threshold: float = 0.8, max_combination: int = 3) -> UnionMaskReport:
+def find_union_masks(masks, iou_threshold: float = ALGORITHM1_THETA,
+                     max_combination: int = ALGORITHM1_K_MAX) -> UnionMaskReport:
     """Part 1 of Algorithm 1 (Sec. III-C-2): find the union masks.
 
     Mask ``m_i`` (visited in input order) is a union mask when some combination ``C``
     of ``k = 2 .. max_combination`` other masks, none already a union mask, has
-    ``|m_i ∩ ∪C| / |m_i ∪ ∪C| >= iou_threshold``. Returns a :class:`UnionMaskReport`
-    with, for each union mask, the combination that the literal algorithm finds first
-    (so a notebook can draw "this mask = that + that"). ``max_combination = 1`` means
-    no mask is ever a union mask.
+    ``|m_i ∩ ∪C| / |m_i ∪ ∪C| >= iou_threshold``.
+
+    Parameters
+    ----------
+    masks : array-like (M, H, W) bool
+        The proposals.
+    iou_threshold : float
+        theta in (0, 1] (paper 0.8).
+    max_combination : int
+        k_max (paper 3); 1 means no mask is ever a union mask.
+
+    Returns
+    -------
+    UnionMaskReport
+        For each union mask, the combination that the literal algorithm finds first (so a
+        notebook can draw "this mask = that + that"), and the kept indices.
     """
     stack, theta, k_max = _validate(masks, iou_threshold, max_combination)
     n_masks = stack.shape[0]
@@ -426,7 +440,7 @@ def subtract_overlaps(masks, return_indices: bool = False):
 
 # --------------------------------------------------------------------------- Algorithm 1
 
-def make_masks_independent(masks, iou_threshold: float = 0.8, max_combination: int = 3,
+def make_masks_independent(masks, iou_threshold: float = ALGORITHM1_THETA, max_combination: int = ALGORITHM1_K_MAX,
                            return_indices: bool = False):
     """Algorithm 1, "Make Masks Independent" (Sec. III-C-2): remove union masks, then
     make the remaining masks disjoint.

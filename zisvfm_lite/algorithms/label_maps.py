@@ -3,12 +3,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..constants import BASELINE_MAX_FRACTION, BASELINE_MIN_AREA, RELEASED_NOISE_FILTER_MM
 from ..validation import as_mask_stack
 
-#: Sec. IV-C-1: for the comparison with SAM, predicted masks under 500 pixels and over 80 % of
-#: the image count as background.
-BASELINE_MIN_AREA = 500
-BASELINE_MAX_FRACTION = 0.8
+# Sec. IV-C-1: for the comparison with SAM, predicted masks under 500 pixels and over 80 % of
+# the image count as background (BASELINE_MIN_AREA / BASELINE_MAX_FRACTION, re-exported here).
+__all__ = ["BASELINE_MIN_AREA", "BASELINE_MAX_FRACTION", "masks_to_labels", "depth_noise_filter",
+           "largest_component"]
 
 
 def masks_to_labels(masks, min_area: int = 0, max_fraction: float = 1.0) -> np.ndarray:
@@ -46,10 +47,27 @@ def largest_component(masks) -> np.ndarray:
     return out
 
 
-def depth_noise_filter(masks, depth_mm, min_depth_mm: float = 200.0) -> np.ndarray:
-    """The released code's noise filter: keep a mask when the mean of the nearest quarter of
-    its depth values (holes count as 0 mm) reaches ``min_depth_mm``; masks made mostly of
-    holes or of implausibly near pixels are dropped. Returns keep flags (M,) bool."""
+def depth_noise_filter(masks, depth_mm, min_depth_mm: float = RELEASED_NOISE_FILTER_MM) -> np.ndarray:
+    """The released code's noise filter on the masks' depth.
+
+    A mask is kept when the mean of the nearest quarter of its depth values (holes count as
+    0 mm) reaches ``min_depth_mm``; masks made mostly of holes or of implausibly near pixels
+    are dropped.
+
+    Parameters
+    ----------
+    masks : array-like (M, H, W) bool
+        The masks.
+    depth_mm : array-like (H, W)
+        Depth in millimetres, 0 = hole.
+    min_depth_mm : float
+        The threshold (the released code's 200 mm).
+
+    Returns
+    -------
+    ndarray (M,) bool
+        The keep flags.
+    """
     m = as_mask_stack(masks)
     depth = np.asarray(depth_mm, np.float64)
     if depth.shape != m.shape[1:]:

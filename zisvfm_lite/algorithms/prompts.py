@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.distance import cdist
 
+from ..constants import N_POINTS
 from ..validation import check_positive_int, to_numpy
 
 PROMPT_METHODS = ("kmedoids", "random")
@@ -78,14 +79,29 @@ def _mask_pixels(mask) -> np.ndarray:
     return np.stack([xs, ys], axis=1)
 
 
-def sample_point_prompts(mask, n: int = 3, method: str = "kmedoids", seed: int = 0,
+def sample_point_prompts(mask, n: int = N_POINTS, method: str = "kmedoids", seed: int = 0,
                          max_points: int | None = DEFAULT_MAX_POINTS) -> np.ndarray:
     """Positive point prompts inside one proposal (Sec. III-E; Table V "cluster centers" / "random").
 
-    method: ``"kmedoids"`` - the K-Medoids cluster centres of the mask's pixels (the paper);
-        ``"random"`` - n distinct pixels drawn uniformly (seeded).
-    Returns (n', 2) int64 (x, y) pixel coordinates, every one inside the mask; n' < n only
-    when the mask has fewer than n pixels.
+    Parameters
+    ----------
+    mask : array-like (H, W) bool
+        The proposal.
+    n : int
+        The number of points (paper 3).
+    method : str
+        ``"kmedoids"``: the K-Medoids cluster centres of the mask's pixels (the paper);
+        ``"random"``: n distinct pixels drawn uniformly (seeded).
+    seed : int
+        The seed.
+    max_points : int or None
+        K-Medoids runs on at most this many of the mask's pixels (None: all).
+
+    Returns
+    -------
+    ndarray (n', 2) int64
+        (x, y) pixel coordinates, every one inside the mask; n' < n only when the mask has
+        fewer than n pixels.
     """
     n = check_positive_int(n, "n")
     if method not in PROMPT_METHODS:

@@ -1,17 +1,34 @@
-"""Benchmark modules, one per part of the kit, run by ``python -m zisvfm_lite bench``."""
+"""Benchmark modules, one per part of the kit, run by ``python -m zisvfm_lite bench``.
+
+The reference oracles the benchmarks time live in the package (:mod:`zisvfm_lite.reference`).
+Only the model benchmark needs the checkout: it builds the tests' tiny models
+(``tests/tiny_models.py``), found through :func:`zisvfm_lite.paths.checkout_dir`.
+"""
 from __future__ import annotations
 
 import importlib.util
-from pathlib import Path
 
-TESTS_DIR = Path(__file__).resolve().parents[2] / "tests"
+from ..paths import checkout_dir
+
+#: The checkout's tests folder (present only in a source checkout).
+TESTS_DIR = checkout_dir() / "tests"
 
 
 def load_test_module(name: str, required: bool = False):
-    """Import ``tests/<name>.py`` (an oracle or tiny-model helper that lives with the tests).
+    """Import ``tests/<name>.py`` (a tiny-model helper that lives with the tests).
 
-    Only a source checkout has ``tests/``; without it this returns None, or raises when
-    ``required``."""
+    Parameters
+    ----------
+    name : str
+        The module's name, without ``.py``.
+    required : bool
+        Raise FileNotFoundError instead of returning None when the file is absent.
+
+    Returns
+    -------
+    module or None
+        The imported module; None without a source checkout (unless ``required``).
+    """
     path = TESTS_DIR / f"{name}.py"
     if not path.exists():
         if required:

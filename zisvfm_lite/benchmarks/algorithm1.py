@@ -2,7 +2,7 @@
 
 Run ``python -m zisvfm_lite.benchmarks.algorithm1`` (or ``python -m zisvfm_lite.bench
 algorithm1``). For N = 20, 40, 80 SAM-like proposals on a 480x640 image it prints the time
-of the literal transcription (``tests/algorithm1_oracle.py``, only in a source checkout),
+of the literal transcription (:mod:`zisvfm_lite.reference.algorithm1_oracle`),
 of :func:`zisvfm_lite.algorithms.independent_masks.make_masks_independent`, and their
 ratio, on one thread. The oracle is skipped when its estimated time (combinations it
 would evaluate x measured time per combination) exceeds ``ORACLE_BUDGET_S``; the
@@ -23,7 +23,8 @@ import numpy as np  # noqa: E402
 from scipy import ndimage  # noqa: E402
 
 from zisvfm_lite.algorithms.independent_masks import find_union_masks, make_masks_independent  # noqa: E402
-from . import load_test_module  # noqa: E402
+from zisvfm_lite.constants import ALGORITHM1_K_MAX, ALGORITHM1_THETA  # noqa: E402
+from zisvfm_lite.reference import algorithm1_oracle  # noqa: E402
 
 ORACLE_BUDGET_S = 60.0
 SIZES = (20, 40, 80)
@@ -151,14 +152,49 @@ def _thread_limit():
     return threadpool_limits(limits=1), "threadpoolctl limit 1"
 
 
+def _oracle_part(masks, report, fast_s: float, oracle_budget_s: float, row: dict) -> str:
+    """Time the literal oracle on ``masks`` when its estimate fits the budget; the line's tail."""
+    estimate = report.oracle_combination_count * _seconds_per_combination(masks, algorithm1_oracle)
+    row["oracle_estimate_s"] = estimate
+    if estimate > oracle_budget_s:
+        return (f"; oracle skipped (estimated {estimate:.0f} s > {oracle_budget_s:.0f} s), "
+                f"estimated ratio {estimate / fast_s:,.0f}x")
+    start = time.perf_counter()
+    expected = algorithm1_oracle.make_masks_independent_oracle(masks)
+    oracle_s = time.perf_counter() - start
+    got = make_masks_independent(masks)
+    same = expected.shape == got.shape and bool((expected == got).all())
+    row.update(oracle_s=oracle_s, ratio=oracle_s / fast_s, identical=same)
+    return (f"; oracle {oracle_s:8.2f} s (estimated {estimate:.1f} s); "
+            f"ratio {oracle_s / fast_s:,.0f}x; outputs identical: {same}")
+
+
 def run(print_fn=print, sizes=SIZES, oracle_budget_s: float = ORACLE_BUDGET_S, seed: int = 0) -> list[dict]:
-    """Print (and return) oracle time, fast time and ratio for each N in ``sizes``."""
-    oracle = load_test_module("algorithm1_oracle")
+    """Print (and return) oracle time, fast time and ratio for each N in ``sizes``.
+
+    Parameters
+    ----------
+    print_fn : callable
+        Where the lines go.
+    sizes : sequence of int
+        The numbers N of SAM-like proposals.
+    oracle_budget_s : float
+        The oracle is skipped (its time estimated) when its estimate exceeds this.
+    seed : int
+        The proposals' seed (plus N).
+
+    Returns
+    -------
+    list of dict
+        One row per N: ``fast_s``, ``n_union``, ``oracle_combinations``, the oracle's estimate
+        and, when it ran, ``oracle_s``, ``ratio`` and ``identical``.
+    """
     results = []
     limit, how = _thread_limit()
     with limit:
-        print_fn(f"Algorithm 1 on {IMAGE_SHAPE[0]}x{IMAGE_SHAPE[1]}, theta=0.8, k_max=3, one thread ({how}); "
-                 "fast = best of 5 runs, oracle (tests/algorithm1_oracle.py) = one run")
+        print_fn(f"Algorithm 1 on {IMAGE_SHAPE[0]}x{IMAGE_SHAPE[1]}, theta={ALGORITHM1_THETA}, "
+                 f"k_max={ALGORITHM1_K_MAX}, one thread ({how}); fast = best of 5 runs, "
+                 "oracle (zisvfm_lite/reference/algorithm1_oracle.py) = one run")
         for n in sizes:
             masks = sam_like_proposals(n, IMAGE_SHAPE, seed=seed + n)
             report = find_union_masks(masks)
@@ -167,24 +203,7 @@ def run(print_fn=print, sizes=SIZES, oracle_budget_s: float = ORACLE_BUDGET_S, s
                    "oracle_combinations": report.oracle_combination_count}
             line = (f"N={n:3d}: union masks {len(report.union_indices):2d}, oracle evaluates "
                     f"{report.oracle_combination_count:,} combinations; fast {fast_s * 1e3:8.2f} ms")
-            if oracle is None:
-                line += "; oracle not found (tests/ absent), not timed"
-            else:
-                estimate = report.oracle_combination_count * _seconds_per_combination(masks, oracle)
-                row["oracle_estimate_s"] = estimate
-                if estimate > oracle_budget_s:
-                    line += (f"; oracle skipped (estimated {estimate:.0f} s > {oracle_budget_s:.0f} s), "
-                             f"estimated ratio {estimate / fast_s:,.0f}x")
-                else:
-                    start = time.perf_counter()
-                    expected = oracle.make_masks_independent_oracle(masks)
-                    oracle_s = time.perf_counter() - start
-                    got = make_masks_independent(masks)
-                    same = expected.shape == got.shape and bool((expected == got).all())
-                    row.update(oracle_s=oracle_s, ratio=oracle_s / fast_s, identical=same)
-                    line += (f"; oracle {oracle_s:8.2f} s (estimated {estimate:.1f} s); "
-                             f"ratio {oracle_s / fast_s:,.0f}x; outputs identical: {same}")
-            print_fn(line)
+            print_fn(line + _oracle_part(masks, report, fast_s, oracle_budget_s, row))
             results.append(row)
     return results
 

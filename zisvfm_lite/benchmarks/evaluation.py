@@ -3,8 +3,8 @@
 Run ``python -m zisvfm_lite.benchmarks.evaluation``. On a seeded 480x640 frame with 20
 ground-truth objects and a perturbed prediction it prints the median time of
 :func:`zisvfm_lite.evaluation.evaluate_frame` over several runs and that of the reference
-transcription of the standard UOIS-Net code (``tests/uois_reference.py``, only in a source
-checkout), their ratio, and the largest difference between the two results; one thread.
+transcription of the standard UOIS-Net code (:mod:`zisvfm_lite.reference.uois_reference`),
+their ratio, and the largest difference between the two results; one thread.
 """
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from zisvfm_lite.evaluation import METRIC_KEYS, evaluate_frame  # noqa: E402
-from . import load_test_module  # noqa: E402
+from zisvfm_lite.reference import uois_reference  # noqa: E402
 
 IMAGE_SHAPE = (480, 640)
 N_OBJECTS = 20
@@ -83,7 +83,7 @@ def _thread_limit():
 def run(print_fn=print, seed: int = 0, repeats: int = 21, reference_repeats: int = 3) -> dict:
     """Print (and return) the median times of ``evaluate_frame`` and of the reference."""
     pred, gt = benchmark_frame(seed)
-    reference = load_test_module("uois_reference")
+    reference = uois_reference
     previous_threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
@@ -95,15 +95,12 @@ def run(print_fn=print, seed: int = 0, repeats: int = 21, reference_repeats: int
             print_fn(f"UOIS evaluation on a {IMAGE_SHAPE[0]}x{IMAGE_SHAPE[1]} frame, "
                      f"{result['n_gt']} ground-truth / {result['n_pred']} predicted objects, one thread")
             print_fn(f"evaluate_frame: median {fast_s * 1e3:8.2f} ms over {repeats} runs")
-            if reference is None:
-                print_fn("reference: tests/uois_reference.py not found (no source checkout), not timed")
-            else:
-                ref_s = _median_time(lambda: reference.reference_metrics(pred, gt), reference_repeats)
-                expected = reference.reference_metrics(pred, gt)
-                diff = max(abs(result[k] - expected[k]) for k in METRIC_KEYS)
-                row.update(reference_s=ref_s, ratio=ref_s / fast_s, max_abs_diff=diff)
-                print_fn(f"reference (pair by pair): median {ref_s * 1e3:8.2f} ms over {reference_repeats} "
-                         f"runs; ratio {ref_s / fast_s:,.1f}x; largest metric difference {diff:.2e}")
+            ref_s = _median_time(lambda: reference.reference_metrics(pred, gt), reference_repeats)
+            expected = reference.reference_metrics(pred, gt)
+            diff = max(abs(result[k] - expected[k]) for k in METRIC_KEYS)
+            row.update(reference_s=ref_s, ratio=ref_s / fast_s, max_abs_diff=diff)
+            print_fn(f"reference (pair by pair): median {ref_s * 1e3:8.2f} ms over {reference_repeats} "
+                     f"runs; ratio {ref_s / fast_s:,.1f}x; largest metric difference {diff:.2e}")
             print_fn("figures: " + ", ".join(f"{k}={result[k]:.4f}" for k in METRIC_KEYS))
     finally:
         cv2.setNumThreads(previous_threads)

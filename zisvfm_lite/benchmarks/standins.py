@@ -1,11 +1,17 @@
 """Speed and quality of the weight-free STAND-IN pipeline (not the paper's SAM / DINOv2).
 
-Run ``python -m zisvfm_lite.benchmarks.standins``. On every bundled synthetic scene and on
-the real samples in ``../shared/samples`` (when present) it runs
-``ZISVFM(PipelineConfig(backend="standin")).segment(rgb, depth)`` on one thread and prints
+Run ``python -m zisvfm_lite bench standins``. On every bundled synthetic scene, on the
+stand-ins' tuning set (``zisvfm_lite.scenes.synthetic.STRESS``: the seeded
+``household_clutter`` recipe with touching, thin, dark and reflective objects and a far
+wall) and on the real samples in ``../shared/samples`` (when present) it runs
+``ZISVFM(PipelineConfig(backend="standin")).segment(rgb, depth, scene.intrinsics)`` on one
+thread and prints
 
+* the configuration the numbers were measured with (tau, mask scoring rule, stand-in
+  options);
 * the time of every stage per scene (the first frame is run once beforehand, so imports
-  and first-call setup are not counted);
+  and first-call setup are not counted), the supporting planes found, and any warning
+  the stand-ins raised on the frame (e.g. "no supporting plane found");
 * overlap and boundary P / R / F and F@.75 per scene and averaged per scene group;
 * the ablation that shows what each stage earns, from the same run: the independent
   proposals of stage 1 + Algorithm 1 ("raw"), after stage 2's background removal
@@ -19,6 +25,8 @@ import os
 
 for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ.setdefault(_var, "1")  # effective only if numpy is not imported yet
+
+import warnings  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -46,8 +54,10 @@ def _one_thread():
 
 
 def evaluate_scene(model, scene) -> tuple[dict, dict]:
-    """Run one scene; returns ({stage: metrics}, timings)."""
-    result = model.segment(scene.rgb, scene.depth)
+    """Run one scene; returns ({stage: metrics, "counts", "planes", "warnings"}, timings)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = model.segment(scene.rgb, scene.depth, scene.intrinsics)
     gt = np.asarray(scene.labels)
     metrics = {
         "raw": evaluate_frame(masks_to_labels(result.independent_proposals), gt),
@@ -55,13 +65,20 @@ def evaluate_scene(model, scene) -> tuple[dict, dict]:
         "+ prompts": evaluate_frame(result.labels, gt),
     }
     metrics["counts"] = result.counts()
+    frame = getattr(model.backends.proposals, "last_frame", None)
+    metrics["planes"] = frame.planes.count if frame is not None else None
+    metrics["warnings"] = sorted({str(w.message) for w in caught})
     return metrics, dict(result.timings)
 
 
 def _scene_groups():
     from zisvfm_lite.scenes import bundled_scenes, shared_sample_scenes
 
-    groups = [("bundled (synthetic)", bundled_scenes())]
+    from zisvfm_lite.scenes.synthetic import STRESS, generate_scene
+
+    groups = [("bundled (synthetic)", bundled_scenes()),
+              ("tuning set (synthetic, household_clutter seeds 0-3)",
+               [generate_scene(recipe, seed, name=name) for name, (recipe, seed) in STRESS.items()])]
     real = shared_sample_scenes()
     if real:
         groups.append(("real samples (../shared/samples)", real))
@@ -80,6 +97,10 @@ def run(print_fn=print, groups=None) -> dict:
     model = ZISVFM(PipelineConfig(backend="standin"), verbose=False)
     print_fn("STAND-IN pipeline (weight-free classical models, NOT the paper's SAM/DINOv2)")
     print_fn(model.backends.describe())
+    c = model.config
+    print_fn(f"config: tau = {c.tau}, patch_assignment = {c.patch_assignment!r} (coverage > {c.coverage_threshold}), "
+             f"entropy_weighting = {c.entropy_weighting}, prompt_type = {c.prompt_type!r}, "
+             f"standin_options = {c.standin_options or 'defaults'}")
     groups = groups if groups is not None else _scene_groups()
     if groups and groups[0][1]:
         model.segment(groups[0][1][0].rgb, groups[0][1][0].depth)     # warm-up: imports, caches
@@ -94,7 +115,9 @@ def run(print_fn=print, groups=None) -> dict:
             per_scene[scene.name] = metrics
             timings_all.append(timings["total"])
             print_fn(f"  {scene.name:26s}" + "  ".join(f"{timings.get(k, float('nan')):17.2f}" for k in TIMING_KEYS)
-                     + f"   {metrics['counts']}")
+                     + f"   {metrics['counts']}, planes {metrics['planes']}")
+            for message in metrics["warnings"]:
+                print_fn(f"    warning on {scene.name}: {message}")
         results[title] = per_scene
         print_fn(f"\n  final output (+ prompts), per scene, % {'':5s}" + "".join(f"{s:>7s}" for s in SHORT))
         for name, metrics in per_scene.items():
@@ -105,7 +128,8 @@ def run(print_fn=print, groups=None) -> dict:
             print_fn(_row(STAGE_TITLES[stage], _mean([m[stage] for m in per_scene.values()])))
     if timings_all:
         print_fn(f"\nwhole stand-in pipeline, one thread: median {np.median(timings_all):.2f} s, "
-                 f"max {np.max(timings_all):.2f} s per frame (stand-in output)")
+                 f"max {np.max(timings_all):.2f} s per frame, {sum(t > 3.0 for t in timings_all)} of "
+                 f"{len(timings_all)} frames over 3 s (stand-in output; times depend on the machine's load)")
     return results
 
 

@@ -7,8 +7,7 @@ alone does not load torch.
 """
 from __future__ import annotations
 
-import importlib
-
+from .._lazy import lazy_getattr
 from .interfaces import Backends, PatchDescriptor, PatchFeatures, PromptedSegmenter, ProposalGenerator
 
 _LAZY = {
@@ -24,6 +23,12 @@ _LAZY = {
     # DINOv2
     "DinoV2Descriptor": "dinov2", "load_dinov2": "dinov2", "load_dinov2_state_dict": "dinov2",
     "create_dinov2_model": "dinov2", "cls_patch_attention": "dinov2",
+    # SAM 2.1 and DINOv3 (issue 15)
+    "SAM2_CHECKPOINTS": "newer_checkpoints", "DINOV3_CHECKPOINTS": "newer_checkpoints",
+    "DINOV3_VARIANTS": "newer_checkpoints", "SAM2_PAPER_AMG_SETTINGS": "sam2", "SAM2_DIFFERENCES": "sam2",
+    "Sam2ProposalGenerator": "sam2", "Sam2PromptedSegmenter": "sam2", "load_sam2": "sam2",
+    "create_sam2_model": "sam2", "DinoV3Descriptor": "dinov3", "load_dinov3": "dinov3",
+    "create_dinov3_model": "dinov3",
     # both
     "build_foundation_backends": "foundation",
 }
@@ -31,13 +36,7 @@ _LAZY = {
 __all__ = ["Backends", "PatchDescriptor", "PatchFeatures", "PromptedSegmenter", "ProposalGenerator", *_LAZY]
 
 
-def __getattr__(name):
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, {name: f".{module}" for name, module in _LAZY.items()}, globals())
 
 
 def __dir__():

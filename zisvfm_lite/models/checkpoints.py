@@ -23,7 +23,8 @@ Command line (wired by the package as ``python -m zisvfm_lite fetch-models``)::
 
     python -m zisvfm_lite fetch-models                  # the paper's pair: SAM vit_h + DINOv2 vitb14_reg
     python -m zisvfm_lite fetch-models --sam vit_b      # only SAM ViT-B
-    python -m zisvfm_lite fetch-models --list           # what the registry knows
+    python -m zisvfm_lite fetch-models --list           # what the registry knows, what is present or damaged
+    python -m zisvfm_lite fetch-models --verify         # also check the full SHA-256 of files already present
 """
 from __future__ import annotations
 
@@ -54,7 +55,8 @@ class CheckpointSpec:
 
     family: ``"sam"`` or ``"dinov2"``; model_type: the registry key (``"vit_h"``,
     ``"vitb14_reg"``...); sha256: full SHA-256 of the file, or None when the publisher
-    gives none; md5_prefix: the MD5 start that SAM's file names carry (reference only).
+    gives none; md5_prefix: the MD5 start that SAM's file names carry (reference only);
+    size: the file's size in bytes when known (checked for every file already present).
     """
 
     family: str
@@ -64,6 +66,7 @@ class CheckpointSpec:
     sha256: str | None = None
     md5_prefix: str | None = None
     description: str = ""
+    size: int | None = None
 
     @property
     def label(self) -> str:
@@ -77,21 +80,21 @@ class CheckpointSpec:
         return command
 
 
-def _sam_spec(model_type: str, filename: str, sha256: str, description: str) -> CheckpointSpec:
+def _sam_spec(model_type: str, filename: str, sha256: str, size: int, description: str) -> CheckpointSpec:
     return CheckpointSpec("sam", model_type, filename, _SAM_URL + filename, sha256=sha256,
-                          md5_prefix=filename.rsplit("_", 1)[1].split(".")[0], description=description)
+                          md5_prefix=filename.rsplit("_", 1)[1].split(".")[0], description=description, size=size)
 
 
 #: Official SAM checkpoints (segment-anything README), keyed by ``sam_model_registry`` type.
 SAM_CHECKPOINTS: dict[str, CheckpointSpec] = {
     "vit_h": _sam_spec("vit_h", "sam_vit_h_4b8939.pth",
-                       "a7bf3b02f3ebf1267aba913ff637d9a2d5c33d3173bb679e46d9f338c26f262e",
+                       "a7bf3b02f3ebf1267aba913ff637d9a2d5c33d3173bb679e46d9f338c26f262e", 2564550879,
                        "SAM ViT-H/16, 636M parameters, 2.4 GiB (the paper's model)"),
     "vit_l": _sam_spec("vit_l", "sam_vit_l_0b3195.pth",
-                       "3adcc4315b642a4d2101128f611684e8734c41232a17c648ed1693702a49a622",
+                       "3adcc4315b642a4d2101128f611684e8734c41232a17c648ed1693702a49a622", 1249524607,
                        "SAM ViT-L/16, 308M parameters, 1.2 GiB"),
     "vit_b": _sam_spec("vit_b", "sam_vit_b_01ec64.pth",
-                       "ec2df62732614e57411cdcf32a23ffdf28910380d03139ee0f4fcbe91eb8c912",
+                       "ec2df62732614e57411cdcf32a23ffdf28910380d03139ee0f4fcbe91eb8c912", 375042383,
                        "SAM ViT-B/16, 91M parameters, 358 MiB"),
 }
 
@@ -166,6 +169,9 @@ def checkpoint_spec(family: str, model_type: str) -> CheckpointSpec:
     table = {"sam": SAM_CHECKPOINTS, "dinov2": DINOV2_CHECKPOINTS}.get(family)
     if table is None:
         raise ValueError(f"family: expected 'sam' or 'dinov2', got {family!r}")
+    from .newer_checkpoints import newer_specs  # SAM 2.1 and DINOv3 entries (issue 15)
+
+    table = {**table, **newer_specs(family)}
     if model_type not in table:
         raise ValueError(f"{'sam_type' if family == 'sam' else 'dinov2_variant'}: expected one of "
                          f"{sorted(table)}, got {model_type!r}")
@@ -251,6 +257,49 @@ def _check_zip_archive(path: Path) -> None:
         raise ValueError(f"{path.name} is damaged (CRC mismatch in member {bad})")
 
 
+def checkpoint_problem(spec: CheckpointSpec, path: str | os.PathLike, full: bool = False) -> str | None:
+    """What is wrong with the file at ``path`` as ``spec``'s checkpoint, or None when it looks whole.
+
+    Parameters
+    ----------
+    spec : CheckpointSpec
+        The registry entry the file should be.
+    path : path
+        The file.
+    full : bool
+        Also read the whole file: its SHA-256 when the registry has one, else every CRC of
+        the ``torch.save`` zip archive (slow for multi-GiB files; ``fetch-models --verify``).
+
+    Returns
+    -------
+    str or None
+        A phrase such as "is 0 bytes, expected 375042383" (to follow the file name).
+    """
+    path = Path(path)
+    size = path.stat().st_size
+    if size == 0:
+        return "is empty (0 bytes)"
+    if spec.size is not None and size != spec.size:
+        return f"is {size} bytes, expected {spec.size} (an interrupted download or another file)"
+    if spec.size is None and not zipfile.is_zipfile(path):  # the archive's directory sits at its end
+        return f"is not a complete torch checkpoint archive ({size} bytes; truncated?)"
+    if full and spec.sha256 is not None:
+        import hashlib
+
+        digest = hashlib.sha256()
+        with open(path, "rb") as handle:
+            for block in iter(lambda: handle.read(1 << 20), b""):
+                digest.update(block)
+        if digest.hexdigest() != spec.sha256:
+            return f"has SHA-256 {digest.hexdigest()[:16]}..., expected {spec.sha256[:16]}... (damaged)"
+    elif full:
+        try:
+            _check_zip_archive(path)
+        except ValueError as exc:
+            return str(exc).removeprefix(path.name + " ")
+    return None
+
+
 def download_checkpoint(spec: CheckpointSpec, cache_dir: str | os.PathLike | None = None,
                         progress: bool = True, force: bool = False) -> Path:
     """Download ``spec`` into the first folder of :func:`checkpoint_dirs` and return its path.
@@ -262,6 +311,9 @@ def download_checkpoint(spec: CheckpointSpec, cache_dir: str | os.PathLike | Non
     """
     import torch
 
+    from .newer_checkpoints import refuse_gated_download  # DINOv3: gated, no public URL (issue 15)
+
+    refuse_gated_download(spec)
     folder = checkpoint_dirs(cache_dir)[0]
     dst = folder / spec.filename
     if dst.is_file() and not force:
@@ -285,10 +337,13 @@ def download_checkpoint(spec: CheckpointSpec, cache_dir: str | os.PathLike | Non
 
 def fetch_models(sam: str | None = DEFAULT_SAM_TYPE, dinov2: str | None = DEFAULT_DINOV2_VARIANT,
                  cache_dir: str | os.PathLike | None = None, progress: bool = True, force: bool = False,
-                 print_fn=print) -> dict[str, Path]:
+                 print_fn=print, verify: bool = False) -> dict[str, Path]:
     """Fetch the official SAM and DINOv2 checkpoints (None skips one); return ``{family: path}``.
 
-    Files already in the cache are kept (``force=True`` downloads again).
+    Files already in the cache are checked first: their size (or, for files without a
+    published size, their zip archive's directory), and with ``verify=True`` their full
+    SHA-256 / CRCs. A file that fails is downloaded again (with a message saying why);
+    ``force=True`` downloads every file again.
     """
     specs = []
     if sam is not None:
@@ -298,14 +353,38 @@ def fetch_models(sam: str | None = DEFAULT_SAM_TYPE, dinov2: str | None = DEFAUL
     paths = {}
     for spec in specs:
         existing = None if force else find_checkpoint(spec, cache_dir=cache_dir)
-        if existing is not None:
-            print_fn(f"{spec.label}: already present at {existing}")
+        problem = None if existing is None else checkpoint_problem(spec, existing, full=verify)
+        if existing is not None and problem is None:
+            checked = "verified" if verify else "size checked"
+            print_fn(f"{spec.label}: already present at {existing} ({checked})")
             paths[spec.family] = existing
             continue
+        if problem is not None:
+            print_fn(f"{spec.label}: the file at {existing} {problem}; downloading it again")
         print_fn(f"{spec.label}: downloading {spec.url}")
-        paths[spec.family] = download_checkpoint(spec, cache_dir=cache_dir, progress=progress, force=force)
+        paths[spec.family] = download_checkpoint(spec, cache_dir=cache_dir, progress=progress,
+                                                 force=force or problem is not None)
         print_fn(f"{spec.label}: saved to {paths[spec.family]}")
     return paths
+
+
+def _list_registry(cache_dir, verify: bool) -> int:
+    """``fetch-models --list``: every registry file, marked present, DAMAGED (with the fix) or missing."""
+    damaged = 0
+    from .newer_checkpoints import newer_specs  # SAM 2.1 and DINOv3 (issue 15)
+
+    for spec in [*SAM_CHECKPOINTS.values(), *DINOV2_CHECKPOINTS.values(), *newer_specs().values()]:
+        here = find_checkpoint(spec, cache_dir=cache_dir)
+        problem = None if here is None else checkpoint_problem(spec, here, full=verify)
+        if here is None:
+            state = "missing"
+        elif problem is None:
+            state = f"present: {here}"
+        else:
+            damaged += 1
+            state = f"DAMAGED: {here} {problem}; fix: {spec.fetch_command(cache_dir)} --force"
+        print(f"--{spec.family} {spec.model_type:<11} {spec.filename:<34} {state}  {spec.description}")
+    return 1 if damaged else 0
 
 
 def fetch_main(argv: list[str] | None = None) -> int:
@@ -313,27 +392,30 @@ def fetch_main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog=FETCH_COMMAND, description="Download the official SAM / DINOv2 checkpoints. With neither "
         "--sam nor --dinov2, fetch the paper's pair (SAM vit_h, DINOv2 vitb14_reg); with one of them, only that one.")
-    parser.add_argument("--sam", choices=[*SAM_CHECKPOINTS, "none"], default=None, help="SAM model type")
-    parser.add_argument("--dinov2", choices=[*DINOV2_CHECKPOINTS, "none"], default=None, help="DINOv2 variant")
+    from .newer_checkpoints import newer_specs  # SAM 2.1 types and DINOv3 variants (issue 15)
+
+    parser.add_argument("--sam", choices=[*SAM_CHECKPOINTS, *newer_specs("sam"), "none"], default=None,
+                        help="SAM model type (SAM v1 or SAM 2.1)")
+    parser.add_argument("--dinov2", choices=[*DINOV2_CHECKPOINTS, *newer_specs("dinov2"), "none"], default=None,
+                        help="stage-2 variant (DINOv2, or DINOv3: gated, local file only)")
     parser.add_argument("--cache-dir", default=None,
                         help=f"folder to store them in (default: ${ENV_VAR}, else torch.hub.get_dir()/checkpoints)")
     parser.add_argument("--force", action="store_true", help="download again even when present")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.add_argument("--list", action="store_true", help="list the registry and exit")
+    parser.add_argument("--list", action="store_true", help="list the registry and the files present, and exit")
+    parser.add_argument("--verify", action="store_true",
+                        help="check the full SHA-256 (or archive CRCs) of files already present, not only their size")
     args = parser.parse_args(argv)
     if args.list:
-        for spec in [*SAM_CHECKPOINTS.values(), *DINOV2_CHECKPOINTS.values()]:
-            here = find_checkpoint(spec, cache_dir=args.cache_dir)
-            print(f"--{spec.family} {spec.model_type:<11} {spec.filename:<34} "
-                  f"{'present: ' + str(here) if here else 'missing'}  {spec.description}")
-        return 0
+        return _list_registry(args.cache_dir, args.verify)
     if args.sam is None and args.dinov2 is None:
         sam, dinov2 = DEFAULT_SAM_TYPE, DEFAULT_DINOV2_VARIANT
     else:
         sam = None if args.sam in (None, "none") else args.sam
         dinov2 = None if args.dinov2 in (None, "none") else args.dinov2
     try:
-        fetch_models(sam, dinov2, cache_dir=args.cache_dir, progress=not args.no_progress, force=args.force)
+        fetch_models(sam, dinov2, cache_dir=args.cache_dir, progress=not args.no_progress, force=args.force,
+                     verify=args.verify)
     except (CheckpointDownloadError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
@@ -357,7 +439,7 @@ def load_state_dict_file(path: str | os.PathLike, what: str, fetch_command: str 
     except FileNotFoundError:
         raise
     except (RuntimeError, pickle.UnpicklingError, EOFError, zipfile.BadZipFile, ValueError,
-            KeyError, AttributeError, TypeError) as exc:
+            KeyError, AttributeError, TypeError, OSError) as exc:  # OSError: a file cut very short
         raise ValueError(f"{path.name} could not be read as a {what} checkpoint (truncated or not a "
                          f"PyTorch state dict: {type(exc).__name__}){hint}") from exc
     if not isinstance(state, dict) or not state:

@@ -10,11 +10,24 @@ The query/key/value projections are captured by a forward hook on
 (``softmax(q k^T * scale)``), because timm's fused ``scaled_dot_product_attention`` never
 materialises the attention matrix.
 
-Known difference from the official ``facebookresearch/dinov2`` code: when the image grid is
-not 37 x 37, timm resamples the position embeddings bicubically with anti-aliasing, the
-official code without it, so features differ slightly (not in kind) at other input sizes.
+Position embeddings: the checkpoints hold a 37 x 37 table (518 px). For any other patch
+grid the descriptor resamples it itself, as ``interpolate_pos_encoding`` of
+facebookresearch/dinov2 (``dinov2/models/vision_transformer.py``) does, instead of timm's
+own resampling (:data:`POS_EMBED_INTERPOLATIONS`):
+
+* ``"official"`` (default): the official hub model of the variant. The hub builds the
+  models without registers with ``interpolate_antialias=False, interpolate_offset=0.1``
+  (bicubic with ``scale_factor = (grid + 0.1) / 37``) and the ``*_reg`` models with
+  ``interpolate_antialias=True, interpolate_offset=0.0`` (bicubic, anti-aliased, to the
+  grid size) (``dinov2/hub/backbones.py``).
+* ``"released"``: the authors' own ViT (Yinmlmaoliang/zisvfm ``model/dinov2.py``), which
+  resamples every variant, registers or not, the original way: no anti-aliasing, offset 0.1.
+* ``"timm"``: timm's ``resample_abs_pos_embed`` (anti-aliased, to the grid size), which
+  equals ``"official"`` for the register variants only.
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import torch
@@ -32,15 +45,76 @@ DINOV2_PRETRAIN_SIZE = 518
 
 _WIDTHS = {384: "vits14", 768: "vitb14", 1024: "vitl14", 1536: "vitg14"}
 
+#: How :class:`DinoV2Descriptor` resamples the position table to the image's patch grid
+#: (see the module docstring); ``PipelineConfig.dinov2_interpolation`` picks one.
+POS_EMBED_INTERPOLATIONS = ("official", "released", "timm")
 
-def create_dinov2_model(variant: str = "vitb14_reg"):
-    """A randomly initialised timm DINOv2 ViT of ``variant`` (see ``DINOV2_VARIANTS``)."""
+#: (antialias, interpolate_offset) of ``interpolate_pos_encoding`` in the official hub models,
+#: keyed by "the variant has registers" (facebookresearch/dinov2 ``dinov2/hub/backbones.py``).
+OFFICIAL_INTERPOLATION = {False: (False, 0.1), True: (True, 0.0)}
+
+#: The same for the authors' released ViT (Yinmlmaoliang/zisvfm ``model/dinov2.py``): every
+#: variant, with or without registers, resampled without anti-aliasing and with offset 0.1.
+RELEASED_INTERPOLATION = (False, 0.1)
+
+
+def create_dinov2_model(variant: str = "vitb14_reg", **overrides):
+    """A randomly initialised timm DINOv2 ViT of ``variant`` (see ``DINOV2_VARIANTS``).
+
+    overrides: keyword arguments for ``timm.create_model`` that replace the variant's own
+    (``embed_dim``, ``depth``, ``num_heads``...), e.g. a tiny model of the same architecture
+    for tests. The model is built at 518 px with ``dynamic_img_size=True``.
+    """
     import timm
 
     if variant not in DINOV2_VARIANTS:
         raise ValueError(f"dinov2_variant: expected one of {sorted(DINOV2_VARIANTS)}, got {variant!r}")
-    return timm.create_model(DINOV2_VARIANTS[variant], pretrained=False, num_classes=0,
-                             img_size=DINOV2_PRETRAIN_SIZE, dynamic_img_size=True)
+    settings = dict(pretrained=False, num_classes=0, img_size=DINOV2_PRETRAIN_SIZE, dynamic_img_size=True)
+    settings.update(overrides)
+    return timm.create_model(DINOV2_VARIANTS[variant], **settings)
+
+
+def interpolate_pos_embed(grid_pos: torch.Tensor, grid_shape: tuple[int, int], antialias: bool,
+                          offset: float) -> torch.Tensor:
+    """DINOv2's ``interpolate_pos_encoding`` for the patch positions (CLS entry excluded).
+
+    Parameters
+    ----------
+    grid_pos : torch.Tensor
+        (1, M * M, C), the position embeddings of an M x M patch grid (M = 37 in the
+        official checkpoints).
+    grid_shape : tuple of int
+        (h, w), the patch grid of the image.
+    antialias : bool
+        ``interpolate_antialias`` of the official model.
+    offset : float
+        ``interpolate_offset``: when non-zero the table is resampled bicubically with
+        ``scale_factor = ((h + offset) / M, (w + offset) / M)``, which PyTorch also uses
+        for the sampling positions (so the result differs from resampling to (h, w));
+        when 0, to the size (h, w).
+
+    Returns
+    -------
+    torch.Tensor
+        (1, h * w, C), in ``grid_pos``'s dtype (resampled in float32). The table itself is
+        returned at its own size (h = w = M), as the official code does.
+    """
+    _, n_pos, dim = grid_pos.shape
+    side = math.isqrt(n_pos)
+    if side * side != n_pos:
+        raise ValueError(f"grid_pos: expected the positions of a square grid, got {n_pos} positions")
+    h, w = (int(v) for v in grid_shape)
+    if (h, w) == (side, side):
+        return grid_pos
+    table = grid_pos.float().reshape(1, side, side, dim).permute(0, 3, 1, 2)
+    if offset:
+        size = {"scale_factor": (float(h + offset) / side, float(w + offset) / side)}
+    else:
+        size = {"size": (h, w)}
+    out = F.interpolate(table, mode="bicubic", antialias=bool(antialias), **size)
+    if tuple(out.shape[-2:]) != (h, w):
+        raise ValueError(f"offset: {offset} gives a {tuple(out.shape[-2:])} grid, not {(h, w)}")
+    return out.permute(0, 2, 3, 1).reshape(1, h * w, dim).to(grid_pos.dtype)
 
 
 def _describe_state(state: dict) -> tuple[int | None, bool]:
@@ -114,7 +188,8 @@ def cls_patch_attention(qkv: torch.Tensor, num_heads: int, scale: float, num_pre
     query only (the CLS row of the full attention matrix; the other rows are not needed),
     drops the ``num_prefix_tokens`` CLS/register columns and renormalises each head's row
     over the patches. Returns ``attention`` (N_h, N_p), ``keys`` (N_h, N_p, d) and
-    ``attention_mass`` (N_h,), the share of each head's CLS attention that fell on patches.
+    ``attention_mass`` (N_h,), the share of each head's CLS attention that fell on patches,
+    so ``attention * attention_mass[:, None]`` is the raw softmax row that Eq. (3) uses.
     """
     _, n_tokens, width = qkv.shape
     head_dim = width // (3 * num_heads)
@@ -140,11 +215,15 @@ class DinoV2Descriptor:
     [r*K:(r+1)*K, c*K:(c+1)*K] of the original image and N_p = ceil(H/14) * ceil(W/14).
     The model must accept that size: models from :func:`create_dinov2_model` /
     :func:`load_dinov2` are built with ``dynamic_img_size=True``.
+
+    pos_embed_interpolation: how the position table is resampled to the image's patch grid,
+    one of :data:`POS_EMBED_INTERPOLATIONS` (module docstring); ``"official"`` gives the
+    official DINOv2 model's tokens. A model built for one fixed size is never resampled.
     """
 
     is_standin = False
 
-    def __init__(self, model, device=None, name: str | None = None):
+    def __init__(self, model, device=None, name: str | None = None, pos_embed_interpolation: str = "official"):
         from timm.data import IMAGENET_DEFAULT_MEAN, IMAGENET_DEFAULT_STD
         from timm.models.vision_transformer import VisionTransformer
 
@@ -158,6 +237,9 @@ class DinoV2Descriptor:
         patch = model.patch_embed.patch_size
         if patch[0] != patch[1]:
             raise ValueError(f"model: expected square patches, got {patch}")
+        if getattr(model, "pos_embed", None) is None:
+            raise ValueError("model: expected a ViT with absolute position embeddings ('pos_embed'), as DINOv2")
+        self.pos_embed_interpolation = pos_embed_interpolation
         self.device = resolve_device(device)
         self.model = model.to(self.device).eval()
         self.patch_size = int(patch[0])
@@ -168,6 +250,53 @@ class DinoV2Descriptor:
         arch = (getattr(model, "pretrained_cfg", None) or {}).get("architecture") or type(model).__name__
         self.name = name or (f"DINOv2 {arch} ({self.num_heads} heads, "
                              f"{getattr(model, 'num_reg_tokens', 0)} registers, last block)")
+
+    @property
+    def pos_embed_interpolation(self) -> str:
+        """One of :data:`POS_EMBED_INTERPOLATIONS`."""
+        return self._interpolation
+
+    @pos_embed_interpolation.setter
+    def pos_embed_interpolation(self, value: str):
+        if value not in POS_EMBED_INTERPOLATIONS:
+            raise ValueError(f"pos_embed_interpolation: expected one of {POS_EMBED_INTERPOLATIONS}, got {value!r}")
+        self._interpolation = value
+
+    def interpolation_settings(self) -> tuple[bool, float] | None:
+        """(antialias, offset) of the chosen resampling; None for timm's own."""
+        if self._interpolation == "timm":
+            return None
+        if self._interpolation == "released":
+            return RELEASED_INTERPOLATION
+        return OFFICIAL_INTERPOLATION[getattr(self.model, "num_reg_tokens", 0) > 0]
+
+    def _embed(self, x: torch.Tensor) -> torch.Tensor:
+        """Patch tokens plus position embeddings, then the CLS and register tokens in front.
+
+        The steps of timm's ``VisionTransformer._pos_embed`` with the position table
+        resampled by :func:`interpolate_pos_embed` (the official order: the CLS token and
+        patches get positions, registers none; timm folds the CLS position into
+        ``cls_token`` for register models, which is the same sum).
+        """
+        m = self.model
+        tokens = m.patch_embed(x)  # (B, h, w, C): dynamic_img_size models emit NHWC
+        batch, h, w, dim = tokens.shape
+        n_pos_prefix = 0 if m.no_embed_class else m.num_prefix_tokens
+        grid_pos = interpolate_pos_embed(m.pos_embed[:, n_pos_prefix:], (h, w), *self.interpolation_settings())
+        tokens = tokens.reshape(batch, h * w, dim) + grid_pos
+        prefix = [t.expand(batch, -1, -1) for t in (m.cls_token, getattr(m, "reg_token", None)) if t is not None]
+        prefix = torch.cat(prefix, dim=1)
+        if n_pos_prefix:
+            prefix = prefix + m.pos_embed[:, :n_pos_prefix]
+        return m.pos_drop(torch.cat([prefix, tokens], dim=1))
+
+    def _run_blocks(self, x: torch.Tensor) -> None:
+        """The forward pass up to the last block (its qkv is captured by the hook)."""
+        m = self.model
+        if self._interpolation == "timm" or not m.dynamic_img_size:
+            m.forward_features(x)
+            return
+        m.blocks(m.norm_pre(m.patch_drop(self._embed(x))))
 
     def padded_shape(self, height: int, width: int) -> tuple[int, int]:
         """(H, W) rounded up to multiples of the patch size."""
@@ -195,7 +324,7 @@ class DinoV2Descriptor:
         hook = attn.qkv.register_forward_hook(lambda module, args, output: captured.__setitem__("qkv", output))
         try:
             with torch.inference_mode():
-                self.model.forward_features(x)
+                self._run_blocks(x)
                 attention, keys, mass = cls_patch_attention(
                     captured["qkv"], self.num_heads, float(attn.scale), self.num_prefix_tokens,
                     attn.q_norm, attn.k_norm)

@@ -1,7 +1,8 @@
 """SAM (``segment-anything``) in the two roles ZISVFM gives it.
 
 * :class:`SamProposalGenerator` - stage 1 (Sec. III-C-2): ``SamAutomaticMaskGenerator`` run on
-  the colorized depth image with the paper's settings (:data:`PAPER_AMG_SETTINGS`).
+  the colorized depth image with the paper's settings (:data:`PAPER_AMG_SETTINGS`); by default
+  through the kit's exact, faster rewrite (:mod:`zisvfm_lite.models.fast_amg`).
 * :class:`SamPromptedSegmenter` - stage 3 (Sec. III-E): ``SamPredictor`` on the RGB image,
   one image embedding per frame, then every object's point (or box) prompts decoded in
   batches through ``predict_torch``.
@@ -36,6 +37,9 @@ PAPER_AMG_SETTINGS: dict = {
     "min_mask_region_area": 0,
     "output_mode": "binary_mask",
 }
+
+#: Stage-1 generator implementations: the kit's exact fast rewrite, or segment-anything's own.
+AMG_IMPLS = ("fast", "official")
 
 #: Encoder width of each official SAM type, used to recognise a checkpoint's type.
 SAM_EMBED_DIMS: dict[str, int] = {"vit_h": 1280, "vit_l": 1024, "vit_b": 768}
@@ -105,6 +109,20 @@ def load_sam(sam_type: str = "vit_h", checkpoint=None, device=None, cache_dir=No
 
 # ----------------------------------------------------------------------------- stage 1
 
+def amg_accepted_settings() -> dict:
+    """Every setting ``SamAutomaticMaskGenerator`` accepts, with segment-anything's default.
+
+    Read from the generator's own signature (the model argument left out), so a name it does
+    not take is refused before a run starts, whatever the backend.
+    """
+    import inspect
+
+    from segment_anything import SamAutomaticMaskGenerator
+
+    parameters = inspect.signature(SamAutomaticMaskGenerator.__init__).parameters
+    return {name: p.default for name, p in parameters.items() if name not in ("self", "model")}
+
+
 def paper_amg_settings(**overrides) -> dict:
     """:data:`PAPER_AMG_SETTINGS` with ``overrides`` applied (unknown names raise ValueError)."""
     unknown = sorted(set(overrides) - set(PAPER_AMG_SETTINGS))
@@ -120,19 +138,27 @@ def paper_amg_settings(**overrides) -> dict:
 class SamProposalGenerator:
     """Stage 1: SAM's automatic mask generator on the colorized depth (Sec. III-C-2).
 
-    ``SamProposalGenerator(sam, **amg_overrides)`` builds
-    ``SamAutomaticMaskGenerator(sam, **PAPER_AMG_SETTINGS)`` with any setting overridden;
-    ``self.settings`` holds the effective ones. ``generate`` returns SAM's own records.
+    ``SamProposalGenerator(sam, **amg_overrides)`` runs SAM's automatic mask generator with
+    ``PAPER_AMG_SETTINGS`` and any setting overridden; ``self.settings`` holds the effective
+    ones. ``amg_impl``: ``"fast"`` (default) uses the kit's
+    :class:`~zisvfm_lite.models.fast_amg.FastAutomaticMaskGenerator`, which returns the same
+    records bit for bit, faster; ``"official"`` uses ``SamAutomaticMaskGenerator`` itself.
     """
 
     is_standin = False
 
-    def __init__(self, sam, device=None, **amg_overrides):
+    def __init__(self, sam, device=None, amg_impl: str = "fast", **amg_overrides):
         from segment_anything import SamAutomaticMaskGenerator
 
+        from .fast_amg import FastAutomaticMaskGenerator
+
+        if amg_impl not in AMG_IMPLS:
+            raise ValueError(f"amg_impl: expected one of {AMG_IMPLS}, got {amg_impl!r}")
         self.sam = _prepare(sam, device)
         self.settings = paper_amg_settings(**amg_overrides)
-        self.generator = SamAutomaticMaskGenerator(self.sam, **self.settings)
+        self.amg_impl = amg_impl
+        generator_class = FastAutomaticMaskGenerator if amg_impl == "fast" else SamAutomaticMaskGenerator
+        self.generator = generator_class(self.sam, **self.settings)
         self.name = f"SAM {sam_type_of(self.sam)} automatic mask generator (colorized depth)"
 
     def changed_settings(self) -> dict:
@@ -225,7 +251,8 @@ class SamPromptedSegmenter:
                 raise ValueError(f"points[{i}]: expected shape (n, 2) with n >= 1 (x, y pixels), got {p.shape}")
             if not np.all(np.isfinite(p)):
                 raise ValueError(f"points[{i}]: expected finite coordinates")
-            if (p[:, 0] < 0).any() or (p[:, 0] > width - 1).any() or (p[:, 1] < 0).any() or (p[:, 1] > height - 1).any():
+            if ((p[:, 0] < 0).any() or (p[:, 0] > width - 1).any()
+                    or (p[:, 1] < 0).any() or (p[:, 1] > height - 1).any()):
                 raise ValueError(f"points[{i}]: expected (x, y) inside the {width}x{height} image, got {p.tolist()} "
                                  "(are the columns swapped?)")
             checked.append(p)

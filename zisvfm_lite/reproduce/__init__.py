@@ -2,7 +2,11 @@
 
 ``run_reproduction`` runs a method over a dataset (one crash-safe record per frame),
 ``merge_runs`` combines shards, ``tau_sweep`` recomputes Fig. 9 from stored scores, and
-``tables`` writes the paper's layout with the published values beside ours.
+``tables`` writes the paper's layout with the published values beside ours. The lessons'
+in-memory experiments (Table IV / V, Fig. 9 on a few scenes) are :mod:`.experiments`; they
+return named result types that :mod:`zisvfm_lite.viz` draws.
+
+Module layering (no cycles): ``records`` <- ``shards`` <- ``sweep`` <- ``runner`` <- ``experiments``.
 """
 from .published import published_match, published_results, published_row
 from .runner import METHODS, RunMismatchError, merge_runs, run_reproduction

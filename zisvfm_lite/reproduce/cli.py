@@ -7,8 +7,9 @@ import importlib
 import json
 import sys
 
+from ..constants import PAPER_TAU
 from ..pipeline import BACKENDS, PROMPT_TYPES, PipelineConfig
-from .runner import METHODS, RunMismatchError, merge_runs, run_reproduction
+from .runner import METHODS, ON_ERROR, RunMismatchError, merge_runs, run_reproduction
 
 DATASET_KINDS = ("ocid", "osd", "hiod", "folder", "bundled")
 
@@ -48,7 +49,7 @@ def reproduce_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="run folder, e.g. runs/ocid-zisvfm")
     p.add_argument("--limit", type=int, default=None, help="only the first N frames")
     p.add_argument("--shard", default="0/1", help="I/N: this process does frames I, I+N, ... (I from 0)")
-    p.add_argument("--tau", type=float, default=None, help="background similarity threshold (paper: 0.47)")
+    p.add_argument("--tau", type=float, default=None, help=f"background similarity threshold (paper: {PAPER_TAU})")
     p.add_argument("--no-entropy-weighting", action="store_true", help="Table IV 'w/o': all heads weighted 1")
     p.add_argument("--prompt", choices=PROMPT_TYPES, default=None, help="Table V: kmedoids (paper), random, box")
     p.add_argument("--seed", type=int, default=None)
@@ -57,8 +58,14 @@ def reproduce_parser() -> argparse.ArgumentParser:
                    help="zisvfm- only: the Fig. 9 sweep from the stored scores (default 0:1:0.01)")
     p.add_argument("--backends-factory", default=None, metavar="MODULE:FUNCTION",
                    help="plug in your own model roles: FUNCTION(config) returns a models.interfaces.Backends")
+    p.add_argument("--on-error", choices=ON_ERROR, default="stop",
+                   help="a frame that raises: stop the run (default), or skip it, recording it as failed with "
+                        "the reason (counted in the summary, left out of the means)")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-progress", action="store_true")
+    from .launcher import add_launcher_arguments
+
+    add_launcher_arguments(p)  # --launcher {local,slurm} and the SLURM job array's options
     return p
 
 
@@ -85,14 +92,19 @@ def reproduce_main(argv=None) -> int:
     args = reproduce_parser().parse_args(argv)
     try:
         config = config_from_args(args)
+        from .launcher import is_launch_folder, launch_main
+
+        if args.launcher == "slurm" or is_launch_folder(args.out):
+            return launch_main(args, config)  # the shards as a SLURM job array (launcher.py)
         factory = _load_factory(args.backends_factory) if args.backends_factory else None
         summary = run_reproduction(args.dataset, args.root, args.method, args.out, config=config,
                                    limit=args.limit, shard=args.shard, backends_factory=factory,
                                    progress=not args.no_progress, plots=not args.no_plots, verbose=True,
-                                   tau_sweep=args.tau_sweep)
-    except (RunMismatchError, ValueError, FileNotFoundError, RuntimeError) as exc:
+                                   taus=args.tau_sweep, on_error=args.on_error)
+    except (RunMismatchError, ValueError, TypeError, FileNotFoundError, RuntimeError) as exc:
         return _fail(exc)
-    print(f"{summary['n_recorded']} of {summary['n_expected']} frames recorded in {args.out} "
+    failed = f", {summary['n_failed']} of them failed" if summary.get("n_failed") else ""
+    print(f"{summary['n_recorded']} of {summary['n_expected']} frames recorded{failed} in {args.out} "
           f"(summary.json, summary.csv/.md/.tex)")
     return 0 if summary["complete"] else 1
 
@@ -101,7 +113,7 @@ def merge_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m zisvfm_lite merge",
                                 description="Combine the shards of one reproduction run and check that every "
                                             "frame is there exactly once.")
-    p.add_argument("runs", nargs="+", help="the shard folders")
+    p.add_argument("runs", nargs="+", help="the shard folders, or one cluster launch folder (--launcher slurm)")
     p.add_argument("--out", default=None, help="folder for the merged summary, tables and plots")
     p.add_argument("--tau-sweep", nargs="?", const="default", default=None, metavar="START:STOP:STEP")
     p.add_argument("--no-plots", action="store_true")
@@ -112,12 +124,15 @@ def merge_parser() -> argparse.ArgumentParser:
 def merge_main(argv=None) -> int:
     args = merge_parser().parse_args(argv)
     try:
-        summary = merge_runs(args.runs, out=args.out, plots=not args.no_plots, tau_sweep=args.tau_sweep,
+        from .launcher import expand_launch_folders
+
+        runs, out = expand_launch_folders(args.runs, args.out)  # a launch folder: its shards, merged into it
+        summary = merge_runs(runs, out=out, plots=not args.no_plots, taus=args.tau_sweep,
                              progress=not args.no_progress)
     except (RunMismatchError, ValueError, FileNotFoundError) as exc:
         return _fail(exc)
     print(f"merged {len(summary['run_dirs'])} shard(s): {summary['n_recorded']} frames, none missing or twice"
-          + (f"; written to {args.out}" if args.out else ""))
+          + (f"; written to {out}" if out else ""))
     return 0
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..constants import PAPER_TAU
 from ..scenes.gallery import colorize_labels
 from .records import atomic_write_bytes, read_label_png
 
@@ -30,14 +31,29 @@ def _save(figure, path) -> Path:
 
 
 def plot_tau_sweep(sweep: dict, path, title: str = "tau sweep") -> Path:
-    """Overlap and boundary P / R / F (percent) against tau, with the run's tau marked."""
+    """Overlap and boundary P / R / F (percent) against tau, with the run's tau marked.
+
+    Parameters
+    ----------
+    sweep : dict
+        As :func:`zisvfm_lite.reproduce.sweep.tau_sweep` returns.
+    path : path
+        The PNG to write.
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     figure = _figure(9, 3.6)
     taus = np.asarray(sweep["taus"])
     for col, (group, prefix) in enumerate((("Overlap", "overlap"), ("Boundary", "boundary"))):
         ax = figure.add_subplot(1, 2, col + 1)
         for name, key, style in (("P", "precision", "-"), ("R", "recall", "--"), ("F", "f", "-.")):
             ax.plot(taus, 100 * np.asarray(sweep["metrics"][f"{prefix}_{key}"]), style, label=name)
-        ax.axvline(sweep.get("run_tau", 0.47), color="grey", lw=0.8, ls=":")
+        ax.axvline(sweep.get("run_tau", PAPER_TAU), color="grey", lw=0.8, ls=":")
         ax.set(xlabel="tau", ylabel="percent", title=group, ylim=(0, 100), xlim=(taus.min(), taus.max()))
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right")

@@ -13,9 +13,8 @@ from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 
-#: The paper's defaults for the settings its ablations vary (Sec. IV-A).
-PAPER_TAU = 0.47
-PAPER_PROMPT = "kmedoids"
+# The paper's defaults for the settings its ablations vary (Sec. IV-A), re-exported from their one home.
+from ..constants import PAPER_PAIR, PAPER_PROMPT, PAPER_TAU
 
 #: Method names of the runner -> the row label of Tables I and II.
 METHOD_ROWS = {"sam-rgb": "SAM (RGB)", "sam-depth": "SAM (Depth)", "zisvfm-": "ZISVFM-", "zisvfm": "ZISVFM"}
@@ -82,6 +81,12 @@ def published_match(method: str, dataset: str, config: dict) -> PublishedMatch:
     main_table = {"ocid": "I", "osd": "I", "hiod": "II"}.get(dataset)
     if main_table is None:
         return PublishedMatch(None, dataset, None, None, f"the paper reports no numbers for dataset {dataset!r}")
+    sam, descriptor = config.get("sam_model_type", PAPER_PAIR[0]), config.get("dinov2_variant", PAPER_PAIR[1])
+    if sam != PAPER_PAIR[0] or (uses_stage2 and descriptor != PAPER_PAIR[1]):
+        used = f"{sam} + {descriptor}" if uses_stage2 else sam
+        return PublishedMatch(None, dataset, None, None,
+                              f"the paper's numbers come from SAM {PAPER_PAIR[0]} + DINOv2 {PAPER_PAIR[1]}; "
+                              f"this run used {used}, so there is nothing published to compare with")
     if uses_stage2 and abs(tau - PAPER_TAU) > 1e-9:
         return PublishedMatch(None, dataset, None, None,
                               f"tau = {tau:g}: only tau = {PAPER_TAU} is tabulated; Fig. 9 has no numbers")

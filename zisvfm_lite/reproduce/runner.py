@@ -9,40 +9,58 @@
 * ``sam-depth`` the same on the colorized depth image.
 
 The baselines' masks become a label map with the Sec. IV-C-1 comparison rules (masks under
-500 pixels or over 80 % of the image are background, :data:`BASELINE_MIN_AREA`).
+500 pixels or over 80 % of the image are background, :data:`BASELINE_MIN_AREA`); so do
+ZISVFM's segments ("both methods") unless ``PipelineConfig.comparison_area_rule`` is False.
 
 Everything a frame produces is stored as it is produced (:mod:`.records`); re-running the
 same command resumes, and a run whose identity (method + pipeline configuration + dataset +
 root) differs from the one in the folder is refused. ``merge_runs`` combines the shards of a
 run and checks that every frame is there exactly once.
+
+A run is a few named steps with their state passed explicitly: :class:`RunRequest` (the
+checked arguments), :func:`plan_run` (:class:`RunPlan`: the dataset, the shard's frames, the
+identity), then, holding the folder's lock, :func:`open_session` (:class:`RunSession`: the
+models, run.json, the log), :func:`pending_frames`, :func:`run_frames` and :func:`finish_run`.
+Reading shards back is :mod:`.shards`, the summary :mod:`.summary`, the tau sweep :mod:`.sweep`.
 """
 from __future__ import annotations
 
 import dataclasses
 import hashlib
-import json
 import time
 import uuid
 from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..algorithms.label_maps import BASELINE_MAX_FRACTION, BASELINE_MIN_AREA, masks_to_labels
-from ..evaluation.metrics import METRIC_KEYS, evaluate_frame, summarize
+from ..algorithms.label_maps import masks_to_labels
+from ..constants import BASELINE_MAX_FRACTION, BASELINE_MIN_AREA
+from ..evaluation.metrics import METRIC_KEYS, evaluate_frame
 from ..pipeline import ZISVFM, PipelineConfig, records_to_masks
-from .records import (FRAMES_FILE, PRED_DIR, PROPOSALS_DIR, RUN_FILE, SUMMARY_FILE, FrameLog, atomic_write_json,
-                      dumps, package_versions, proposals_to_label_map, read_json, run_lock, safe_name,
-                      write_label_png)
+from ..validation import check_image_size
+from .records import (FRAMES_FILE, PRED_DIR, PROPOSALS_DIR, RUN_FILE, FrameLog, RunMismatchError,
+                      RunWriteError, atomic_write_bytes, atomic_write_json, check_records, check_stored,
+                      drop_records_without_files, dumps, failed_record, identity_differences, load_log,
+                      package_versions, proposals_to_label_map, run_lock, safe_name, write_errors, write_label_png)
+from .shards import expected_indices, frame_indices, load_runs, reopen_dataset
+from .summary import summarize_records, write_outputs
+from .sweep import save_tau_sweep, tau_sweep
+
+# Re-exported for the launcher and the tests, which import them from here.
+__all__ = ["METHODS", "STAGE2_METHODS", "ON_ERROR", "RunRequest", "RunPlan", "RunSession", "run_reproduction",
+           "merge_runs", "method_config", "parse_shard", "run_identity", "identity_hash", "identity_differences",
+           "baseline_labels", "predict_frame", "summarize_records", "plan_run", "open_session", "pending_frames",
+           "run_frames", "finish_run", "frame_indices", "expected_indices", "load_runs", "RunMismatchError",
+           "write_outputs"]
 
 METHODS = ("zisvfm", "zisvfm-", "sam-rgb", "sam-depth")
 #: Methods whose records carry stage 2's per-mask scores and the independent proposals.
 STAGE2_METHODS = ("zisvfm", "zisvfm-")
 RUN_FORMAT = 1
-
-
-class RunMismatchError(ValueError):
-    """A run folder holds a run of another identity (method, configuration, dataset, root, shard)."""
+#: What a frame that raises does: stop the run, or be recorded as failed (with the reason).
+ON_ERROR = ("stop", "skip")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -50,7 +68,20 @@ class RunMismatchError(ValueError):
 # ----------------------------------------------------------------------------------------------
 
 def method_config(method: str, config: PipelineConfig | None = None) -> PipelineConfig:
-    """The pipeline configuration a method runs with: ZISVFM- is ZISVFM without point prompts."""
+    """The pipeline configuration a method runs with: ZISVFM- is ZISVFM without point prompts.
+
+    Parameters
+    ----------
+    method : str
+        One of :data:`METHODS`.
+    config : PipelineConfig or None
+        The base configuration (default: the paper's).
+
+    Returns
+    -------
+    PipelineConfig
+        ``config`` with ``point_prompts`` set by the method (the baselines' is unchanged).
+    """
     if method not in METHODS:
         raise ValueError(f"method: expected one of {METHODS}, got {method!r}")
     config = PipelineConfig() if config is None else config
@@ -62,7 +93,18 @@ def method_config(method: str, config: PipelineConfig | None = None) -> Pipeline
 
 
 def parse_shard(shard) -> tuple[int, int]:
-    """``(i, n)`` or ``"i/n"`` -> (i, n) with 0 <= i < n (shards are numbered from 0)."""
+    """Read a shard given as ``(i, n)`` or ``"i/n"`` (shards are numbered from 0).
+
+    Parameters
+    ----------
+    shard : tuple or str or None
+        ``(i, n)``, ``"i/n"``, or None for the whole dataset.
+
+    Returns
+    -------
+    (int, int)
+        (i, n) with 0 <= i < n.
+    """
     if shard is None:
         return 0, 1
     if isinstance(shard, str):
@@ -83,15 +125,6 @@ def parse_shard(shard) -> tuple[int, int]:
     return int(i), int(n)
 
 
-def frame_indices(size: int, limit: int | None, shard: tuple[int, int]) -> list[int]:
-    """The frames one shard covers: the first ``limit`` frames, then every n-th from the i-th."""
-    if limit is not None and (isinstance(limit, bool) or int(limit) != limit or limit < 0):
-        raise ValueError(f"limit: expected a whole number >= 0 or None, got {limit!r}")
-    count = size if limit is None else min(size, int(limit))
-    i, n = shard
-    return list(range(i, count, n))
-
-
 def _root_string(reader, root) -> str | None:
     """The resolved root; None stays None for a named dataset that needs none (bundled), so
     such a run does not depend on where the checkout lives. An injected reader lends its own."""
@@ -100,9 +133,27 @@ def _root_string(reader, root) -> str | None:
 
 
 def run_identity(method: str, config: PipelineConfig, dataset: str, root) -> dict:
-    """What must agree between a run folder and a command that continues it."""
+    """What must agree between a run folder and a command that continues it.
+
+    Parameters
+    ----------
+    method : str
+        The method.
+    config : PipelineConfig
+        Its configuration (``device`` and ``amg_impl`` are left out: they do not change results).
+    dataset : str
+        The dataset's name.
+    root : str or None
+        The resolved dataset root.
+
+    Returns
+    -------
+    dict
+        ``method``, ``config``, ``config_hash``, ``dataset``, ``root`` and ``identity_hash``.
+    """
     settings = config.to_dict()
-    settings.pop("device", None)  # the device does not change results (PipelineConfig.hash agrees)
+    for name in ("device", "amg_impl"):  # neither changes results (PipelineConfig.hash agrees)
+        settings.pop(name, None)
     identity = {"method": method, "config": settings, "config_hash": config.hash(), "dataset": str(dataset),
                 "root": root}
     identity["identity_hash"] = identity_hash(identity)
@@ -110,24 +161,20 @@ def run_identity(method: str, config: PipelineConfig, dataset: str, root) -> dic
 
 
 def identity_hash(identity: dict) -> str:
-    """sha256 of method + pipeline configuration hash + dataset + root (16 hex digits)."""
+    """sha256 of method + pipeline configuration hash + dataset + root.
+
+    Parameters
+    ----------
+    identity : dict
+        As :func:`run_identity` builds it.
+
+    Returns
+    -------
+    str
+        16 hex digits.
+    """
     core = {k: identity[k] for k in ("method", "config_hash", "dataset", "root")}
     return hashlib.sha256(dumps(core).encode()).hexdigest()[:16]
-
-
-def identity_differences(stored: dict, current: dict) -> list[str]:
-    """Human-readable differences between two identities ("config.tau: 0.47 (stored) vs 0.5 (now)")."""
-    diffs = []
-    for key in ("method", "dataset", "root"):
-        if stored.get(key) != current.get(key):
-            diffs.append(f"{key}: {stored.get(key)!r} (stored) vs {current.get(key)!r} (now)")
-    old, new = stored.get("config", {}), current.get("config", {})
-    for key in sorted(set(old) | set(new)):
-        if json.loads(dumps(old.get(key))) != json.loads(dumps(new.get(key))):
-            diffs.append(f"config.{key}: {old.get(key, '<absent>')!r} (stored) vs {new.get(key, '<absent>')!r} (now)")
-    if not diffs and stored.get("config_hash") != current.get("config_hash"):
-        diffs.append(f"config_hash: {stored.get('config_hash')} (stored) vs {current.get('config_hash')} (now)")
-    return diffs
 
 
 # ----------------------------------------------------------------------------------------------
@@ -135,21 +182,53 @@ def identity_differences(stored: dict, current: dict) -> list[str]:
 # ----------------------------------------------------------------------------------------------
 
 def baseline_labels(masks) -> np.ndarray:
-    """Sec. IV-C-1: an automatic-mask-generator output as a label map (masks < 500 px or > 80 % dropped)."""
+    """Sec. IV-C-1: an automatic-mask-generator output as a label map (masks < 500 px or > 80 % dropped).
+
+    Parameters
+    ----------
+    masks : ndarray (M, H, W) bool
+        The masks.
+
+    Returns
+    -------
+    ndarray (H, W) int32
+        The label map (Table I's rule, :data:`~zisvfm_lite.constants.BASELINE_MIN_AREA`).
+    """
     return masks_to_labels(masks, min_area=BASELINE_MIN_AREA, max_fraction=BASELINE_MAX_FRACTION)
 
 
 def predict_frame(model: ZISVFM, method: str, scene) -> tuple[np.ndarray, dict]:
-    """Run ``method`` on one scene; returns (label map, extras for the record)."""
+    """Run ``method`` on one scene.
+
+    Parameters
+    ----------
+    model : ZISVFM
+        The pipeline (its configuration is the method's, :func:`method_config`).
+    method : str
+        One of :data:`METHODS`.
+    scene : Scene
+        The frame.
+
+    Returns
+    -------
+    (ndarray, dict)
+        The label map (H, W) int32 and the extras for the record (timings, counts; for
+        ZISVFM / ZISVFM- also the independent proposals, their scores and keep flags).
+    """
+    check_image_size(scene.shape, f"rgb of frame {getattr(scene, 'name', '?')!r}")
     extras: dict = {"timings": {}}
     if method in STAGE2_METHODS:
-        result = model.segment(scene.rgb, scene.depth)
+        result = model.segment(scene.rgb, scene.depth, scene.intrinsics)
         extras["timings"].update(result.timings)
         extras["proposals"] = result.independent_proposals
         extras["scores"] = [float(s) for s in result.scores]
         extras["keep"] = [bool(k) for k in result.keep]
         extras["counts"] = result.counts()
-        return result.labels, extras
+        labels = result.labels
+        if model.config.comparison_area_rule:  # Table I, "both methods": the baselines' 500 px / 80 % rule
+            ids = np.unique(labels[labels > 0])
+            labels = baseline_labels(labels[None] == ids[:, None, None])
+        return labels, extras
     start = time.perf_counter()
     if method == "sam-rgb":
         # The baseline sees the RGB image only; no metric depth is passed.
@@ -183,76 +262,78 @@ def _frame_record(index, frame_id, scene, labels, extras, names, identity, sessi
 
 
 # ----------------------------------------------------------------------------------------------
-# Summaries
+# The run: a request, a plan, a session, the frames, the outputs
 # ----------------------------------------------------------------------------------------------
 
-def summarize_records(records, expected_indices, run_info: dict) -> dict:
-    """The figures of a run (or merge): UOIS means over the evaluated frames, sorted by index.
+@dataclass(frozen=True)
+class RunRequest:
+    """Everything a caller asks of one run (checked): see :func:`run_reproduction`."""
 
-    Records are sorted by frame index first so a merge of shards sums in the same order as
-    one full run and gives bit-identical means.
-    """
-    expected = set(expected_indices)
-    chosen = sorted((r for r in records if r["index"] in expected), key=lambda r: r["index"])
-    evaluated = [r for r in chosen if r.get("metrics") is not None]
-    missing = sorted(expected - {r["index"] for r in chosen})
-    identity = run_info["identity"]
-    summary = {
-        "method": identity["method"], "dataset": identity["dataset"], "root": identity["root"],
-        "config": identity["config"], "config_hash": identity["config_hash"],
-        "identity_hash": identity["identity_hash"], "backend": run_info.get("backend"),
-        "is_standin": bool(run_info.get("is_standin")), "n_expected": len(expected), "n_recorded": len(chosen),
-        "n_evaluated": len(evaluated), "n_unlabelled": len(chosen) - len(evaluated),
-        "n_extra_recorded": len(records) - len(chosen), "complete": not missing, "n_missing": len(missing),
-        "missing_indices": missing[:50], "metrics": {k: None for k in METRIC_KEYS},
-    }
-    if evaluated:
-        means = summarize([dict(r["metrics"], n_pred=r["n_pred"], n_gt=r["n_gt"]) for r in evaluated])
-        summary["metrics"] = {k: means[k] for k in METRIC_KEYS}
-        summary["mean_objects"] = {"predicted": means["n_pred"], "ground_truth": means["n_gt"]}
-    timing_keys = sorted({k for r in chosen for k in r.get("timings", {})})
-    summary["timings_mean_s"] = {k: float(np.mean([r["timings"][k] for r in chosen if k in r["timings"]]))
-                                 for k in timing_keys}
-    return summary
+    dataset: str
+    root: object
+    method: str
+    out: Path
+    config: PipelineConfig
+    limit: int | None = None
+    shard: tuple[int, int] = (0, 1)
+    reader: object = None
+    progress: bool = True
+    plots: bool = True
+    verbose: bool = True
+    taus: object = None
+    on_error: str = "stop"
 
+    @classmethod
+    def checked(cls, dataset, root, method: str, out, config=None, limit=None, shard=(0, 1), reader=None,
+                progress: bool = True, plots: bool = True, verbose: bool | None = None, taus=None,
+                on_error: str = "stop") -> "RunRequest":
+        """A request with the method's configuration, the parsed shard and every argument checked.
 
-def _write_outputs(out: Path, summary: dict, records, plots: bool, reader=None, run_dirs=None,
-                   verbose: bool = True) -> dict:
-    """summary.json, summary.{csv,md,tex} and (optionally) the plots; prints the table."""
-    from .tables import format_console, row_from_summary, write_tables
+        Parameters
+        ----------
+        dataset, root, method, out, config, limit, shard, reader, progress, plots, verbose, taus, on_error
+            As for :func:`run_reproduction` (``verbose`` None: as ``progress``).
 
-    atomic_write_json(out / SUMMARY_FILE, summary)
-    rows = [row_from_summary(summary)] if summary["n_evaluated"] else []
-    if rows:
-        write_tables(rows, out / "summary")
-    if plots and summary["n_evaluated"]:
-        from .plots import plot_f_histograms, plot_worst_frames
-
-        title = _plot_title(summary)
-        plot_f_histograms(records, out / "f_histograms.png", title=title)
-        if reader is not None:
-            plot_worst_frames(records, reader, run_dirs or [out], out / "worst_frames.png", title=title)
-    if verbose:
-        if rows:
-            print(format_console(rows))
-        if not summary["complete"]:
-            print(f"{summary['n_missing']} of {summary['n_expected']} frames are not recorded yet "
-                  f"(first missing indices: {summary['missing_indices'][:10]})")
-    return summary
+        Returns
+        -------
+        RunRequest
+            The checked request.
+        """
+        config = method_config(method, config)
+        if on_error not in ON_ERROR:
+            raise ValueError(f"on_error: expected one of {ON_ERROR}, got {on_error!r}")
+        if taus is not None and method != "zisvfm-":
+            raise ValueError(f"taus: the Fig. 9 sweep recomputes stage 2 only, which is the final output of "
+                             f"'zisvfm-' alone, not of {method!r}")
+        return cls(dataset, root, method, Path(out), config, limit, parse_shard(shard), reader, progress, plots,
+                   progress if verbose is None else verbose, taus, on_error)
 
 
-def _plot_title(summary: dict) -> str:
-    from .tables import STANDIN_NOTE, method_label
+@dataclass(frozen=True)
+class RunPlan:
+    """What the request covers: the opened dataset, the shard's frames and the run's identity."""
 
-    title = f"{method_label(summary['method'], summary['config'])} on {summary['dataset']}"
-    if summary["is_standin"]:
-        title += f"\n({STANDIN_NOTE})"
-    return title
+    reader: object
+    size: int
+    indices: list
+    frame_ids: dict
+    identity: dict
 
 
-# ----------------------------------------------------------------------------------------------
-# The run
-# ----------------------------------------------------------------------------------------------
+@dataclass
+class RunSession:
+    """One command's hold on a run folder: its models, run.json, the log and the records so far."""
+
+    model: ZISVFM
+    info: dict
+    log: FrameLog
+    records: list
+
+    @property
+    def session(self) -> str:
+        """The id of this command's entry in run.json's ``sessions``."""
+        return self.info["sessions"][-1]["session"]
+
 
 def _open_reader(dataset, root, reader):
     if reader is not None:
@@ -262,217 +343,311 @@ def _open_reader(dataset, root, reader):
     return open_dataset(dataset, root)
 
 
-def _check_run_json(stored: dict, identity: dict, shard, out: Path) -> None:
-    diffs = identity_differences(stored["identity"], identity)
-    if diffs:
-        raise RunMismatchError(f"{out}: this folder holds a different run; refusing to mix results. "
-                               "Differences:\n  " + "\n  ".join(diffs)
-                               + "\nUse another --out, or repeat the stored settings.")
-    if tuple(stored["shard"]) != tuple(shard):
-        raise RunMismatchError(f"{out}: this folder holds shard {stored['shard'][0]}/{stored['shard'][1]}, "
-                               f"not {shard[0]}/{shard[1]}; give each shard its own folder")
+def plan_run(request: RunRequest) -> RunPlan:
+    """Open the dataset and list the frames of the request's shard (their ids must be unique).
+
+    Parameters
+    ----------
+    request : RunRequest
+        The checked request.
+
+    Returns
+    -------
+    RunPlan
+        The reader, dataset size, frame indices, ``{index: frame id}`` and the run identity.
+    """
+    reader = _open_reader(request.dataset, request.root, request.reader)
+    size = len(reader)
+    indices = frame_indices(size, request.limit, request.shard)
+    identity = run_identity(request.method, request.config, request.dataset,
+                            _root_string(request.reader, request.root))
+    frame_ids = {i: str(reader.frame_id(i)) if hasattr(reader, "frame_id") else str(i) for i in indices}
+    repeated = [f for f, c in Counter(frame_ids.values()).items() if c > 1]
+    if repeated:
+        raise ValueError(f"dataset: frame ids must be unique, {repeated[:5]} occur more than once")
+    return RunPlan(reader, size, indices, frame_ids, identity)
+
+
+def _run_info(identity, shard, size, limit, model, stored, recreated: bool) -> dict:
+    """What run.json holds for this session (the earlier sessions' entries kept)."""
+    now = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    info = {"format": RUN_FORMAT, "identity": identity, "shard": list(shard), "dataset_size": size,
+            "limit": limit, "backend": model.backends.describe(), "is_standin": bool(model.is_standin),
+            "created": stored["created"] if stored else now, "versions": package_versions(),
+            "sessions": (stored.get("sessions", []) if stored else [])
+            + [{"session": uuid.uuid4().hex[:12], "started": now, "limit": limit}]}
+    if recreated:
+        info["recreated"] = now
+    return info
+
+
+def _check_models_match(out: Path, stored, records, model: ZISVFM) -> None:
+    """Refuse to add frames made with other models to a folder's stored ones."""
+    backend_text = model.backends.describe()
+    if stored is not None and stored.get("backend") not in (None, backend_text):
+        raise RunMismatchError(f"{out}: the stored frames were made with\n{stored['backend']}\nbut this command "
+                               f"uses\n{backend_text}\nrefusing to mix models in one run")
+    if stored is None and any(r.get("is_standin") != model.is_standin for r in records):
+        raise RunMismatchError(f"{out}: {RUN_FILE} is missing and the recorded frames were made with "
+                               f"{'other' if model.is_standin else 'stand-in'} models; use another --out")
+
+
+def open_session(request: RunRequest, plan: RunPlan, backends=None, backends_factory=None) -> RunSession:
+    """Check the folder's stored run against the plan, build the models and write run.json.
+
+    Call it holding the folder's lock (:func:`~.records.run_lock`).
+
+    Parameters
+    ----------
+    request : RunRequest
+        The checked request.
+    plan : RunPlan
+        Its plan.
+    backends, backends_factory : Backends or callable or None
+        Injected model roles, or ``f(config) -> Backends``; default: those ``config.backend`` names.
+
+    Returns
+    -------
+    RunSession
+        The models, run.json's content, the frame log and the records whose files still exist.
+    """
+    out = request.out
+    log = FrameLog(out / FRAMES_FILE)
+    records = load_log(log, request.verbose)
+    stored = check_stored(out, records, plan.identity, request.shard, plan.size, request.limit, plan.indices)
+    check_records(records, plan.identity, plan.frame_ids, log.path, out)
+    if backends is None and backends_factory is not None:
+        backends = backends_factory(request.config)
+    model = ZISVFM(request.config, backends=backends, verbose=request.verbose)
+    _check_models_match(out, stored, records, model)
+    info = _run_info(plan.identity, request.shard, plan.size, request.limit, model, stored,
+                     recreated=stored is None and bool(records))
+    atomic_write_json(out / RUN_FILE, info)
+    return RunSession(model, info, log, drop_records_without_files(records, log, out))
+
+
+def pending_frames(request: RunRequest, plan: RunPlan, session: RunSession) -> list[int]:
+    """The plan's frames not recorded yet (a rerun resumes); makes the output folders.
+
+    Parameters
+    ----------
+    request, plan, session
+        The run's request, plan and open session.
+
+    Returns
+    -------
+    list of int
+        The indices still to do, in order.
+    """
+    done = {r["frame_id"] for r in session.records}
+    todo = [i for i in plan.indices if plan.frame_ids[i] not in done]
+    if request.verbose and len(todo) < len(plan.indices):
+        print(f"resuming {request.out}: {len(plan.indices) - len(todo)} of {len(plan.indices)} frames already "
+              "recorded")
+    with write_errors(request.out):
+        (request.out / PRED_DIR).mkdir(exist_ok=True)
+        if request.method in STAGE2_METHODS:
+            (request.out / PROPOSALS_DIR).mkdir(exist_ok=True)
+    return todo
+
+
+def _process_frame(request: RunRequest, plan: RunPlan, session: RunSession, index: int) -> dict:
+    """Load, predict, store the PNGs of one frame; returns its record (not yet appended)."""
+    model, out, frame_id = session.model, request.out, plan.frame_ids[index]
+    frame_start = time.perf_counter()
+    t = time.perf_counter()
+    scene = plan.reader[index]
+    load_time = time.perf_counter() - t
+    labels, extras = predict_frame(model, request.method, scene)
+    extras["timings"]["load"] = load_time
+    stem = safe_name(index, frame_id)
+    names = {"prediction": f"{PRED_DIR}/{stem}.png", "proposals": f"{PROPOSALS_DIR}/{stem}.png"}
+    t = time.perf_counter()
+    write_label_png(out / names["prediction"], labels)
+    if "proposals" in extras:
+        write_label_png(out / names["proposals"], proposals_to_label_map(extras["proposals"]))
+    extras["timings"]["save"] = time.perf_counter() - t
+    record = _frame_record(index, frame_id, scene, labels, extras, names, plan.identity, session.session,
+                           model.is_standin)
+    record["timings"]["frame_total"] = time.perf_counter() - frame_start
+    return record
+
+
+def _frame_or_failure(request: RunRequest, plan: RunPlan, session: RunSession, index: int) -> dict:
+    """The frame's record, or (``on_error="skip"``) a failed record with the reason."""
+    start = time.perf_counter()
+    try:
+        return _process_frame(request, plan, session, index)
+    except RunWriteError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any failure of one frame, recorded with its reason
+        if request.on_error != "skip":
+            raise
+        frame_id = plan.frame_ids[index]
+        record = failed_record(index, frame_id, exc, plan.identity, session.session, session.model.is_standin,
+                               {"frame_total": time.perf_counter() - start})
+        print(f"frame {index} ({frame_id!r}) failed and is recorded as failed: {record['error']}")
+        return record
+
+
+def run_frames(request: RunRequest, plan: RunPlan, session: RunSession, todo) -> None:
+    """Predict, store and log every frame of ``todo`` (each appended as it is done), with a progress bar.
+
+    Parameters
+    ----------
+    request, plan, session
+        The run's request, plan and open session (``session.records`` grows).
+    todo : list of int
+        The frame indices to do.
+    """
+    from tqdm.auto import tqdm
+
+    shard = request.shard
+    with tqdm(total=len(plan.indices), initial=len(plan.indices) - len(todo), disable=not request.progress,
+              unit="frame", desc=f"{request.method} {request.dataset} {shard[0]}/{shard[1]}", dynamic_ncols=True,
+              smoothing=0.1) as bar:
+        for index in todo:
+            record = _frame_or_failure(request, plan, session, index)
+            session.log.append(record)  # the commit point of the frame
+            session.records.append(record)
+            if record.get("metrics") is not None:
+                bar.set_postfix(last_overlap_f=f"{record['metrics']['overlap_f']:.3f}", refresh=False)
+            bar.update(1)
+
+
+def finish_run(request: RunRequest, plan: RunPlan, session: RunSession) -> dict:
+    """The summary, tables and plots of one run folder (and its tau sweep when asked).
+
+    Parameters
+    ----------
+    request, plan, session
+        The run's request, plan and session (all frames done).
+
+    Returns
+    -------
+    dict
+        The run's summary (as ``summary.json``).
+    """
+    out, shard = request.out, list(request.shard)
+    summary = summarize_records(session.records, plan.indices, session.info)
+    summary["shards"] = [shard]
+    summary["run_dirs"] = [str(out)]
+    write_outputs(out, summary, session.records, request.plots, reader=plan.reader, run_dirs=[out],
+                   verbose=request.verbose)
+    if request.taus is not None:
+        if shard[1] > 1 and request.verbose:
+            print("note: the tau sweep of one shard covers that shard only; `merge --tau-sweep` covers all")
+        save_tau_sweep(tau_sweep([out], request.taus, reader=plan.reader, progress=request.progress), out)
+    return summary
 
 
 def run_reproduction(dataset, root, method: str, out, config: PipelineConfig | None = None,
                      limit: int | None = None, shard=(0, 1), backends=None, backends_factory=None,
                      progress: bool = True, plots: bool = True, reader=None, verbose: bool | None = None,
-                     tau_sweep=None) -> dict:
-    """Run ``method`` over a dataset into the folder ``out``; resumable; returns the summary dict.
+                     taus=None, on_error: str = "stop") -> dict:
+    """Run ``method`` over a dataset into the folder ``out``; resumable.
 
-    dataset / root: as for :func:`zisvfm_lite.scenes.datasets.open_dataset` ("ocid", "osd",
-        "hiod", "folder", "bundled"); or pass an opened ``reader`` (anything with ``len``,
-        ``reader[i] -> Scene`` and ``reader.frame_id(i)``), ``dataset`` then just names it.
-    config: the :class:`PipelineConfig` (``point_prompts`` is set by the method).
-    limit: only the first ``limit`` frames of the dataset (before sharding).
-    shard: (i, n) or "i/n": this process does frames i, i+n, i+2n, ... (numbered from 0).
-    backends / backends_factory: injected model roles (a ``Backends``, or ``f(config) ->
-        Backends``) instead of the ones ``config.backend`` names.
-    tau_sweep: optional taus; for ZISVFM- the Fig. 9 sweep is computed from the stored scores.
-    Frames already recorded in ``out/frames.jsonl`` are skipped. Raises
-    :class:`RunMismatchError` when ``out`` holds a run of another identity.
+    Frames already recorded in ``out/frames.jsonl`` are skipped; records whose PNGs were
+    deleted are redone. The steps: :meth:`RunRequest.checked`, :func:`plan_run`, then under
+    the folder's lock :func:`open_session`, :func:`pending_frames`, :func:`run_frames` and
+    :func:`finish_run`.
+
+    Parameters
+    ----------
+    dataset, root : str, path
+        As for :func:`zisvfm_lite.scenes.datasets.open_dataset` ("ocid", "osd", "hiod",
+        "folder", "bundled"); with ``reader``, ``dataset`` just names it.
+    method : str
+        One of :data:`METHODS`.
+    out : path
+        The run folder.
+    config : PipelineConfig or None
+        The pipeline configuration (``point_prompts`` is set by the method).
+    limit : int or None
+        Only the first ``limit`` frames of the dataset (before sharding); a rerun may raise
+        it (the run is extended), not lower it.
+    shard : (int, int) or str
+        (i, n) or "i/n": this process does frames i, i+n, i+2n, ... (numbered from 0).
+    backends, backends_factory : Backends or callable or None
+        Injected model roles (a ``Backends``, or ``f(config) -> Backends``) instead of the
+        ones ``config.backend`` names.
+    progress, plots, verbose : bool
+        A progress bar; the plots; printing (None: as ``progress``).
+    reader : DatasetReader or None
+        An opened dataset (``len``, ``reader[i] -> Scene``, ``reader.frame_id(i)``).
+    taus : str or sequence of float or None
+        For ZISVFM-: also compute the Fig. 9 sweep from the stored scores at these taus
+        (:func:`.sweep.parse_taus`).
+    on_error : str
+        "stop" (a frame that raises stops the run) or "skip" (it is recorded as failed, with
+        the reason, counted in the summary's ``n_failed`` and left out of the means).
+
+    Returns
+    -------
+    dict
+        The run's summary.
+
+    Raises
+    ------
+    RunMismatchError
+        When ``out`` holds a run of another identity.
+    RunWriteError
+        When the disk is full.
     """
-    verbose = progress if verbose is None else verbose
-    config = method_config(method, config)
-    if tau_sweep is not None and method != "zisvfm-":
-        raise ValueError(f"tau_sweep: the Fig. 9 sweep recomputes stage 2 only, which is the final output of "
-                         f"'zisvfm-' alone, not of {method!r}")
-    shard = parse_shard(shard)
-    injected = reader
-    reader = _open_reader(dataset, root, reader)
-    size = len(reader)
-    indices = frame_indices(size, limit, shard)
-    identity = run_identity(method, config, dataset, _root_string(injected, root))
-    frame_ids = {i: str(reader.frame_id(i)) if hasattr(reader, "frame_id") else str(i) for i in indices}
-    repeated = [f for f, c in Counter(frame_ids.values()).items() if c > 1]
-    if repeated:
-        raise ValueError(f"dataset: frame ids must be unique, {repeated[:5]} occur more than once")
-    out = Path(out)
-    with run_lock(out):
-        run_path = out / RUN_FILE
-        stored = read_json(run_path) if run_path.exists() else None
-        if stored is not None:
-            _check_run_json(stored, identity, shard, out)
-            if int(stored["dataset_size"]) != size:
-                raise RunMismatchError(f"{out}: the dataset had {stored['dataset_size']} frames when this run "
-                                       f"started and has {size} now; the dataset changed, start a new run")
-        if backends is None and backends_factory is not None:
-            backends = backends_factory(config)
-        model = ZISVFM(config, backends=backends, verbose=verbose)
-        backend_text = model.backends.describe()
-        if stored is not None and stored.get("backend") not in (None, backend_text):
-            raise RunMismatchError(f"{out}: the stored frames were made with\n{stored['backend']}\nbut this command "
-                                   f"uses\n{backend_text}\nrefusing to mix models in one run")
-        session = uuid.uuid4().hex[:12]
-        info = {"format": RUN_FORMAT, "identity": identity, "shard": list(shard), "dataset_size": size,
-                "limit": limit, "backend": backend_text, "is_standin": bool(model.is_standin),
-                "created": stored["created"] if stored else time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-                "versions": package_versions(),
-                "sessions": (stored.get("sessions", []) if stored else [])
-                + [{"session": session, "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "limit": limit}]}
-        atomic_write_json(run_path, info)
-
-        log = FrameLog(out / FRAMES_FILE)
-        records, torn = log.load(repair=True)
-        if torn and verbose:
-            print(f"{log.path}: the last line was torn (interrupted write); it was removed and its frame is redone")
-        foreign = [r for r in records if r.get("identity_hash") != identity["identity_hash"]]
-        if foreign:
-            raise RunMismatchError(f"{log.path}: {len(foreign)} records belong to another run "
-                                   f"(identity {foreign[0].get('identity_hash')})")
-        moved = [r["frame_id"] for r in records if r["index"] in frame_ids and frame_ids[r["index"]] != r["frame_id"]]
-        if moved:
-            raise RunMismatchError(f"{out}: frame ids no longer match their indices (e.g. {moved[0]!r}); the "
-                                   "dataset changed, start a new run")
-        done = {r["frame_id"] for r in records}
-        todo = [i for i in indices if frame_ids[i] not in done]
-        if verbose and len(todo) < len(indices):
-            print(f"resuming {out}: {len(indices) - len(todo)} of {len(indices)} frames already recorded")
-        (out / PRED_DIR).mkdir(exist_ok=True)
-        if method in STAGE2_METHODS:
-            (out / PROPOSALS_DIR).mkdir(exist_ok=True)
-
-        from tqdm.auto import tqdm
-
-        with tqdm(total=len(indices), initial=len(indices) - len(todo), disable=not progress, unit="frame",
-                  desc=f"{method} {dataset} {shard[0]}/{shard[1]}", dynamic_ncols=True, smoothing=0.1) as bar:
-            for index in todo:
-                frame_start = time.perf_counter()
-                t = time.perf_counter()
-                scene = reader[index]
-                load_time = time.perf_counter() - t
-                labels, extras = predict_frame(model, method, scene)
-                extras["timings"]["load"] = load_time
-                stem = safe_name(index, frame_ids[index])
-                names = {"prediction": f"{PRED_DIR}/{stem}.png", "proposals": f"{PROPOSALS_DIR}/{stem}.png"}
-                t = time.perf_counter()
-                write_label_png(out / names["prediction"], labels)
-                if "proposals" in extras:
-                    write_label_png(out / names["proposals"], proposals_to_label_map(extras["proposals"]))
-                extras["timings"]["save"] = time.perf_counter() - t
-                record = _frame_record(index, frame_ids[index], scene, labels, extras, names, identity,
-                                       session, model.is_standin)
-                record["timings"]["frame_total"] = time.perf_counter() - frame_start
-                log.append(record)  # the commit point of the frame
-                records.append(record)
-                if record.get("metrics") is not None:
-                    bar.set_postfix(last_overlap_f=f"{record['metrics']['overlap_f']:.3f}", refresh=False)
-                bar.update(1)
-
-        summary = summarize_records(records, indices, info)
-        summary["shards"] = [list(shard)]
-        summary["run_dirs"] = [str(out)]
-        _write_outputs(out, summary, records, plots, reader=reader, run_dirs=[out], verbose=verbose)
-        if tau_sweep is not None:
-            if shard[1] > 1 and verbose:
-                print("note: the tau sweep of one shard covers that shard only; `merge --tau-sweep` covers all")
-            from .sweep import save_tau_sweep, tau_sweep as sweep
-
-            save_tau_sweep(sweep([out], tau_sweep, reader=reader, progress=progress), out)
-        return summary
+    request = RunRequest.checked(dataset, root, method, out, config, limit, shard, reader, progress, plots,
+                                 verbose, taus, on_error)
+    plan = plan_run(request)
+    with run_lock(request.out):
+        session = open_session(request, plan, backends, backends_factory)
+        run_frames(request, plan, session, pending_frames(request, plan, session))
+        return finish_run(request, plan, session)
 
 
 # ----------------------------------------------------------------------------------------------
 # Shards
 # ----------------------------------------------------------------------------------------------
 
-def load_runs(run_dirs) -> tuple[dict, list[dict], list[tuple[Path, dict, list]]]:
-    """Read and cross-check run folders that should be shards of one run.
-
-    Checks that every folder holds the same identity (method, configuration, dataset, root),
-    the same dataset size, limit and models, that the shards are i/N for one N with every i
-    present exactly once, and that no frame is recorded twice. Returns (run info of the
-    first, all records with a ``run_dir`` field, [(folder, info, records)]).
-    """
-    run_dirs = [Path(d) for d in run_dirs]
-    if not run_dirs:
-        raise ValueError("run_dirs: expected at least one run folder")
-    runs = []
-    for folder in run_dirs:
-        if not (folder / RUN_FILE).exists():
-            raise FileNotFoundError(f"{folder}: no {RUN_FILE}; not a run folder")
-        info = read_json(folder / RUN_FILE)
-        records, torn = FrameLog(folder / FRAMES_FILE).load(repair=False)
-        if torn:
-            print(f"warning: {folder / FRAMES_FILE} ends with a torn line (an interrupted run); that frame "
-                  "counts as missing until the run is resumed")
-        runs.append((folder, info, records))
-    first_dir, first, _ = runs[0]
-    problems = []
-    for folder, info, _ in runs[1:]:
-        diffs = identity_differences(first["identity"], info["identity"])
-        if diffs:
-            problems.append(f"{folder} differs from {first_dir}: " + "; ".join(d.replace("(stored)", "(first)")
-                                                                            .replace("(now)", "(this)")
-                                                                            for d in diffs))
-        for key in ("dataset_size", "limit", "backend"):
-            if info.get(key) != first.get(key):
-                problems.append(f"{folder}: {key} = {info.get(key)!r}, but {first_dir} has {first.get(key)!r}")
-    counts = {tuple(info["shard"])[1] for _, info, _ in runs}
-    if len(counts) > 1:
-        problems.append(f"shards of different counts N: {sorted(counts)}")
-    if problems:
-        raise RunMismatchError("cannot merge, the runs disagree:\n  " + "\n  ".join(problems))
-    n = counts.pop()
-    seen = Counter(tuple(info["shard"])[0] for _, info, _ in runs)
-    twice = sorted(i for i, c in seen.items() if c > 1)
-    absent = sorted(set(range(n)) - set(seen))
-    if twice:
-        raise ValueError(f"shard(s) {', '.join(f'{i}/{n}' for i in twice)} given more than once: "
-                         + ", ".join(str(f) for f, info, _ in runs if info["shard"][0] in twice))
-    if absent:
-        raise ValueError(f"missing shard(s) {', '.join(f'{i}/{n}' for i in absent)} of {n}")
-    all_records = []
-    where = {}
-    duplicates = []
-    for folder, _, records in runs:
-        for record in records:
-            key = record["frame_id"]
-            if key in where:
-                duplicates.append(f"{key!r} (index {record['index']}) in {where[key]} and {folder}")
-            where[key] = folder
-            all_records.append(dict(record, run_dir=str(folder)))
-    if duplicates:
-        raise ValueError(f"{len(duplicates)} frame(s) recorded more than once: " + "; ".join(duplicates[:10]))
-    return first, all_records, runs
-
-
-def expected_indices(info: dict) -> list[int]:
-    """Every frame index the whole run (all shards) must cover, from run.json."""
-    return frame_indices(int(info["dataset_size"]), info.get("limit"), (0, 1))
+def _write_merged_log(out: Path, info: dict, records, summary: dict) -> list[dict]:
+    """frames.jsonl (every shard's records by index) and merge.json of a merge folder; returns the records."""
+    out.mkdir(parents=True, exist_ok=True)
+    merged = sorted(records, key=lambda r: r["index"])
+    atomic_write_bytes(out / "frames.jsonl", "".join(dumps(r) + "\n" for r in merged).encode())
+    atomic_write_json(out / "merge.json", {"identity": info["identity"], "dataset_size": info["dataset_size"],
+                                            "limit": info.get("limit"), "backend": info.get("backend"),
+                                            "is_standin": info.get("is_standin"),
+                                            "shards": summary["shards"], "run_dirs": summary["run_dirs"]})
+    return merged
 
 
 def merge_runs(run_dirs, out=None, plots: bool = True, verbose: bool = True, reader=None,
-               tau_sweep=None, progress: bool = True) -> dict:
+               taus=None, progress: bool = True) -> dict:
     """Combine the shards ``run_dirs`` of one run into one summary (written to ``out`` if given).
 
     Refuses (ValueError naming the problem) when the configurations disagree, a shard is
     missing or given twice, a frame is recorded twice, or a frame of the dataset (as recorded
     in run.json: its size and limit) is missing from every shard.
+
+    Parameters
+    ----------
+    run_dirs : iterable of path
+        The shard folders of one run.
+    out : path or None
+        The merge folder (frames.jsonl, merge.json, summary, plots); None: only print the row.
+    plots, verbose, progress : bool
+        The plots; printing; the tau sweep's progress bar.
+    reader : DatasetReader or None
+        The dataset, for the gallery and the sweep (reopened from run.json when omitted).
+    taus : str or sequence of float or None
+        With ``out``: also the Fig. 9 sweep over all shards at these taus.
+
+    Returns
+    -------
+    dict
+        The merged summary.
     """
     info, records, runs = load_runs(run_dirs)
     expected = expected_indices(info)
-    have = {r["index"] for r in records}
-    missing = sorted(set(expected) - have)
+    missing = sorted(set(expected) - {r["index"] for r in records})
     if missing:
         raise ValueError(f"{len(missing)} of {len(expected)} frames are missing from every shard (indices "
                          f"{missing[:20]}{' ...' if len(missing) > 20 else ''}); resume the shard(s) that "
@@ -480,41 +655,17 @@ def merge_runs(run_dirs, out=None, plots: bool = True, verbose: bool = True, rea
     summary = summarize_records(records, expected, info)
     summary["shards"] = sorted(list(i["shard"]) for _, i, _ in runs)
     summary["run_dirs"] = [str(f) for f, _, _ in runs]
-    if out is not None:
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        merged = sorted(records, key=lambda r: r["index"])
-        text = "".join(dumps(r) + "\n" for r in merged)
-        from .records import atomic_write_bytes
+    if out is None:
+        if verbose:
+            from .tables import format_console, row_from_summary
 
-        atomic_write_bytes(out / "frames.jsonl", text.encode())
-        atomic_write_json(out / "merge.json", {"identity": info["identity"], "dataset_size": info["dataset_size"],
-                                                "limit": info.get("limit"), "backend": info.get("backend"),
-                                                "is_standin": info.get("is_standin"),
-                                                "shards": summary["shards"], "run_dirs": summary["run_dirs"]})
-        if plots and reader is None and summary["n_evaluated"]:
-            reader = _reopen(info)
-        _write_outputs(out, summary, merged, plots, reader=reader, run_dirs=[f for f, _, _ in runs],
-                       verbose=verbose)
-        if tau_sweep is not None:
-            from .sweep import save_tau_sweep, tau_sweep as sweep
-
-            save_tau_sweep(sweep([f for f, _, _ in runs], tau_sweep, reader=reader, progress=progress), out)
-    elif verbose:
-        from .tables import format_console, row_from_summary
-
-        print(format_console([row_from_summary(summary)]))
+            print(format_console([row_from_summary(summary)]))
+        return summary
+    out = Path(out)
+    merged = _write_merged_log(out, info, records, summary)
+    if plots and reader is None and summary["n_evaluated"]:
+        reader = reopen_dataset(info)
+    write_outputs(out, summary, merged, plots, reader=reader, run_dirs=[f for f, _, _ in runs], verbose=verbose)
+    if taus is not None:
+        save_tau_sweep(tau_sweep([f for f, _, _ in runs], taus, reader=reader, progress=progress), out)
     return summary
-
-
-def _reopen(info: dict):
-    """Open the dataset a run was made on (None, with a note, when it is not reachable)."""
-    identity = info["identity"]
-    try:
-        from ..scenes.datasets import open_dataset
-
-        return open_dataset(identity["dataset"], identity["root"])
-    except Exception as exc:  # the dataset may live elsewhere now; only the gallery needs it
-        print(f"note: dataset {identity['dataset']} at {identity['root']} could not be opened ({exc}); "
-              "the gallery of worst frames is skipped")
-        return None

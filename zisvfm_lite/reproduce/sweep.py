@@ -18,13 +18,26 @@ from ..algorithms.label_maps import masks_to_labels
 from ..evaluation.metrics import METRIC_KEYS, evaluate_frame
 from .published import figure_9_note
 from .records import atomic_write_bytes, atomic_write_json, label_map_to_proposals, read_label_png
+from .shards import expected_indices, load_runs, reopen_dataset
 
 #: 0.00, 0.01, ..., 1.00: the range Fig. 9's text discusses (tau < 0.15 up to tau > 0.75).
 DEFAULT_TAUS = tuple(round(0.01 * i, 2) for i in range(101))
 
 
 def parse_taus(spec) -> list[float]:
-    """``"START:STOP:STEP"`` (inclusive of STOP), ``"a,b,c"``, or a sequence of numbers."""
+    """The taus of a sweep.
+
+    Parameters
+    ----------
+    spec : str or sequence of float or None
+        ``"START:STOP:STEP"`` (inclusive of STOP), ``"a,b,c"``, a sequence of numbers, or
+        None / ``"default"`` for :data:`DEFAULT_TAUS`.
+
+    Returns
+    -------
+    list of float
+        The thresholds.
+    """
     if spec is None or spec == "default":
         return list(DEFAULT_TAUS)
     if isinstance(spec, str):
@@ -45,22 +58,53 @@ def parse_taus(spec) -> list[float]:
 
 
 def frame_prediction_at(proposals: np.ndarray, scores, tau: float) -> np.ndarray:
-    """ZISVFM-'s label map at ``tau``: stage 2's decision on the stored independent proposals."""
+    """ZISVFM-'s label map at ``tau``: stage 2's decision on the stored independent proposals.
+
+    Parameters
+    ----------
+    proposals : ndarray (M, H, W) bool
+        The independent proposals.
+    scores : array-like (M,)
+        Their background scores (NaN: removed).
+    tau : float
+        The threshold (end of Sec. III-D).
+
+    Returns
+    -------
+    ndarray (H, W) int32
+        The label map of the proposals kept.
+    """
     kept, _ = remove_background_masks(proposals, scores, tau)
     return masks_to_labels(kept)
 
 
 def tau_sweep(run_dirs, taus=None, reader=None, progress: bool = True) -> dict:
-    """Dataset means of every metric at each tau, from the stored scores of ZISVFM- run(s).
+    """Fig. 9: dataset means of every metric at each tau, from the stored scores of ZISVFM- run(s).
 
-    run_dirs: one run folder, or all shards of one run (checked as :func:`merge_runs` does).
-    reader: the dataset (reopened from run.json when omitted) for the ground truth.
-    Distinct keep-sets are evaluated once per frame (a frame with M masks has at most M + 1).
-    Returns {"taus", "metrics": {metric: [mean per tau]}, "n_frames", "is_standin", "note", ...}.
+    The kit's one ``tau_sweep``; its in-memory twin over a few scenes is
+    :func:`zisvfm_lite.reproduce.experiments.scene_tau_sweep`, and both are drawn as a
+    :class:`~zisvfm_lite.reproduce.experiments.TauSweepResult` (``TauSweepResult.from_stored``
+    reads this function's result). Distinct keep-sets are evaluated once per frame (a frame
+    with M masks has at most M + 1).
+
+    Parameters
+    ----------
+    run_dirs : path or list of path
+        One run folder, or all shards of one run (checked as :func:`.shards.load_runs` does).
+    taus : str or sequence of float or None
+        As for :func:`parse_taus`.
+    reader : DatasetReader or None
+        The dataset, for the ground truth (reopened from run.json when omitted).
+    progress : bool
+        A progress bar.
+
+    Returns
+    -------
+    dict
+        ``{"taus", "metrics": {metric: [mean per tau]}, "n_frames", "method", "dataset",
+        "config_hash", "run_tau", "is_standin", "run_dirs", "note"}`` (saved as tau_sweep.json).
     """
     from tqdm.auto import tqdm
-
-    from .runner import _reopen, expected_indices, load_runs
 
     if isinstance(run_dirs, (str, Path)):
         run_dirs = [run_dirs]
@@ -71,7 +115,7 @@ def tau_sweep(run_dirs, taus=None, reader=None, progress: bool = True) -> dict:
         raise ValueError(f"method: the tau sweep recomputes stage 2's decision only, which is the final output "
                          f"of 'zisvfm-' alone (Fig. 9 uses ZISVFM-); this run is {method!r}")
     if reader is None:
-        reader = _reopen(info)
+        reader = reopen_dataset(info)
         if reader is None:
             raise FileNotFoundError("the tau sweep needs the ground truth: pass reader= or make the dataset "
                                     "reachable at the root recorded in run.json")
@@ -107,7 +151,20 @@ def tau_sweep(run_dirs, taus=None, reader=None, progress: bool = True) -> dict:
 
 
 def save_tau_sweep(sweep: dict, out) -> dict[str, Path]:
-    """Write ``tau_sweep.json``, ``tau_sweep.csv`` (tau and the seven metrics in percent) and ``tau_sweep.png``."""
+    """Write ``tau_sweep.json``, ``tau_sweep.csv`` (tau and the seven metrics in percent) and ``tau_sweep.png``.
+
+    Parameters
+    ----------
+    sweep : dict
+        As :func:`tau_sweep` returns.
+    out : path
+        The folder.
+
+    Returns
+    -------
+    dict
+        ``{"json", "csv", "png": Path}``.
+    """
     from .plots import plot_tau_sweep
     from .tables import METRIC_HEADERS, STANDIN_NOTE
 

@@ -12,6 +12,7 @@ import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..constants import PAPER_PAIR, PAPER_PROMPT, PAPER_TAU
 from ..evaluation.metrics import METRIC_KEYS
 from .published import published_match
 
@@ -42,22 +43,39 @@ class TableRow:
     published: dict | None = None
     reference: str = "-"
     notes: list = field(default_factory=list)
+    model_pair: str | None = None
 
     @property
     def models(self) -> str:
-        return "stand-in" if self.is_standin else "foundation"
+        """"stand-in", or the model pair that produced the row (e.g. "SAM vit_h + DINOv2 vitb14_reg")."""
+        if self.is_standin:
+            return "stand-in"
+        return self.model_pair or "foundation"
 
 
 def method_label(method: str, config: dict) -> str:
-    """The paper's name of a method, with the ablation setting when it is not the default."""
+    """The paper's name of a method, with the ablation setting when it is not the default.
+
+    Parameters
+    ----------
+    method : str
+        The runner's method name.
+    config : dict
+        The run's configuration (``PipelineConfig.to_dict()``).
+
+    Returns
+    -------
+    str
+        E.g. "ZISVFM- (w/o weighting, tau=0.3)".
+    """
     label = METHOD_LABELS.get(method, method)
     if method in ("zisvfm", "zisvfm-"):
         extras = []
         if not config.get("entropy_weighting", True):
             extras.append("w/o weighting")
-        if method == "zisvfm" and config.get("prompt_type", "kmedoids") != "kmedoids":
+        if method == "zisvfm" and config.get("prompt_type", PAPER_PROMPT) != PAPER_PROMPT:
             extras.append(f"{config['prompt_type']} prompts")
-        if abs(float(config.get("tau", 0.47)) - 0.47) > 1e-9:
+        if abs(float(config.get("tau", PAPER_TAU)) - PAPER_TAU) > 1e-9:
             extras.append(f"tau={float(config['tau']):g}")
         if extras:
             label += " (" + ", ".join(extras) + ")"
@@ -66,11 +84,21 @@ def method_label(method: str, config: dict) -> str:
 
 def row_from_summary(summary: dict) -> TableRow:
     """A table row from a run's (or a merge's) summary dict."""
-    match = published_match(summary["method"], summary["dataset"], summary["config"])
-    return TableRow(label=method_label(summary["method"], summary["config"]), dataset=summary["dataset"],
+    config = summary["config"]
+    match = published_match(summary["method"], summary["dataset"], config)
+    return TableRow(label=method_label(summary["method"], config), dataset=summary["dataset"],
                     n_frames=int(summary["n_evaluated"]), is_standin=bool(summary["is_standin"]),
                     values=dict(summary["metrics"]), published=match.values,
-                    reference=match.reference, notes=[match.reason])
+                    reference=match.reference, notes=[match.reason], model_pair=run_model_pair(summary))
+
+
+def run_model_pair(summary: dict) -> str:
+    """The models a run used, as tables name them: only the SAM model for the SAM baselines."""
+    from ..models.newer_checkpoints import model_pair_label
+
+    config = summary["config"]
+    pair = model_pair_label(config.get("sam_model_type", PAPER_PAIR[0]), config.get("dinov2_variant", PAPER_PAIR[1]))
+    return pair.split(" + ")[0] if summary["method"] in ("sam-rgb", "sam-depth") else pair
 
 
 def _percent(value) -> str | None:

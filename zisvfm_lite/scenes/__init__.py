@@ -1,5 +1,6 @@
 """Scenes: the :class:`Scene` type, bundled synthetic scenes with exact labels, and readers
 for OCID, OSD, HIOD and plain folders (see ``datasets`` for the UOIS label protocol)."""
+from .._lazy import lazy_getattr
 from .cli import list_scenes_report
 from .datasets import (BUNDLED_DIR, DATASETS, SHARED_SAMPLES_DIR, BundledDataset, DatasetReader, FolderDataset,
                        FrameFiles, HIODDataset, OCIDDataset, OSDDataset, bundled_scenes, ocid_instance_labels,
@@ -9,15 +10,8 @@ from .scene import (Intrinsics, Scene, SceneSource, load_scene, read_depth, read
                     relabel_consecutive, save_scene)
 
 _SYNTHETIC = ("BUNDLED", "RECIPES", "generate_scene", "regenerate_bundled")
-
-
-def __getattr__(name):
-    # Lazy, so that `python -m zisvfm_lite.scenes.synthetic` does not import the module twice.
-    if name in _SYNTHETIC:
-        from . import synthetic
-
-        return getattr(synthetic, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+# Lazy, so that `python -m zisvfm_lite.scenes.synthetic` does not import the package it runs first.
+__getattr__ = lazy_getattr(__name__, dict.fromkeys(_SYNTHETIC, ".synthetic"), globals())
 
 __all__ = [
     "Scene", "Intrinsics", "SceneSource", "load_scene", "save_scene", "read_rgb", "read_depth", "read_label",

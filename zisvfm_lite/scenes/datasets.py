@@ -42,13 +42,14 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from ..paths import data_dir, shared_samples_dir
 from .scene import Intrinsics, Scene, _as_intrinsics, load_scene
 
-#: The repository's ``data/`` folder (bundled synthetic scenes).
-BUNDLED_DIR = Path(__file__).resolve().parents[2] / "data"
-#: The real sample scenes beside the repository (``../shared/samples``), present only in the
-#: development workspace, never in a user's clone.
-SHARED_SAMPLES_DIR = Path(__file__).resolve().parents[3] / "shared" / "samples"
+#: The repository's ``data/`` folder (bundled synthetic scenes): ``$ZISVFM_DATA_DIR``, see :mod:`zisvfm_lite.paths`.
+BUNDLED_DIR = data_dir()
+#: The real sample scenes beside the repository (``../shared/samples``, or ``$ZISVFM_SHARED_SAMPLES``),
+#: present only in the development workspace, never in a user's clone.
+SHARED_SAMPLES_DIR = shared_samples_dir()
 
 OCID_BACKGROUND_LABELS = {"floor": (0, 1), "table": (0, 1, 2)}
 

@@ -3,7 +3,11 @@
 Conventions used everywhere in zisvfm-lite:
 
 * ``rgb``: (H, W, 3) uint8 in RGB order (OpenCV reads BGR; the loaders here convert).
-* ``depth``: (H, W) float32 in millimetres, 0 = hole (no measurement).
+* ``depth``: (H, W) float32 in millimetres, 0 = hole (no measurement). The same rule holds
+  wherever depth enters (``Scene``, ``read_depth`` / ``load_scene`` with ``depth_scale``,
+  ``ZISVFM.segment``): 8-bit depth is refused, NaN is a hole, and a median outside
+  20 mm .. 20 m (e.g. metres read as millimetres) is refused naming ``depth_scale``.
+* ``rgb`` files may be 8-bit, or 16-bit PNGs scaled by the bits they use (:func:`read_rgb`).
 * ``labels``: (H, W) int32 instance labels, 0 = not an object (background, table, floor,
   furniture), 1..K = one object each; ``None`` when a frame has no ground truth.
 * ``intrinsics``: pinhole fx, fy, cx, cy in pixels. When a dataset does not publish them
@@ -18,12 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..validation import as_label_map, as_rgb_image, to_numpy
-
-DEFAULT_FX = 570.0
-DEFAULT_FY = 570.0
-DEFAULT_CX = 319.5
-DEFAULT_CY = 239.5
+from ..constants import DEFAULT_CX, DEFAULT_CY, DEFAULT_FX, DEFAULT_FY
+from ..validation import as_label_map, as_metric_depth, as_rgb_image
 
 
 @dataclass(frozen=True)
@@ -159,19 +159,10 @@ class Scene:
 
 
 def _check_depth_array(depth, name: str) -> np.ndarray:
-    """Depth as float32 millimetres, 0 = hole; NaN is read as a hole (as the UOIS loaders do)."""
-    array = to_numpy(depth, name)
-    if array.ndim != 2:
-        raise ValueError(f"{name}: expected a single-channel (H, W) depth image in millimetres, got shape "
-                         f"{array.shape}")
-    if array.dtype.kind not in "iuf" or array.dtype == np.int8 or array.dtype == np.uint8:
-        raise ValueError(f"{name}: expected 16-bit integer or floating-point depth in millimetres, got dtype "
-                         f"{array.dtype}")
-    out = array.astype(np.float32)
-    out[~np.isfinite(out)] = 0.0
-    if (out < 0).any():
-        raise ValueError(f"{name}: expected depth >= 0 millimetres (0 = hole), found {out.min()}")
-    return out
+    """Depth as float32 millimetres, 0 = hole, by the rule ``ZISVFM.segment`` applies too
+    (:func:`zisvfm_lite.validation.as_metric_depth`: no 8-bit depth, NaN read as a hole as the
+    UOIS loaders do, implausible units refused with the ``depth_scale`` fix)."""
+    return as_metric_depth(depth, name)
 
 
 # --------------------------------------------------------------------------------------------
@@ -185,11 +176,73 @@ def _require_file(path, what: str) -> Path:
     return path
 
 
-def read_rgb(path) -> np.ndarray:
-    """Read an 8-bit colour image as (H, W, 3) uint8 RGB (alpha dropped, palette expanded)."""
+def _png_header(path: Path) -> tuple[int, int, int | None] | None:
+    """(bit depth, colour type, significant bits from sBIT or None) of a PNG, None for other files.
+
+    Written by hand because neither Pillow nor OpenCV reports a PNG's sBIT chunk (the number
+    of bits a 16-bit file really uses, e.g. 12 for many cameras); only the chunk headers
+    before the image data are read.
+    """
+    import struct
+
+    with open(path, "rb") as handle:
+        if handle.read(8) != b"\x89PNG\r\n\x1a\n":
+            return None
+        depth = colour = sbit = None
+        while True:
+            head = handle.read(8)
+            if len(head) < 8:
+                break
+            length, kind = struct.unpack(">I4s", head)
+            data = handle.read(length)
+            handle.read(4)  # CRC
+            if kind == b"IHDR":
+                depth, colour = data[8], data[9]
+            elif kind == b"sBIT" and data:
+                sbit = max(data[:3])
+            elif kind in (b"IDAT", b"IEND"):
+                break
+    return None if depth is None else (depth, colour, sbit)
+
+
+def _rgb16_to_uint8(array: np.ndarray, path: Path, sbit: int | None, bits: int | None) -> np.ndarray:
+    """Scale 16-bit RGB to 0..255 by the bits it uses: ``bits``, else the PNG's sBIT, else the data's range."""
+    import warnings
+
+    if bits is None:
+        bits = sbit
+    if bits is None:
+        top = int(array.max(initial=0))
+        bits = next(b for b in (10, 12, 14, 16) if top < 2 ** b)
+        if bits < 16:
+            warnings.warn(f"rgb image {path}: a 16-bit PNG without an sBIT chunk whose values stay below 2**{bits}; "
+                          f"read as {bits}-bit data (pass rgb_bits=16 if it is a dark 16-bit image)", stacklevel=3)
+    if not (isinstance(bits, (int, np.integer)) and 1 <= bits <= 16):
+        raise ValueError(f"rgb_bits: expected the bits per channel of the image (1..16) or None, got {bits!r}")
+    scaled = np.floor(array.astype(np.float64) * (255.0 / (2 ** int(bits) - 1)) + 0.5)
+    return np.clip(scaled, 0, 255).astype(np.uint8)
+
+
+def read_rgb(path, bits: int | None = None) -> np.ndarray:
+    """Read a colour image as (H, W, 3) uint8 RGB (alpha dropped, palette expanded).
+
+    8-bit images are read as they are. A 16-bit RGB(A) PNG is scaled to 0..255 by the bits
+    per channel it really uses: ``bits`` if given, else the file's sBIT chunk, else the
+    smallest of 10/12/14/16 bits that holds its values (with a warning), so 12-bit camera
+    data is not read almost black.
+    """
     from PIL import Image
 
     path = _require_file(path, "rgb image")
+    header = _png_header(path)
+    if header is not None and header[0] == 16 and header[1] in (2, 6):  # 16-bit truecolour (+ alpha)
+        import cv2
+
+        array = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if array is None:
+            raise ValueError(f"rgb image {path}: could not be decoded by OpenCV")
+        rgb = cv2.cvtColor(array[..., :3], cv2.COLOR_BGR2RGB)
+        return _rgb16_to_uint8(rgb, path, header[2], bits)
     try:
         with Image.open(path) as image:
             mode = image.mode
@@ -200,8 +253,8 @@ def read_rgb(path) -> np.ndarray:
     except OSError as exc:
         raise ValueError(f"rgb image {path}: could not be decoded ({exc})") from exc
     if mode != "RGB" or array.ndim != 3 or array.shape[2] != 3 or array.dtype != np.uint8:
-        raise ValueError(f"rgb image {path}: expected an 8-bit 3-channel colour image, got PIL mode {mode!r} "
-                         f"with shape {array.shape} and dtype {array.dtype}")
+        raise ValueError(f"rgb image {path}: expected an 8-bit or 16-bit 3-channel colour image, got PIL mode "
+                         f"{mode!r} with shape {array.shape} and dtype {array.dtype}")
     return array
 
 
@@ -209,8 +262,10 @@ def read_depth(path, depth_scale: float = 1.0) -> np.ndarray:
     """Read a depth image as (H, W) float32 millimetres (0 = hole).
 
     Accepted: 16-bit single-channel PNG / TIFF (values in units of ``depth_scale`` mm; 1.0 for
-    OCID, OSD, HIOD), floating-point TIFF / EXR, or ``.npy``. 8-bit or multi-channel images
-    are refused: an 8-bit "depth" is almost always a visualisation, not a measurement.
+    OCID, OSD, HIOD), floating-point TIFF / EXR, or ``.npy`` (``depth_scale=1000`` for metres).
+    8-bit or multi-channel images are refused: an 8-bit "depth" is almost always a
+    visualisation, not a measurement. Depth whose median is implausible in millimetres
+    (below 20 mm or above 20 m) is refused with the ``depth_scale`` to use.
     """
     import cv2
 
@@ -227,10 +282,14 @@ def read_depth(path, depth_scale: float = 1.0) -> np.ndarray:
     if array.dtype not in (np.uint16, np.int16, np.int32, np.uint32) and array.dtype.kind != "f":
         raise ValueError(f"depth image {path}: expected 16-bit integer (millimetres) or float depth, got dtype "
                          f"{array.dtype}; an 8-bit image cannot hold metric depth")
-    depth = _check_depth_array(array, f"depth image {path}")
-    if depth_scale != 1.0:
-        depth = (depth * np.float32(depth_scale)).astype(np.float32)
-    return depth
+    if isinstance(depth_scale, bool) or not isinstance(depth_scale, (int, float, np.number)) \
+            or not np.isfinite(depth_scale) or depth_scale <= 0:
+        raise ValueError(f"depth_scale: expected millimetres per stored unit (> 0; 1000 for metres), "
+                         f"got {depth_scale!r}")
+    array = array.astype(np.float32)
+    if depth_scale != 1.0:  # scaled before the unit check, which is on millimetres
+        array = (array * np.float32(depth_scale)).astype(np.float32)
+    return _check_depth_array(array, f"depth image {path}")
 
 
 def read_label(path) -> np.ndarray:
@@ -272,12 +331,14 @@ def relabel_consecutive(labels: np.ndarray) -> np.ndarray:
 
 
 def load_scene(rgb_path, depth_path, label_path=None, *, name: str | None = None, dataset: str = "file",
-               intrinsics=None, depth_scale: float = 1.0, label_transform=None) -> Scene:
+               intrinsics=None, depth_scale: float = 1.0, label_transform=None, rgb_bits: int | None = None) -> Scene:
     """Load one RGB-D frame (and its instance labels) from image files.
 
-    rgb_path: 8-bit colour image (read as RGB, not OpenCV's BGR).
+    rgb_path: 8-bit or 16-bit colour image (read as RGB, not OpenCV's BGR; 16-bit scaled to
+        0..255 by ``rgb_bits`` / the PNG's sBIT, see :func:`read_rgb`).
     depth_path: 16-bit PNG in millimetres (0 = hole), float TIFF/EXR, or .npy; multiplied by
-        ``depth_scale`` to get millimetres.
+        ``depth_scale`` to get millimetres (1000 for depth stored in metres). Depth whose
+        median is implausible in millimetres is refused, naming ``depth_scale``.
     label_path: optional index image (0 = not an object, 1..K objects, any integer depth).
     label_transform: optional ``f(raw_labels) -> labels`` applied before renumbering (the
         dataset readers pass their protocol's background/table handling here). Labels are
@@ -288,7 +349,7 @@ def load_scene(rgb_path, depth_path, label_path=None, *, name: str | None = None
     format or an RGB / depth / label size mismatch.
     """
     rgb_path, depth_path = Path(rgb_path), Path(depth_path)
-    rgb = read_rgb(rgb_path)
+    rgb = read_rgb(rgb_path, rgb_bits)
     depth = read_depth(depth_path, depth_scale)
     if depth.shape != rgb.shape[:2]:
         raise ValueError(f"depth image {depth_path}: expected the size of the RGB image {rgb_path} "

@@ -16,7 +16,8 @@ head                   patch descriptor (its "key")
 =====================  ==========================================================
 ``colour``             mean CIELAB L*, a*, b*
 ``chroma``             mean and spread of a*, b*
-``texture``            8-bin histogram of gradient orientations (weighted by |grad L*|)
+``texture``            8-bin histogram of gradient orientations (weighted by |grad L*|,
+                       bins centred on 0, 22.5, 45, ... degrees)
 ``gradient energy``    mean / spread of |grad L*| and mean |grad a*| + |grad b*|
 ``local contrast``     spread of L* and its 10-90 percentile range
 ``layout``             patch row, patch column, large-scale brightness (L* blurred
@@ -95,14 +96,16 @@ def patch_cues(rgb: np.ndarray, patch_size: int = 14) -> dict[str, np.ndarray]:
     k = patch_size
     img = pad_to_patches(rgb, k)
     lab = cv2.cvtColor(img.astype(np.float32) / 255.0, cv2.COLOR_RGB2LAB)
+    # float64 from here on: the gradients and their angles must not depend on which SIMD
+    # kernels numpy / OpenCV dispatch (float32 arctan2 differs in the last bit between them).
+    lab = lab.astype(np.float64)
     L, a, b = lab[..., 0], lab[..., 1], lab[..., 2]
-    gx = cv2.Sobel(L, cv2.CV_32F, 1, 0, ksize=3)
-    gy = cv2.Sobel(L, cv2.CV_32F, 0, 1, ksize=3)
+    gx = cv2.Sobel(L, cv2.CV_64F, 1, 0, ksize=3)
+    gy = cv2.Sobel(L, cv2.CV_64F, 0, 1, ksize=3)
     mag = np.hypot(gx, gy)
-    chroma_grad = (np.abs(cv2.Sobel(a, cv2.CV_32F, 1, 0)) + np.abs(cv2.Sobel(a, cv2.CV_32F, 0, 1))
-                   + np.abs(cv2.Sobel(b, cv2.CV_32F, 1, 0)) + np.abs(cv2.Sobel(b, cv2.CV_32F, 0, 1)))
-    bins = (np.floor((np.arctan2(gy, gx) % np.pi) / np.pi * N_ORIENTATION_BINS).astype(int)
-            % N_ORIENTATION_BINS)
+    chroma_grad = (np.abs(cv2.Sobel(a, cv2.CV_64F, 1, 0)) + np.abs(cv2.Sobel(a, cv2.CV_64F, 0, 1))
+                   + np.abs(cv2.Sobel(b, cv2.CV_64F, 1, 0)) + np.abs(cv2.Sobel(b, cv2.CV_64F, 0, 1)))
+    bins = orientation_bins(gx, gy)
 
     Lb, ab, bb = _blocks(L, k), _blocks(a, k), _blocks(b, k)
     Mb = _blocks(mag, k)
@@ -116,6 +119,17 @@ def patch_cues(rgb: np.ndarray, patch_size: int = 14) -> dict[str, np.ndarray]:
         "local contrast": np.stack([Lb.std(-1), p90 - p10], -1),
         "layout": layout_cue(L, k),
     }
+
+
+def orientation_bins(gx: np.ndarray, gy: np.ndarray, n_bins: int = N_ORIENTATION_BINS) -> np.ndarray:
+    """Unsigned gradient orientation (mod 180 degrees) as a bin index in [0, n_bins).
+
+    The bins are centred on multiples of 180 / n_bins degrees, so the orientations that
+    drawn and man-made edges take most often (0, 45, 90, 135 degrees with 8 bins) fall in
+    the middle of a bin, never on an edge where the last bit of arctan2 would decide.
+    """
+    angle = np.arctan2(gy, gx) % np.pi
+    return np.floor(angle / np.pi * n_bins + 0.5).astype(int) % n_bins
 
 
 def layout_cue(lightness: np.ndarray, patch_size: int) -> np.ndarray:

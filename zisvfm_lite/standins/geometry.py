@@ -22,28 +22,34 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
+from ..scenes.scene import Intrinsics, _as_intrinsics
 from ..validation import as_depth_image
 
-#: Focal length used when none is given: OCID/HIOD sensors (ASUS Xtion class, Fetch head
-#: camera) have fx = fy ~ 570 px at 640x480; the principal point defaults to the centre.
-DEFAULT_FOCAL_PX = 570.0
+def resolve_intrinsics(intrinsics, shape: tuple[int, int]) -> Intrinsics:
+    """The camera of a frame of ``shape`` (H, W) as :class:`zisvfm_lite.scenes.Intrinsics`.
 
+    Parameters
+    ----------
+    intrinsics : Intrinsics, a 3x3 camera matrix K, (fx, fy, cx, cy) or None. None gives
+        the kit's defaults (fx = fy = 570 px, centred principal point, at 640x480) scaled
+        to ``shape`` and marked ``defaulted``.
+    shape : (H, W) of the image.
 
-@dataclass(frozen=True)
-class Intrinsics:
-    """Pinhole camera intrinsics in pixels."""
-
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-
-    @classmethod
-    def default_for(cls, shape: tuple[int, int]) -> "Intrinsics":
-        """fx = fy = 570 px scaled to the image width (640 px reference), centred principal point."""
+    Returns
+    -------
+    Intrinsics
+    """
+    if intrinsics is None:
         h, w = shape
-        f = DEFAULT_FOCAL_PX * w / 640.0
-        return cls(f, f, (w - 1) / 2.0, (h - 1) / 2.0)
+        return Intrinsics.default().scaled(w / 640.0, h / 480.0)
+    if isinstance(intrinsics, str):
+        raise ValueError(f"intrinsics: expected an Intrinsics, a 3x3 matrix K, (fx, fy, cx, cy) or None, "
+                         f"got {intrinsics!r}")
+    try:
+        return _as_intrinsics(intrinsics)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"intrinsics: expected an Intrinsics, a 3x3 matrix K, (fx, fy, cx, cy) or None, "
+                         f"got {intrinsics!r} ({exc})") from exc
 
 
 def fill_holes_nearest(depth_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -106,6 +112,8 @@ class BoundaryCues:
     concave: bool, the crease of largest angle at p is a valley (not a ridge).
     holes: bool, no depth measured.
     depth: the hole-filled depth in mm; normals: (H, W, 3); points: (H, W, 3) mm.
+    support: (H, W) int plane label (0 = on no plane, see :mod:`~.planes`) and
+    plane_edge: bool, pixels where the plane label changes; both None until planes are found.
     """
 
     jump: np.ndarray
@@ -115,6 +123,20 @@ class BoundaryCues:
     depth: np.ndarray
     normals: np.ndarray
     points: np.ndarray
+    support: np.ndarray | None = None
+    plane_edge: np.ndarray | None = None
+
+
+def label_edges(labels: np.ndarray, holes: np.ndarray) -> np.ndarray:
+    """Pixels with a 4-neighbour of another label (both sides marked; hole pixels excluded)."""
+    edge = np.zeros(labels.shape, bool)
+    dv = (labels[1:, :] != labels[:-1, :]) & ~holes[1:, :] & ~holes[:-1, :]
+    dh = (labels[:, 1:] != labels[:, :-1]) & ~holes[:, 1:] & ~holes[:, :-1]
+    edge[1:, :] |= dv
+    edge[:-1, :] |= dv
+    edge[:, 1:] |= dh
+    edge[:, :-1] |= dh
+    return edge
 
 
 def depth_jumps(depth_filled: np.ndarray) -> np.ndarray:
@@ -169,8 +191,7 @@ def boundary_cues(depth_mm, intrinsics: Intrinsics | None = None, smoothing_sigm
     steps of a few millimetres and per-pixel normals would be noise.
     """
     d = as_depth_image(depth_mm, "depth_mm")
-    if intrinsics is None:
-        intrinsics = Intrinsics.default_for(d.shape)
+    intrinsics = resolve_intrinsics(intrinsics, d.shape)
     filled, holes = fill_holes_nearest(d)
     median = cv2.medianBlur(filled.astype(np.float32), 5).astype(np.float64)
     jump = depth_jumps(median)

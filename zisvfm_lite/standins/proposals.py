@@ -26,6 +26,16 @@ jump and the crease angle of its surface normals; at three tolerance sets (the t
 ``union``  walls only at large jumps and sharp valleys: touching objects merge, objects
            merge with what they lean on: the "unions" ZISVFM's Algorithm 1 removes.
 
+``plane``  (every granularity) the edge of a *supporting plane*: the stand-in first
+           back-projects the depth with the camera intrinsics and finds the large planes
+           of the frame (table, floor, shelves, cabinet sides, walls) with RANSAC
+           (:mod:`~zisvfm_lite.standins.planes`); where a plane's pixels end, something
+           stands on it or protrudes from it, so that edge is a wall of strength
+           ``plane_wall`` (2 tolerances) at every granularity. This cuts a book or a
+           binder lying flat from the table, where the relative depth step is under 1 %.
+           A frame without any plane gets a :class:`StandinWarning` ("no supporting plane
+           found"), and depth jumps and creases must do alone.
+
 Growing pixel by pixel (flood fill) leaks through the first one-pixel gap in an edge, so
 the region grows over superpixels instead (:mod:`~zisvfm_lite.standins.regions`): the
 image is cut into ~10 px superpixels along the strength ridges, and adjacent regions are
@@ -58,14 +68,18 @@ colorized image except to recover a relative depth when ``depth_mm`` is not give
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 from scipy import ndimage
 from skimage.segmentation import expand_labels
 
 from ..validation import as_depth_image, check_positive_int, check_probability, to_numpy
-from .geometry import BoundaryCues, Intrinsics, boundary_cues, depth_from_colorized
+from ..scenes.scene import Intrinsics
+from .geometry import BoundaryCues, back_project, boundary_cues, depth_from_colorized, label_edges, resolve_intrinsics
+from .planes import SupportPlanes, find_planes
 from .regions import HOLE, Snapshot, agglomerate, border_statistics, oversegment
 
 #: SAM's parameters at ZISVFM's values (Sec. IV-A): stability 0.95, box NMS 0.5.
@@ -103,11 +117,13 @@ DEFAULT_GRANULARITIES = (
 )
 
 
-def boundary_strength(cues: BoundaryCues, granularity: Granularity) -> np.ndarray:
+def boundary_strength(cues: BoundaryCues, granularity: Granularity, plane_wall: float = 2.0) -> np.ndarray:
     """b(p) in units of the tolerance: a pixel is a wall at tolerance t when b(p) >= t.
 
-    b = max(jump / jump_tol, crease / crease_tol [valleys only if concave_only]); holes
-    are walls at every tolerance (b = inf).
+    b = max(jump / jump_tol, crease / crease_tol [valleys only if concave_only],
+    plane_wall on the edges of supporting planes); holes are walls at every tolerance
+    (b = inf). The plane edge is a wall at *every* granularity: what stands on a table
+    is never part of the table, however small the depth step at its foot.
     """
     b = cues.jump / granularity.jump
     if granularity.crease_deg is not None:
@@ -115,6 +131,8 @@ def boundary_strength(cues: BoundaryCues, granularity: Granularity) -> np.ndarra
         if granularity.concave_only:
             crease = np.where(cues.concave, crease, 0.0)
         b = np.maximum(b, crease)
+    if cues.plane_edge is not None and plane_wall > 0:
+        b = np.maximum(b, np.where(cues.plane_edge, plane_wall, 0.0))
     return np.where(cues.holes, np.inf, b)
 
 
@@ -145,37 +163,68 @@ class LevelMaps:
     details: list = field(default_factory=list)
 
 
+@dataclass
+class FrameGeometry:
+    """What :meth:`DepthProposalGenerator.analyse` computes once per frame; every
+    granularity reads it (passed explicitly, never kept as hidden state).
+
+    depth: (H, W) mm; intrinsics: the camera used; cues: :class:`BoundaryCues` (with the
+    plane labels and plane edges); planes: :class:`~.planes.SupportPlanes`;
+    superpixels: (H, W) int labels (0 = hole); reference_clear: per-border count of clear
+    pixel pairs at the quality reference granularity; warnings: what the frame lacks.
+    """
+
+    depth: np.ndarray
+    intrinsics: Intrinsics
+    cues: BoundaryCues
+    planes: SupportPlanes
+    superpixels: np.ndarray
+    reference_clear: np.ndarray
+    warnings: list = field(default_factory=list)
+
+
+class StandinWarning(UserWarning):
+    """A frame the stand-in cannot handle well (e.g. no supporting plane found)."""
+
+
 class DepthProposalGenerator:
     """Weight-free STAND-IN for SAM's automatic mask generator on colorized depth.
 
     Parameters that mirror SAM's mean the same thing: points_per_side (32),
     pred_iou_thresh (:data:`DEFAULT_PRED_IOU_THRESH`; SAM's 0.88 applies to its learned
     IoU head, another scale), stability_score_thresh (0.95), stability_offset (the
-    tolerance margin, 10 %; SAM's offset is 1.0 logit), box_nms_thresh (0.5 as in ZISVFM),
+    tolerance margin, 5 %; SAM's offset is 1.0 logit), box_nms_thresh (0.5 as in ZISVFM),
     min_mask_region_area (0 as in ZISVFM).
-    Stand-in specific: granularities (:data:`DEFAULT_GRANULARITIES`), intrinsics (default
-    fx = fy = 570 px at 640 px width), smoothing_sigma / crease_radius of the normals,
-    superpixel_spacing, strength_cap (see :func:`~.regions.border_statistics`),
-    quality_margin (a "clear" wall is at least this many tolerances strong), hole_px
-    (regions are grown this far into holes, whose pixels have no depth).
+    Stand-in specific: granularities (:data:`DEFAULT_GRANULARITIES`), intrinsics (the
+    camera; ``generate(..., intrinsics=...)`` overrides it; default fx = fy = 570 px at
+    640x480), smoothing_sigma / crease_radius of the normals, superpixel_spacing,
+    strength_cap (see :func:`~.regions.border_statistics`), quality_margin (a "clear" wall
+    is at least this many tolerances strong), hole_px (regions are grown this far into
+    holes, whose pixels have no depth), planes (find supporting planes with RANSAC,
+    :mod:`~.planes`), plane_wall (the strength, in tolerances, of a plane's edge at every
+    granularity), max_planes, plane_tolerance (inlier distance in noise deviations,
+    :func:`~.planes.depth_noise_mm`).
 
-    After :meth:`generate`, ``last_point_grid`` ((N, 2) pixel x, y), ``last_point_details``
-    (one :class:`PointDetail` per point and granularity), ``last_cues``,
-    ``last_superpixels`` and ``last_levels`` (:class:`LevelMaps` per granularity) are kept
-    for inspection.
+    After :meth:`generate`, ``last_frame`` (:class:`FrameGeometry`), ``last_point_grid``
+    ((N, 2) pixel x, y), ``last_point_details`` (one :class:`PointDetail` per point and
+    granularity), ``last_cues``, ``last_superpixels``, ``last_levels``
+    (:class:`LevelMaps` per granularity) and ``last_warnings`` are kept for inspection;
+    the computation itself passes them explicitly.
     """
 
-    name = "stand-in: depth region growing (multi-granularity region merging), not SAM"
+    name = "stand-in: depth planes (RANSAC) + multi-granularity region merging, not SAM"
     is_standin = True
+    accepts_intrinsics = True
 
     def __init__(self, points_per_side: int = 32, pred_iou_thresh: float = DEFAULT_PRED_IOU_THRESH,
                  stability_score_thresh: float = SAM_STABILITY_SCORE_THRESH, stability_offset: float = 0.05,
                  box_nms_thresh: float = ZISVFM_BOX_NMS_THRESH, min_mask_region_area: int = 0,
                  granularities: tuple[Granularity, ...] = DEFAULT_GRANULARITIES,
-                 intrinsics: Intrinsics | None = None, smoothing_sigma: float = 3.0, crease_radius: int = 3,
+                 intrinsics=None, smoothing_sigma: float = 3.0, crease_radius: int = 3,
                  superpixel_spacing: int = 10, strength_cap: float = 3.0, quality_margin: float = 1.3,
                  hole_px: int = 3, quality_reference: str = "object", min_thickness_px: float = 5.0,
-                 colormap: str = "viridis"):
+                 colormap: str = "viridis", planes: bool = True, plane_wall: float = 2.0, max_planes: int = 3,
+                 plane_tolerance: float = 3.0):
         self.points_per_side = check_positive_int(points_per_side, "points_per_side")
         self.pred_iou_thresh = check_probability(pred_iou_thresh, "pred_iou_thresh")
         self.stability_score_thresh = check_probability(stability_score_thresh, "stability_score_thresh")
@@ -185,12 +234,7 @@ class DepthProposalGenerator:
         if not granularities or not all(isinstance(g, Granularity) for g in granularities):
             raise ValueError("granularities: expected a non-empty sequence of Granularity")
         self.granularities = tuple(granularities)
-        if intrinsics is not None:
-            if not all(hasattr(intrinsics, k) for k in ("fx", "fy", "cx", "cy")):
-                raise ValueError(f"intrinsics: expected an object with fx, fy, cx, cy (pixels) or None, "
-                                 f"got {type(intrinsics).__name__}")
-            intrinsics = Intrinsics(*(float(getattr(intrinsics, k)) for k in ("fx", "fy", "cx", "cy")))
-        self.intrinsics = intrinsics
+        self.intrinsics = None if intrinsics is None else resolve_intrinsics(intrinsics, (480, 640))
         self.smoothing_sigma = float(smoothing_sigma)
         self.crease_radius = check_positive_int(crease_radius, "crease_radius")
         self.superpixel_spacing = check_positive_int(superpixel_spacing, "superpixel_spacing", minimum=2)
@@ -200,12 +244,21 @@ class DepthProposalGenerator:
         self.quality_reference = self._granularity(quality_reference).name
         self.min_thickness_px = float(min_thickness_px)
         self.colormap = colormap
+        self.planes = bool(planes)
+        if not (plane_wall >= 0 and np.isfinite(plane_wall)):
+            raise ValueError(f"plane_wall: expected a non-negative number, got {plane_wall}")
+        self.plane_wall = float(plane_wall)
+        self.max_planes = check_positive_int(max_planes, "max_planes", minimum=0)
+        if not (plane_tolerance > 0 and np.isfinite(plane_tolerance)):
+            raise ValueError(f"plane_tolerance: expected a positive number of noise deviations, got {plane_tolerance}")
+        self.plane_tolerance = float(plane_tolerance)
+        self.last_frame: FrameGeometry | None = None
         self.last_point_grid: np.ndarray | None = None
         self.last_point_details: list[PointDetail] = []
         self.last_cues: BoundaryCues | None = None
         self.last_superpixels: np.ndarray | None = None
         self.last_levels: dict[str, LevelMaps] = {}
-        self._reference_clear: np.ndarray | None = None
+        self.last_warnings: list[str] = []
 
     # ----------------------------------------------------------------- helpers
     def point_grid(self, shape: tuple[int, int]) -> np.ndarray:
@@ -238,24 +291,134 @@ class DepthProposalGenerator:
                 return g
         raise ValueError(f"granularity: expected one of {[g.name for g in self.granularities]}, got {granularity!r}")
 
-    def _merge(self, strength: np.ndarray, tolerances) -> list[Snapshot]:
-        sp = self.last_superpixels
+    def _strength(self, frame: FrameGeometry, g: Granularity) -> np.ndarray:
+        return boundary_strength(frame.cues, g, self.plane_wall)
+
+    def _merge(self, frame: FrameGeometry, strength: np.ndarray, tolerances) -> list[Snapshot]:
+        sp = frame.superpixels
         stats = border_statistics(sp, strength, self.strength_cap, self.quality_margin)
-        if self._reference_clear is not None:
-            # Quality is judged against the reference granularity's walls at every level
-            # (same superpixel pairs, same order), so a part whose border with its sibling
-            # part is only a ridge scores low, as SAM scores sub-parts low.
-            stats.clear = self._reference_clear
+        # Quality is judged against the reference granularity's walls at every level (same
+        # superpixel pairs, same order), so a part whose border with its sibling part is
+        # only a ridge scores low, as SAM scores sub-parts low.
+        stats.clear = frame.reference_clear
         return agglomerate(int(sp.max()), stats, np.bincount(sp.ravel(), minlength=int(sp.max()) + 1),
                            tolerances)
 
-    def _level_maps(self, g: Granularity) -> LevelMaps:
-        b = boundary_strength(self.last_cues, g)
+    def _level_maps(self, frame: FrameGeometry, g: Granularity) -> LevelMaps:
+        b = self._strength(frame, g)
         off = self.stability_offset
-        snaps = self._merge(b, (1.0 - off, 1.0, 1.0 + off))
-        sp = self.last_superpixels
+        snaps = self._merge(frame, b, (1.0 - off, 1.0, 1.0 + off))
+        sp = frame.superpixels
         tight, nominal, loose = (s.root[sp] for s in snaps)
         return LevelMaps(g, b, nominal, tight, loose, snaps)
+
+    # ----------------------------------------------------------------- per frame
+    def analyse(self, colorized_depth, depth_mm=None, intrinsics=None) -> FrameGeometry:
+        """Cues, supporting planes and superpixels of one frame (see the module docstring).
+
+        Parameters
+        ----------
+        colorized_depth : (H, W, 3) uint8 or None (when ``depth_mm`` is given).
+        depth_mm : (H, W) depth in mm, 0 = hole; recovered from the colours when None.
+        intrinsics : Intrinsics, 3x3 K, (fx, fy, cx, cy) or None (the generator's, else
+            the defaults).
+
+        Returns
+        -------
+        FrameGeometry
+        """
+        depth = self._depth(colorized_depth, depth_mm)
+        h, w = depth.shape
+        camera = resolve_intrinsics(intrinsics if intrinsics is not None else self.intrinsics, (h, w))
+        cues = boundary_cues(depth, camera, self.smoothing_sigma, self.crease_radius)
+        warnings_: list[str] = []
+        if cues.holes.all():
+            warnings_.append("no depth measured in this frame: no proposals")
+        planes = SupportPlanes(np.zeros((h, w), np.int32), [])
+        if self.planes and self.max_planes and not cues.holes.all():
+            # Membership is tested on the median-filtered depth, not the smoothed one the normals
+            # come from, so a plane ends at an object's foot, not a smoothing radius before it.
+            fine = back_project(cv2.medianBlur(cues.depth.astype(np.float32), 5).astype(np.float64), camera)
+            planes = find_planes(fine, None, ~cues.holes, max_planes=self.max_planes,
+                                 tolerance=self.plane_tolerance)
+            if planes.count == 0:
+                warnings_.append("no supporting plane found: objects are cut from their support by depth "
+                                 "jumps and creases only (is the depth in millimetres, are the intrinsics right?)")
+            cues.support = planes.labels
+            cues.plane_edge = label_edges(planes.labels, cues.holes)
+        # Superpixels follow the ridges of the finest cue set, so every level's borders exist.
+        finest = np.maximum.reduce([boundary_strength(cues, g, self.plane_wall) for g in self.granularities])
+        sp = oversegment(finest, cues.holes, self.superpixel_spacing)
+        if self.hole_px:
+            sp = expand_labels(sp, self.hole_px)      # holes at object borders take the nearest region
+        ref = boundary_strength(cues, self._granularity(self.quality_reference), self.plane_wall)
+        clear = border_statistics(sp, ref, self.strength_cap, self.quality_margin).clear
+        return FrameGeometry(depth, camera, cues, planes, sp, clear, warnings_)
+
+    def _level_candidates(self, frame: FrameGeometry, g: Granularity, grid: np.ndarray,
+                          details: list) -> tuple[LevelMaps, list]:
+        """One granularity: every grid point's region, its stability and quality, and the
+        masks that pass SAM's filters as (mask, box_xyxy, quality, stability, detail)."""
+        maps = self._level_maps(frame, g)
+        sp = frame.superpixels
+        h, w = sp.shape
+        tight_s, nominal_s, loose_s = maps.snapshots
+        px = np.clip(np.floor(grid[:, 0]).astype(int), 0, w - 1)
+        py = np.clip(np.floor(grid[:, 1]).astype(int), 0, h - 1)
+        best: dict[int, PointDetail] = {}
+        for x, y, gx, gy in zip(px, py, grid[:, 0], grid[:, 1]):
+            s = int(sp[y, x])
+            region = int(nominal_s.root[s])
+            d = PointDetail((float(gx), float(gy)), g.name, region)
+            details.append(d)
+            maps.details.append(d)
+            if s == HOLE:
+                d.status = "hole"
+                continue
+            # Stability (SAM's definition on the tolerance-margin logit): IoU of the regions
+            # holding the seed at tolerance 1 - offset and 1 + offset. They are nested, so
+            # the IoU is the ratio of their areas.
+            d.area = nominal_s.area[region]
+            d.stability = tight_s.area[int(tight_s.root[s])] / loose_s.area[int(loose_s.root[s])]
+            d.quality = nominal_s.quality[region] * g.prior
+            prev = best.get(region)
+            if prev is None or d.stability > prev.stability:
+                if prev is not None:
+                    prev.status = "duplicate"
+                best[region] = d
+            else:
+                d.status = "duplicate"
+        objects = ndimage.find_objects(maps.labels)
+        candidates = [c for c in (self._candidate(maps, objects, region, d) for region, d in best.items())
+                      if c is not None]
+        return maps, candidates
+
+    def _candidate(self, maps: LevelMaps, objects, region: int, d: PointDetail):
+        """SAM's per-mask filters (quality, stability, thin slivers, small regions) on one region."""
+        if d.quality < self.pred_iou_thresh:
+            d.status = "low quality"
+            return None
+        if d.stability < self.stability_score_thresh:
+            d.status = "unstable"
+            return None
+        ys, xs = objects[region - 1]
+        mask = np.zeros(maps.labels.shape, bool)
+        mask[ys, xs] = maps.labels[ys, xs] == region
+        # Thin slivers along an edge are what SAM's quality head scores lowest.
+        thickness = float(ndimage.distance_transform_edt(np.pad(mask[ys, xs], 1)).max())
+        if thickness < self.min_thickness_px:
+            d.quality *= thickness / self.min_thickness_px
+            if d.quality < self.pred_iou_thresh:
+                d.status = "low quality"
+                return None
+        if self.min_mask_region_area > 0:
+            mask = _remove_small_regions(mask, self.min_mask_region_area)
+            if not mask.any():
+                d.status = "small"
+                return None
+            ys, xs = ndimage.find_objects(mask.astype(np.int8))[0]
+        # XYXY with inclusive maxima, as SAM's batched_mask_to_box (its NMS input).
+        return mask, [xs.start, ys.start, xs.stop - 1, ys.stop - 1], d.quality, d.stability, d
 
     def soft_logits(self, point: tuple[float, float], granularity: str | int = "object",
                     ladder=None) -> np.ndarray:
@@ -270,20 +433,21 @@ class DepthProposalGenerator:
         ``segment_anything.utils.amg.calculate_stability_score(logits, 0.0, offset)`` equals
         the stability score :meth:`generate` reports. Requires a previous :meth:`generate`.
         """
-        if self.last_cues is None or self.last_superpixels is None:
+        frame = self.last_frame
+        if frame is None:
             raise ValueError("soft_logits: call generate() first")
         g = self._granularity(granularity)
         off = self.stability_offset
         if ladder is None:
             ladder = np.concatenate([np.linspace(0.5, 2.0, 16), [1.0 - off, 1.0, 1.0 + off]])
         ladder = np.unique(np.asarray(ladder, dtype=np.float64))
-        sp = self.last_superpixels
+        sp = frame.superpixels
         x, y = int(point[0]), int(point[1])
         seed = sp[y, x]
         barrier = np.full(sp.shape, 2.0 * ladder[-1])
         if seed == HOLE:
             return 1.0 - barrier
-        snaps = self._merge(boundary_strength(self.last_cues, g), ladder)
+        snaps = self._merge(frame, self._strength(frame, g), ladder)
         lower = np.concatenate([[0.0], ladder[:-1]])
         for snap, below in zip(reversed(snaps), reversed(lower)):
             barrier[snap.root[sp] == snap.root[seed]] = 0.5 * (below + snap.tolerance)
@@ -291,111 +455,71 @@ class DepthProposalGenerator:
         return 1.0 - barrier
 
     # ----------------------------------------------------------------- main
-    def generate(self, colorized_depth: np.ndarray, depth_mm: np.ndarray | None = None) -> list[dict]:
+    def generate(self, colorized_depth: np.ndarray, depth_mm: np.ndarray | None = None,
+                 intrinsics=None) -> list[dict]:
         """Proposals as SAM AMG records (see the module docstring for what is computed).
 
-        Besides SAM's keys each record carries ``granularity`` (which tolerance set made it).
-        """
-        import torch
-        from torchvision.ops import batched_nms
+        Parameters
+        ----------
+        colorized_depth : (H, W, 3) uint8, the colorized depth (SAM's input).
+        depth_mm : (H, W) depth in mm (the stand-in reads it; recovered from the colours
+            when None).
+        intrinsics : Intrinsics, 3x3 K, (fx, fy, cx, cy) or None (see :meth:`analyse`).
 
-        depth = self._depth(colorized_depth, depth_mm)
-        h, w = depth.shape
-        cues = boundary_cues(depth, self.intrinsics or Intrinsics.default_for((h, w)),
-                             self.smoothing_sigma, self.crease_radius)
-        # Superpixels follow the ridges of the finest cue set, so every level's borders exist.
-        finest = np.maximum.reduce([boundary_strength(cues, g) for g in self.granularities])
-        sp = oversegment(finest, cues.holes, self.superpixel_spacing)
-        if self.hole_px:
-            sp = expand_labels(sp, self.hole_px)      # holes at object borders take the nearest region
+        Returns
+        -------
+        list of dict
+            SAM's record keys plus ``granularity`` (which tolerance set made it). A frame
+            the stand-in cannot handle well issues a :class:`StandinWarning` and lists the
+            reason in ``last_warnings``.
+        """
+        frame = self.analyse(colorized_depth, depth_mm, intrinsics)
+        h, w = frame.depth.shape
         grid = self.point_grid((h, w))
-        px = np.clip(np.floor(grid[:, 0]).astype(int), 0, w - 1)
-        py = np.clip(np.floor(grid[:, 1]).astype(int), 0, h - 1)
-        self.last_point_grid, self.last_cues, self.last_superpixels, self.last_levels = grid, cues, sp, {}
-        self._reference_clear = None
-        ref = boundary_strength(cues, self._granularity(self.quality_reference))
-        self._reference_clear = border_statistics(sp, ref, self.strength_cap, self.quality_margin).clear
+        self.last_frame, self.last_point_grid, self.last_levels = frame, grid, {}
+        self.last_cues, self.last_superpixels, self.last_warnings = frame.cues, frame.superpixels, frame.warnings
+        for message in frame.warnings:
+            warnings.warn(message, StandinWarning, stacklevel=2)
         details: list[PointDetail] = []
-        candidates = []   # (mask, box_xyxy, quality, stability, detail)
+        candidates = []
         for g in self.granularities:
-            maps = self._level_maps(g)
+            maps, found = self._level_candidates(frame, g, grid, details)
             self.last_levels[g.name] = maps
-            tight_s, nominal_s, loose_s = maps.snapshots
-            best: dict[int, PointDetail] = {}
-            for x, y, gx, gy in zip(px, py, grid[:, 0], grid[:, 1]):
-                s = int(sp[y, x])
-                region = int(nominal_s.root[s])
-                d = PointDetail((float(gx), float(gy)), g.name, region)
-                details.append(d)
-                maps.details.append(d)
-                if s == HOLE:
-                    d.status = "hole"
-                    continue
-                # Stability (SAM's definition on the tolerance-margin logit): IoU of the regions
-                # holding the seed at tolerance 1 - offset and 1 + offset. They are nested, so
-                # the IoU is the ratio of their areas.
-                d.area = nominal_s.area[region]
-                d.stability = tight_s.area[int(tight_s.root[s])] / loose_s.area[int(loose_s.root[s])]
-                d.quality = nominal_s.quality[region] * g.prior
-                prev = best.get(region)
-                if prev is None or d.stability > prev.stability:
-                    if prev is not None:
-                        prev.status = "duplicate"
-                    best[region] = d
-                else:
-                    d.status = "duplicate"
-            objects = ndimage.find_objects(maps.labels)
-            for region, d in best.items():
-                if d.quality < self.pred_iou_thresh:
-                    d.status = "low quality"
-                    continue
-                if d.stability < self.stability_score_thresh:
-                    d.status = "unstable"
-                    continue
-                ys, xs = objects[region - 1]
-                mask = np.zeros((h, w), bool)
-                mask[ys, xs] = maps.labels[ys, xs] == region
-                # Thin slivers along an edge are what SAM's quality head scores lowest.
-                thickness = float(ndimage.distance_transform_edt(np.pad(mask[ys, xs], 1)).max())
-                if thickness < self.min_thickness_px:
-                    d.quality *= thickness / self.min_thickness_px
-                    if d.quality < self.pred_iou_thresh:
-                        d.status = "low quality"
-                        continue
-                if self.min_mask_region_area > 0:
-                    mask = _remove_small_regions(mask, self.min_mask_region_area)
-                    if not mask.any():
-                        d.status = "small"
-                        continue
-                    ys, xs = ndimage.find_objects(mask.astype(np.int8))[0]
-                # XYXY with inclusive maxima, as SAM's batched_mask_to_box (its NMS input).
-                candidates.append((mask, [xs.start, ys.start, xs.stop - 1, ys.stop - 1], d.quality, d.stability, d))
+            candidates.extend(found)
         self.last_point_details = details
-        if not candidates:
-            return []
-        # SAM's AMG: box NMS over all masks of the crop, scored by predicted IoU.
-        boxes = torch.tensor([c[1] for c in candidates], dtype=torch.float32)
-        scores = torch.tensor([c[2] for c in candidates], dtype=torch.float32)
-        keep = batched_nms(boxes, scores, torch.zeros(len(candidates), dtype=torch.int64),
-                           self.box_nms_thresh).tolist()
-        for c in candidates:
-            c[4].status = "nms"
-        records = []
-        for i in keep:
-            mask, box, quality, stability, d = candidates[i]
-            d.status = "kept"
-            x0, y0, x1, y1 = box
-            records.append({
-                "segmentation": mask,
-                "area": int(mask.sum()),
-                "bbox": [int(x0), int(y0), int(x1 - x0), int(y1 - y0)],     # XYWH as SAM: w = x1 - x0
-                "predicted_iou": float(quality),
-                "point_coords": [[float(d.point[0]), float(d.point[1])]],
-                "stability_score": float(stability),
-                "crop_box": [0, 0, w, h],
-                "granularity": d.granularity,
-            })
-        return records
+        return _nms_records(candidates, self.box_nms_thresh, (h, w))
+
+
+def _nms_records(candidates: list, box_nms_thresh: float, shape: tuple[int, int]) -> list[dict]:
+    """SAM's AMG last step: box NMS over all masks of the crop, scored by predicted IoU,
+    and the survivors as SAM records (``granularity`` added)."""
+    import torch
+    from torchvision.ops import batched_nms
+
+    if not candidates:
+        return []
+    h, w = shape
+    boxes = torch.tensor([c[1] for c in candidates], dtype=torch.float32)
+    scores = torch.tensor([c[2] for c in candidates], dtype=torch.float32)
+    keep = batched_nms(boxes, scores, torch.zeros(len(candidates), dtype=torch.int64), box_nms_thresh).tolist()
+    for c in candidates:
+        c[4].status = "nms"
+    records = []
+    for i in keep:
+        mask, box, quality, stability, d = candidates[i]
+        d.status = "kept"
+        x0, y0, x1, y1 = box
+        records.append({
+            "segmentation": mask,
+            "area": int(mask.sum()),
+            "bbox": [int(x0), int(y0), int(x1 - x0), int(y1 - y0)],     # XYWH as SAM: w = x1 - x0
+            "predicted_iou": float(quality),
+            "point_coords": [[float(d.point[0]), float(d.point[1])]],
+            "stability_score": float(stability),
+            "crop_box": [0, 0, w, h],
+            "granularity": d.granularity,
+        })
+    return records
 
 
 def _remove_small_regions(mask: np.ndarray, area: int) -> np.ndarray:

@@ -13,22 +13,36 @@ with rounded numbers, so the notebooks' printed output is stable for ``pytest --
   evaluation  notebook 04: the UOIS metrics on a toy example, per-scene scores, failure cases
   ablations   notebook 05: Table IV, Fig. 9 and Table V beside the paper's numbers
   reproduce   notebook 06: the reproduction runner over a dataset, its tables and plots
+  style       the one figure style (dpi, fonts >= 10 px at 100 % zoom) and ``stable_format``
+  interactive sliders (ipywidgets): tau over stored scores, theta / k_max of Algorithm 1
+
+viz only draws. The experiments the lessons run (one run per scene, Table IV / V, Fig. 9, the
+reproduction runner over several methods) live in :mod:`zisvfm_lite.reproduce.experiments` and
+return named result types; their names are re-exported here so that a lesson needs one namespace.
 """
-from .ablations import (best_tau, comparison_table, entropy_weighting_ablation, prompt_ablation, published_table,
-                        show_comparison, show_tau_sweep, tau_sweep, tau_table)
-from .common import (FOUNDATION_TAG, STANDIN_TAG, FigureSaver, backend_tag, format_table, instance_colors,
-                     label_image, overlay_labels, overlay_masks, setup_notebook, titled)
-from .data import (label_conventions, load_scenes, ocid_label_demo, pick_scene, scene_summary,
-                   show_label_convention, show_pipeline_overview, show_scene, show_scenes)
-from .evaluation import (evaluate_scenes, failure_cases, failure_table, match, metrics_table, show_boundaries,
+from ..reproduce.experiments import (PromptVariant, entropy_weighting_ablation, evaluate_scenes, prompt_ablation,
+                                     prompt_variants, reproduction_folder, run_methods, scene_tau_sweep,
+                                     stored_tau_sweep)
+from .ablations import (best_tau, comparison_table, model_pairs_table, published_table, show_comparison,
+                        show_tau_sweep, tau_table)
+from .common import (FOUNDATION_TAG, STANDIN_TAG, FigureSaver, RichTable, backend_tag, finish, format_table,
+                     instance_colors, label_colors, label_image, overlay_labels, overlay_masks, setup_notebook,
+                     titled)
+from .interactive import algorithm1_slider, tau_slider
+from .style import apply_style, figure_style, rounding_margin, stable_format
+from .data import (compare_backends, label_conventions, load_scenes, ocid_label_demo, pick_scene, scene_summary,
+                   show_depth, show_label_convention, show_pipeline_overview, show_scene, show_scenes)
+from .evaluation import (failure_cases, failure_table, match, matched_colors, metrics_table,
+                         show_boundaries,
                          show_failure_cases, show_matching, show_predictions, toy_example, toy_hand_computation,
                          worst_scene)
 from .stage1 import (algorithm1_counts, point_status_table, show_colorizations, show_overlap_removal, union_demo_masks,
                      show_point_grid, show_proposal_gallery, show_rgb_vs_depth_edges, show_stability,
                      show_stability_of, show_union_masks, union_report, union_table)
-from .stage2 import (score_table, show_attention_heads, show_background_patch, show_entropy_weights,
+from .stage2 import (foundation_head_entropies, score_table, show_attention_heads, show_background_patch,
+                     show_entropy_weights,
                      show_kept_removed, show_scores_vs_tau, show_similarity_map, weights_table)
-from .stage3 import (edge_change_table, prompt_variants, prompting_gain_table, show_edge_changes,
+from .stage3 import (edge_change_table, prompting_gain_table, show_edge_changes,
                      show_point_prompts, show_prompt_comparison)
-from .reproduce import (published_reference, reproduction_folder, results_table, run_methods, show_run_sweep,
-                        show_runs, show_worst_frames, sweep_summary)
+from .reproduce import (published_reference, results_table, show_run_sweep, show_runs, show_worst_frames,
+                        sweep_from_run, sweep_summary)

@@ -13,14 +13,15 @@ from pathlib import Path
 import numpy as np
 
 from ..validation import as_mask_stack, as_rgb_image
+from .style import FIGURE_DPI, apply_style, stable_format
 
 #: Added to the title of every figure that shows an output of the weight-free stand-ins.
 STANDIN_TAG = "[STAND-IN models, not SAM/DINOv2]"
 #: Added to figures from the foundation models, so a saved PNG always says which produced it.
 FOUNDATION_TAG = "[SAM + DINOv2]"
 
-#: Default figure resolution: small PNGs keep the committed notebooks light.
-DEFAULT_DPI = 72
+#: Default figure resolution (see :mod:`zisvfm_lite.viz.style`: every text >= 10 px at 100 % zoom).
+DEFAULT_DPI = FIGURE_DPI
 
 
 def setup_notebook(seed: int = 0, output_dir=None, threads: int = 1, dpi: int = DEFAULT_DPI) -> "FigureSaver":
@@ -28,8 +29,9 @@ def setup_notebook(seed: int = 0, output_dir=None, threads: int = 1, dpi: int = 
 
     Seeds Python's, NumPy's and (when installed) torch's generators with ``seed``, fixes
     OpenCV's, torch's and (with threadpoolctl) BLAS's thread counts to ``threads`` (parallel
-    reductions may otherwise round differently from run to run), and sets matplotlib defaults (``dpi``, fonts) so
-    figures look the same headless and interactive. Prints nothing.
+    reductions may otherwise round differently from run to run), and sets the kit's figure style
+    (:func:`zisvfm_lite.viz.style.apply_style`: ``dpi``, fonts) so figures look the same headless
+    and interactive. Prints nothing.
     """
     seed = int(seed)
     random.seed(seed)
@@ -50,12 +52,7 @@ def setup_notebook(seed: int = 0, output_dir=None, threads: int = 1, dpi: int = 
         threadpool_limits(int(threads))
     except ImportError:  # pragma: no cover
         pass
-    import matplotlib
-
-    matplotlib.rcParams.update({
-        "figure.dpi": dpi, "savefig.dpi": 2 * dpi, "font.size": 9, "axes.titlesize": 9,
-        "figure.titlesize": 11, "image.interpolation": "nearest", "figure.max_open_warning": 0,
-    })
+    apply_style(dpi)
     np.set_printoptions(precision=3, suppress=True)
     return FigureSaver(output_dir)
 
@@ -99,25 +96,20 @@ def backend_tag(source) -> str:
 
 
 def titled(text: str, source=None) -> str:
-    """``text`` followed by the backend tag of ``source`` (no tag when ``source`` is None)."""
-    return text if source is None else f"{text}  {backend_tag(source)}"
+    """``text`` and, on a line of its own, the backend tag of ``source`` (no tag when ``source``
+    is None)."""
+    return text if source is None else f"{text}\n{backend_tag(source)}"
 
 
 def instance_colors(n: int, seed: int = 0) -> np.ndarray:
     """(n, 3) float RGB colours in [0, 1] for n instances, distinct for the first 20.
 
-    tab20 in an interleaved order (dark and light shades alternate, so neighbours in the
-    list differ), repeated with a small deterministic jitter beyond 20.
+    The kit's one label palette (``zisvfm_lite.scenes.gallery.LABEL_PALETTE``, also used by the
+    scene gallery and ``colorize_labels``), repeated with a small deterministic jitter beyond 20.
     """
-    import matplotlib
+    from ..scenes.gallery import label_palette
 
-    base = matplotlib.colormaps["tab20"](np.r_[0:20:2, 1:20:2])[:, :3]
-    if n <= len(base):
-        return base[:n].copy()
-    rng = np.random.default_rng(seed)
-    reps = [base] + [np.clip(base + rng.uniform(-0.15, 0.15, base.shape), 0, 1)
-                     for _ in range(int(np.ceil(n / len(base))) - 1)]
-    return np.concatenate(reps)[:n]
+    return label_palette(n, seed)
 
 
 def overlay_masks(image, masks, alpha: float = 0.55, colors=None, outline: bool = True,
@@ -141,18 +133,31 @@ def overlay_masks(image, masks, alpha: float = 0.55, colors=None, outline: bool 
     return (np.clip(out, 0, 1) * 255 + 0.5).astype(np.uint8)
 
 
-def overlay_labels(image, labels, alpha: float = 0.55, outline: bool = True) -> np.ndarray:
-    """Overlay an instance label map (0 = background) on an image, one colour per label."""
-    labels = np.asarray(labels)
-    ids = np.unique(labels)
+def label_colors(labels, colors: dict | None = None) -> dict:
+    """``{label id: RGB}`` for the objects of a label map: label k gets palette entry k - 1
+    (so the same id has the same colour in every figure), unless ``colors`` gives it one."""
+    ids = np.unique(np.asarray(labels))
     ids = ids[ids > 0]
-    return overlay_masks(image, labels[None] == ids[:, None, None], alpha=alpha, outline=outline)
+    palette = instance_colors(int(ids.max(initial=0)))
+    out = {int(i): palette[int(i) - 1] for i in ids}
+    out.update({int(k): np.asarray(v, float) for k, v in (colors or {}).items() if int(k) in out})
+    return out
 
 
-def label_image(labels) -> np.ndarray:
+def overlay_labels(image, labels, alpha: float = 0.55, outline: bool = True, colors: dict | None = None) -> np.ndarray:
+    """Overlay an instance label map (0 = background) on an image, one colour per label
+    (:func:`label_colors`; ``colors`` maps label ids to RGB, e.g. from ``matched_colors``)."""
+    labels = np.asarray(labels)
+    table = label_colors(labels, colors)
+    ids = np.array(sorted(table), dtype=labels.dtype)
+    return overlay_masks(image, labels[None] == ids[:, None, None], alpha=alpha, outline=outline,
+                         colors=[table[int(i)] for i in ids] or None)
+
+
+def label_image(labels, colors: dict | None = None) -> np.ndarray:
     """Colour picture (H, W, 3) uint8 of a label map: black background, one colour per object."""
     labels = np.asarray(labels)
-    return overlay_labels(np.zeros(labels.shape + (3,), np.uint8), labels, alpha=1.0, outline=False)
+    return overlay_labels(np.zeros(labels.shape + (3,), np.uint8), labels, alpha=1.0, outline=False, colors=colors)
 
 
 def _as_display_image(image) -> np.ndarray:
@@ -171,14 +176,20 @@ def hide_axes(axes) -> None:
         ax.set_axis_off()
 
 
-def image_grid(n: int, ncols: int, cell: float = 2.4, aspect: float = 0.75, squeeze_title: bool = True):
-    """A figure with ``n`` image axes in ``ncols`` columns (unused cells hidden)."""
+def image_grid(n: int, ncols: int, cell: float = 2.4, aspect: float = 0.75, squeeze_title: bool = True,
+               title_lines: int = 1):
+    """A figure with ``n`` image axes in ``ncols`` columns (unused cells hidden), no wider than
+    ``MAX_FIGURE_WIDTH_IN``; each row leaves room for ``title_lines`` lines of axes title."""
     import matplotlib.pyplot as plt
+
+    from .style import MAX_FIGURE_WIDTH_IN, MIN_FONT_PT
 
     ncols = max(1, min(int(ncols), max(n, 1)))
     nrows = max(1, int(np.ceil(n / ncols)))
-    fig, axes = plt.subplots(nrows, ncols, figsize=(cell * ncols, cell * aspect * nrows + (0.5 if squeeze_title else 0)),
-                             squeeze=False)
+    cell = min(float(cell), MAX_FIGURE_WIDTH_IN / ncols)
+    title_in = title_lines * 1.5 * (MIN_FONT_PT + 1) / 72.0
+    fig, axes = plt.subplots(nrows, ncols, figsize=(cell * ncols, (cell * aspect + title_in) * nrows
+                                                    + (0.8 if squeeze_title else 0)), squeeze=False)
     hide_axes(axes)
     return fig, axes.ravel()[:n] if n else axes.ravel()[:0]
 
@@ -214,8 +225,79 @@ def _fmt(value, digits: int) -> str:
     if isinstance(value, (int, np.integer)):
         return str(int(value))
     if isinstance(value, (float, np.floating)):
-        if np.isnan(value):
-            return "nan"
-        text = f"{float(value):.{digits}f}"
-        return "0." + "0" * digits if text == "-0." + "0" * digits else text
+        return stable_format(value, digits)
     return str(value)
+
+
+def finish(fig, pad: float = 0.6):
+    """Lay out ``fig`` for the lessons: wrap every axes title and the figure title to the width
+    they have (so no title runs into its neighbour at 10 pt and up), then ``tight_layout``."""
+    for ax in fig.axes:
+        for loc in ("center", "left", "right"):
+            text = ax.get_title(loc)
+            if text:
+                size = ax.title.get_fontsize() if loc == "center" else ax._left_title.get_fontsize()
+                width = ax.get_position().width * fig.get_figwidth() * fig.dpi
+                ax.set_title(_wrap(text, width, size * fig.dpi / 72.0), loc=loc)
+    suptitle = getattr(fig, "_suptitle", None)
+    if suptitle is not None and suptitle.get_text():
+        suptitle.set_text(_wrap(suptitle.get_text(), 0.96 * fig.get_figwidth() * fig.dpi,
+                                suptitle.get_fontsize() * fig.dpi / 72.0))
+    fig.tight_layout(pad=pad)
+    return fig
+
+
+def _wrap(text: str, width_px: float, font_px: float) -> str:
+    import textwrap
+
+    chars = max(12, int(width_px / (0.56 * font_px)))   # 0.56 em: a generous mean glyph width of DejaVu Sans
+    return "\n".join(textwrap.fill(line, chars) if len(line) > chars else line for line in text.split("\n"))
+
+
+class RichTable:
+    """A table that JupyterLab renders as Markdown (``_repr_markdown_``) and whose plain text
+    (``repr``, the ``text/plain`` that nbval compares) is the same table as aligned text, so the
+    numbers stay under nbval's check.
+
+    Parameters
+    ----------
+    rows : list of dict
+        One dict per row.
+    columns : list of str
+        The keys to show, in order; the first is the row label.
+    digits : int
+        Decimals of float cells (:func:`~zisvfm_lite.viz.style.stable_format`).
+    notes : list of str
+        Lines printed once under the table.
+    """
+
+    def __init__(self, rows, columns, digits: int = 1, notes=()):
+        self.rows, self.columns, self.digits = list(rows), list(columns), int(digits)
+        self.notes = list(dict.fromkeys(n for n in notes if n))   # each note once, in order
+
+    def _cells(self):
+        return [[_fmt(row.get(c, "-"), self.digits) for c in self.columns] for row in self.rows]
+
+    def _repr_markdown_(self) -> str:
+        numeric = [i > 0 and all(_is_number(r.get(c)) or r.get(c) in (None, "", "-") for r in self.rows)
+                   for i, c in enumerate(self.columns)]
+        lines = ["| " + " | ".join(self.columns) + " |",
+                 "|" + "|".join("---:" if n else "---" for n in numeric) + "|"]
+        lines += ["| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |" for cells in self._cells()]
+        if self.notes:
+            lines += [""] + [f"*{note}*  " for note in self.notes]
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        text = format_table(self.rows, self.columns[1:], index=self.columns[0], digits=self.digits)
+        return "\n".join([text] + self.notes)
+
+
+def _is_number(value) -> bool:
+    if isinstance(value, str):                     # a cell formatted already, e.g. "90.4" or "+1.2"
+        try:
+            float(value)
+        except ValueError:
+            return False
+        return True
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .common import format_table, hide_axes, label_image, overlay_labels
+from .common import finish, format_table, hide_axes, label_image, overlay_labels
 
 
 def scene_summary(scenes) -> str:
@@ -27,30 +27,43 @@ def scene_summary(scenes) -> str:
 
 
 def show_scene(scene, axes=None, title_prefix: str = ""):
-    """One scene in three panels: RGB, depth in millimetres (holes black) and instance labels."""
+    """One scene in three panels: RGB, depth in millimetres (viridis, the paper's colormap, with a
+    colour bar in mm; holes, which viridis never produces, black) and instance labels."""
     import matplotlib.pyplot as plt
 
     fig = None
     if axes is None:
-        fig, axes = plt.subplots(1, 3, figsize=(10, 2.9))
+        fig, axes = plt.subplots(1, 3, figsize=(9.6, 2.7))
     a_rgb, a_depth, a_lab = axes
     a_rgb.imshow(scene.rgb)
-    a_rgb.set_title(f"{title_prefix}{scene.name}: RGB")
-    depth = np.ma.masked_equal(scene.depth, 0)
-    cmap = plt.get_cmap("gray").copy()
-    cmap.set_bad("black")
-    valid = scene.depth[scene.depth > 0]
-    vmin, vmax = (np.percentile(valid, [1, 99]) if valid.size else (0, 1))
-    im = a_depth.imshow(depth, cmap=cmap, vmin=vmin, vmax=vmax)
-    a_depth.set_title("depth (mm, black = hole)")
-    (fig or a_depth.figure).colorbar(im, ax=a_depth, fraction=0.046, pad=0.02)
+    a_rgb.set_title(f"{title_prefix}RGB: {scene.name}")
+    show_depth(a_depth, scene.depth)
     if scene.labels is None:
         a_lab.text(0.5, 0.5, "no labels", ha="center", va="center", transform=a_lab.transAxes)
     else:
         a_lab.imshow(overlay_labels(scene.rgb, scene.labels, alpha=0.6))
     a_lab.set_title(f"labels: {scene.num_objects} objects")
     hide_axes(axes)
+    if fig is not None:
+        finish(fig)
     return fig or a_rgb.figure
+
+
+def show_depth(ax, depth, label: str = "depth (mm)"):
+    """Draw a depth map in millimetres on ``ax``: viridis between the 1st and 99th percentile of
+    the measured pixels (near = dark purple, far = yellow), holes (0) black, and a colour bar
+    in mm. Returns the image."""
+    import matplotlib
+
+    depth = np.asarray(depth)
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="black")
+    valid = depth[depth > 0]
+    vmin, vmax = (np.percentile(valid, [1, 99]) if valid.size else (0, 1))
+    image = ax.imshow(np.ma.masked_equal(depth, 0), cmap=cmap, vmin=vmin, vmax=vmax)
+    holes = 100.0 * float(np.mean(depth == 0))
+    ax.set_title(f"depth, {holes:.1f} % holes (black)")
+    ax.figure.colorbar(image, ax=ax, fraction=0.046, pad=0.02, label=label)
+    return image
 
 
 def show_scenes(scenes, title: str = "scenes"):
@@ -60,11 +73,11 @@ def show_scenes(scenes, title: str = "scenes"):
     scenes = list(scenes)
     if not scenes:
         raise ValueError("scenes: expected at least one scene to draw, got none")
-    fig, axes = plt.subplots(len(scenes), 3, figsize=(10, 2.9 * len(scenes)), squeeze=False)
+    fig, axes = plt.subplots(len(scenes), 3, figsize=(9.6, 2.7 * len(scenes)), squeeze=False)
     for row, scene in zip(axes, scenes):
         show_scene(scene, row)
     fig.suptitle(title)
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 
@@ -81,7 +94,7 @@ def show_label_convention(scene, title: str | None = None):
     ids = scene.object_ids
     centres = ndimage.center_of_mass(np.ones_like(scene.labels), scene.labels, ids)
     for obj, (r, c) in zip(ids, centres):
-        axes[0].text(c, r, str(int(obj)), color="white", ha="center", va="center", fontsize=8, weight="bold")
+        axes[0].text(c, r, str(int(obj)), color="white", ha="center", va="center", weight="bold")
     axes[0].set_title("label map: 0 = not an object (black)")
     counts = np.bincount(scene.labels.ravel())
     axes[1].bar(np.arange(len(counts)), counts, color=["black"] + ["tab:blue"] * (len(counts) - 1))
@@ -91,7 +104,7 @@ def show_label_convention(scene, title: str | None = None):
     axes[1].set_title("pixels per label")
     hide_axes(axes[0])
     fig.suptitle(title or f"{scene.name}: instance label convention")
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 
@@ -181,14 +194,49 @@ def show_pipeline_overview(scene, result):
          overlay_masks(result.colorized_depth, result.raw_proposals, alpha=0.35)),
         (f"Algorithm 1: {len(result.independent_proposals)} independent",
          overlay_masks(scene.rgb, result.independent_proposals, alpha=0.55)),
-        (f"stage 2: {len(result.kept_proposals)} object masks", overlay_masks(scene.rgb, result.kept_proposals, alpha=0.55)),
+        (f"stage 2: {len(result.kept_proposals)} object masks",
+         overlay_masks(scene.rgb, result.kept_proposals, alpha=0.55)),
         (f"stage 3: {len(result.final_masks)} prompted masks", overlay_labels(scene.rgb, result.labels, alpha=0.6)),
     ]
-    fig, axes = plt.subplots(2, 3, figsize=(11, 5.6))
+    fig, axes = plt.subplots(2, 3, figsize=(9.6, 5.6))
     for ax, (name, image) in zip(axes.ravel(), panels):
         ax.imshow(image)
         ax.set_title(name)
     hide_axes(axes)
     fig.suptitle(titled(f"ZISVFM on {scene.name}", result))
-    fig.tight_layout()
+    finish(fig)
     return fig
+
+
+# ----------------------------------------------------------------------------- exercises
+
+def compare_backends(scene, use_real_models: bool = False, device=None, seed: int = 0) -> str:
+    """The masks after each step from the stand-ins and, when ``use_real_models`` and the
+    checkpoints are present, from SAM + DINOv2 on the same scene (an exercise of notebook 00).
+
+    Off by default, so a headless run prints the same sentence on every machine; set
+    ``use_real_models=True`` after ``python -m zisvfm_lite fetch-models``.
+    """
+    from ..pipeline import PipelineConfig, ZISVFM
+
+    skipped = real_models_skipped(use_real_models)
+    if skipped:
+        return skipped
+    rows = []
+    for backend in ("standin", "foundation"):
+        model = ZISVFM(PipelineConfig(backend=backend, seed=seed, device=device), verbose=False)
+        rows.append({"backend": backend, **model.segment(scene.rgb, scene.depth).counts()})
+    return format_table(rows, ["raw", "independent", "kept", "final"], index="backend")
+
+
+def real_models_skipped(use_real_models: bool) -> str | None:
+    """Why an exercise on the real models is not run (``None`` when it can run): the lesson's
+    ``use_real_models`` switch is off, or the checkpoints are not in the cache."""
+    from ..models.checkpoints import checkpoints_available
+
+    if not use_real_models:
+        return ("real models not run: set use_real_models = True "
+                "(needs the checkpoints: python -m zisvfm_lite fetch-models)")
+    if not checkpoints_available():
+        return "real models not run: the SAM / DINOv2 checkpoints are absent (python -m zisvfm_lite fetch-models)"
+    return None

@@ -1,5 +1,5 @@
 """Figures and tables for notebook 04: the UOIS metrics on a toy example, per-scene scores,
-and the failure cases of Sec. IV-E (over- and under-segmentation)."""
+and the failure cases of Sec. IV-F (over- and under-segmentation)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -8,8 +8,10 @@ import numpy as np
 
 from ..evaluation.metrics import (METRIC_KEYS, evaluate_frame, match_objects, pairwise_f_measure,
                                   pairwise_overlap)
+from ..reproduce.experiments import evaluate_scenes  # noqa: F401 - the lessons' one run per scene, run there
 from ..validation import as_label_map
-from .common import format_table, hide_axes, label_image, overlay_labels, titled
+from .common import finish, format_table, hide_axes, label_image, overlay_labels, titled
+from .style import stable_format
 
 #: Short column titles of the seven figures, in the paper's table order.
 METRIC_TITLES = {"overlap_precision": "O-P", "overlap_recall": "O-R", "overlap_f": "O-F",
@@ -68,14 +70,51 @@ def match(prediction, ground_truth) -> Matching:
     return Matching(gt_ids, pred_ids, tp, pred_area, gt_area, f, [(int(r), int(c)) for r, c in zip(rows, cols)])
 
 
+def matched_colors(prediction, ground_truth) -> dict:
+    """Colours for a prediction's labels that follow the Hungarian matching of ``evaluate_frame``.
+
+    Parameters
+    ----------
+    prediction, ground_truth : numpy.ndarray
+        (H, W) instance label maps, 0 = not an object.
+
+    Returns
+    -------
+    dict
+        ``{prediction label: RGB}``: a prediction matched to ground-truth object ``g`` (with
+        overlap F > 0) gets ``g``'s colour in :func:`~zisvfm_lite.viz.common.label_colors`; the
+        others get palette colours after the last ground-truth id, so they never look matched.
+    """
+    from .common import instance_colors
+
+    m = match(prediction, ground_truth)
+    top = int(m.gt_ids.max(initial=0))
+    palette = instance_colors(top + len(m.pred_ids))
+    out = {}
+    paired = {int(i): int(j) for j, i in m.pairs if m.f[j, i] > 0}
+    spare = top
+    for index, label in enumerate(m.pred_ids):
+        if index in paired:
+            out[int(label)] = palette[int(m.gt_ids[paired[index]]) - 1]
+        else:
+            out[int(label)] = palette[spare]
+            spare += 1
+    return out
+
+
 def toy_hand_computation(ground_truth, prediction) -> str:
     """The Sec. IV-B formulas written out with the toy example's pixel counts, next to what
     ``evaluate_frame`` returns for the same maps."""
     m = match(prediction, ground_truth)
     lines = ["matched pairs (Hungarian, maximising the sum of pairwise F):"]
     for j, i in m.pairs:
+        note = "   (assigned, but no shared pixel: as good as unmatched)" if m.tp[j, i] == 0 else ""
         lines.append(f"  gt {m.gt_ids[j]} <-> pred {m.pred_ids[i]}: |g & p| = {m.tp[j, i]}, |p| = {m.pred_area[i]}, "
-                     f"|g| = {m.gt_area[j]}, F = {m.f[j, i]:.3f}")
+                     f"|g| = {m.gt_area[j]}, F = {m.f[j, i]:.3f}{note}")
+    unmatched = sorted(set(range(len(m.pred_ids))) - {i for _, i in m.pairs})
+    if unmatched:
+        lines.append("  unmatched predictions: " + ", ".join(f"pred {m.pred_ids[i]} (|p| = {m.pred_area[i]})"
+                                                           for i in unmatched))
     hits = sum(int(m.tp[j, i]) for j, i in m.pairs)
     p_tot, g_tot = int(m.pred_area.sum()), int(m.gt_area.sum())
     precision, recall = hits / p_tot, hits / g_tot
@@ -99,37 +138,30 @@ def show_matching(ground_truth, prediction, title: str = "Hungarian matching on 
     gt = as_label_map(ground_truth, "ground_truth")
     pred = as_label_map(prediction, "prediction", gt.shape)
     m = match(pred, gt)
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.2), gridspec_kw={"width_ratios": [1, 1, 0.9]})
-    for ax, lab, name in ((axes[0], gt, "ground truth"), (axes[1], pred, "prediction")):
-        ax.imshow(label_image(lab))
+    fig, axes = plt.subplots(1, 3, figsize=(9.6, 3.4), gridspec_kw={"width_ratios": [1, 1, 1.0]})
+    colors = matched_colors(pred, gt)
+    for ax, lab, name, table in ((axes[0], gt, "ground truth", None), (axes[1], pred, "prediction", colors)):
+        ax.imshow(label_image(lab, table))
         for (r, c), v in np.ndenumerate(lab):
-            ax.text(c, r, str(v), ha="center", va="center", fontsize=7, color="white" if v == 0 else "black")
-        ax.set_title(f"{name} ({len(np.unique(lab[lab > 0]))} objects, 0 = background)")
+            ax.text(c, r, str(v), ha="center", va="center", color="white" if v == 0 else "black")
+        ax.set_title(f"{name}: {len(np.unique(lab[lab > 0]))} objects, 0 = background")
         hide_axes(ax)
     im = axes[2].imshow(m.f, cmap="Greens", vmin=0, vmax=1)
-    fig.colorbar(im, ax=axes[2], fraction=0.046, pad=0.02)
+    fig.colorbar(im, ax=axes[2], fraction=0.046, pad=0.02, label="overlap F")
     for (j, i), v in np.ndenumerate(m.f):
-        axes[2].text(i, j, f"{v:.2f}", ha="center", va="center", fontsize=8)
+        axes[2].text(i, j, f"{v:.2f}", ha="center", va="center")
     for j, i in m.pairs:
-        axes[2].add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, fill=False, ec="red", lw=2.5))
-    axes[2].set_xticks(range(len(m.pred_ids)), [f"pred {i}" for i in m.pred_ids])
-    axes[2].set_yticks(range(len(m.gt_ids)), [f"gt {j}" for j in m.gt_ids])
-    axes[2].set_title("pairwise overlap F (red: matched)")
+        # A pair with F = 0 is only an assignment: the solver pairs every object when there are at
+        # least as many predictions, but the pair shares no pixel and counts as unmatched.
+        useful = m.f[j, i] > 0
+        axes[2].add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, fill=False, ec="red" if useful else "gray",
+                                    lw=2.5, ls="-" if useful else "--"))
+    axes[2].set_xticks(range(len(m.pred_ids)), [f"p{i}" for i in m.pred_ids])
+    axes[2].set_yticks(range(len(m.gt_ids)), [f"g{j}" for j in m.gt_ids])
+    axes[2].set_title("pairwise overlap F\n(red: matched; grey: F = 0)")
     fig.suptitle(title)
-    fig.tight_layout()
+    finish(fig)
     return fig
-
-
-def evaluate_scenes(model, scenes) -> list[dict]:
-    """Run ``model`` (a ``ZISVFM``) on every labelled scene; one dict per scene with the
-    ``scene``, the ``result`` (``SegmentationResult``) and the ``metrics`` of ``evaluate_frame``."""
-    out = []
-    for s in scenes:
-        if s.labels is None:
-            continue
-        result = model.segment(s.rgb, s.depth)
-        out.append({"scene": s, "result": result, "metrics": evaluate_frame(result.labels, s.labels)})
-    return out
 
 
 def metrics_table(evaluations, keys=METRIC_KEYS, mean: bool = True) -> str:
@@ -151,32 +183,33 @@ def metrics_table(evaluations, keys=METRIC_KEYS, mean: bool = True) -> str:
 
 
 def show_predictions(evaluations, source=None, max_scenes: int = 6):
-    """One row per scene: RGB, ground truth and prediction (with its overlap F and F@.75)."""
+    """One row per scene: RGB, ground truth and prediction (with its overlap F and F@.75); every
+    predicted object has the colour of the ground-truth object it is matched to (:func:`matched_colors`)."""
     import matplotlib.pyplot as plt
 
     evaluations = list(evaluations)[:max_scenes]
     if not evaluations:
         raise ValueError("evaluations: expected at least one evaluated scene, got none")
-    fig, axes = plt.subplots(len(evaluations), 3, figsize=(10, 2.8 * len(evaluations)), squeeze=False)
+    fig, axes = plt.subplots(len(evaluations), 3, figsize=(9.6, 2.9 * len(evaluations)), squeeze=False)
     for row, e in zip(axes, evaluations):
         s, r, mtr = e["scene"], e["result"], e["metrics"]
         row[0].imshow(s.rgb)
         row[0].set_title(s.name)
         row[1].imshow(overlay_labels(s.rgb, s.labels))
-        row[1].set_title(f"ground truth ({mtr['n_gt']} objects)")
-        row[2].imshow(overlay_labels(s.rgb, r.labels))
-        row[2].set_title(f"prediction ({mtr['n_pred']}): O-F {100 * mtr['overlap_f']:.1f}, "
-                         f"F@.75 {100 * mtr['f_at_075']:.1f}")
+        row[1].set_title(f"ground truth: {mtr['n_gt']} objects")
+        row[2].imshow(overlay_labels(s.rgb, r.labels, colors=matched_colors(r.labels, s.labels)))
+        row[2].set_title(f"prediction: {mtr['n_pred']} masks\nO-F {stable_format(mtr['overlap_f'], 1, 100)} %, "
+                         f"F@.75 {stable_format(mtr['f_at_075'], 1, 100)} %")
     hide_axes(axes)
     fig.suptitle(titled("ZISVFM on the scenes", source if source is not None else evaluations[0]["result"]))
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 
 # ----------------------------------------------------------------------------- failure cases
 
 def failure_cases(prediction, ground_truth, share: float = 0.5, min_part: float = 0.1) -> dict:
-    """Classify the errors of one frame, in the categories of Sec. IV-E.
+    """Classify the errors of one frame, in the categories of Sec. IV-F ("Discussion of Failure Cases").
 
     * ``over``: ground-truth objects split into >= 2 predictions, each lying mostly
       (> ``share`` of its pixels) inside the object and covering >= ``min_part`` of it;
@@ -225,20 +258,21 @@ def show_failure_cases(evaluation, source=None):
     f = failure_cases(r.labels, s.labels)
     over_preds = np.isin(r.labels, np.unique(r.labels[np.isin(s.labels, f["over"]) & (r.labels > 0)]))
     panels = [
-        (f"over-segmentation: {len(f['over'])} objects split", np.where(over_preds, r.labels, 0)),
-        (f"under-segmentation: {len(f['under'])} merges", np.where(np.isin(r.labels, [p for p, _ in f["under"]]),
+        (f"over-segmented: {len(f['over'])}", np.where(over_preds, r.labels, 0)),
+        (f"under-segmented (merges): {len(f['under'])}", np.where(np.isin(r.labels, [p for p, _ in f["under"]]),
                                                                  r.labels, 0)),
-        (f"missed: {len(f['missed'])} objects", np.where(np.isin(s.labels, f["missed"]), s.labels, 0)),
+        (f"missed objects: {len(f['missed'])}", np.where(np.isin(s.labels, f["missed"]), s.labels, 0)),
         (f"false positives: {len(f['false_positive'])}", np.where(np.isin(r.labels, f["false_positive"]),
                                                                   r.labels, 0)),
     ]
-    fig, axes = plt.subplots(1, 4, figsize=(13, 2.9))
-    for ax, (name, lab) in zip(axes, panels):
-        ax.imshow(overlay_labels(s.rgb, lab, alpha=0.65))
-        ax.set_title(name, fontsize=8)
+    fig, axes = plt.subplots(2, 2, figsize=(7.2, 6.4))
+    colors = matched_colors(r.labels, s.labels)
+    for ax, (name, lab), table in zip(axes.ravel(), panels, (colors, colors, None, colors)):
+        ax.imshow(overlay_labels(s.rgb, lab, alpha=0.65, colors=table))
+        ax.set_title(name)
     hide_axes(axes)
-    fig.suptitle(titled(f"{s.name}: failure cases (Sec. IV-E)", source if source is not None else r))
-    fig.tight_layout()
+    fig.suptitle(titled(f"{s.name}: failure cases (Sec. IV-F)", source if source is not None else r))
+    finish(fig)
     return fig
 
 
@@ -278,11 +312,11 @@ def show_boundaries(ground_truth, prediction, title: str = "boundary P / R: cont
     picture[g] = (1.0, 1.0, 1.0)
     picture[p & band] = (0.1, 0.9, 0.1)
     picture[p & ~band] = (1.0, 0.1, 0.1)
-    fig, ax = plt.subplots(figsize=(6, 4.6))
+    fig, ax = plt.subplots(figsize=(6, 4.9))
     ax.imshow(picture)
-    ax.set_title(f"gt contour (white), tolerance {radius} px (grey); predicted contour inside (green) / "
-                 f"outside (red)", fontsize=8)
+    ax.set_title(f"white: gt contour; grey: tolerance {radius} px;\npredicted contour inside (green) / "
+                 f"outside (red)")
     hide_axes(ax)
     fig.suptitle(title)
-    fig.tight_layout()
+    finish(fig)
     return fig

@@ -1,79 +1,40 @@
 """Notebook 06: the reproduction runner driven from a notebook, its tables and figures.
 
 The work is done by :mod:`zisvfm_lite.reproduce` (resumable per-frame records, the paper's
-table layout with the published numbers beside ours); these helpers run several methods in
-one go, re-use one set of models for all of them, and draw the results.
+table layout with the published numbers beside ours; running several methods in one go with
+one set of models is :func:`zisvfm_lite.reproduce.experiments.run_methods`, re-exported here
+for the lesson); these helpers draw the results.
 """
 from __future__ import annotations
 
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from ..evaluation.metrics import METRIC_KEYS
-from .common import format_table, titled
+from ..reproduce.experiments import (PAPER_METHODS, reproduction_folder, run_methods,  # noqa: F401 - re-exported
+                                     stored_tau_sweep)
+from .common import RichTable, finish, titled
 from .evaluation import METRIC_TITLES
 
-#: The methods of Tables I and II, in the paper's row order.
-PAPER_METHODS = ("sam-rgb", "sam-depth", "zisvfm-", "zisvfm")
 
+def results_table(runs: dict):
+    """The runs as the paper's table: a :class:`~zisvfm_lite.viz.common.RichTable` (rendered
+    Markdown in JupyterLab, aligned text for nbval) in percent, one decimal, with the paper's
+    value and the difference (ours minus the paper's) after each metric where the paper has
+    the row, and each note once under the table."""
+    from ..reproduce.tables import STANDIN_NOTE, table_cells, table_header, uses_standin
 
-def reproduction_folder(output_dir=None) -> Path:
-    """Where the runs go: ``<output_dir>/reproduction``, or a new temporary folder when
-    ``output_dir`` is None (an interactive session that should leave nothing behind)."""
-    if output_dir in (None, ""):
-        return Path(tempfile.mkdtemp(prefix="zisvfm-reproduction-"))
-    folder = Path(output_dir) / "reproduction"
-    folder.mkdir(parents=True, exist_ok=True)
-    return folder
-
-
-def run_methods(dataset: str, root, methods, folder, config, limit=None, taus=None, backends=None) -> dict:
-    """Run every method of ``methods`` over the dataset into ``folder/<method>``.
-
-    The models (``backends``, default: those ``config.backend`` names) are built once and
-    shared by all methods (loading SAM ViT-H once instead of four times). Runs are resumable: calling this again with the same
-    arguments skips the frames already recorded. With ``taus``, the ZISVFM- run also stores
-    the Fig. 9 sweep. Returns ``{method: run folder}``. Prints nothing (progress off).
-    """
-    from ..pipeline import resolve_backends
-    from ..reproduce import run_reproduction
-    from ..scenes.datasets import open_dataset
-
-    _quiet_tqdm_import()
-    methods = list(methods)
-    unknown = [m for m in methods if m not in PAPER_METHODS]
-    if unknown:
-        raise ValueError(f"methods: expected some of {PAPER_METHODS}, got {unknown}")
-    reader = open_dataset(dataset, root)
-    backends = backends if backends is not None else resolve_backends(config, verbose=False)
-    runs = {}
-    for method in methods:
-        out = Path(folder) / method
-        run_reproduction(dataset, root, method, out, config=config, limit=limit, backends=backends,
-                         progress=False, plots=True, reader=reader, verbose=False,
-                         tau_sweep=taus if method == "zisvfm-" else None)
-        runs[method] = out
-    return runs
-
-
-def _quiet_tqdm_import() -> None:
-    """Import ``tqdm.auto`` (the runner's progress bar) without its "IProgress not found"
-    warning, which it prints in a kernel without ipywidgets even when the bar is disabled."""
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        import tqdm.auto  # noqa: F401
-
-
-def results_table(runs: dict) -> str:
-    """The runs as the paper's table (Markdown: ours, the paper's value and the difference per
-    metric where the paper has one), the stand-in note and each row's published reference."""
-    from ..reproduce.tables import format_console, table_for_runs
-
-    return format_console(table_for_runs(list(runs.values())))
+    rows = run_rows(runs)
+    header = table_header(rows)
+    body = [dict(zip(header, ["-" if c is None else c for c in cells])) for cells in table_cells(rows)]
+    notes = []
+    for note in dict.fromkeys(n for r in rows for n in r.notes if n):
+        labels = [r.label for r in rows if note in r.notes]
+        notes.append(f"{note} (all rows)" if len(labels) == len(rows) else f"{', '.join(labels)}: {note}")
+    if uses_standin(rows):
+        notes.append(f"Note: {STANDIN_NOTE}.")
+    return RichTable(body, header, notes=notes)
 
 
 def run_rows(runs: dict):
@@ -83,9 +44,10 @@ def run_rows(runs: dict):
     return table_for_runs(list(runs.values()))
 
 
-def published_reference(dataset: str) -> str:
-    """The paper's own table for ``dataset`` (Table I for OCID / OSD, II for HIOD), in percent;
-    for a dataset the paper did not use, Table I on OCID, labelled as such."""
+def published_reference(dataset: str):
+    """The paper's own table for ``dataset`` (Table I for OCID / OSD, II for HIOD), in percent,
+    as a :class:`~zisvfm_lite.viz.common.RichTable`; for a dataset the paper did not use, Table I
+    on OCID, labelled as such."""
     from ..reproduce.published import published_results
 
     tables = published_results()["tables"]
@@ -93,10 +55,10 @@ def published_reference(dataset: str) -> str:
     entries = tables[table]["entries"][shown]
     rows = [{"method": name, **{METRIC_TITLES[k]: float(v[k]) if k in v else "-" for k in METRIC_KEYS}}
             for name, v in entries.items()]
-    head = (f"published, Table {table} ({shown.upper()}, SAM ViT-H + DINOv2 ViT-B/14):" if shown == dataset else
+    head = (f"published, Table {table} ({shown.upper()}, SAM ViT-H + DINOv2 ViT-B/14)" if shown == dataset else
             f"the paper reports no numbers for {dataset!r}; for reference, Table {table} on {shown.upper()} "
-            "(other models, other data):")
-    return head + "\n" + format_table(rows, [METRIC_TITLES[k] for k in METRIC_KEYS], index="method", digits=1)
+            "(other models, other data)")
+    return RichTable(rows, ["method"] + [METRIC_TITLES[k] for k in METRIC_KEYS], notes=[head])
 
 
 def show_runs(runs: dict, title: str | None = None):
@@ -107,7 +69,7 @@ def show_runs(runs: dict, title: str | None = None):
     rows = run_rows(runs)
     if not rows:
         raise ValueError("runs: expected at least one finished run, got none")
-    fig, ax = plt.subplots(figsize=(11, 3.6))
+    fig, ax = plt.subplots(figsize=(9.6, 4.2))
     width = 0.8 / len(rows)
     x = np.arange(len(METRIC_KEYS))
     for i, row in enumerate(rows):
@@ -121,24 +83,29 @@ def show_runs(runs: dict, title: str | None = None):
     ax.set_xticks(x, [METRIC_TITLES[k] for k in METRIC_KEYS])
     ax.set_ylim(0, 105)
     ax.set_ylabel("%")
-    ax.legend(fontsize=7, ncol=len(rows) + 1, loc="upper center", bbox_to_anchor=(0.5, -0.1))
+    ax.legend(ncol=min(len(rows) + 1, 5), loc="upper center", bbox_to_anchor=(0.5, -0.1))
     dataset = rows[0].dataset
     ax.set_title(titled(title or f"the paper's methods on {dataset} ({rows[0].n_frames} frames)",
                         any(r.is_standin for r in rows)))
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 
-def sweep_from_run(run_dir) -> dict:
-    """The Fig. 9 sweep stored by a ZISVFM- run (``tau_sweep.json``) as ``{tau: {metric: value}}``,
-    the form :func:`zisvfm_lite.viz.ablations.show_tau_sweep` draws."""
-    from ..reproduce.records import read_json
+def sweep_from_run(run_dir):
+    """The Fig. 9 sweep stored by a ZISVFM- run (``tau_sweep.json``), the form
+    :func:`zisvfm_lite.viz.ablations.show_tau_sweep` draws.
 
-    path = Path(run_dir) / "tau_sweep.json"
-    if not path.is_file():
-        raise FileNotFoundError(f"{run_dir}: no tau_sweep.json; run zisvfm- with taus=... first")
-    data = read_json(path)
-    return {float(t): {k: float(data["metrics"][k][i]) for k in METRIC_KEYS} for i, t in enumerate(data["taus"])}
+    Parameters
+    ----------
+    run_dir : path
+        A ZISVFM- run folder made with ``taus=...``.
+
+    Returns
+    -------
+    zisvfm_lite.reproduce.experiments.TauSweepResult
+        ``{tau: {metric: value}}``.
+    """
+    return stored_tau_sweep(run_dir)
 
 
 def show_worst_frames(run_dir, width: int = 960):
@@ -161,7 +128,18 @@ def show_worst_frames(run_dir, width: int = 960):
     return Image(data=buffer.getvalue(), format="jpeg")
 
 def show_run_sweep(runs: dict):
-    """The Fig. 9 sweep of the ZISVFM- run in ``runs`` (a note figure when there is none)."""
+    """The Fig. 9 sweep of the ZISVFM- run in ``runs``.
+
+    Parameters
+    ----------
+    runs : dict
+        ``{method: run folder}`` (:func:`~zisvfm_lite.reproduce.experiments.run_methods`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The sweep, or a note figure when there is no stored sweep.
+    """
     import matplotlib.pyplot as plt
 
     from ..reproduce.published import figure_9_note
@@ -179,8 +157,20 @@ def show_run_sweep(runs: dict):
 
 
 def sweep_summary(runs: dict) -> str:
-    """Where the stored sweep's overlap F peaks, and its value at the paper's tau = 0.47."""
-    from .ablations import PAPER_TAU, best_tau
+    """Where the stored sweep's overlap F peaks, and its value at the paper's tau = 0.47.
+
+    Parameters
+    ----------
+    runs : dict
+        ``{method: run folder}``.
+
+    Returns
+    -------
+    str
+        One line (or a note when there is no stored sweep).
+    """
+    from ..constants import PAPER_TAU
+    from .ablations import best_tau
 
     if "zisvfm-" not in runs or not (Path(runs["zisvfm-"]) / "tau_sweep.json").is_file():
         return "no tau sweep: include 'zisvfm-' in methods"

@@ -7,8 +7,9 @@ import numpy as np
 
 from ..algorithms.depth_colormap import RELEASED_COLORIZATION, colorize_depth
 from ..algorithms.independent_masks import find_union_masks
+from ..constants import ALGORITHM1_K_MAX, ALGORITHM1_THETA
 from ..validation import as_mask_stack
-from .common import format_table, hide_axes, image_grid, instance_colors, overlay_masks, titled
+from .common import finish, format_table, hide_axes, image_grid, instance_colors, overlay_masks, titled
 
 #: Colours of the point-grid statuses reported by the stand-in generator.
 STATUS_COLORS = {"kept": "lime", "nms": "orange", "duplicate": "white", "unstable": "red",
@@ -16,20 +17,20 @@ STATUS_COLORS = {"kept": "lime", "nms": "orange", "duplicate": "white", "unstabl
 
 
 def show_colorizations(depth, title: str = "what SAM sees: depth as a colour image"):
-    """The depth map as raw grey values, with the paper's viridis on depth and with the
-    released code's inferno on inverse depth (``RELEASED_COLORIZATION``)."""
+    """The depth map as raw grey values (near dark, far light, holes red), with the paper's viridis
+    on depth and with the released code's inferno on inverse depth (``RELEASED_COLORIZATION``)."""
     import matplotlib.pyplot as plt
 
-    panels = [("depth (grey, black = hole)", colorize_depth(depth, "gray")),
-              ("paper: viridis on depth", colorize_depth(depth, "viridis")),
-              ("released code: inferno on 1/depth", colorize_depth(depth, **RELEASED_COLORIZATION))]
-    fig, axes = plt.subplots(1, 3, figsize=(10, 2.9))
+    panels = [("raw depth as grey\n(near dark, holes red)", colorize_depth(depth, "gray", hole_color=(220, 30, 30))),
+              ("paper: viridis on depth\n(holes black)", colorize_depth(depth, "viridis")),
+              ("released code: inferno\non 1/depth", colorize_depth(depth, **RELEASED_COLORIZATION))]
+    fig, axes = plt.subplots(1, 3, figsize=(9.6, 2.9))
     for ax, (name, image) in zip(axes, panels):
         ax.imshow(image)
         ax.set_title(name)
     hide_axes(axes)
     fig.suptitle(title)
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 
@@ -45,10 +46,10 @@ def show_rgb_vs_depth_edges(rgb, depth, title: str = "texture edges (RGB) vs geo
     fig, axes = plt.subplots(1, 2, figsize=(8, 3.0))
     for ax, e, name in zip(axes, edges, ("RGB", "colorized depth")):
         ax.imshow(~e, cmap="gray")
-        ax.set_title(f"Canny edges of the {name}: {100 * e.mean():.1f} % of pixels")
+        ax.set_title(f"Canny edges of the {name}:\n{100 * e.mean():.1f} % of pixels")
     hide_axes(axes)
     fig.suptitle(title)
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 
@@ -76,7 +77,7 @@ def show_point_grid(colorized, generator, granularity: str | None = None, source
 
     grid = generator_point_grid(generator, np.asarray(colorized).shape[:2])
     details = list(getattr(generator, "last_point_details", None) or [])
-    fig, ax = plt.subplots(figsize=(6, 4.6))
+    fig, ax = plt.subplots(figsize=(8.2, 4.6) if getattr(generator, "last_point_details", None) else (6, 4.9))
     ax.imshow(colorized)
     if details:
         names = sorted({d.granularity for d in details}, key=[d.granularity for d in details].index)
@@ -88,13 +89,13 @@ def show_point_grid(colorized, generator, granularity: str | None = None, source
         counts = Counter(d.status for d in chosen)
         handles = [Line2D([], [], marker="o", ls="", color=STATUS_COLORS.get(s, "gray"), markeredgecolor="k",
                           label=f"{s} ({counts[s]})") for s in STATUS_COLORS if counts[s]]
-        ax.legend(handles=handles, loc="lower left", fontsize=7, framealpha=0.8)
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="fate of the point")
         ax.set_title(titled(f"{len(grid)} point prompts, fate at granularity '{granularity}'", source))
     else:
         ax.scatter(grid[:, 0], grid[:, 1], s=6, c="white", edgecolors="k", linewidths=0.3)
         ax.set_title(titled(f"{len(grid)} point prompts ({int(round(np.sqrt(len(grid))))} per side)", source))
     hide_axes(ax)
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 
@@ -142,12 +143,12 @@ def show_stability(generator, point, granularity: str = "object", source=None, m
     r0, r1 = max(rows.min() - margin, 0), min(rows.max() + margin + 1, logits.shape[0])
     c0, c1 = max(cols.min() - margin, 0), min(cols.max() + margin + 1, logits.shape[1])
     crop = (slice(r0, r1), slice(c0, c1))
-    fig, axes = plt.subplots(1, 3, figsize=(10, 3.0))
+    fig, axes = plt.subplots(1, 3, figsize=(9.6, 3.2))
     im = axes[0].imshow(np.clip(logits[crop], -1.0, 1.0), cmap="RdBu_r", vmin=-1, vmax=1)
-    fig.colorbar(im, ax=axes[0], fraction=0.046, pad=0.02)
-    axes[0].set_title(f"logits from the seed ({granularity})")
+    fig.colorbar(im, ax=axes[0], fraction=0.046, pad=0.02, label="logit (clipped to +-1)")
+    axes[0].set_title(f"logits from the seed\n({granularity})")
     axes[1].imshow(tight[crop], cmap="gray", vmin=0, vmax=1)
-    axes[1].set_title(f"tight: logit > +{off:g}, {int(tight.sum())} px")
+    axes[1].set_title(f"tight: logit > +{off:g}\n{int(tight.sum())} px")
     flip = np.zeros(tight[crop].shape + (3,))
     flip[loose[crop]] = (0.55, 0.55, 0.55)
     flip[tight[crop]] = (1.0, 1.0, 1.0)
@@ -159,35 +160,48 @@ def show_stability(generator, point, granularity: str = "object", source=None, m
     hide_axes(axes)
     fig.suptitle(titled(f"stability score = IoU(tight, loose) = {score:.3f} "
                         f"(kept when >= {generator.stability_score_thresh})", source))
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 
-def show_proposal_gallery(image, masks, records=None, max_masks: int = 24, ncols: int = 6,
+def show_proposal_gallery(image, masks, records=None, max_masks: int = 24, ncols: int = 5,
                           title: str = "raw proposals", source=None):
     """One thumbnail per proposal (the first ``max_masks``), with its area and, when SAM-style
     ``records`` are given, its predicted IoU and stability score."""
     m = as_mask_stack(masks)
     n = min(len(m), int(max_masks))
-    fig, axes = image_grid(max(n, 1), ncols, cell=1.9)
+    fig, axes = image_grid(max(n, 1), ncols, cell=1.92, title_lines=2 if records is not None else 1)
     colors = instance_colors(len(m))
     for i, ax in enumerate(axes[:n]):
         ax.imshow(overlay_masks(image, m[i:i + 1], alpha=0.65, colors=colors[i:i + 1], dim=0.35))
-        text = f"#{i} area {int(m[i].sum())}"
+        text = f"#{i}: {int(m[i].sum())} px"
         if records is not None:
             r = records[i]
-            text += f"\nIoU {r['predicted_iou']:.2f} stab {r['stability_score']:.2f}"
-        ax.set_title(text, fontsize=7)
+            text += f"\nIoU {r['predicted_iou']:.2f}, st. {r['stability_score']:.2f}"
+        ax.set_title(text)
     if n == 0:
         axes[0].text(0.5, 0.5, "no proposals", ha="center", va="center", transform=axes[0].transAxes)
     more = f" (first {n} of {len(m)})" if len(m) > n else f" ({len(m)})"
     fig.suptitle(titled(title + more, source))
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 
-def union_report(masks, iou_threshold: float = 0.8, max_combination: int = 3):
-    """Part 1 of Algorithm 1 on ``masks`` (see ``find_union_masks``), for the drawings below."""
+def union_report(masks, iou_threshold: float = ALGORITHM1_THETA, max_combination: int = ALGORITHM1_K_MAX):
+    """Part 1 of Algorithm 1 on ``masks`` (see ``find_union_masks``), for the drawings below.
+
+    Parameters
+    ----------
+    masks : array-like (M, H, W) bool
+        The proposals.
+    iou_threshold, max_combination : float, int
+        theta and k_max (paper 0.8 and 3).
+
+    Returns
+    -------
+    UnionMaskReport
+        As :func:`~zisvfm_lite.algorithms.independent_masks.find_union_masks` returns.
+    """
     return find_union_masks(masks, iou_threshold, max_combination)
 
 
@@ -212,19 +226,19 @@ def show_union_masks(image, masks, report, max_rows: int = 4, source=None):
         hide_axes(ax)
         return fig
     width = 1 + max(len(report.combinations[i]) for i in rows)
-    fig, axes = plt.subplots(len(rows), width, figsize=(2.3 * width, 1.95 * len(rows)), squeeze=False)
+    fig, axes = plt.subplots(len(rows), width, figsize=(2.4 * width, 2.2 * len(rows) + 0.6), squeeze=False)
     hide_axes(axes)
     colors = instance_colors(len(m))
     for row, i in zip(axes, rows):
         combo = report.combinations[i]
         row[0].imshow(overlay_masks(image, m[i:i + 1], alpha=0.7, colors=[[1.0, 0.2, 0.2]], dim=0.4))
-        row[0].set_title(f"union mask #{i}  (IoU {report.ious[i]:.2f})", fontsize=8)
+        row[0].set_title(f"union #{i} (IoU {report.ious[i]:.2f})")
         for col, j in enumerate(combo, start=1):
             row[col].imshow(overlay_masks(image, m[j:j + 1], alpha=0.7, colors=colors[j:j + 1], dim=0.4))
-            row[col].set_title(("= " if col == 1 else "+ ") + f"#{j}", fontsize=9)
+            row[col].set_title(("= " if col == 1 else "+ ") + f"#{j}")
     fig.suptitle(titled(f"Part 1: {len(report.union_indices)} union masks removed "
                         f"(showing {len(rows)})", source))
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 
@@ -235,18 +249,18 @@ def show_overlap_removal(image, survivors, independent, source=None):
 
     s = as_mask_stack(survivors)
     ind = as_mask_stack(independent)
-    fig, axes = plt.subplots(1, 3, figsize=(11, 3.0))
+    fig, axes = plt.subplots(1, 3, figsize=(9.6, 3.2))
     coverage = s.sum(axis=0) if len(s) else np.zeros(ind.shape[1:], int)
     im = axes[0].imshow(coverage, cmap="magma", vmin=0, vmax=max(3, int(coverage.max())))
-    fig.colorbar(im, ax=axes[0], fraction=0.046, pad=0.02)
-    axes[0].set_title(f"before: masks per pixel ({int((coverage > 1).sum())} px in >1 mask)")
+    fig.colorbar(im, ax=axes[0], fraction=0.046, pad=0.02, label="masks per pixel")
+    axes[0].set_title(f"before: {int((coverage > 1).sum())} px\nin more than 1 mask")
     axes[1].imshow(overlay_masks(image, s, alpha=0.35, outline=True))
-    axes[1].set_title(f"{len(s)} masks after Part 1 (overlapping)")
+    axes[1].set_title(f"{len(s)} masks after Part 1\n(overlapping)")
     axes[2].imshow(overlay_masks(image, ind, alpha=0.6, outline=True))
-    axes[2].set_title(f"{len(ind)} independent masks (disjoint)")
+    axes[2].set_title(f"{len(ind)} independent masks\n(disjoint)")
     hide_axes(axes)
     fig.suptitle(titled("Part 2: subtract overlaps, smallest mask first", source))
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 

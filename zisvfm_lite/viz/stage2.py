@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..algorithms.background import cls_softmax_attention
 from ..validation import as_mask_stack
-from .common import format_table, hide_axes, image_grid, overlay_masks, titled
+from .common import finish, format_table, hide_axes, image_grid, overlay_masks, titled
+from .style import stable_format
 
 
 def patch_map_to_image(values, features, image_shape) -> np.ndarray:
@@ -22,24 +24,24 @@ def head_label(features, i: int) -> str:
     return names[i] if names else f"head {i}"
 
 
-def show_attention_heads(rgb, features, entropies=None, weights=None, ncols: int = 4, source=None):
+def show_attention_heads(rgb, features, entropies=None, weights=None, ncols: int = 3, source=None):
     """Every head's CLS-to-patch attention a_i on the image (the paper's Fig. 3), with its
     entropy E(a_i) (Eq. (1)) and weight w_i (Eq. (2)) when given."""
     rgb = np.asarray(rgb)
     n_h = features.attention.shape[0]
-    fig, axes = image_grid(n_h, ncols, cell=2.5)
+    fig, axes = image_grid(n_h, ncols, cell=3.2, title_lines=1 + (entropies is not None))
     for i, ax in enumerate(axes):
         att = patch_map_to_image(features.attention[i], features, rgb.shape[:2])
         ax.imshow(rgb)
         ax.imshow(att, cmap="inferno", alpha=0.7)
         text = head_label(features, i)
         if entropies is not None:
-            text += f"\nE = {float(entropies[i]):.2f} bits"
+            text += f"\nE = {stable_format(entropies[i], 2)} bits"
         if weights is not None:
-            text += f", w = {float(weights[i]):.2f}"
-        ax.set_title(text, fontsize=7)
+            text += f", w = {stable_format(weights[i], 2)}"
+        ax.set_title(text)
     fig.suptitle(titled(f"CLS attention of the {n_h} heads of the last layer", source))
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 
@@ -50,7 +52,7 @@ def show_entropy_weights(entropies, weights, features=None, source=None):
     e = np.asarray(entropies, float)
     w = np.asarray(weights, float)
     labels = [head_label(features, i) if features is not None else f"head {i}" for i in range(len(e))]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.2))
+    fig, axes = plt.subplots(1, 2, figsize=(9.6, 3.8))
     order = np.arange(len(e))
     axes[0].bar(order, e, color="tab:purple")
     axes[0].set_ylabel("entropy E(a_i), bits")
@@ -60,17 +62,20 @@ def show_entropy_weights(entropies, weights, features=None, source=None):
     axes[1].set_title("Eq. (2): w_i = -ln(E_i / sum_j E_j)")
     for ax in axes:
         ax.set_xticks(order)
-        ax.set_xticklabels(labels, rotation=40, ha="right", fontsize=7)
+        ax.set_xticklabels(labels, rotation=35, ha="right")
     fig.suptitle(titled("head weights from attention entropy", source))
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 
 def weights_table(entropies, weights, features=None) -> str:
-    """Entropy and weight per head, rounded (the numbers behind :func:`show_entropy_weights`)."""
+    """Entropy and weight per head, to two decimals (the numbers behind :func:`show_entropy_weights`).
+
+    Both come from float32 model outputs and move in the third decimal with the CPU's SIMD
+    kernels, so the lesson prints two; ``tests/test_viz.py`` checks them with a tolerance."""
     rows = [{"head": head_label(features, i) if features is not None else f"head {i}",
              "entropy (bits)": float(e), "weight": float(w)} for i, (e, w) in enumerate(zip(entropies, weights))]
-    return format_table(rows, ["entropy (bits)", "weight"], index="head")
+    return format_table(rows, ["entropy (bits)", "weight"], index="head", digits=2)
 
 
 def show_background_patch(rgb, features, weights, index: int, source=None):
@@ -80,21 +85,21 @@ def show_background_patch(rgb, features, weights, index: int, source=None):
     from matplotlib.patches import Rectangle
 
     rgb = np.asarray(rgb)
-    combined = np.asarray(weights, float) @ features.attention
+    combined = np.asarray(weights, float) @ cls_softmax_attention(features.attention, features.attention_mass)
     k = features.patch_size
     r, c = divmod(int(index), features.grid_shape[1])
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.3))
+    fig, axes = plt.subplots(1, 2, figsize=(8.4, 3.5))
     im = axes[0].imshow(patch_map_to_image(combined, features, rgb.shape[:2]), cmap="inferno")
-    fig.colorbar(im, ax=axes[0], fraction=0.046, pad=0.02)
+    fig.colorbar(im, ax=axes[0], fraction=0.046, pad=0.02, label="weighted attention")
     axes[0].set_title("weighted attention  sum_i w_i a_pi")
     axes[1].imshow(rgb)
-    axes[1].set_title(f"background patch l = {int(index)} (row {r}, col {c})")
+    axes[1].set_title(f"background patch l = {int(index)}\n(row {r}, col {c})")
     for ax in axes:
         ax.add_patch(Rectangle((c * k - 0.5, r * k - 0.5), k, k, fill=False, ec="cyan", lw=2))
         ax.plot(c * k + k / 2, r * k + k / 2, "c+", ms=14, mew=2)
     hide_axes(axes)
     fig.suptitle(titled("Eq. (3): the least attended patch is the background reference", source))
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 
@@ -107,15 +112,15 @@ def show_similarity_map(rgb, features, similarity, index: int | None = None, tau
     rgb = np.asarray(rgb)
     sim = patch_map_to_image(similarity, features, rgb.shape[:2])
     ncols = 2 if tau is None else 3
-    fig, axes = plt.subplots(1, ncols, figsize=(4.4 * ncols, 3.3))
+    fig, axes = plt.subplots(1, ncols, figsize=(3.2 * ncols, 3.3))
     axes[0].imshow(rgb)
     axes[0].set_title("RGB")
     im = axes[1].imshow(sim, cmap="coolwarm", vmin=-1, vmax=1)
-    fig.colorbar(im, ax=axes[1], fraction=0.046, pad=0.02)
-    axes[1].set_title("S_cos: similarity to the background patch")
+    fig.colorbar(im, ax=axes[1], fraction=0.046, pad=0.02, label="cosine similarity")
+    axes[1].set_title("S_cos: similarity to\nthe background patch")
     if tau is not None:
         axes[2].imshow(overlay_masks(rgb, (sim > tau)[None], alpha=0.5, colors=[[0.2, 0.4, 1.0]], outline=False))
-        axes[2].set_title(f"patches with S_cos > tau = {tau}")
+        axes[2].set_title(f"patches with\nS_cos > tau = {tau}")
     if index is not None:
         k = features.patch_size
         r, c = divmod(int(index), features.grid_shape[1])
@@ -123,7 +128,7 @@ def show_similarity_map(rgb, features, similarity, index: int | None = None, tau
             ax.plot(c * k + k / 2, r * k + k / 2, "c+", ms=14, mew=2)
     hide_axes(axes)
     fig.suptitle(titled("background similarity matrix (Eq. (4)-(5))", source))
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 
@@ -134,26 +139,28 @@ def show_scores_vs_tau(scores, tau: float, keep=None, source=None):
 
     s = np.asarray(scores, float)
     keep = (np.nan_to_num(s, nan=np.inf) <= tau) if keep is None else np.asarray(keep, bool)
-    fig, ax = plt.subplots(figsize=(max(5.0, 0.28 * len(s) + 2), 3.0))
+    fig, ax = plt.subplots(figsize=(min(max(5.0, 0.32 * len(s) + 2), 9.6), 3.4))
     x = np.arange(len(s))
     ax.bar(x, np.nan_to_num(s, nan=0.0), color=np.where(keep, "tab:green", "tab:gray"))
     ax.axhline(tau, color="tab:red", ls="--", label=f"tau = {tau}")
     ax.set_xlabel("proposal (independent mask) index")
     ax.set_ylabel("background score")
     ax.set_xticks(x)
-    ax.tick_params(axis="x", labelsize=6)
-    ax.legend(loc="upper left", fontsize=8)
+    if len(s) > 24:
+        ax.set_xticks(x[::5])
+    ax.legend(loc="upper left")
     ax.set_title(titled(f"kept (green) {int(keep.sum())} / removed (grey) {int((~keep).sum())}", source))
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 
 def score_table(scores, keep, masks) -> str:
-    """One row per proposal: area, background score and kept/removed."""
+    """One row per proposal: area, background score (two decimals: a float32 mean that moves in
+    the third decimal with the CPU's SIMD kernels) and kept/removed."""
     m = as_mask_stack(masks)
     rows = [{"mask": i, "area": int(m[i].sum()), "score": float(s), "kept": bool(k)}
             for i, (s, k) in enumerate(zip(scores, keep))]
-    return format_table(rows, ["area", "score", "kept"], index="mask")
+    return format_table(rows, ["area", "score", "kept"], index="mask", digits=2)
 
 
 def show_kept_removed(rgb, masks, keep, source=None):
@@ -162,12 +169,26 @@ def show_kept_removed(rgb, masks, keep, source=None):
 
     m = as_mask_stack(masks)
     keep = np.asarray(keep, bool)
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.3))
+    fig, axes = plt.subplots(1, 2, figsize=(8.4, 3.6))
     axes[0].imshow(overlay_masks(rgb, m[keep], alpha=0.6))
     axes[0].set_title(f"kept: {int(keep.sum())} object masks M_o")
     axes[1].imshow(overlay_masks(rgb, m[~keep], alpha=0.6, dim=0.2))
     axes[1].set_title(f"removed as background: {int((~keep).sum())}")
     hide_axes(axes)
     fig.suptitle(titled("stage 2 result", source))
-    fig.tight_layout()
+    finish(fig)
     return fig
+
+
+def foundation_head_entropies(scene, use_real_models: bool = False, device=None, seed: int = 0) -> str:
+    """The entropy and weight of every head of DINOv2 ViT-B/14 (registers) on ``scene`` (an
+    exercise of notebook 02), or why the real models were not run (see ``real_models_skipped``)."""
+    from ..pipeline import PipelineConfig, ZISVFM
+    from .data import real_models_skipped
+
+    skipped = real_models_skipped(use_real_models)
+    if skipped:
+        return skipped
+    model = ZISVFM(PipelineConfig(backend="foundation", seed=seed, device=device), verbose=False)
+    result = model.segment(scene.rgb, scene.depth)
+    return weights_table(result.entropies, result.weights, result.features)

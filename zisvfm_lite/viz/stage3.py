@@ -2,47 +2,13 @@
 the prompted segmenter returns (Sec. III-E, Table V)."""
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass
-
 import numpy as np
 
+from ..reproduce.experiments import PromptVariant, prompt_variants  # noqa: F401 - run there, drawn here
 from ..validation import as_mask_stack
-from .common import format_table, hide_axes, instance_colors, overlay_masks, titled
+from .common import finish, format_table, hide_axes, instance_colors, overlay_masks, titled
 
 PROMPT_TITLES = {"kmedoids": "K-Medoids centres (paper)", "random": "random points", "box": "boxes"}
-
-
-@dataclass
-class PromptVariant:
-    """The prompts of one kind for every proposal and the masks they produced."""
-
-    prompt_type: str
-    points: list
-    boxes: np.ndarray | None
-    masks: np.ndarray
-
-
-def prompt_variants(model, rgb, proposals, prompt_types=("kmedoids", "random", "box")) -> dict:
-    """Prompt the stage-3 segmenter of ``model`` (a ``ZISVFM``) with each prompt type.
-
-    The prompts come from the pipeline's own ``prompts_for`` with ``prompt_type`` replaced,
-    so they are exactly what a run with that setting would use. Returns
-    ``{prompt_type: PromptVariant}`` in the order given.
-    """
-    from ..pipeline import ZISVFM
-
-    props = as_mask_stack(proposals)
-    segmenter = model.backends.segmenter
-    segmenter.set_image(np.asarray(rgb))
-    out = {}
-    for kind in prompt_types:
-        variant = ZISVFM(dataclasses.replace(model.config, prompt_type=kind), backends=model.backends, verbose=False)
-        points, boxes = variant.prompts_for(props)
-        masks = segmenter.segment(points=points or None, boxes=boxes, proposals=props) if len(props) \
-            else np.zeros_like(props)
-        out[kind] = PromptVariant(kind, points, boxes, np.asarray(masks, bool))
-    return out
 
 
 def _draw_prompts(ax, points=None, boxes=None, colors=None):
@@ -69,7 +35,7 @@ def show_point_prompts(rgb, proposals, points, source=None, title: str | None = 
     hide_axes(ax)
     n = len(points[0]) if points else 0
     ax.set_title(titled(title or f"{n} K-Medoids point prompts in each of {len(m)} proposals", source))
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 
@@ -80,7 +46,7 @@ def show_prompt_comparison(rgb, proposals, variants: dict, source=None):
 
     m = as_mask_stack(proposals)
     colors = instance_colors(len(m))
-    fig, axes = plt.subplots(2, len(variants), figsize=(3.6 * len(variants), 5.6), squeeze=False)
+    fig, axes = plt.subplots(2, len(variants), figsize=(min(3.2 * len(variants), 9.6), 5.9), squeeze=False)
     for col, (kind, v) in enumerate(variants.items()):
         axes[0, col].imshow(overlay_masks(rgb, m, alpha=0.35, colors=colors))
         _draw_prompts(axes[0, col], points=v.points, boxes=v.boxes, colors=colors)
@@ -89,7 +55,7 @@ def show_prompt_comparison(rgb, proposals, variants: dict, source=None):
         axes[1, col].set_title("prompted masks")
     hide_axes(axes)
     fig.suptitle(titled("prompt types of Table V on the same proposals", source))
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 
@@ -123,24 +89,24 @@ def show_edge_changes(rgb, proposals, final, source=None):
     p = as_mask_stack(proposals)
     f = as_mask_stack(final, "final", image_shape=p.shape[1:])
     rgb = np.asarray(rgb)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    fig, axes = plt.subplots(1, 2, figsize=(9.6, 4.0))
     outlines = rgb.astype(float) / 255 * 0.6
     for a in p:
         outlines[find_boundaries(a, mode="inner")] = (1.0, 1.0, 0.0)
     for b in f:
         outlines[find_boundaries(b, mode="inner")] = (0.0, 1.0, 1.0)
     axes[0].imshow(outlines)
-    axes[0].set_title("outlines: proposal (yellow) vs prompted (cyan)")
+    axes[0].set_title("outlines: proposal (yellow)\nvs prompted (cyan)")
     added = (f & ~p).any(axis=0) if len(p) else np.zeros(rgb.shape[:2], bool)
     removed = (p & ~f).any(axis=0) if len(p) else np.zeros(rgb.shape[:2], bool)
     diff = rgb.astype(float) / 255 * 0.45
     diff[added] = (0.1, 0.9, 0.1)
     diff[removed] = (0.95, 0.1, 0.1)
     axes[1].imshow(diff)
-    axes[1].set_title(f"added {int(added.sum())} px (green), removed {int(removed.sum())} px (red)")
+    axes[1].set_title(f"added {int(added.sum())} px (green),\nremoved {int(removed.sum())} px (red)")
     hide_axes(axes)
     fig.suptitle(titled("stage 3: what prompting on RGB changed", source))
-    fig.tight_layout()
+    finish(fig)
     return fig
 
 

@@ -1,4 +1,4 @@
-"""Reference behaviour, for tests only: the UOIS-Net evaluation protocol, pair by pair.
+"""Reference behaviour, for tests and benchmarks only: the UOIS-Net evaluation protocol, pair by pair.
 
 A deliberately plain transcription of what the standard evaluation code (UOIS-Net,
 ``multilabel_metrics`` / ``boundary_overlap`` / ``seg2bmap``; Dave et al. 2019 P/R/F) does,

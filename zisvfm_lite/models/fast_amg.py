@@ -1,0 +1,456 @@
+"""Stage 1 without segment-anything's Python-side costs, same records bit for bit.
+
+:class:`FastAutomaticMaskGenerator` is a drop-in for ``segment_anything.SamAutomaticMaskGenerator``
+(Sec. III-C-2 of the paper runs it on the colorized depth with a 32 x 32 point grid).
+``generate`` returns the official generator's records exactly: the same masks bit for bit, in
+the same order, with the same ``predicted_iou``, ``stability_score``, ``bbox``, ``area``,
+``point_coords`` and ``crop_box``, for any crop layers and ``min_mask_region_area``.
+
+What the official code spends its time on, and what this one does instead:
+
+* ``MaskData.cat`` deep-copies the run-length lists of every mask, batch after batch
+  (segment-anything issue #573), and every surviving mask is RLE-encoded per batch
+  (``mask_to_rle_pytorch``). Here survivors are kept as bit-packed tensors (8 pixels a byte),
+  concatenated once per crop; RLE is computed only when ``output_mode`` asks for it.
+* ``predict_torch`` upsamples every candidate (points_per_batch x 3 masks) to 1024 x 1024 and
+  then to the frame in one go (805 MB per batch of 64 points). Here the predicted-IoU filter
+  runs on the low-resolution output first, and only the survivors are upsampled, a few at a
+  time (``mask_batch``), skipping the rows of the 1024 x 1024 intermediate that the crop to
+  the input size discards.
+
+Exactness rests on calling the same library code on the same inputs: the prompt encoder and
+mask decoder with the official batches of ``points_per_batch`` prompts (batch composition can
+change float results), ``F.interpolate`` exactly as ``Sam.postprocess_masks`` does (per-pixel
+arithmetic does not depend on how many masks are stacked, as long as the stack is not a single
+channel, which PyTorch treats as channels-last), and segment-anything's own helpers
+(``calculate_stability_score``, ``batched_mask_to_box``, ``is_box_near_crop_edge``,
+``remove_small_regions``) plus torchvision's ``batched_nms`` on the same boxes and scores in the
+same order, so ties in NMS are broken as the official code breaks them.
+
+Peak memory, beyond the model and the image embedding: one decoder batch
+(``points_per_batch x 3`` low-resolution logits, 256 x 256 float32 each, 50 MB for 64 points),
+one upsampling chunk (``mask_batch x`` about ``(input_h + 8) x 1024 + H x W`` float32, 5 MB per
+mask for a 640 x 480 frame), and the bit-packed masks of the proposals that survived the
+per-batch filters of the current crop plus the NMS survivors of earlier crops
+(``h * w / 8`` bytes each, 38 kB at 640 x 480); the returned records then hold one (H, W) bool
+mask per output proposal. The official generator holds every candidate at 1024 x 1024 float32
+for a batch and Python lists of run lengths for every survivor.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+OUTPUT_MODES = ("binary_mask", "uncompressed_rle", "coco_rle")
+_BIT_WEIGHTS = (128, 64, 32, 16, 8, 4, 2, 1)  # np.packbits' big-endian bit order
+
+
+# ----------------------------------------------------------------------------- helpers
+
+def pack_masks(masks: torch.Tensor) -> torch.Tensor:
+    """Bit-pack boolean masks ``(n, h, w)`` into ``(n, ceil(h * w / 8))`` uint8, on their device.
+
+    The bit order is ``np.packbits``' (first pixel in the highest bit), so
+    :func:`unpack_mask` reads either. On the CPU numpy packs (one C loop); elsewhere a
+    weighted sum over groups of eight pixels does, on the masks' device.
+    """
+    if masks.dtype != torch.bool or masks.ndim != 3:
+        raise ValueError(f"masks: expected a (n, h, w) bool tensor, got {masks.dtype} of shape {tuple(masks.shape)}")
+    if masks.device.type == "cpu":
+        return torch.from_numpy(np.packbits(masks.reshape(masks.shape[0], -1).numpy(), axis=1))
+    return _pack_on_device(masks)
+
+
+def _pack_on_device(masks: torch.Tensor) -> torch.Tensor:
+    """:func:`pack_masks` with torch operations only (for GPUs; same bytes as ``np.packbits``)."""
+    n = masks.shape[0]
+    flat = masks.reshape(n, -1)
+    pad = (-flat.shape[1]) % 8
+    if pad:
+        flat = torch.cat([flat, flat.new_zeros(n, pad)], dim=1)
+    weights = torch.tensor(_BIT_WEIGHTS, dtype=torch.uint8, device=masks.device)
+    return (flat.view(n, -1, 8).to(torch.uint8) * weights).sum(-1, dtype=torch.uint8)
+
+
+def unpack_mask(packed: np.ndarray | torch.Tensor, shape: tuple[int, int]) -> np.ndarray:
+    """One packed mask (a row of :func:`pack_masks`) back to an ``(h, w)`` bool numpy array."""
+    if isinstance(packed, torch.Tensor):
+        packed = packed.cpu().numpy()
+    h, w = shape
+    return np.unpackbits(packed, count=h * w).reshape(h, w).view(bool)
+
+
+def upsampled_rows(low_res_size: int, img_size: int, input_h: int) -> int:
+    """Rows of the low-resolution logits that the first rows ``input_h`` of the upsample read.
+
+    ``F.interpolate(..., align_corners=False)`` reads, for output row ``y``, input rows
+    ``floor(s)`` and ``floor(s) + 1`` with ``s = (y + 0.5) * low_res_size / img_size - 0.5``;
+    upsampling only the first ``r`` input rows to ``r * img_size / low_res_size`` rows keeps the
+    same scale (so the same weights) and the same rows, as long as the clamp at the last input
+    row does not bite: ``r >= floor(s_max) + 2``. Returns ``low_res_size`` when nothing can be
+    skipped (or the sizes are not an integer ratio).
+    """
+    if img_size % low_res_size:
+        return low_res_size
+    factor = img_size // low_res_size
+    last = max((input_h - 0.5) / factor - 0.5, 0.0)
+    return min(low_res_size, int(math.floor(last)) + 2)
+
+
+def upsample_logits(low_res: torch.Tensor, img_size: int, input_size: tuple[int, int],
+                    original_size: tuple[int, int]) -> torch.Tensor:
+    """``Sam.postprocess_masks`` for ``(n, L, L)`` low-resolution logits, bit for bit; ``(n, H, W)``.
+
+    The masks are grouped three to an image, ``(ceil(n / 3), 3, L, L)`` (the last group padded
+    with copies of the first mask), the layout of the decoder's multimask output that the
+    official code upsamples: PyTorch's bilinear kernel rounds differently for other layouts when
+    it runs on one thread (e.g. ``(1, n, L, L)``), so this layout is what keeps the result equal
+    at every thread count. Only the rows that survive the crop to ``input_size`` are upsampled
+    (:func:`upsampled_rows`).
+    """
+    n, low_res_size = low_res.shape[0], low_res.shape[-2]
+    if n == 0:
+        return low_res.new_zeros((0, *original_size))
+    groups = -(-n // 3)
+    if 3 * groups > n:
+        low_res = torch.cat([low_res, low_res[:1].expand(3 * groups - n, -1, -1)])
+    stack = low_res.reshape(groups, 3, low_res_size, low_res.shape[-1])
+    rows = upsampled_rows(low_res_size, img_size, input_size[0])
+    out_rows = img_size if rows == low_res_size else rows * (img_size // low_res_size)
+    up = F.interpolate(stack[..., :rows, :], (out_rows, img_size), mode="bilinear", align_corners=False)
+    up = up[..., : input_size[0], : input_size[1]]
+    up = F.interpolate(up, original_size, mode="bilinear", align_corners=False)
+    return up.flatten(0, 1)[:n]
+
+
+def _check_settings(points_per_side, point_grids, output_mode, min_mask_region_area, points_per_batch,
+                    mask_batch) -> None:
+    """The official constructor's assertions as ValueErrors that name the argument."""
+    if (points_per_side is None) == (point_grids is None):
+        raise ValueError("points_per_side, point_grids: expected exactly one of them, got "
+                         f"points_per_side={points_per_side!r} and point_grids "
+                         f"{'given' if point_grids is not None else 'None'}")
+    if output_mode not in OUTPUT_MODES:
+        raise ValueError(f"output_mode: expected one of {OUTPUT_MODES}, got {output_mode!r}")
+    for name, value in (("points_per_batch", points_per_batch), ("mask_batch", mask_batch)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+            raise ValueError(f"{name}: expected a positive integer, got {value!r}")
+    if output_mode == "coco_rle":
+        from pycocotools import mask as _  # noqa: F401  (as the official class: fail early)
+    if min_mask_region_area > 0:
+        import cv2  # noqa: F401
+
+
+class FastAutomaticMaskGenerator:
+    """``SamAutomaticMaskGenerator`` with the same arguments and the same records, faster.
+
+    Parameters
+    ----------
+    model : segment_anything.modeling.Sam
+    points_per_side, points_per_batch, pred_iou_thresh, stability_score_thresh,
+    stability_score_offset, box_nms_thresh, crop_n_layers, crop_nms_thresh, crop_overlap_ratio,
+    crop_n_points_downscale_factor, point_grids, min_mask_region_area, output_mode
+        As in ``SamAutomaticMaskGenerator`` (same defaults).
+    mask_batch : int, optional
+        Candidate masks upsampled to full resolution at a time; default 4 on the CPU, 64 on
+        other devices. Does not change the results.
+
+    ``self.last_timings`` holds the seconds per step of the last ``generate`` call (encoder,
+    decoder, upsample, filters, nms, small_regions, records); on a GPU they are only
+    approximate (no synchronisation). ``self.last_counts``: candidate masks decoded, left
+    after the per-batch filters (IoU, stability, crop edge) and returned.
+    """
+
+    def __init__(self, model, points_per_side: int | None = 32, points_per_batch: int = 64,
+                 pred_iou_thresh: float = 0.88, stability_score_thresh: float = 0.95,
+                 stability_score_offset: float = 1.0, box_nms_thresh: float = 0.7, crop_n_layers: int = 0,
+                 crop_nms_thresh: float = 0.7, crop_overlap_ratio: float = 512 / 1500,
+                 crop_n_points_downscale_factor: int = 1, point_grids: list[np.ndarray] | None = None,
+                 min_mask_region_area: int = 0, output_mode: str = "binary_mask", mask_batch: int | None = None):
+        from segment_anything import SamPredictor
+        from segment_anything.utils.amg import build_all_layer_point_grids
+
+        _check_settings(points_per_side, point_grids, output_mode, min_mask_region_area, points_per_batch,
+                        mask_batch)
+        if points_per_side is not None:
+            point_grids = build_all_layer_point_grids(points_per_side, crop_n_layers, crop_n_points_downscale_factor)
+        self.point_grids = point_grids
+        self.predictor = SamPredictor(model)
+        self.points_per_batch = points_per_batch
+        self.pred_iou_thresh = pred_iou_thresh
+        self.stability_score_thresh = stability_score_thresh
+        self.stability_score_offset = stability_score_offset
+        self.box_nms_thresh = box_nms_thresh
+        self.crop_n_layers = crop_n_layers
+        self.crop_nms_thresh = crop_nms_thresh
+        self.crop_overlap_ratio = crop_overlap_ratio
+        self.crop_n_points_downscale_factor = crop_n_points_downscale_factor
+        self.min_mask_region_area = min_mask_region_area
+        self.output_mode = output_mode
+        self.mask_batch = mask_batch
+        self.last_timings: dict[str, float] = {}
+        self.last_counts: dict[str, int] = {}
+
+    # -- bookkeeping
+    def _tick(self, step: str, start: float) -> float:
+        now = time.perf_counter()
+        self.last_timings[step] = self.last_timings.get(step, 0.0) + now - start
+        return now
+
+    def _chunk(self) -> int:
+        if self.mask_batch is not None:
+            return self.mask_batch
+        return 4 if self.predictor.device.type == "cpu" else 64
+
+    @torch.no_grad()
+    def generate(self, image: np.ndarray) -> list[dict]:
+        """Mask records for an (H, W, 3) uint8 image, exactly as ``SamAutomaticMaskGenerator.generate``.
+
+        Parameters
+        ----------
+        image : np.ndarray
+            (H, W, 3) uint8, RGB.
+
+        Returns
+        -------
+        list of dict
+            One record per mask: ``segmentation`` ((H, W) bool, or RLE for the RLE output
+            modes), ``area``, ``bbox`` (XYWH), ``predicted_iou``, ``point_coords``,
+            ``stability_score``, ``crop_box`` (XYWH), in the official order.
+        """
+        if not isinstance(image, np.ndarray) or image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+            kind = getattr(image, "dtype", type(image).__name__)
+            raise ValueError(f"image: expected an (H, W, 3) uint8 numpy array, got {kind} of shape "
+                             f"{getattr(image, 'shape', None)}")
+        self.last_timings = {}
+        self.last_counts = {"candidates": 0, "after_filters": 0}
+        data = self._generate_candidates(image)
+        if self.min_mask_region_area > 0 and len(data["iou"]):
+            data = self._postprocess_small_regions(data, max(self.box_nms_thresh, self.crop_nms_thresh))
+        start = time.perf_counter()
+        records = self._records(data)
+        self._tick("records", start)
+        self.last_counts["records"] = len(records)
+        return records
+
+    # -- candidates
+    def _generate_candidates(self, image: np.ndarray) -> dict:
+        """Every crop's NMS survivors, then the cross-crop NMS of the official ``_generate_masks``."""
+        from segment_anything.utils.amg import generate_crop_boxes
+        from torchvision.ops.boxes import batched_nms, box_area
+
+        orig_size = image.shape[:2]
+        crop_boxes, layer_idxs = generate_crop_boxes(orig_size, self.crop_n_layers, self.crop_overlap_ratio)
+        crops = [self._process_crop(image, box, layer, orig_size, index)
+                 for index, (box, layer) in enumerate(zip(crop_boxes, layer_idxs))]
+        data = {key: torch.cat([c[key] for c in crops]) for key in ("boxes", "iou", "stability", "crop_boxes",
+                                                                    "crop_index", "row")}
+        data["points"] = np.concatenate([c["points"] for c in crops])
+        data["packed"] = [c["packed"] for c in crops]
+        data["crop_shapes"] = [(box[3] - box[1], box[2] - box[0]) for box in crop_boxes]
+        data["crop_xy"] = [(box[0], box[1]) for box in crop_boxes]
+        data["orig_size"] = orig_size
+        # as torch.cat promotes in the official code: an empty crop's crop boxes (torch.tensor([])) are float32
+        data["float_boxes"] = any(c["float_boxes"] for c in crops)
+        data["float_crop_boxes"] = len(crops) > 1 and any(len(c["iou"]) == 0 for c in crops)
+        if data["float_crop_boxes"]:  # so 1 / box_area below is computed in the same dtype too
+            data["crop_boxes"] = data["crop_boxes"].float()
+        if len(crop_boxes) > 1 and len(data["iou"]):
+            start = time.perf_counter()
+            scores = (1 / box_area(data["crop_boxes"])).to(data["boxes"].device)  # prefer smaller crops
+            keep = batched_nms(data["boxes"].float(), scores, torch.zeros(len(scores), device=scores.device),
+                               iou_threshold=self.crop_nms_thresh)
+            data = _select(data, keep)
+            self._tick("nms", start)
+        return data
+
+    def _process_crop(self, image: np.ndarray, crop_box: list[int], layer_idx: int,
+                      orig_size: tuple[int, int], crop_index: int) -> dict:
+        """One crop: embed, decode the grid batch by batch, filter, NMS; boxes and points uncropped."""
+        from segment_anything.utils.amg import batch_iterator
+        from torchvision.ops.boxes import batched_nms
+
+        x0, y0, x1, y1 = crop_box
+        cropped = image[y0:y1, x0:x1, :]
+        crop_size = cropped.shape[:2]
+        start = time.perf_counter()
+        self.predictor.set_image(cropped)
+        self._tick("encoder", start)
+        points_for_image = self.point_grids[layer_idx] * np.array(crop_size)[None, ::-1]
+        parts = [self._process_batch(points, crop_size, crop_box, orig_size)
+                 for (points,) in batch_iterator(self.points_per_batch, points_for_image)]
+        self.predictor.reset_image()
+        start = time.perf_counter()
+        crop = _cat_parts(parts, self.predictor.device)
+        keep = batched_nms(crop["boxes"].float(), crop["iou"], torch.zeros(len(crop["iou"]), device=crop["iou"].device),
+                           iou_threshold=self.box_nms_thresh)
+        crop = {key: value[keep.cpu().numpy()] if isinstance(value, np.ndarray) else value[keep.to(value.device)]
+                for key, value in crop.items()}
+        offset = torch.tensor([[x0, y0, x0, y0]], device=crop["boxes"].device)
+        crop["boxes"] = crop["boxes"] + offset
+        crop["points"] = crop["points"] + np.array([[x0, y0]])
+        crop["crop_boxes"] = torch.tensor([crop_box], dtype=torch.int64).expand(len(keep), 4)
+        crop["crop_index"] = torch.full((len(keep),), crop_index, dtype=torch.int64)
+        crop["row"] = torch.arange(len(keep))
+        crop["float_boxes"] = any(part["float_boxes"] for part in parts)
+        self._tick("nms", start)
+        return crop
+
+    def _decode(self, points: np.ndarray, im_size: tuple[int, int]):
+        """Prompt encoder + mask decoder on one batch, as ``SamPredictor.predict_torch`` calls them."""
+        model = self.predictor.model
+        transformed = self.predictor.transform.apply_coords(points, im_size)
+        in_points = torch.as_tensor(transformed, device=self.predictor.device)
+        in_labels = torch.ones(in_points.shape[0], dtype=torch.int, device=in_points.device)
+        sparse, dense = model.prompt_encoder(points=(in_points[:, None, :], in_labels[:, None]), boxes=None, masks=None)
+        low_res, iou = model.mask_decoder(image_embeddings=self.predictor.features,
+                                          image_pe=model.prompt_encoder.get_dense_pe(),
+                                          sparse_prompt_embeddings=sparse, dense_prompt_embeddings=dense,
+                                          multimask_output=True)
+        return low_res.flatten(0, 1), iou.flatten(0, 1)
+
+    def _process_batch(self, points: np.ndarray, im_size: tuple[int, int], crop_box: list[int],
+                       orig_size: tuple[int, int]) -> dict:
+        """One prompt batch: IoU filter at low resolution, then survivors upsampled a few at a time."""
+        from segment_anything.utils.amg import (batched_mask_to_box, calculate_stability_score,
+                                                is_box_near_crop_edge)
+
+        start = time.perf_counter()
+        low_res, iou = self._decode(points, im_size)
+        start = self._tick("decoder", start)
+        self.last_counts["candidates"] += len(iou)
+        per_point = len(iou) // len(points)
+        candidates = torch.arange(len(iou), device=iou.device)
+        if self.pred_iou_thresh > 0.0:
+            candidates = candidates[iou > self.pred_iou_thresh]
+        model, out = self.predictor.model, {"packed": [], "boxes": [], "index": [], "stability": []}
+        threshold, orig_h, orig_w = model.mask_threshold, orig_size[0], orig_size[1]
+        stable = 0
+        for chunk in candidates.split(self._chunk()) if len(candidates) else ():
+            logits = upsample_logits(low_res[chunk], model.image_encoder.img_size, self.predictor.input_size, im_size)
+            start = self._tick("upsample", start)
+            stability = calculate_stability_score(logits, threshold, self.stability_score_offset)
+            if self.stability_score_thresh > 0.0:
+                passed = stability >= self.stability_score_thresh
+                chunk, stability, logits = chunk[passed], stability[passed], logits[passed]
+            stable += len(chunk)
+            masks = logits > threshold
+            boxes = batched_mask_to_box(masks)
+            keep = ~is_box_near_crop_edge(boxes, crop_box, [0, 0, orig_w, orig_h])
+            if len(chunk) and keep.any():
+                out["packed"].append(pack_masks(masks[keep]))
+                for key, value in (("boxes", boxes), ("index", chunk), ("stability", stability)):
+                    out[key].append(value[keep])
+            start = self._tick("filters", start)
+        index = torch.cat(out["index"]) if out["index"] else candidates[:0]
+        self.last_counts["after_filters"] += len(index)
+        # The official code's dtypes: a batch left with no mask gets float32 boxes from batched_mask_to_box,
+        # and torch.cat then makes the whole crop's boxes float32 (records show 0.0, not 0).
+        return {"packed": out["packed"], "boxes": out["boxes"], "stability": out["stability"],
+                "iou": iou[index], "points": points[(index // per_point).cpu().numpy()], "nbytes": _packed_len(im_size),
+                "float_boxes": stable == 0}
+
+    # -- min_mask_region_area
+    def _full_mask(self, data: dict, i: int) -> np.ndarray:
+        """Candidate ``i`` as an (H, W) bool mask of the original image (uncropped)."""
+        crop, row = int(data["crop_index"][i]), int(data["row"][i])
+        h, w = data["crop_shapes"][crop]
+        x0, y0 = data["crop_xy"][crop]
+        mask = unpack_mask(data["packed"][crop][row], (h, w))
+        if (h, w) == tuple(data["orig_size"]):
+            return mask
+        full = np.zeros(data["orig_size"], dtype=bool)
+        full[y0:y0 + h, x0:x0 + w] = mask
+        return full
+
+    def _postprocess_small_regions(self, data: dict, nms_thresh: float) -> dict:
+        """The official ``postprocess_small_regions``: fill small holes, drop small islands, NMS again."""
+        from segment_anything.utils.amg import batched_mask_to_box, remove_small_regions
+        from torchvision.ops.boxes import batched_nms
+
+        start = time.perf_counter()
+        new_boxes, scores, changed_masks = [], [], {}
+        for i in range(len(data["iou"])):
+            mask = self._full_mask(data, i)
+            mask, changed_holes = remove_small_regions(mask, self.min_mask_region_area, mode="holes")
+            mask, changed_islands = remove_small_regions(mask, self.min_mask_region_area, mode="islands")
+            new_boxes.append(batched_mask_to_box(torch.as_tensor(mask)[None])[0])
+            scores.append(float(not (changed_holes or changed_islands)))  # NMS prefers unchanged masks
+            if scores[-1] == 0.0:
+                changed_masks[i] = mask
+        boxes = torch.stack(new_boxes)
+        keep = batched_nms(boxes.float(), torch.as_tensor(scores), torch.zeros(len(boxes)), iou_threshold=nms_thresh)
+        data = dict(data)
+        data["boxes"] = data["boxes"].clone()
+        data["full_masks"] = {}
+        for i in keep.tolist():
+            if i in changed_masks:
+                data["full_masks"][i] = changed_masks[i]
+                data["boxes"][i] = boxes[i].to(data["boxes"].device)
+        data = _select(data, keep)
+        self._tick("small_regions", start)
+        return data
+
+    # -- records
+    def _records(self, data: dict) -> list[dict]:
+        """The official record dicts (same keys, order and Python types)."""
+        from segment_anything.utils.amg import coco_encode_rle, mask_to_rle_pytorch
+
+        boxes = data["boxes"].cpu().numpy().astype(np.float32 if data["float_boxes"] else np.int64)
+        crop_boxes = data["crop_boxes"].cpu().numpy().astype(np.float32 if data["float_crop_boxes"] else np.int64)
+        boxes[:, 2:] -= boxes[:, :2]
+        crop_boxes[:, 2:] -= crop_boxes[:, :2]
+        ious, stabilities = data["iou"].cpu().numpy().tolist(), data["stability"].cpu().numpy().tolist()
+        full_masks = data.get("full_masks", {})
+        records = []
+        for i in range(len(ious)):
+            mask = full_masks[i] if i in full_masks else self._full_mask(data, i)
+            segmentation = mask
+            if self.output_mode != "binary_mask":
+                segmentation = mask_to_rle_pytorch(torch.from_numpy(np.ascontiguousarray(mask))[None])[0]
+                if self.output_mode == "coco_rle":
+                    segmentation = coco_encode_rle(segmentation)
+            records.append({"segmentation": segmentation, "area": int(np.count_nonzero(mask)),
+                            "bbox": boxes[i].tolist(), "predicted_iou": ious[i],
+                            "point_coords": [data["points"][i].tolist()], "stability_score": stabilities[i],
+                            "crop_box": crop_boxes[i].tolist()})
+        return records
+
+
+def _packed_len(shape: tuple[int, int]) -> int:
+    return (shape[0] * shape[1] + 7) // 8
+
+
+def _cat_parts(parts: list[dict], device) -> dict:
+    """One crop's per-batch survivors concatenated once (no per-batch copies of earlier batches)."""
+    nbytes = parts[0]["nbytes"] if parts else 0
+    packed = [p for part in parts for p in part["packed"]]
+    boxes = [b for part in parts for b in part["boxes"]]
+    stability = [s for part in parts for s in part["stability"]]
+    return {
+        "packed": torch.cat(packed) if packed else torch.zeros((0, nbytes), dtype=torch.uint8),
+        "boxes": torch.cat(boxes) if boxes else torch.zeros((0, 4), dtype=torch.int64, device=device),
+        "stability": torch.cat(stability) if stability else torch.zeros(0, device=device),
+        "iou": torch.cat([part["iou"] for part in parts]) if parts else torch.zeros(0, device=device),
+        "points": (np.concatenate([part["points"] for part in parts]) if parts
+                   else np.zeros((0, 2))),
+    }
+
+
+def _select(data: dict, keep: torch.Tensor) -> dict:
+    """Candidates ``keep`` (indices, in that order) of the cross-crop candidate table."""
+    out = dict(data)
+    for key in ("boxes", "iou", "stability"):
+        out[key] = data[key][keep.to(data[key].device)]
+    keep_cpu = keep.cpu()
+    for key in ("crop_boxes", "crop_index", "row"):
+        out[key] = data[key][keep_cpu]
+    out["points"] = data["points"][keep_cpu.numpy()]
+    if "full_masks" in data:
+        order = keep_cpu.tolist()
+        out["full_masks"] = {new: data["full_masks"][old] for new, old in enumerate(order) if old in data["full_masks"]}
+    return out

@@ -1,0 +1,331 @@
+"""SAM 2.1 (the official ``sam2`` package) in the two roles ZISVFM gives SAM.
+
+* :class:`Sam2ProposalGenerator` - stage 1 (Sec. III-C-2): ``SAM2AutomaticMaskGenerator`` on the
+  colorized depth, with the paper's settings mapped one to one (:data:`SAM2_PAPER_AMG_SETTINGS`).
+* :class:`Sam2PromptedSegmenter` - stage 3 (Sec. III-E): ``SAM2ImagePredictor`` on the RGB image,
+  one image embedding per frame, every object's prompts decoded in batches.
+
+Both wrap the official classes unchanged. Select them with
+``PipelineConfig(sam_model_type="sam2.1_hiera_large")`` (or ``_tiny``, ``_small``, ``_base_plus``).
+
+What the paper's settings become (:data:`PAPER_AMG_SETTINGS` of SAM v1, Sec. IV-A): every SAM v1
+name exists in ``SAM2AutomaticMaskGenerator`` with the same meaning and takes the paper's value
+(SAM 2's own defaults differ: ``pred_iou_thresh`` 0.8, ``crop_overlap_ratio`` 512/1500). SAM 2
+adds three settings, set to what SAM v1 does: ``mask_threshold`` 0.0 (SAM v1's fixed
+``Sam.mask_threshold``), ``use_m2m`` False (no mask-to-mask refinement pass in SAM v1) and
+``multimask_output`` True (SAM v1 decodes three masks per grid point). Without an equivalent
+(:data:`SAM2_DIFFERENCES`): the input resize, the calibration of ``predicted_iou``, what
+``min_mask_region_area`` does, and stage 3's single-mask fallback.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from ..validation import as_rgb_image, check_positive_int
+from .checkpoints import check_state_dict_fits, checkpoint_spec, load_state_dict_file, resolve_checkpoint, \
+    resolve_device
+from .newer_checkpoints import SAM2_MODELS
+from .sam import PAPER_AMG_SETTINGS, SamPromptedSegmenter
+
+#: The paper's generator settings in SAM 2's names: SAM v1's (identical names and values) plus
+#: SAM 2's three extra settings at the values that reproduce SAM v1's behaviour.
+SAM2_PAPER_AMG_SETTINGS: dict = {**PAPER_AMG_SETTINGS, "mask_threshold": 0.0, "use_m2m": False,
+                                 "multimask_output": True}
+
+#: What has no one-to-one equivalent between SAM v1 (the paper) and SAM 2.1, by setting.
+SAM2_DIFFERENCES: dict[str, str] = {
+    "input resize": "SAM v1 resizes the longer side to 1024 px and pads (aspect kept); SAM 2 resizes the "
+                    "image to 1024 x 1024 (aspect not kept), so a 640x480 frame is stretched vertically",
+    "predicted_iou": "SAM 2.1's IoU head ends in a sigmoid (values in [0, 1]), SAM v1's is linear: "
+                     "pred_iou_thresh 0.88 is the same number on a differently calibrated score",
+    "min_mask_region_area": "SAM v1 removes small islands/holes from each full-size mask after NMS; SAM 2 "
+                            "fills holes / removes sprinkles on the low-resolution logits in its predictor "
+                            "instead; identical at the paper's value 0 (off in both)",
+    "stage 3 single mask": "sam2.build_sam2 (the official builder) enables dynamic_multimask_via_stability: a "
+                           "multimask_output=False decode whose mask is unstable falls back to the best of "
+                           "the three multimask outputs; SAM v1 has no such fallback",
+}
+
+#: Trunk width and number of Hiera blocks of each official SAM 2.1 type (recognises a checkpoint).
+SAM2_TRUNKS: dict[str, tuple[int, int]] = {"sam2.1_hiera_tiny": (96, 12), "sam2.1_hiera_small": (96, 16),
+                                           "sam2.1_hiera_base_plus": (112, 24), "sam2.1_hiera_large": (144, 48)}
+
+
+#: How to install the official package (pure Python without its optional CUDA extension).
+SAM2_INSTALL = ("SAM2_BUILD_CUDA=0 pip install --no-deps sam2==1.1.0 && pip install hydra-core==1.3.2 "
+                "iopath==0.1.10 omegaconf==2.3.1 antlr4-python3-runtime==4.9.3 portalocker==4.4.2")
+
+
+def require_sam2():
+    """Import the official ``sam2`` package, or raise ImportError saying how to install it."""
+    try:
+        import sam2
+    except ImportError as exc:
+        raise ImportError(f"SAM 2.1 needs the official 'sam2' package ({exc}); install it with: {SAM2_INSTALL}") \
+            from exc
+    return sam2
+
+
+def _check_sam2(model):
+    require_sam2()
+    from sam2.modeling.sam2_base import SAM2Base
+
+    if not isinstance(model, SAM2Base):
+        raise ValueError(f"sam: expected a sam2 SAM2Base model (SAM 2.1), got {type(model).__name__}")
+    return model
+
+
+def _trunk_of_state(state: dict) -> tuple[int | None, int]:
+    """(trunk width, number of Hiera blocks) of a SAM 2 state dict."""
+    weight = state.get("image_encoder.trunk.patch_embed.proj.weight")
+    width = None if weight is None else int(weight.shape[0])
+    blocks = {k.split(".")[3] for k in state if k.startswith("image_encoder.trunk.blocks.")}
+    return width, len(blocks)
+
+
+def sam2_type_of(model) -> str:
+    """The SAM 2.1 registry type of a model, read from its Hiera trunk.
+
+    Parameters
+    ----------
+    model : sam2.modeling.sam2_base.SAM2Base
+        A SAM 2 model (anything else raises ValueError).
+
+    Returns
+    -------
+    str
+        ``"sam2.1_hiera_tiny"`` ... ``"sam2.1_hiera_large"``, else ``"custom-<width>x<blocks>"``.
+    """
+    trunk = _trunk_of_state(_check_sam2(model).state_dict())
+    return {v: k for k, v in SAM2_TRUNKS.items()}.get(trunk, f"custom-{trunk[0]}x{trunk[1]}")
+
+
+def create_sam2_model(sam_type: str = "sam2.1_hiera_large", device="cpu", hydra_overrides: list | None = None):
+    """A randomly initialised SAM 2.1 model, built by ``sam2.build_sam.build_sam2`` from its config.
+
+    Parameters
+    ----------
+    sam_type : str
+        A SAM 2.1 registry type (its official hydra config is used).
+    device : str or torch.device
+        Where the model is built.
+    hydra_overrides : list of str, optional
+        Extra ``++model.<key>=value`` overrides of the official config (e.g. a tiny trunk for
+        tests); the official builder's post-processing settings are kept.
+
+    Returns
+    -------
+    sam2.modeling.sam2_base.SAM2Base
+        The model in eval mode.
+    """
+    if sam_type not in SAM2_MODELS:
+        raise ValueError(f"sam_model_type: expected one of {sorted(SAM2_MODELS)}, got {sam_type!r}")
+    require_sam2()
+    from sam2.build_sam import build_sam2
+
+    return build_sam2(SAM2_MODELS[sam_type][0], ckpt_path=None, device=str(resolve_device(device)),
+                      mode="eval", hydra_overrides_extra=list(hydra_overrides or []))
+
+
+def load_sam2_state_dict(model, state: dict, file_label: str = "state dict", expected: str | None = None):
+    """Load a SAM 2 checkpoint into ``model``.
+
+    Parameters
+    ----------
+    model : sam2.modeling.sam2_base.SAM2Base
+        The model to fill.
+    state : dict
+        ``{"model": state_dict}`` (the official files) or the state dict itself.
+    file_label : str
+        The file's name, for messages.
+    expected : str, optional
+        The type the caller expects (default: read from ``model``).
+
+    Returns
+    -------
+    SAM2Base
+        ``model``. A checkpoint of another type or a damaged one raises a one-sentence ValueError.
+    """
+    _check_sam2(model)
+    expected = expected or sam2_type_of(model)
+    state = state.get("model", state)
+    width, blocks = _trunk_of_state(state)
+    if width is None:
+        raise ValueError(f"{file_label} is not a SAM 2 checkpoint (no 'image_encoder.trunk.patch_embed.proj.weight'); "
+                         f"expected SAM 2.1 {expected}")
+    own = _trunk_of_state(model.state_dict())
+    if (width, blocks) != own:
+        found = {v: k for k, v in SAM2_TRUNKS.items()}.get((width, blocks), f"a model of trunk {width}x{blocks}")
+        raise ValueError(f"{file_label} holds SAM 2.1 {found} weights, not the expected SAM 2.1 {expected}")
+    check_state_dict_fits(model, state, file_label, f"SAM 2.1 {expected}")
+    model.load_state_dict(state, strict=True)
+    return model
+
+
+def load_sam2(sam_type: str = "sam2.1_hiera_large", checkpoint=None, device=None, cache_dir=None,
+              hydra_overrides: list | None = None):
+    """Build the official SAM 2.1 ``sam_type`` and load its checkpoint (``weights_only=True``).
+
+    Parameters
+    ----------
+    sam_type : str
+        A SAM 2.1 registry type (``"sam2.1_hiera_large"``...).
+    checkpoint : path, optional
+        A file (or a folder holding the official file name); default: the cache.
+    device : optional
+        Where the model goes (CUDA when present).
+    cache_dir : path, optional
+        The cache folder to search instead of the default ones.
+    hydra_overrides : list of str, optional
+        Overrides of the official config (tests: a tiny trunk of the same architecture).
+
+    Returns
+    -------
+    SAM2Base
+        The model in eval mode. A missing file raises FileNotFoundError with the fetch command,
+        a damaged file or one of another type a one-sentence ValueError.
+    """
+    if sam_type not in SAM2_MODELS:
+        raise ValueError(f"sam_model_type: expected a SAM 2.1 type {sorted(SAM2_MODELS)}, got {sam_type!r}")
+    spec = checkpoint_spec("sam", sam_type)
+    path = resolve_checkpoint("sam", sam_type, checkpoint, cache_dir)
+    state = load_state_dict_file(path, spec.label, spec.fetch_command(cache_dir))
+    state = state.get("model", state)
+    found = _trunk_of_state(state)
+    if hydra_overrides is None and found[0] is not None and found != SAM2_TRUNKS[sam_type]:
+        name = {v: k for k, v in SAM2_TRUNKS.items()}.get(found, f"a model of trunk {found[0]}x{found[1]}")
+        raise ValueError(f"{path.name} holds SAM 2.1 {name} weights, not the expected SAM 2.1 {sam_type}")
+    model = create_sam2_model(sam_type, "cpu", hydra_overrides)
+    load_sam2_state_dict(model, state, path.name, sam_type)
+    return model.to(resolve_device(device)).eval()
+
+
+def sam2_accepted_settings() -> dict:
+    """Every setting ``SAM2AutomaticMaskGenerator`` accepts, at the paper's value where it has one.
+
+    Without the ``sam2`` package installed, the names of :data:`SAM2_PAPER_AMG_SETTINGS` (a
+    configuration can be written before the package is installed; building it needs it).
+    """
+    import inspect
+
+    try:
+        from sam2.automatic_mask_generator import SAM2AutomaticMaskGenerator
+    except ImportError:
+        return dict(SAM2_PAPER_AMG_SETTINGS)
+
+    parameters = inspect.signature(SAM2AutomaticMaskGenerator.__init__).parameters
+    defaults = {name: p.default for name, p in parameters.items()
+                if name not in ("self", "model") and p.kind is not inspect.Parameter.VAR_KEYWORD}
+    return {**defaults, **SAM2_PAPER_AMG_SETTINGS}
+
+
+def sam2_paper_amg_settings(**overrides) -> dict:
+    """The paper's stage-1 settings for ``SAM2AutomaticMaskGenerator``, with overrides.
+
+    Parameters
+    ----------
+    **overrides
+        Settings to change, by SAM 2's names (unknown names raise ValueError).
+
+    Returns
+    -------
+    dict
+        :data:`SAM2_PAPER_AMG_SETTINGS` with ``overrides`` applied.
+    """
+    unknown = sorted(set(overrides) - set(SAM2_PAPER_AMG_SETTINGS))
+    if unknown:
+        raise ValueError(f"amg settings: unknown name(s) {unknown} for SAM 2.1; expected some of "
+                         f"{sorted(SAM2_PAPER_AMG_SETTINGS)}")
+    settings = {**SAM2_PAPER_AMG_SETTINGS, **overrides}
+    if settings["output_mode"] != "binary_mask":
+        raise ValueError("output_mode: expected 'binary_mask' (stage 1 records carry (H, W) bool masks), "
+                         f"got {settings['output_mode']!r}")
+    return settings
+
+
+class Sam2ProposalGenerator:
+    """Stage 1: SAM 2.1's automatic mask generator on the colorized depth (Sec. III-C-2).
+
+    ``Sam2ProposalGenerator(model, **overrides)`` builds
+    ``SAM2AutomaticMaskGenerator(model, **SAM2_PAPER_AMG_SETTINGS)`` with any setting overridden;
+    ``generate`` returns its records (SAM v1's keys plus ``crop_box``).
+    """
+
+    is_standin = False
+
+    def __init__(self, sam, device=None, **amg_overrides):
+        from sam2.automatic_mask_generator import SAM2AutomaticMaskGenerator
+
+        self.sam = _check_sam2(sam).to(resolve_device(device)).eval()
+        self.settings = sam2_paper_amg_settings(**amg_overrides)
+        self.generator = SAM2AutomaticMaskGenerator(self.sam, **self.settings)
+        self.name = f"SAM 2.1 {sam2_type_of(self.sam)} automatic mask generator (colorized depth)"
+
+    def changed_settings(self) -> dict:
+        """The settings that differ from the paper's (:data:`SAM2_PAPER_AMG_SETTINGS`)."""
+        changed = {}
+        for key, value in self.settings.items():
+            paper = SAM2_PAPER_AMG_SETTINGS[key]
+            same = value is paper if paper is None or value is None else value == paper
+            if not same:
+                changed[key] = "custom grids" if key == "point_grids" else value
+        return changed
+
+    def generate(self, colorized_depth: np.ndarray, depth_mm: np.ndarray | None = None) -> list[dict]:
+        """SAM 2 AMG records for ``colorized_depth`` (H, W, 3) uint8; ``depth_mm`` is not used."""
+        image = as_rgb_image(colorized_depth, "colorized_depth")
+        with torch.inference_mode():
+            return self.generator.generate(np.ascontiguousarray(image))
+
+
+class Sam2PromptedSegmenter(SamPromptedSegmenter):
+    """Stage 3: SAM 2.1's image predictor prompted on the RGB image (Sec. III-E; Table V for boxes).
+
+    The same contract and mask choice as :class:`~zisvfm_lite.models.sam.SamPromptedSegmenter`
+    (``multimask_output="auto"``: several distinct points or a box -> one mask; a single distinct
+    point -> the best of three by predicted IoU; padding of shorter point sets by their own
+    points), with ``SAM2ImagePredictor.predict`` decoding each batch of prompts in one call.
+    """
+
+    def __init__(self, sam, device=None, batch_size: int = 64, multimask_output="auto"):
+        from sam2.sam2_image_predictor import SAM2ImagePredictor
+
+        if multimask_output not in ("auto", True, False):
+            raise ValueError(f"multimask_output: expected 'auto', True or False, got {multimask_output!r}")
+        self.sam = _check_sam2(sam).to(resolve_device(device)).eval()
+        self.predictor = SAM2ImagePredictor(self.sam)
+        self.batch_size = check_positive_int(batch_size, "batch_size")
+        self.multimask_output = multimask_output
+        self.image_shape: tuple[int, int] | None = None
+        self.last_scores: np.ndarray | None = None
+        self.name = f"SAM 2.1 {sam2_type_of(self.sam)} predictor (prompts on RGB)"
+
+    def set_image(self, rgb: np.ndarray) -> None:
+        """Embed the RGB image (H, W, 3) uint8 once; later ``segment`` calls reuse it."""
+        image = as_rgb_image(rgb, "rgb")
+        with torch.inference_mode():
+            self.predictor.set_image(np.ascontiguousarray(image))
+        self.image_shape = image.shape[:2]
+
+    def _decode(self, coords: np.ndarray | None, boxes: np.ndarray | None, multimask: bool):
+        """Decode prompts (B, n, 2) points or (B, 4) boxes in batches; return masks, scores."""
+        total = len(coords) if coords is not None else len(boxes)
+        masks = np.zeros((total, *self.image_shape), dtype=bool)
+        scores = np.zeros(total, dtype=np.float32)
+        with torch.inference_mode():
+            for start in range(0, total, self.batch_size):
+                stop = min(start + self.batch_size, total)
+                if coords is not None:
+                    batch = coords[start:stop]
+                    out, iou, _ = self.predictor.predict(point_coords=batch, point_labels=np.ones(batch.shape[:2]),
+                                                         multimask_output=multimask)
+                else:
+                    out, iou, _ = self.predictor.predict(box=boxes[start:stop], multimask_output=multimask)
+                if out.ndim == 3:  # a batch of one comes back without its batch axis
+                    out, iou = out[None], iou[None]
+                best = iou.argmax(axis=1)
+                rows = np.arange(out.shape[0])
+                masks[start:stop] = out[rows, best] > 0.5
+                scores[start:stop] = iou[rows, best]
+        return masks, scores

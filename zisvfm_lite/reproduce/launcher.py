@@ -1,0 +1,522 @@
+"""Cluster runs: the shards of a reproduction as one SLURM job array, through ``submitit``.
+
+``python -m zisvfm_lite reproduce ... --launcher slurm --shards N --out OUT`` submits N
+array tasks; task i runs :func:`~zisvfm_lite.reproduce.runner.run_reproduction` with shard
+i/N into ``OUT/shard-i-of-N/`` (the runner's resumable, crash-safe folder). submitit (the
+launcher of the DINOv2 and SAM research code) writes the sbatch script, pickles the call and
+collects each task's result and logs in ``OUT/submitit/``. Layout::
+
+    OUT/launch.json         what was launched (the run's identity, N, every submission's job ids)
+    OUT/shard-0-of-N/ ...   one run folder per shard (run.json, frames.jsonl, pred/, ...)
+    OUT/submitit/           sbatch scripts, pickles, stdout/stderr of every task
+    OUT/workers/            the process id and host of each shard's latest attempt
+    OUT/summary.json ...    the merged result, once every shard is complete
+
+The command waits for the array (``--wait``) and merges, or returns at once; ``merge OUT``
+merges later. Running the same command again submits only the shards that are neither
+complete nor queued or running: a failed or killed shard is resubmitted, and the frames it
+had recorded are kept (the runner skips them). A task that reaches its time limit is
+requeued by submitit (:meth:`ShardJob.checkpoint`) and resumes the same way.
+"""
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import json
+import math
+import os
+import re
+import shutil
+import socket
+import sys
+import time
+from pathlib import Path
+
+from ..pipeline import PipelineConfig
+from .records import FRAMES_FILE, RUN_FILE, FrameLog, atomic_write_json, read_json, run_lock
+from .runner import (RunMismatchError, frame_indices, identity_differences, merge_runs, method_config, run_identity,
+                     run_reproduction)
+
+LAUNCH_FILE = "launch.json"
+SUBMITIT_DIR = "submitit"
+WORKERS_DIR = "workers"
+LAUNCH_FORMAT = 1
+CLUSTERS = ("slurm", "local")
+#: SLURM job states in which a task will still run (or is running): its shard is not resubmitted.
+ACTIVE_STATES = ("PENDING", "RUNNING", "REQUEUED", "CONFIGURING", "COMPLETING", "RESIZING", "SUSPENDED",
+                 "REQUEUE_HOLD", "REQUEUE_FED", "PREEMPTED")
+
+
+@dataclasses.dataclass
+class ClusterOptions:
+    """What each array task asks SLURM for (``gpus_per_task`` also sets the local executor's GPUs).
+
+    time_limit_min: the task's wall-clock limit; at the limit submitit requeues the task and
+    it resumes (at most 3 times). array_parallelism: at most this many tasks run at once
+    (``--array=0-N%P``). slurm_params: any other ``submitit.SlurmExecutor`` parameter
+    (account, qos, constraint, ...); setup: shell lines run before each task (module load,
+    conda activate).
+    """
+
+    partition: str | None = None
+    gpus_per_task: int = 1
+    cpus_per_task: int | None = None
+    mem_gb: float | None = None
+    time_limit_min: int = 120
+    array_parallelism: int | None = None
+    job_name: str = "zisvfm-reproduce"
+    slurm_params: dict = dataclasses.field(default_factory=dict)
+    setup: list = dataclasses.field(default_factory=list)
+
+    def __post_init__(self):
+        for name in ("gpus_per_task", "time_limit_min", "cpus_per_task", "array_parallelism"):
+            value = getattr(self, name)
+            low = 0 if name == "gpus_per_task" else 1
+            if value is not None and (isinstance(value, bool) or int(value) != value or value < low):
+                raise ValueError(f"{name}: expected a whole number >= {low}, got {value!r}")
+
+
+def parse_time_limit(text) -> int:
+    """``90`` (minutes), ``H:MM``, ``H:MM:SS`` or ``D-HH:MM:SS`` (SLURM's forms) -> whole minutes.
+
+    Parameters
+    ----------
+    text : str or int
+
+    Returns
+    -------
+    int
+        Minutes, rounded up, at least 1.
+    """
+    text = str(text).strip()
+    match = re.fullmatch(r"(?:(\d+)-)?(\d+)(?::(\d{1,2}))?(?::(\d{1,2}))?", text)
+    if not match:
+        raise ValueError(f"--time-limit: expected minutes or [D-]H:MM[:SS], got {text!r}")
+    days, first, second, third = match.groups()
+    if second is None and days is None:
+        minutes = float(first)
+    else:
+        minutes = 60 * float(first) + float(second or 0) + float(third or 0) / 60
+    minutes += 1440 * float(days or 0)
+    if minutes <= 0:
+        raise ValueError(f"--time-limit: expected a positive duration, got {text!r}")
+    return max(1, math.ceil(minutes))
+
+
+def shard_folder(out, i: int, n: int) -> Path:
+    """``OUT/shard-i-of-N`` (i zero-padded to N's width, so the folders sort)."""
+    return Path(out) / f"shard-{int(i):0{len(str(n))}d}-of-{int(n)}"
+
+
+def is_launch_folder(path) -> bool:
+    """True when ``path`` holds a cluster launch (``launch.json``)."""
+    return (Path(path) / LAUNCH_FILE).is_file()
+
+
+def load_factory(spec: str | None):
+    """``MODULE:FUNCTION`` -> the function (None stays None)."""
+    if not spec:
+        return None
+    module, _, name = str(spec).partition(":")
+    if not module or not name:
+        raise ValueError(f"backends_factory: expected MODULE:FUNCTION, got {spec!r}")
+    return getattr(importlib.import_module(module), name)
+
+
+# ----------------------------------------------------------------------------------------------
+# One array task
+# ----------------------------------------------------------------------------------------------
+
+@dataclasses.dataclass
+class ShardJob:
+    """The callable one array task runs: one shard of the run, resumable. Pickled by submitit."""
+
+    dataset: str
+    root: str | None
+    method: str
+    out: str
+    config: dict
+    limit: int | None
+    shard: tuple
+    backends_factory: str | None = None
+    workers_dir: str | None = None
+    on_error: str = "stop"
+
+    def __call__(self) -> dict:
+        self._record_worker()
+        extra = {} if self.on_error == "stop" else {"on_error": self.on_error}  # the runner's default
+        summary = run_reproduction(self.dataset, self.root, self.method, self.out,
+                                   config=PipelineConfig(**self.config), limit=self.limit, shard=tuple(self.shard),
+                                   backends_factory=load_factory(self.backends_factory), progress=False, plots=False,
+                                   verbose=True, **extra)
+        return {"shard": list(self.shard), "n_recorded": summary["n_recorded"], "n_expected": summary["n_expected"],
+                "complete": bool(summary["complete"])}
+
+    def checkpoint(self, *args, **kwargs):
+        """At the time limit or on preemption submitit calls this and requeues the same shard;
+        the runner resumes after the frames already recorded."""
+        from submitit.helpers import DelayedSubmission
+
+        return DelayedSubmission(self)
+
+    def _record_worker(self) -> None:
+        if not self.workers_dir:
+            return
+        job_id = None
+        try:
+            import submitit
+
+            job_id = submitit.JobEnvironment().job_id
+        except Exception:  # not inside a submitit task (a direct call): no job id to record
+            pass
+        i, n = self.shard
+        info = {"pid": os.getpid(), "host": socket.gethostname(), "job_id": job_id, "shard": [i, n],
+                "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+        atomic_write_json(Path(self.workers_dir) / f"shard-{i}.json", info)
+
+
+# ----------------------------------------------------------------------------------------------
+# The executor
+# ----------------------------------------------------------------------------------------------
+
+def make_executor(folder, cluster: str = "slurm", options: ClusterOptions | None = None):
+    """A ``submitit.AutoExecutor`` for ``cluster`` ("slurm", or "local": real subprocesses here).
+
+    Parameters
+    ----------
+    folder : str or Path
+        Where submitit keeps scripts, pickles and logs (on a shared file system for SLURM).
+    cluster : {"slurm", "local"}
+    options : ClusterOptions, optional
+
+    Returns
+    -------
+    submitit.AutoExecutor
+    """
+    if cluster not in CLUSTERS:
+        raise ValueError(f"cluster: expected one of {CLUSTERS}, got {cluster!r}")
+    try:
+        import submitit
+    except ImportError:
+        raise RuntimeError("cluster runs need submitit: .venv/bin/python -m pip install submitit") from None
+    options = options or ClusterOptions()
+    if cluster == "slurm" and (shutil.which("sbatch") is None or shutil.which("srun") is None):
+        raise RuntimeError("--launcher slurm: SLURM's sbatch / srun are not on PATH; run this on the cluster's login "
+                           "node (or use --launcher local, the default, to run here)")
+    executor = submitit.AutoExecutor(folder=str(folder), cluster=cluster)
+    params = {"timeout_min": int(options.time_limit_min), "name": options.job_name, "nodes": 1,
+              "tasks_per_node": 1, "cpus_per_task": options.cpus_per_task, "mem_gb": options.mem_gb}
+    if cluster == "slurm":
+        params.update(slurm_partition=options.partition, slurm_gpus_per_task=int(options.gpus_per_task) or None,
+                      slurm_array_parallelism=options.array_parallelism, slurm_setup=list(options.setup) or None)
+        params.update({f"slurm_{k}": v for k, v in options.slurm_params.items()})
+    else:
+        params.update(gpus_per_node=int(options.gpus_per_task))
+    executor.update_parameters(**{k: v for k, v in params.items() if v is not None})
+    return executor
+
+
+# ----------------------------------------------------------------------------------------------
+# What each shard has
+# ----------------------------------------------------------------------------------------------
+
+def _locked(folder: Path) -> bool:
+    """True while a process holds the runner's lock on ``folder`` (a shard running right now)."""
+    try:
+        with run_lock(folder):
+            return False
+    except RuntimeError:
+        return True
+
+
+def _job_state(submission: dict | None, position: int, folder: Path) -> str | None:
+    """The SLURM state of the latest task submitted for a shard (None when not known)."""
+    if not submission or submission.get("cluster") != "slurm":
+        return None
+    try:
+        import submitit
+
+        job = submitit.SlurmJob(folder=str(folder), job_id=str(submission["job_ids"][position]))
+        return str(job.state).split()[0].upper()
+    except Exception:  # sacct unreachable: the lock check below still prevents a double writer
+        return None
+
+
+def shard_statuses(out, info: dict) -> list[dict]:
+    """Per shard: ``state`` (complete / running / queued / stopped / not started) and frame counts.
+
+    Parameters
+    ----------
+    out : str or Path
+        The launch folder.
+    info : dict
+        Its ``launch.json``.
+
+    Returns
+    -------
+    list of dict
+        ``shard``, ``folder``, ``state``, ``n_recorded``, ``n_expected``, ``job_state``.
+    """
+    out, n = Path(out), int(info["n_shards"])
+    latest = {}
+    for submission in info.get("submissions", []):
+        for position, shard in enumerate(submission["shards"]):
+            latest[int(shard)] = (submission, position)
+    statuses = []
+    for i in range(n):
+        folder = shard_folder(out, i, n)
+        expected = set(frame_indices(int(info["dataset_size"]), info.get("limit"), (i, n)))
+        recorded = set()
+        if (folder / RUN_FILE).is_file():
+            recorded = {r["index"] for r in FrameLog(folder / FRAMES_FILE).load(repair=False)[0]} & expected
+        job_state = _job_state(*latest.get(i, (None, 0)), out / SUBMITIT_DIR)
+        if recorded == expected and (folder / RUN_FILE).is_file():
+            state = "complete"
+        elif folder.is_dir() and _locked(folder):
+            state = "running"
+        elif job_state in ACTIVE_STATES:
+            state = "queued" if job_state == "PENDING" else "running"
+        else:
+            state = "stopped" if folder.is_dir() else "not started"
+        statuses.append({"shard": i, "folder": str(folder), "state": state, "n_recorded": len(recorded),
+                         "n_expected": len(expected), "job_state": job_state})
+    return statuses
+
+
+def expand_launch_folders(runs, out=None) -> tuple[list, object]:
+    """For ``merge``: a launch folder stands for its shard folders, and is the default ``--out``.
+
+    Raises ValueError naming the shards that are not complete yet (and how to finish them).
+    """
+    runs = [Path(r) for r in runs]
+    if len(runs) != 1 or not is_launch_folder(runs[0]):
+        return runs, out
+    info = read_json(runs[0] / LAUNCH_FILE)
+    statuses = shard_statuses(runs[0], info)
+    unfinished = [s for s in statuses if s["state"] != "complete"]
+    if unfinished:
+        lines = [f"shard {s['shard']}/{info['n_shards']}: {s['state']} ({s['n_recorded']} of {s['n_expected']} "
+                 "frames)" for s in unfinished]
+        raise ValueError(f"{runs[0]}: not every shard is complete:\n  " + "\n  ".join(lines)
+                         + "\nwait for the running ones; rerun the same `reproduce --launcher slurm` command to "
+                         "resubmit the stopped ones")
+    return [Path(s["folder"]) for s in statuses], (runs[0] if out is None else out)
+
+
+# ----------------------------------------------------------------------------------------------
+# Launching
+# ----------------------------------------------------------------------------------------------
+
+def _launch_info(out: Path, identity: dict, n_shards: int, size: int, limit, backends_factory, config) -> dict:
+    """The stored ``launch.json`` (checked against this command) or a new one."""
+    current = {"format": LAUNCH_FORMAT, "identity": identity, "n_shards": int(n_shards), "dataset_size": int(size),
+               "limit": limit, "backends_factory": backends_factory, "config": config.to_dict(), "submissions": [],
+               "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    path = out / LAUNCH_FILE
+    if not path.is_file():
+        if (out / RUN_FILE).is_file():
+            raise RunMismatchError(f"{out}: holds a run made without --launcher slurm (run.json); use another --out")
+        return current
+    stored = read_json(path)
+    diffs = identity_differences(stored["identity"], identity)
+    for key in ("n_shards", "dataset_size", "limit", "backends_factory"):
+        if stored.get(key) != current[key] and not (key == "limit" and _extends(stored.get(key), limit)):
+            diffs.append(f"{key}: {stored.get(key)!r} (stored) vs {current[key]!r} (now)")
+    if diffs:
+        raise RunMismatchError(f"{out}: this folder holds a different cluster launch; refusing to mix results. "
+                               "Differences:\n  " + "\n  ".join(diffs) + "\nUse another --out, or repeat the stored "
+                               "settings.")
+    stored["limit"] = limit  # a larger --limit (or none) extends the run, as the runner allows
+    return stored
+
+
+def _extends(stored_limit, limit) -> bool:
+    """True when ``limit`` covers every frame ``stored_limit`` did (None = all frames)."""
+    return limit is None or (stored_limit is not None and int(limit) >= int(stored_limit))
+
+
+def _print_statuses(statuses, n: int) -> None:
+    for s in statuses:
+        job = f", SLURM: {s['job_state']}" if s["job_state"] else ""
+        print(f"  shard {s['shard']}/{n}: {s['state']} ({s['n_recorded']} of {s['n_expected']} frames{job})")
+
+
+def _wait_for(jobs, shards, n: int, poll_s: float) -> None:
+    """Block until every job is done; print each one's outcome as it ends."""
+    pending = dict(zip(shards, jobs))
+    while pending:
+        for shard, job in list(pending.items()):
+            if not job.done():
+                continue
+            del pending[shard]
+            problem = job.exception()
+            if problem is None:
+                print(f"  shard {shard}/{n}: job {job.job_id} finished")
+            else:
+                first = str(problem).strip().splitlines()[0] if str(problem).strip() else type(problem).__name__
+                print(f"  shard {shard}/{n}: job {job.job_id} FAILED: {first}\n    log: {job.paths.stderr}")
+        if pending:
+            time.sleep(poll_s)
+
+
+def launch_shards(dataset, root, method: str, out, n_shards: int, config: PipelineConfig | None = None,
+                  limit: int | None = None, backends_factory: str | None = None, cluster: str = "slurm",
+                  options: ClusterOptions | None = None, wait: bool = False, plots: bool = True, tau_sweep=None,
+                  poll_s: float = 2.0, executor=None, on_error: str = "stop") -> dict:
+    """Submit the shards of a run that still need work as one job array; wait and merge, or return.
+
+    Parameters
+    ----------
+    dataset, root, method, config, limit
+        As for :func:`~zisvfm_lite.reproduce.runner.run_reproduction`.
+    out : str or Path
+        The launch folder (see the module docstring).
+    n_shards : int
+        N: the array has one task per shard i/N.
+    backends_factory : str, optional
+        ``MODULE:FUNCTION`` importable by the tasks (a string: it is imported there).
+    cluster : {"slurm", "local"}
+        submitit's SLURM executor, or its local executor (real subprocesses on this machine).
+    options : ClusterOptions, optional
+    wait : bool
+        Wait for the array, then merge when every shard is complete.
+    plots, tau_sweep
+        For the merge.
+    poll_s : float
+        Seconds between checks while waiting.
+    executor : submitit executor, optional
+        Use this one instead of :func:`make_executor`'s.
+    on_error : str
+        The runner's ``on_error`` for each shard ("stop": a failing frame stops its shard).
+
+    Returns
+    -------
+    dict
+        ``statuses`` (per shard, after waiting), ``submitted`` (shard numbers), ``jobs`` (the
+        submitit jobs), ``job_ids``, ``complete`` and ``summary`` (the merge's, or None).
+    """
+    if isinstance(n_shards, bool) or int(n_shards) != n_shards or n_shards < 1:
+        raise ValueError(f"n_shards: expected a whole number >= 1, got {n_shards!r}")
+    n = int(n_shards)
+    config = PipelineConfig() if config is None else config
+    from ..scenes.datasets import open_dataset
+
+    size = len(open_dataset(dataset, root))  # fail here, not in N tasks, when the dataset is not there
+    root_text = None if root is None else str(Path(root).expanduser().resolve())
+    identity = run_identity(method, method_config(method, config), dataset, root_text)
+    out = Path(out)
+    with run_lock(out):
+        info = _launch_info(out, identity, n, size, limit, backends_factory, config)
+        atomic_write_json(out / LAUNCH_FILE, info)
+        statuses = shard_statuses(out, info)
+        todo = [s["shard"] for s in statuses if s["state"] in ("stopped", "not started")]
+        print(f"{out}: {n} shard(s) of {method} on {dataset}; {n - len(todo)} complete or queued/running, "
+              f"{len(todo)} to submit")
+        _print_statuses([s for s in statuses if s["shard"] not in todo], n)
+        jobs = []
+        if todo:
+            calls = [ShardJob(dataset=dataset, root=root_text, method=method, out=str(shard_folder(out, i, n)),
+                              config=config.to_dict(), limit=limit, shard=(i, n), backends_factory=backends_factory,
+                              workers_dir=str(out / WORKERS_DIR), on_error=on_error) for i in todo]
+            jobs = _submit(out, info, calls, executor or make_executor(out / SUBMITIT_DIR, cluster, options), cluster,
+                           options)
+    if wait and jobs:
+        _wait_for(jobs, todo, n, poll_s)
+        statuses = shard_statuses(out, info)
+    summary = _merge_if_complete(out, statuses, n, plots, tau_sweep, waited=wait or not jobs)
+    return {"statuses": statuses, "submitted": todo, "jobs": jobs, "job_ids": [str(j.job_id) for j in jobs],
+            "complete": summary is not None, "summary": summary}
+
+
+def _submit(out: Path, info: dict, calls, executor, cluster: str, options) -> list:
+    """Submit the shard calls as one array and record the job ids in launch.json."""
+    jobs = executor.submit_array(calls)
+    info["submissions"].append({"time": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "cluster": cluster,
+                                "shards": [int(c.shard[0]) for c in calls], "job_ids": [str(j.job_id) for j in jobs],
+                                "options": dataclasses.asdict(options or ClusterOptions())})
+    atomic_write_json(out / LAUNCH_FILE, info)
+    print(f"submitted shard(s) {[int(c.shard[0]) for c in calls]} as job(s) {', '.join(str(j.job_id) for j in jobs)} "
+          f"(logs in {out / SUBMITIT_DIR})")
+    return jobs
+
+
+def _merge_if_complete(out: Path, statuses, n: int, plots: bool, tau_sweep, waited: bool):
+    """Merge into ``out`` when every shard is complete (returns the summary), else say what is left (None)."""
+    if all(s["state"] == "complete" for s in statuses):
+        summary = merge_runs([s["folder"] for s in statuses], out=out, plots=plots, taus=tau_sweep,
+                             progress=False)
+        print(f"merged {n} shard(s): {summary['n_recorded']} frames in {out} (summary.json, summary.csv/.md/.tex)")
+        return summary
+    if waited:
+        print("not complete yet:")
+        _print_statuses([s for s in statuses if s["state"] != "complete"], n)
+        print("rerun the same command to resubmit stopped shards (recorded frames are kept)")
+    else:
+        print(f"when they are done: python -m zisvfm_lite merge {out}  (or rerun this command with --wait)")
+    return None
+
+
+# ----------------------------------------------------------------------------------------------
+# Command line (options of `reproduce`)
+# ----------------------------------------------------------------------------------------------
+
+def _key_value(text: str) -> tuple[str, object]:
+    key, sep, value = str(text).partition("=")
+    if not sep or not key:
+        raise ValueError(f"--slurm-param: expected KEY=VALUE (a submitit SlurmExecutor parameter), got {text!r}")
+    try:
+        return key.replace("-", "_"), json.loads(value)
+    except json.JSONDecodeError:
+        return key.replace("-", "_"), value
+
+
+def add_launcher_arguments(parser) -> None:
+    """The cluster options of ``reproduce`` (``--launcher slurm`` and what each task asks for)."""
+    group = parser.add_argument_group("cluster runs (--launcher slurm: the shards as a SLURM job array via submitit)")
+    group.add_argument("--launcher", choices=("local", "slurm"), default="local",
+                       help="local: run here, in this process (default); slurm: submit --shards N array tasks")
+    group.add_argument("--shards", type=int, default=None, help="N, the number of array tasks (shard i/N each)")
+    group.add_argument("--partition", default=None, help="SLURM partition")
+    group.add_argument("--gpus-per-task", type=int, default=1, help="GPUs per array task (default 1)")
+    group.add_argument("--cpus-per-task", type=int, default=None)
+    group.add_argument("--mem-gb", type=float, default=None)
+    group.add_argument("--time-limit", default="2:00:00",
+                       help="per task: minutes or [D-]H:MM[:SS] (default 2:00:00); at the limit a task is "
+                            "requeued and resumes")
+    group.add_argument("--array-parallelism", type=int, default=None, help="at most this many tasks at once")
+    group.add_argument("--slurm-param", action="append", default=[], metavar="KEY=VALUE",
+                       help="any other submitit SlurmExecutor parameter, e.g. account=abc, qos=normal")
+    group.add_argument("--slurm-setup", action="append", default=[], metavar="LINE",
+                       help="a shell line run before each task, e.g. 'module load cuda'")
+    waiting = group.add_mutually_exclusive_group()
+    waiting.add_argument("--wait", dest="wait", action="store_true", help="wait for the array, then merge")
+    waiting.add_argument("--no-wait", dest="wait", action="store_false", help="return after submitting (default)")
+    parser.set_defaults(wait=False)
+
+
+def launch_main(args, config: PipelineConfig, cluster: str = "slurm") -> int:
+    """``reproduce --launcher slurm``: the parsed arguments -> :func:`launch_shards`; the exit status."""
+    try:
+        if args.launcher == "local":
+            raise RunMismatchError(f"{args.out}: holds a cluster launch ({LAUNCH_FILE}); continue it with "
+                                   "--launcher slurm, or merge it with `python -m zisvfm_lite merge`")
+        if args.shard not in (None, "0/1"):
+            raise ValueError("--shard: not with --launcher slurm (each array task gets its own shard); use --shards N")
+        stored = read_json(Path(args.out) / LAUNCH_FILE) if is_launch_folder(args.out) else None
+        n = args.shards if args.shards is not None else (stored or {}).get("n_shards")
+        if n is None:
+            raise ValueError("--shards: how many array tasks? (e.g. --shards 8)")
+        options = ClusterOptions(partition=args.partition, gpus_per_task=args.gpus_per_task,
+                                 cpus_per_task=args.cpus_per_task, mem_gb=args.mem_gb,
+                                 time_limit_min=parse_time_limit(args.time_limit),
+                                 array_parallelism=args.array_parallelism,
+                                 slurm_params=dict(_key_value(t) for t in args.slurm_param),
+                                 setup=list(args.slurm_setup))
+        result = launch_shards(args.dataset, args.root, args.method, args.out, n, config=config, limit=args.limit,
+                               backends_factory=args.backends_factory, cluster=cluster, options=options,
+                               wait=args.wait, plots=not args.no_plots, tau_sweep=args.tau_sweep,
+                               on_error=getattr(args, "on_error", "stop"))
+    except (RunMismatchError, ValueError, FileNotFoundError, RuntimeError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0 if result["complete"] or (result["jobs"] and not args.wait) else 1

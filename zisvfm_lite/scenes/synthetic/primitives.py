@@ -1,0 +1,291 @@
+"""Materials, analytic primitives (plane, box, cylinder, ellipsoid, sphere) and the scene
+specification of the synthetic generator."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ...constants import DEFAULT_CX, DEFAULT_CY, DEFAULT_FX, DEFAULT_FY
+from ..scene import Intrinsics
+from .numerics import _cos_sin_deg, _cross, _normalize, value_noise
+
+
+WIDTH, HEIGHT = 640, 480
+# The synthetic camera is the kit's default camera (zisvfm_lite.constants), at 640 x 480.
+FX, FY, CX, CY = DEFAULT_FX, DEFAULT_FY, DEFAULT_CX, DEFAULT_CY
+_EPS = 1e-6          # minimum ray parameter counted as a hit (millimetres along a unit-z ray)
+_SHADOW_OFFSET = 0.5  # mm, shadow and projector rays start this far off the surface
+
+
+@dataclass
+class Material:
+    """Surface colour and solid texture (colours in display RGB, 0..1)."""
+
+    color: tuple[float, float, float]
+    color2: tuple[float, float, float] | None = None
+    texture: str = "plain"         # plain | stripes | checker | noise | wood
+    scale: float = 20.0            # stripe period / checker cell / noise cell, mm
+    axis: int = 0                  # local axis of stripes / wood grain
+    amount: float = 1.0            # blend weight of the secondary colour
+    seed: int = 0                  # texture noise seed
+    specular: float = 0.0          # strength of a Blinn-Phong highlight (shiny surfaces)
+    reflective_holes: bool = False  # structured-light depth drops out on highlights / patches
+
+    def albedo(self, lx, ly, lz) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        c1 = np.asarray(self.color, np.float64)
+        c2 = np.asarray(self.color2 if self.color2 is not None else tuple(0.55 * c for c in self.color))
+        coords = (lx, ly, lz)
+        if self.texture == "plain":
+            w = np.zeros_like(lx)
+        elif self.texture == "stripes":
+            w = (np.floor(coords[self.axis] / self.scale).astype(np.int64) & 1).astype(np.float64)
+        elif self.texture == "checker":
+            cells = (np.floor(lx / self.scale).astype(np.int64) + np.floor(ly / self.scale).astype(np.int64)
+                     + np.floor(lz / self.scale).astype(np.int64))
+            w = (cells & 1).astype(np.float64)
+        elif self.texture == "noise":
+            w = value_noise(lx, ly, lz, self.scale, self.seed)
+        elif self.texture == "wood":
+            wobble = value_noise(lx, ly, lz, 6.0 * self.scale, self.seed) * (2.5 * self.scale)
+            grain = (coords[self.axis] + wobble) / self.scale
+            frac = grain - np.floor(grain)
+            w = 0.6 * frac * frac + 0.4 * value_noise(lx, ly, lz, 0.5 * self.scale, self.seed + 1)
+        else:
+            raise ValueError(f"texture: expected plain, stripes, checker, noise or wood, got {self.texture!r}")
+        w = w * self.amount
+        return tuple(c1[i] + (c2[i] - c1[i]) * w for i in range(3))
+
+
+class _Primitive:
+    material: Material
+
+    def intersect(self, o, d) -> np.ndarray:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def normal(self, p) -> tuple:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def local(self, p) -> tuple:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+class Plane(_Primitive):
+    """Infinite plane through ``point`` with unit ``normal``."""
+
+    def __init__(self, point, normal, material: Material):
+        self.point, self.n, self.material = tuple(map(float, point)), _normalize(normal), material
+        ref = (1.0, 0.0, 0.0) if abs(self.n[0]) < 0.9 else (0.0, 1.0, 0.0)
+        self.u = _normalize(_cross(self.n, ref))
+        self.v = _cross(self.n, self.u)
+
+    def intersect(self, o, d):
+        n, p = self.n, self.point
+        denom = n[0] * d[0] + n[1] * d[1] + n[2] * d[2]
+        num = n[0] * (p[0] - o[0]) + n[1] * (p[1] - o[1]) + n[2] * (p[2] - o[2])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = num / denom
+        return np.where(np.isfinite(t) & (t > _EPS), t, np.inf)
+
+    def normal(self, p):
+        shape = np.shape(p[0])
+        return tuple(np.full(shape, c) for c in self.n)
+
+    def local(self, p):
+        w = (p[0] - self.point[0], p[1] - self.point[1], p[2] - self.point[2])
+        return (w[0] * self.u[0] + w[1] * self.u[1] + w[2] * self.u[2],
+                w[0] * self.v[0] + w[1] * self.v[1] + w[2] * self.v[2],
+                w[0] * self.n[0] + w[1] * self.n[1] + w[2] * self.n[2])
+
+
+class _YawFrame:
+    """A frame rotated by ``yaw`` degrees about the world z axis, centred at ``center``."""
+
+    def _set_frame(self, center, yaw: float):
+        self.center = tuple(map(float, center))
+        self.cs, self.sn = _cos_sin_deg(yaw)
+
+    def to_local_point(self, p):
+        px, py, pz = p[0] - self.center[0], p[1] - self.center[1], p[2] - self.center[2]
+        return (self.cs * px + self.sn * py, -self.sn * px + self.cs * py, pz)
+
+    def to_local_dir(self, d):
+        return (self.cs * d[0] + self.sn * d[1], -self.sn * d[0] + self.cs * d[1], d[2])
+
+    def to_world_dir(self, v):
+        return (self.cs * v[0] - self.sn * v[1], self.sn * v[0] + self.cs * v[1], v[2])
+
+    def axis_world(self, k: int):
+        return self.to_world_dir(tuple(1.0 if i == k else 0.0 for i in range(3)))
+
+    def local(self, p):
+        return self.to_local_point(p)
+
+
+class Box(_YawFrame, _Primitive):
+    """Box with half sizes ``half`` (x, y, z), rotated by ``yaw`` degrees about z."""
+
+    def __init__(self, center, half, material: Material, yaw: float = 0.0):
+        self._set_frame(center, yaw)
+        self.half, self.material = tuple(map(float, half)), material
+
+    def intersect(self, o, d):
+        lo, ld = self.to_local_point(o), self.to_local_dir(d)
+        tnear = np.full(np.broadcast(lo[0], ld[0]).shape, -np.inf)
+        tfar = np.full_like(tnear, np.inf)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for k in range(3):
+                inv = 1.0 / ld[k]
+                t1 = (-self.half[k] - lo[k]) * inv
+                t2 = (self.half[k] - lo[k]) * inv
+                tnear = np.fmax(tnear, np.fmin(t1, t2))
+                tfar = np.fmin(tfar, np.fmax(t1, t2))
+        hit = (tnear <= tfar) & (tfar > _EPS)
+        t = np.where(tnear > _EPS, tnear, tfar)
+        return np.where(hit, t, np.inf)
+
+    def bound(self):
+        h = self.half
+        return self.center, math.sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]) * 1.001 + 1.0
+
+    def normal(self, p):
+        lp = self.to_local_point(p)
+        ratios = np.stack([np.abs(lp[k]) / self.half[k] for k in range(3)])
+        axis = np.argmax(ratios, axis=0)
+        ln = [np.where(axis == k, np.sign(lp[k]), 0.0) for k in range(3)]
+        return self.to_world_dir(ln)
+
+
+class Cylinder(_Primitive):
+    """Closed cylinder: ``center``, ``radius``, ``half_length`` along the unit ``axis``."""
+
+    def __init__(self, center, radius: float, half_length: float, material: Material, axis=(0.0, 0.0, 1.0)):
+        self.center, self.r, self.hl = tuple(map(float, center)), float(radius), float(half_length)
+        self.material = material
+        self.a = _normalize(axis)
+        ref = (1.0, 0.0, 0.0) if abs(self.a[0]) < 0.9 else (0.0, 0.0, 1.0)
+        self.u = _normalize(_cross(self.a, ref))
+        self.v = _cross(self.a, self.u)
+
+    def _split(self, w):
+        a = self.a
+        wa = w[0] * a[0] + w[1] * a[1] + w[2] * a[2]
+        return wa, (w[0] - wa * a[0], w[1] - wa * a[1], w[2] - wa * a[2])
+
+    def intersect(self, o, d):
+        c = self.center
+        w = (o[0] - c[0], o[1] - c[1], o[2] - c[2])
+        wa, wp = self._split(w)
+        da, dp = self._split(d)
+        A = dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2]
+        B = wp[0] * dp[0] + wp[1] * dp[1] + wp[2] * dp[2]
+        C = wp[0] * wp[0] + wp[1] * wp[1] + wp[2] * wp[2] - self.r * self.r
+        disc = B * B - A * C
+        root = np.sqrt(np.maximum(disc, 0.0))
+        best = np.full(np.broadcast(A, wa).shape, np.inf)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for t in ((-B - root) / A, (-B + root) / A):
+                ok = (disc >= 0) & (A > 0) & (t > _EPS) & (np.abs(wa + t * da) <= self.hl)
+                best = np.where(ok & (t < best), t, best)
+            for end in (-self.hl, self.hl):
+                t = (end - wa) / da
+                rx, ry, rz = wp[0] + t * dp[0], wp[1] + t * dp[1], wp[2] + t * dp[2]
+                ok = np.isfinite(t) & (t > _EPS) & (rx * rx + ry * ry + rz * rz <= self.r * self.r)
+                best = np.where(ok & (t < best), t, best)
+        return best
+
+    def bound(self):
+        return self.center, math.sqrt(self.r * self.r + self.hl * self.hl) * 1.001 + 1.0
+
+    def normal(self, p):
+        c = self.center
+        wa, wp = self._split((p[0] - c[0], p[1] - c[1], p[2] - c[2]))
+        radial = np.sqrt(wp[0] * wp[0] + wp[1] * wp[1] + wp[2] * wp[2])
+        on_cap = np.abs(np.abs(wa) - self.hl) < np.abs(radial - self.r)
+        safe = np.where(radial > 0, radial, 1.0)
+        sign = np.sign(wa)
+        return tuple(np.where(on_cap, sign * self.a[k], wp[k] / safe) for k in range(3))
+
+    def local(self, p):
+        c = self.center
+        w = (p[0] - c[0], p[1] - c[1], p[2] - c[2])
+        dot = lambda e: w[0] * e[0] + w[1] * e[1] + w[2] * e[2]  # noqa: E731
+        return (dot(self.u), dot(self.v), dot(self.a))
+
+
+class Ellipsoid(_YawFrame, _Primitive):
+    """Ellipsoid with semi-axes ``radii`` (x, y, z) in a frame rotated by ``yaw`` about z."""
+
+    def __init__(self, center, radii, material: Material, yaw: float = 0.0):
+        self._set_frame(center, yaw)
+        self.radii, self.material = tuple(map(float, radii)), material
+
+    def intersect(self, o, d):
+        lo, ld = self.to_local_point(o), self.to_local_dir(d)
+        so = [lo[k] / self.radii[k] for k in range(3)]
+        sd = [ld[k] / self.radii[k] for k in range(3)]
+        A = sd[0] * sd[0] + sd[1] * sd[1] + sd[2] * sd[2]
+        B = so[0] * sd[0] + so[1] * sd[1] + so[2] * sd[2]
+        C = so[0] * so[0] + so[1] * so[1] + so[2] * so[2] - 1.0
+        disc = B * B - A * C
+        root = np.sqrt(np.maximum(disc, 0.0))
+        t1, t2 = (-B - root) / A, (-B + root) / A
+        t = np.where(t1 > _EPS, t1, t2)
+        return np.where((disc >= 0) & (t > _EPS), t, np.inf)
+
+    def bound(self):
+        return self.center, max(self.radii) * 1.001 + 1.0
+
+    def normal(self, p):
+        lp = self.to_local_point(p)
+        g = [lp[k] / (self.radii[k] * self.radii[k]) for k in range(3)]
+        n = np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
+        return self.to_world_dir([g[k] / n for k in range(3)])
+
+
+class Sphere(Ellipsoid):
+    """Sphere of ``radius`` at ``center``."""
+
+    def __init__(self, center, radius: float, material: Material):
+        super().__init__(center, (radius, radius, radius), material)
+        self.radius = float(radius)
+
+
+@dataclass
+class SceneObject:
+    """One labelled object (label > 0) or a piece of support / furniture (label 0)."""
+
+    primitives: list
+    label: int
+    kind: str = ""
+
+
+@dataclass
+class SceneSpec:
+    """Everything :func:`render` needs; recipes build one from a seed."""
+
+    name: str
+    recipe: str
+    seed: int
+    camera_position: tuple[float, float, float]
+    camera_target: tuple[float, float, float]
+    objects: list[SceneObject]
+    light_direction: tuple[float, float, float] = (-0.35, -0.6, 1.0)
+    ambient: float = 0.3
+    sensor: str = "clean"            # clean | structured_light
+    max_range_mm: float = 4000.0     # structured light: no depth beyond this range
+    rgb_noise: int = 2               # +- integer sensor noise on each RGB channel
+    description: str = ""
+    exercises: list[str] = field(default_factory=list)
+    width: int = WIDTH
+    height: int = HEIGHT
+
+    @property
+    def intrinsics(self) -> Intrinsics:
+        sx, sy = self.width / WIDTH, self.height / HEIGHT
+        return Intrinsics(FX, FY, CX, CY).scaled(sx, sy)
+
+    @property
+    def designed_objects(self) -> int:
+        return len({o.label for o in self.objects if o.label > 0})

@@ -1,0 +1,215 @@
+"""The ray caster of the synthetic generator: nearest hit, shading, shadows and the
+structured-light sensor model."""
+from __future__ import annotations
+
+import numpy as np
+
+from ..scene import relabel_consecutive
+from .numerics import _Rand, _cross, _normalize, value_noise
+from .primitives import _SHADOW_OFFSET, SceneSpec
+
+
+def camera_frame(position, target) -> tuple[tuple, tuple, tuple]:
+    """(right, down, forward) unit vectors of a camera at ``position`` looking at ``target``
+    with world z up (OpenCV convention: x right, y down, z forward)."""
+    forward = _normalize(tuple(t - p for t, p in zip(target, position)))
+    right = _normalize(_cross(forward, (0.0, 0.0, 1.0)))
+    down = _cross(forward, right)
+    return right, down, forward
+
+
+def _as_rays(o, d):
+    # 0-d / 1-d float64 arrays, so a zero direction component divides to inf, not ZeroDivisionError.
+    return tuple(np.asarray(c, np.float64) for c in o), tuple(np.asarray(c, np.float64) for c in d)
+
+
+def _bounded_intersect(prim, o, d, n: int) -> np.ndarray:
+    """``prim.intersect`` evaluated only on the rays that pass its bounding sphere (a speed-up
+    only: the culled rays miss, and the kept ones get exactly the same elementwise arithmetic)."""
+    bound = prim.bound() if hasattr(prim, "bound") else None
+    if bound is None:
+        return np.broadcast_to(prim.intersect(o, d), (n,))
+    (cx, cy, cz), radius = bound
+    wx, wy, wz = cx - o[0], cy - o[1], cz - o[2]
+    proj = wx * d[0] + wy * d[1] + wz * d[2]
+    dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+    dist2 = wx * wx + wy * wy + wz * wz - proj * proj / dd
+    near = np.broadcast_to(dist2 <= radius * radius, (n,))
+    t = np.full(n, np.inf)
+    if near.any():
+        idx = np.flatnonzero(near)
+        pick = lambda c: c if c.ndim == 0 else c[idx]  # noqa: E731
+        t[idx] = prim.intersect(tuple(pick(c) for c in o), tuple(pick(c) for c in d))
+    return t
+
+
+def _first_hit(primitives, o, d):
+    o, d = _as_rays(o, d)
+    n = np.broadcast(o[0], d[0]).size
+    t_best = np.full(n, np.inf)
+    index = np.full(n, -1, np.int64)
+    for k, prim in enumerate(primitives):
+        t = _bounded_intersect(prim, o, d, n)
+        closer = t < t_best
+        t_best = np.where(closer, t, t_best)
+        index[closer] = k
+    return t_best, index
+
+
+def _any_hit(primitives, o, d, t_max=None):
+    o, d = _as_rays(o, d)
+    n = np.broadcast(o[0], d[0]).size
+    blocked = np.zeros(n, bool)
+    for prim in primitives:
+        t = _bounded_intersect(prim, o, d, n)
+        blocked |= np.isfinite(t) if t_max is None else (t < t_max)
+    return blocked
+
+
+def _surface_attributes(primitives, index, p, d, n_pixels: int):
+    """Per pixel: the unit normal (facing the camera; planes are two-sided), the albedo, the
+    specular strength and whether the material drops structured-light depth."""
+    n = [np.zeros(n_pixels) for _ in range(3)]
+    albedo = [np.full(n_pixels, 0.5) for _ in range(3)]
+    specular = np.zeros(n_pixels)
+    reflective = np.zeros(n_pixels, bool)
+    for kprim, prim in enumerate(primitives):
+        sel = index == kprim
+        if not sel.any():
+            continue
+        ps = tuple(c[sel] for c in p)
+        nk = prim.normal(ps)
+        for i in range(3):
+            n[i][sel] = nk[i]
+        lk = prim.local(ps)
+        ak = prim.material.albedo(*lk)
+        for i in range(3):
+            albedo[i][sel] = ak[i]
+        specular[sel] = prim.material.specular
+        reflective[sel] = prim.material.reflective_holes
+    facing = n[0] * d[0] + n[1] * d[1] + n[2] * d[2]
+    flip = np.where(facing > 0, -1.0, 1.0)
+    return [c * flip for c in n], albedo, specular, reflective
+
+
+def render(spec: SceneSpec) -> dict[str, np.ndarray]:
+    """Ray-cast ``spec``: returns rgb (H, W, 3) uint8, depth (H, W) uint16 mm, labels (H, W)
+    int32 (consecutive 1..K, 0 = support) and ``depth_clean`` (float64, before the sensor model)."""
+    rng = _Rand(spec.seed * 7919 + 17)
+    h, w = spec.height, spec.width
+    k = spec.intrinsics
+    right, down, forward = camera_frame(spec.camera_position, spec.camera_target)
+    u = np.tile(np.arange(w, dtype=np.float64), h)
+    v = np.repeat(np.arange(h, dtype=np.float64), w)
+    xn, yn = (u - k.cx) / k.fx, (v - k.cy) / k.fy
+    # Ray directions with a unit forward component, so the ray parameter t *is* the camera z.
+    d = tuple(right[i] * xn + down[i] * yn + forward[i] for i in range(3))
+    o = tuple(float(c) for c in spec.camera_position)
+
+    primitives, prim_labels = [], []
+    for obj in spec.objects:
+        for prim in obj.primitives:
+            primitives.append(prim)
+            prim_labels.append(obj.label)
+    prim_labels = np.asarray(prim_labels, np.int64)
+
+    t, index = _first_hit(primitives, o, d)
+    hit = np.isfinite(t)
+    labels = np.where(hit, prim_labels[np.maximum(index, 0)], 0)
+    p = tuple(o[i] + np.where(hit, t, 0.0) * d[i] for i in range(3))
+
+    n, albedo, specular, reflective = _surface_attributes(primitives, index, p, d, h * w)
+
+    light = _normalize(spec.light_direction)
+    lambert = np.maximum(n[0] * light[0] + n[1] * light[1] + n[2] * light[2], 0.0)
+    origin = tuple(p[i] + _SHADOW_OFFSET * n[i] for i in range(3))
+    lit_candidates = hit & (lambert > 0)
+    shadow = np.ones(h * w, bool)
+    if lit_candidates.any():
+        sub_o = tuple(c[lit_candidates] for c in origin)
+        shadow[lit_candidates] = _any_hit(primitives, sub_o, light)
+    lit = np.where(shadow, 0.0, 1.0)
+
+    # Blinn-Phong highlight: half vector between the light and the view direction.
+    inv_len = 1.0 / np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    hv = [light[i] - d[i] * inv_len for i in range(3)]
+    hv_len = np.sqrt(hv[0] * hv[0] + hv[1] * hv[1] + hv[2] * hv[2])
+    n_dot_h = np.maximum((n[0] * hv[0] + n[1] * hv[1] + n[2] * hv[2]) / hv_len, 0.0)
+    highlight = n_dot_h
+    for _ in range(5):  # (n.h)^32 by repeated squaring (exact, no pow)
+        highlight = highlight * highlight
+
+    shade = spec.ambient + (1.0 - spec.ambient) * lambert * lit
+    rgb = np.empty((h * w, 3), np.float64)
+    for i in range(3):
+        linear = albedo[i] * albedo[i] * shade + specular * highlight * lit
+        rgb[:, i] = np.sqrt(np.clip(linear, 0.0, 1.0))
+    rgb[~hit] = 0.0
+    rgb8 = np.floor(rgb * 255.0 + 0.5)
+    if spec.rgb_noise:
+        jitter = np.floor(rng.random((h * w, 3)) * (2 * spec.rgb_noise + 1)) - spec.rgb_noise
+        rgb8 = rgb8 + jitter
+    rgb8 = np.clip(rgb8, 0, 255).astype(np.uint8).reshape(h, w, 3)
+
+    z = np.where(hit, t, 0.0)
+    depth = z.copy()
+    if spec.sensor == "structured_light":
+        depth = _structured_light(spec, rng, primitives, z, hit, origin, right, reflective, highlight,
+                                  p, index)
+    elif spec.sensor != "clean":
+        raise ValueError(f"sensor: expected 'clean' or 'structured_light', got {spec.sensor!r}")
+    depth16 = np.clip(np.floor(depth + 0.5), 0, 65535).astype(np.uint16).reshape(h, w)
+    labels = relabel_consecutive(labels.reshape(h, w))
+    return {"rgb": rgb8, "depth": depth16, "labels": labels, "depth_clean": z.reshape(h, w)}
+
+
+def _structured_light(spec, rng, primitives, z, hit, origin, right, reflective, highlight, p, index):
+    """A Kinect / Xtion-like depth sensor on top of the exact depth ``z`` (mm).
+
+    * projector shadow: points the projector (75 mm to the right of the camera) cannot see
+      get no depth, which leaves holes beside the right-hand edges of objects;
+    * disparity d = f b / z with Gaussian noise (0.08 px) quantised to 1/8 px, so depth noise
+      grows with z^2 (about 3 mm at 1 m);
+    * dropouts: half of the pixels at depth discontinuities, 0.2 % speckle, and highlights /
+      patches on reflective materials ("reflections from the surface of a bag", Sec. IV-E);
+    * range: 450 mm to ``spec.max_range_mm`` (4 m by default), and no depth in a thin band at the left, right and bottom
+      borders (as in registered Kinect / Xtion frames).
+    """
+    h, w = spec.height, spec.width
+    fx = spec.intrinsics.fx
+    baseline = 75.0
+    projector = tuple(spec.camera_position[i] + baseline * right[i] for i in range(3))
+    valid = hit.copy()
+    sel = np.flatnonzero(hit)
+    sub_o = tuple(c[sel] for c in origin)
+    to_proj = tuple(projector[i] - sub_o[i] for i in range(3))
+    valid[sel] &= ~_any_hit(primitives, sub_o, to_proj, t_max=1.0)
+
+    disparity = np.where(valid, fx * baseline / np.where(valid, z, 1.0), 0.0)
+    disparity = disparity + 0.08 * rng.normal(h * w)
+    quantised = np.floor(disparity * 8.0 + 0.5) / 8.0
+    depth = np.where(valid & (quantised > 0), fx * baseline / np.where(quantised > 0, quantised, 1.0), 0.0)
+
+    zz = z.reshape(h, w)
+    edge = np.zeros((h, w), bool)
+    threshold = np.maximum(20.0, 0.03 * zz)
+    dv = np.abs(zz[1:, :] - zz[:-1, :]) > np.minimum(threshold[1:, :], threshold[:-1, :])
+    dh = np.abs(zz[:, 1:] - zz[:, :-1]) > np.minimum(threshold[:, 1:], threshold[:, :-1])
+    edge[1:, :] |= dv
+    edge[:-1, :] |= dv
+    edge[:, 1:] |= dh
+    edge[:, :-1] |= dh
+    drop = (edge.ravel() & (rng.random(h * w) < 0.5)) | (rng.random(h * w) < 0.002)
+    if reflective.any():
+        patches = np.zeros(h * w)
+        rsel = np.flatnonzero(reflective)
+        patches[rsel] = value_noise(p[0][rsel], p[1][rsel], p[2][rsel], 25.0, spec.seed + 99)
+        drop |= reflective & ((highlight > 0.2) | (patches > 0.68))
+    depth = np.where(drop, 0.0, depth)
+    depth = np.where((depth < 450.0) | (depth > spec.max_range_mm), 0.0, depth).reshape(h, w)
+    # Registration border: the depth-to-colour warp leaves no depth in a few edge columns / rows.
+    border = max(1, w // 80)
+    depth[:, :border] = 0.0
+    depth[:, w - max(1, border // 2):] = 0.0
+    depth[h - max(1, border // 2):, :] = 0.0
+    return depth.ravel()

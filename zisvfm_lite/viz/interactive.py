@@ -1,0 +1,127 @@
+"""Sliders for the lessons (ipywidgets): tau over stored background scores (notebook 02) and
+theta / k_max of Algorithm 1 (notebook 01).
+
+Each widget only redraws when a slider moves, so a headless run (papermill, nbval, ``./kit
+site``) records the widget and nothing that depends on it; the lesson shows the static figure
+of the default setting beside it. The widget's plain-text form (what nbval compares) is one
+fixed sentence.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..constants import ALGORITHM1_K_MAX, ALGORITHM1_THETA, PAPER_TAU
+from ..validation import as_mask_stack
+
+
+def _explorer(controls, summary: str, redraw):
+    """A VBox of ``controls``, a one-line HTML status and an Output for the figure; ``redraw(out,
+    status)`` runs on every slider change (not at creation). Its ``repr`` is ``summary``."""
+    import ipywidgets as widgets
+
+    class Explorer(widgets.VBox):
+        def __repr__(self) -> str:
+            return summary
+
+    status = widgets.HTML(value="move a slider to redraw")
+    out = widgets.Output()
+    box = Explorer([widgets.HBox(controls), status, out])
+
+    def on_change(_change):
+        redraw(out, status)
+
+    for control in controls:
+        control.observe(on_change, names="value")
+    return box
+
+
+def _show(out, fig) -> None:
+    import matplotlib.pyplot as plt
+    from IPython.display import display
+
+    with out:
+        out.clear_output(wait=True)
+        display(fig)
+    plt.close(fig)
+
+
+def tau_slider(rgb, masks, scores, tau: float = PAPER_TAU, source=None):
+    """A tau slider over stored background scores (Sec. III-D): moving it redraws which masks
+    are kept (score <= tau) and which are removed, without running any model.
+
+    Parameters
+    ----------
+    rgb : numpy.ndarray
+        (H, W, 3) image the masks are drawn on.
+    masks : numpy.ndarray
+        (M, H, W) independent masks M'.
+    scores : numpy.ndarray
+        (M,) background scores of the masks.
+    tau : float
+        The slider's start value.
+    source : optional
+        What produced the scores, for the figure tag (see ``backend_tag``).
+
+    Returns
+    -------
+    ipywidgets.VBox
+        The widget (display it as a cell's last expression).
+    """
+    import ipywidgets as widgets
+
+    from .stage2 import show_kept_removed
+
+    m = as_mask_stack(masks)
+    s = np.asarray(scores, float)
+    if s.shape != (len(m),):
+        raise ValueError(f"scores: expected one score per mask ({len(m)}), got shape {s.shape}")
+    slider = widgets.FloatSlider(value=float(tau), min=0.0, max=1.0, step=0.01, description="tau",
+                                 continuous_update=False, readout_format=".2f")
+
+    def redraw(out, status):
+        keep = np.nan_to_num(s, nan=np.inf) <= slider.value
+        status.value = f"tau = {slider.value:.2f}: kept {int(keep.sum())}, removed {int((~keep).sum())}"
+        _show(out, show_kept_removed(rgb, m, keep, source=source))
+
+    return _explorer([slider], f"[tau slider over {len(s)} stored scores: move it in JupyterLab]", redraw)
+
+
+def algorithm1_slider(image, masks, theta: float = ALGORITHM1_THETA, k_max: int = ALGORITHM1_K_MAX, source=None):
+    """Sliders for theta and k_max of Algorithm 1, Part 1 (Sec. III-C-2): moving one re-runs
+    ``find_union_masks`` on the same masks and redraws the union masks it removes.
+
+    Parameters
+    ----------
+    image : numpy.ndarray
+        (H, W, 3) image the masks are drawn on.
+    masks : numpy.ndarray
+        (M, H, W) proposals.
+    theta : float
+        Start value of the IoU threshold.
+    k_max : int
+        Start value of the largest combination size.
+    source : optional
+        What produced the masks, for the figure tag.
+
+    Returns
+    -------
+    ipywidgets.VBox
+        The widget.
+    """
+    import ipywidgets as widgets
+
+    from .stage1 import show_union_masks, union_report
+
+    m = as_mask_stack(masks)
+    theta_slider = widgets.FloatSlider(value=float(theta), min=0.5, max=1.0, step=0.02, description="theta",
+                                       continuous_update=False, readout_format=".2f")
+    k_slider = widgets.IntSlider(value=int(k_max), min=2, max=4, description="k_max", continuous_update=False)
+
+    def redraw(out, status):
+        report = union_report(m, theta_slider.value, k_slider.value)
+        status.value = (f"theta = {theta_slider.value:.2f}, k_max = {k_slider.value}: "
+                        f"{len(report.union_indices)} of {len(m)} masks are unions")
+        _show(out, show_union_masks(image, m, report, source=source))
+
+    return _explorer([theta_slider, k_slider],
+                     f"[theta / k_max sliders for Algorithm 1 on {len(m)} masks: move them in JupyterLab]", redraw)
