@@ -206,7 +206,27 @@ def cls_patch_attention(qkv: torch.Tensor, num_heads: int, scale: float, num_pre
     return patches / mass[:, None], k[:, num_prefix_tokens:], mass
 
 
-class DinoV2Descriptor:
+class PaddedViTInput:
+    """The input side shared by the ViT descriptors (DINOv2, DINOv3): ImageNet normalisation and
+    zero padding at the bottom and right to a multiple of ``self.patch_size``. Needs ``patch_size``,
+    ``device`` and the ``_mean`` / ``_std`` tensors (3, 1, 1) on the instance."""
+
+    def padded_shape(self, height: int, width: int) -> tuple[int, int]:
+        """(H, W) rounded up to multiples of the patch size."""
+        k = self.patch_size
+        return -(-height // k) * k, -(-width // k) * k
+
+    def preprocess(self, rgb: np.ndarray) -> torch.Tensor:
+        """(1, 3, H_pad, W_pad) float tensor: ImageNet-normalised RGB, zero-padded bottom/right."""
+        image = as_rgb_image(rgb, "rgb")
+        height, width = image.shape[:2]
+        x = torch.from_numpy(np.ascontiguousarray(image)).to(self.device).permute(2, 0, 1).float() / 255.0
+        x = (x - self._mean) / self._std
+        pad_h, pad_w = self.padded_shape(height, width)
+        return F.pad(x, (0, pad_w - width, 0, pad_h - height), value=0.0)[None]
+
+
+class DinoV2Descriptor(PaddedViTInput):
     """Stage 2: last-block CLS attention and patch keys of a timm DINOv2 ViT on RGB.
 
     The image is normalised with the ImageNet mean/std and **padded at the bottom and right**
@@ -297,20 +317,6 @@ class DinoV2Descriptor:
             m.forward_features(x)
             return
         m.blocks(m.norm_pre(m.patch_drop(self._embed(x))))
-
-    def padded_shape(self, height: int, width: int) -> tuple[int, int]:
-        """(H, W) rounded up to multiples of the patch size."""
-        k = self.patch_size
-        return -(-height // k) * k, -(-width // k) * k
-
-    def preprocess(self, rgb: np.ndarray) -> torch.Tensor:
-        """(1, 3, H_pad, W_pad) float tensor: ImageNet-normalised RGB, zero-padded bottom/right."""
-        image = as_rgb_image(rgb, "rgb")
-        height, width = image.shape[:2]
-        x = torch.from_numpy(np.ascontiguousarray(image)).to(self.device).permute(2, 0, 1).float() / 255.0
-        x = (x - self._mean) / self._std
-        pad_h, pad_w = self.padded_shape(height, width)
-        return F.pad(x, (0, pad_w - width, 0, pad_h - height), value=0.0)[None]
 
     def describe(self, rgb: np.ndarray) -> PatchFeatures:
         """Per-head CLS-to-patch attention and patch keys of the last block for ``rgb`` (H, W, 3) uint8."""

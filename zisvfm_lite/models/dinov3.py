@@ -26,11 +26,10 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
-from ..validation import as_rgb_image
 from .checkpoints import check_state_dict_fits, checkpoint_spec, load_state_dict_file, resolve_checkpoint, \
     resolve_device
+from .dinov2 import PaddedViTInput
 from .interfaces import PatchFeatures
 from .newer_checkpoints import DINOV3_VARIANTS
 
@@ -170,7 +169,7 @@ def cls_patch_attention_from_probs(probs: torch.Tensor, keys: torch.Tensor, num_
     return row / mass[:, None], keys[0, :, num_prefix_tokens:].float(), mass
 
 
-class DinoV3Descriptor:
+class DinoV3Descriptor(PaddedViTInput):
     """Stage 2: last-block CLS attention and patch keys of a timm DINOv3 ViT on RGB.
 
     The image is ImageNet-normalised and zero-padded (the ImageNet mean colour) at the bottom
@@ -204,20 +203,6 @@ class DinoV3Descriptor:
         arch = (getattr(model, "pretrained_cfg", None) or {}).get("architecture") or type(model).__name__
         registers = self.num_prefix_tokens - 1
         self.name = name or f"DINOv3 {arch} ({self.num_heads} heads, {registers} registers, last block)"
-
-    def padded_shape(self, height: int, width: int) -> tuple[int, int]:
-        """(H, W) rounded up to multiples of the patch size."""
-        k = self.patch_size
-        return -(-height // k) * k, -(-width // k) * k
-
-    def preprocess(self, rgb: np.ndarray) -> torch.Tensor:
-        """(1, 3, H_pad, W_pad) float tensor: ImageNet-normalised RGB, zero-padded bottom/right."""
-        image = as_rgb_image(rgb, "rgb")
-        height, width = image.shape[:2]
-        x = torch.from_numpy(np.ascontiguousarray(image)).to(self.device).permute(2, 0, 1).float() / 255.0
-        x = (x - self._mean) / self._std
-        pad_h, pad_w = self.padded_shape(height, width)
-        return F.pad(x, (0, pad_w - width, 0, pad_h - height), value=0.0)[None]
 
     def _last_block_attention(self, x: torch.Tensor):
         """Run the model; return the last block's softmax (1, N_h, N, N) and pre-RoPE keys (1, N_h, N, d).

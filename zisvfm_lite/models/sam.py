@@ -163,19 +163,40 @@ class SamProposalGenerator:
 
     def changed_settings(self) -> dict:
         """The settings that differ from the paper's (:data:`PAPER_AMG_SETTINGS`)."""
-        changed = {}
-        for key, value in self.settings.items():
-            paper = PAPER_AMG_SETTINGS[key]
-            same = value is paper if paper is None or value is None else value == paper
-            if not same:
-                changed[key] = "custom grids" if key == "point_grids" else value
-        return changed
+        return changed_amg_settings(self.settings, PAPER_AMG_SETTINGS)
 
     def generate(self, colorized_depth: np.ndarray, depth_mm: np.ndarray | None = None) -> list[dict]:
         """SAM AMG records for ``colorized_depth`` (H, W, 3) uint8; ``depth_mm`` is not used by SAM."""
-        image = as_rgb_image(colorized_depth, "colorized_depth")
-        with torch.inference_mode():
-            return self.generator.generate(np.ascontiguousarray(image))
+        return generate_records(self.generator, colorized_depth)
+
+
+def changed_amg_settings(settings: dict, paper: dict) -> dict:
+    """The generator settings in ``settings`` that differ from the paper's ``paper`` (SAM or SAM 2.1).
+
+    Parameters
+    ----------
+    settings, paper : dict
+        The generator's settings and the paper's, by name.
+
+    Returns
+    -------
+    dict
+        {name: value} of the differing settings (custom point grids shown as "custom grids").
+    """
+    changed = {}
+    for key, value in settings.items():
+        reference = paper[key]
+        same = value is reference if reference is None or value is None else value == reference
+        if not same:
+            changed[key] = "custom grids" if key == "point_grids" else value
+    return changed
+
+
+def generate_records(generator, colorized_depth: np.ndarray) -> list[dict]:
+    """A SAM / SAM 2.1 automatic mask generator's records for ``colorized_depth`` (H, W, 3) uint8."""
+    image = as_rgb_image(colorized_depth, "colorized_depth")
+    with torch.inference_mode():
+        return generator.generate(np.ascontiguousarray(image))
 
 
 # ----------------------------------------------------------------------------- stage 3

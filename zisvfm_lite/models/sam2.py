@@ -26,7 +26,7 @@ from ..validation import as_rgb_image, check_positive_int
 from .checkpoints import check_state_dict_fits, checkpoint_spec, load_state_dict_file, resolve_checkpoint, \
     resolve_device
 from .newer_checkpoints import SAM2_MODELS
-from .sam import PAPER_AMG_SETTINGS, SamPromptedSegmenter
+from .sam import PAPER_AMG_SETTINGS, SamPromptedSegmenter, changed_amg_settings, generate_records
 
 #: The paper's generator settings in SAM 2's names: SAM v1's (identical names and values) plus
 #: SAM 2's three extra settings at the values that reproduce SAM v1's behaviour.
@@ -264,19 +264,11 @@ class Sam2ProposalGenerator:
 
     def changed_settings(self) -> dict:
         """The settings that differ from the paper's (:data:`SAM2_PAPER_AMG_SETTINGS`)."""
-        changed = {}
-        for key, value in self.settings.items():
-            paper = SAM2_PAPER_AMG_SETTINGS[key]
-            same = value is paper if paper is None or value is None else value == paper
-            if not same:
-                changed[key] = "custom grids" if key == "point_grids" else value
-        return changed
+        return changed_amg_settings(self.settings, SAM2_PAPER_AMG_SETTINGS)
 
     def generate(self, colorized_depth: np.ndarray, depth_mm: np.ndarray | None = None) -> list[dict]:
         """SAM 2 AMG records for ``colorized_depth`` (H, W, 3) uint8; ``depth_mm`` is not used."""
-        image = as_rgb_image(colorized_depth, "colorized_depth")
-        with torch.inference_mode():
-            return self.generator.generate(np.ascontiguousarray(image))
+        return generate_records(self.generator, colorized_depth)
 
 
 class Sam2PromptedSegmenter(SamPromptedSegmenter):
