@@ -209,7 +209,21 @@ def cls_patch_attention(qkv: torch.Tensor, num_heads: int, scale: float, num_pre
 class PaddedViTInput:
     """The input side shared by the ViT descriptors (DINOv2, DINOv3): ImageNet normalisation and
     zero padding at the bottom and right to a multiple of ``self.patch_size``. Needs ``patch_size``,
-    ``device`` and the ``_mean`` / ``_std`` tensors (3, 1, 1) on the instance."""
+    ``device`` and the ``_mean`` / ``_std`` tensors (3, 1, 1) on the instance (:meth:`_bind`)."""
+
+    def _bind(self, model, attn, device) -> str:
+        """Move ``model`` to ``device`` in eval mode and record what the descriptor reads from it
+        (patch size, heads of the last block ``attn``, prefix tokens); returns its architecture name."""
+        from timm.data import IMAGENET_DEFAULT_MEAN, IMAGENET_DEFAULT_STD
+
+        self.device = resolve_device(device)
+        self.model = model.to(self.device).eval()
+        self.patch_size = int(model.patch_embed.patch_size[0])
+        self.num_heads = int(attn.num_heads)
+        self.num_prefix_tokens = int(model.num_prefix_tokens)
+        self._mean = torch.tensor(IMAGENET_DEFAULT_MEAN, device=self.device).view(3, 1, 1)
+        self._std = torch.tensor(IMAGENET_DEFAULT_STD, device=self.device).view(3, 1, 1)
+        return (getattr(model, "pretrained_cfg", None) or {}).get("architecture") or type(model).__name__
 
     def padded_shape(self, height: int, width: int) -> tuple[int, int]:
         """(H, W) rounded up to multiples of the patch size."""
@@ -244,7 +258,6 @@ class DinoV2Descriptor(PaddedViTInput):
     is_standin = False
 
     def __init__(self, model, device=None, name: str | None = None, pos_embed_interpolation: str = "official"):
-        from timm.data import IMAGENET_DEFAULT_MEAN, IMAGENET_DEFAULT_STD
         from timm.models.vision_transformer import VisionTransformer
 
         if not isinstance(model, VisionTransformer):
@@ -260,14 +273,7 @@ class DinoV2Descriptor(PaddedViTInput):
         if getattr(model, "pos_embed", None) is None:
             raise ValueError("model: expected a ViT with absolute position embeddings ('pos_embed'), as DINOv2")
         self.pos_embed_interpolation = pos_embed_interpolation
-        self.device = resolve_device(device)
-        self.model = model.to(self.device).eval()
-        self.patch_size = int(patch[0])
-        self.num_heads = int(attn.num_heads)
-        self.num_prefix_tokens = int(model.num_prefix_tokens)
-        self._mean = torch.tensor(IMAGENET_DEFAULT_MEAN, device=self.device).view(3, 1, 1)
-        self._std = torch.tensor(IMAGENET_DEFAULT_STD, device=self.device).view(3, 1, 1)
-        arch = (getattr(model, "pretrained_cfg", None) or {}).get("architecture") or type(model).__name__
+        arch = self._bind(model, attn, device)
         self.name = name or (f"DINOv2 {arch} ({self.num_heads} heads, "
                              f"{getattr(model, 'num_reg_tokens', 0)} registers, last block)")
 

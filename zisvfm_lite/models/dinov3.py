@@ -180,8 +180,6 @@ class DinoV3Descriptor(PaddedViTInput):
     is_standin = False
 
     def __init__(self, model, device=None, name: str | None = None):
-        from timm.data import IMAGENET_DEFAULT_MEAN, IMAGENET_DEFAULT_STD
-
         _check_eva(model)
         if getattr(model, "cls_token", None) is None:
             raise ValueError("model: expected a ViT with a CLS token (DINOv3), this one has none")
@@ -193,14 +191,7 @@ class DinoV3Descriptor(PaddedViTInput):
             raise ValueError(f"model: expected square patches, got {patch}")
         if not model.dynamic_img_size:
             raise ValueError("model: expected a model built with dynamic_img_size=True (any padded image size)")
-        self.device = resolve_device(device)
-        self.model = model.to(self.device).eval()
-        self.patch_size = int(patch[0])
-        self.num_heads = int(attn.num_heads)
-        self.num_prefix_tokens = int(model.num_prefix_tokens)
-        self._mean = torch.tensor(IMAGENET_DEFAULT_MEAN, device=self.device).view(3, 1, 1)
-        self._std = torch.tensor(IMAGENET_DEFAULT_STD, device=self.device).view(3, 1, 1)
-        arch = (getattr(model, "pretrained_cfg", None) or {}).get("architecture") or type(model).__name__
+        arch = self._bind(model, attn, device)
         registers = self.num_prefix_tokens - 1
         self.name = name or f"DINOv3 {arch} ({self.num_heads} heads, {registers} registers, last block)"
 
