@@ -7,7 +7,7 @@ pytest.importorskip("segment_anything")
 pytest.importorskip("timm")
 
 from backend_contract import check_patch_descriptor, check_prompted_segmenter, check_proposal_generator  # noqa: E402
-from tiny_models import blob_image, tiny_dinov2, tiny_sam  # noqa: E402
+from zisvfm_lite.reference.tiny_models import blob_image, tiny_dinov2, tiny_sam  # noqa: E402
 
 from zisvfm_lite import box_prompt, colorize_depth, sample_point_prompts  # noqa: E402
 from zisvfm_lite.models import build_foundation_backends  # noqa: E402

@@ -21,6 +21,7 @@ from test_reproduce import N_FRAMES, fake_backends, make_scene
 from zisvfm_lite import ZISVFM, PipelineConfig
 from zisvfm_lite.evaluation.metrics import evaluate_frame
 from zisvfm_lite.models import checkpoints as ck
+from zisvfm_lite.models import fetch
 from zisvfm_lite.models.interfaces import Backends
 from zisvfm_lite.pipeline import BACKENDS
 from zisvfm_lite.reproduce import RunMismatchError, merge_runs, run_reproduction
@@ -285,13 +286,13 @@ CHECKPOINT_CASES = [
 def test_damaged_checkpoint_file(tmp_path, case, spec, data, full, text):
     import re
 
-    problem = ck.checkpoint_problem(spec, _write(tmp_path / spec.filename, data), full=full)
+    problem = fetch.checkpoint_problem(spec, _write(tmp_path / spec.filename, data), full=full)
     assert problem is not None and re.search(text, problem), problem
 
 
 def test_list_marks_damaged_files(tmp_path, capsys):
     _write(tmp_path / ck.SAM_CHECKPOINTS["vit_b"].filename, b"")
-    assert ck.fetch_main(["--list", "--cache-dir", str(tmp_path)]) == 1
+    assert fetch.fetch_main(["--list", "--cache-dir", str(tmp_path)]) == 1
     line = next(x for x in capsys.readouterr().out.splitlines() if "--sam vit_b" in x)
     assert "DAMAGED" in line and "is empty (0 bytes)" in line
     assert "fetch-models --sam vit_b" in line and "--force" in line

@@ -15,11 +15,12 @@ import numpy as np
 import pytest
 import torch
 
-from tiny_models import blob_image, dinov2_official_state_dict, tiny_dinov2, tiny_sam_official
+from zisvfm_lite.reference.tiny_models import blob_image, dinov2_official_state_dict, tiny_dinov2, tiny_sam_official
 
 from zisvfm_lite.models import checkpoints as ck
+from zisvfm_lite.models.fetch import download_checkpoint, fetch_main, fetch_models
 from zisvfm_lite.models.checkpoints import (CheckpointDownloadError, CheckpointSpec, checkpoints_available,
-                                            download_checkpoint, fetch_main, fetch_models, load_state_dict_file,
+                                            load_state_dict_file,
                                             resolve_checkpoint)
 from zisvfm_lite.models.dinov2 import DinoV2Descriptor, load_dinov2, load_dinov2_state_dict
 from zisvfm_lite.models.sam import load_sam, load_sam_state_dict
@@ -301,7 +302,7 @@ def test_fetch_models_and_command_line(tmp_path, payload, monkeypatch, capsys):
 # ----------------------------------------------------------------------------- backends
 
 def test_foundation_backends_from_given_models_and_missing_weights(tmp_path):
-    from tiny_models import tiny_sam
+    from zisvfm_lite.reference.tiny_models import tiny_sam
 
     from zisvfm_lite.models.foundation import build_foundation_backends
     from zisvfm_lite.models.interfaces import Backends

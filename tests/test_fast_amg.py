@@ -9,10 +9,11 @@ pytest.importorskip("segment_anything")
 
 from segment_anything import SamAutomaticMaskGenerator  # noqa: E402
 from segment_anything.utils.amg import build_point_grid  # noqa: E402
-from tiny_models import blob_image, tiny_dinov2, tiny_sam, tiny_sam_official  # noqa: E402
+from zisvfm_lite.reference.tiny_models import blob_image, tiny_dinov2, tiny_sam, tiny_sam_official  # noqa: E402
 
 from zisvfm_lite.models.fast_amg import (FastAutomaticMaskGenerator, _pack_on_device, pack_masks,  # noqa: E402
-                                         unpack_mask, upsample_logits, upsampled_rows)
+                                         masks_and_boxes, stability_scores, unpack_mask, upsample_logits,
+                                         upsampled_rows)
 from zisvfm_lite.models.sam import AMG_IMPLS, PAPER_AMG_SETTINGS, SamProposalGenerator  # noqa: E402
 
 PERMISSIVE = {"pred_iou_thresh": 0.0, "stability_score_thresh": 0.0}
@@ -97,14 +98,46 @@ def assert_same_records(official, kit):
 
 def test_pack_unpack_round_trip_and_device_packer_matches_numpy():
     rng = np.random.default_rng(0)
-    masks = torch.from_numpy(rng.random((5, 7, 9)) > 0.5)  # 63 pixels: not a multiple of 8
+    masks = torch.from_numpy(rng.random((5, 7, 9)) > 0.5)  # 9 columns: rows padded to 2 bytes
     packed = pack_masks(masks)
-    assert packed.dtype == torch.uint8 and packed.shape == (5, 8)
+    assert packed.dtype == torch.uint8 and packed.shape == (5, 7, 2)
+    assert torch.equal(packed, torch.from_numpy(np.packbits(masks.numpy(), axis=-1)))
     assert torch.equal(_pack_on_device(masks), packed)
     for i in range(5):
         assert np.array_equal(unpack_mask(packed[i], (7, 9)), masks[i].numpy())
     with pytest.raises(ValueError, match="masks"):
         pack_masks(masks.float())
+
+
+@pytest.mark.parametrize("shape", [(480, 640), (37, 53), (1, 9)])
+def test_stability_masks_and_boxes_are_the_official_helpers(shape):
+    """Same float32 stability scores, the same int64 boxes (empty, one-pixel, full and edge
+    masks included), the masks packed bit for bit; on the CPU (numpy) and the torch path."""
+    from segment_anything.utils.amg import batched_mask_to_box, calculate_stability_score
+
+    rng = np.random.default_rng(shape[0])
+    logits = torch.from_numpy((rng.normal(0, 3, (7, *shape)) + rng.normal(0, 3, (7, 1, 1))).astype(np.float32))
+    logits[0] = -5.0  # empty: box [0, 0, 0, 0], stability 0 / 0
+    logits[1] = -5.0
+    logits[1, shape[0] // 2, shape[1] - 1] = 0.5  # one pixel at the right edge
+    logits[2] = 7.0  # full
+    logits[3] = torch.where(logits[3] > 0, 1.0, 0.0)  # exactly at the thresholds 0 and 1: strict '>'
+    official_stability = calculate_stability_score(logits, 0.0, 1.0)
+    official_boxes = batched_mask_to_box(logits > 0.0)
+    for path in ("cpu", "torch"):
+        if path == "cpu":
+            stability = stability_scores(logits, 0.0, 1.0)
+            packed, boxes = masks_and_boxes(logits, 0.0)
+        else:  # what runs on a GPU, here on the CPU
+            stability = stability_scores(logits.double(), 0.0, 1.0)
+            packed, boxes = masks_and_boxes(logits.double(), 0.0)
+        nan = official_stability.isnan()  # 0 / 0 for masks without a pixel above -1
+        assert bool(nan[0]) and stability.dtype == torch.float32 and torch.equal(stability.isnan(), nan), path
+        assert torch.equal(stability[~nan], official_stability[~nan]), path
+        assert boxes.dtype == official_boxes.dtype and torch.equal(boxes, official_boxes), path
+        assert torch.equal(packed, pack_masks(logits > 0.0)), path
+    tie = torch.full((1, 2, 3), 0.1)  # float32(0.1) > 0.1 is False in torch: the scalar is cast to float32
+    assert stability_scores(tie, 0.0, 0.1).item() == calculate_stability_score(tie, 0.0, 0.1).item() == 0.0
 
 
 def test_upsampled_rows_hand_values():
@@ -117,7 +150,7 @@ def test_upsampled_rows_hand_values():
 
 @pytest.mark.parametrize("input_size, original_size", [((768, 1024), (480, 640)), ((1024, 768), (128, 96)),
                                                        ((1024, 1024), (50, 50)), ((8, 1024), (3, 400))])
-@pytest.mark.parametrize("n", [1, 2, 5])
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 12])
 @pytest.mark.parametrize("threads", [1, 2])
 def test_upsample_logits_is_postprocess_masks_bit_for_bit(sam, input_size, original_size, n, threads):
     """At one thread PyTorch's bilinear kernel rounds by layout: the test covers both counts."""
@@ -127,7 +160,7 @@ def test_upsample_logits_is_postprocess_masks_bit_for_bit(sam, input_size, origi
     try:
         with torch.no_grad():
             official = sam.postprocess_masks(low_res, input_size, original_size).flatten(0, 1)
-        pick = torch.tensor([7, 0, 11, 3, 5][:n])
+        pick = torch.tensor([7, 0, 11, 3, 5, 1, 2, 4, 6, 8, 9, 10][:n])
         ours = upsample_logits(low_res.flatten(0, 1)[pick], 1024, input_size, original_size)
     finally:
         torch.set_num_threads(before)
@@ -164,9 +197,15 @@ def test_paper_settings_on_the_official_module_tree(sharp_full_decoder, image):
     assert_same_records(official, kit)
 
 
-def test_permissive_thresholds_on_a_full_size_decoder(sam_full_decoder, image):
-    official, kit = both(sam_full_decoder, image, points_per_side=2, points_per_batch=3, box_nms_thresh=1.0,
-                         **PERMISSIVE)
+@pytest.mark.parametrize("threads", [1, 2])
+def test_permissive_thresholds_on_a_full_size_decoder(sam_full_decoder, image, threads):
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        official, kit = both(sam_full_decoder, image, points_per_side=2, points_per_batch=3, box_nms_thresh=1.0,
+                             **PERMISSIVE)
+    finally:
+        torch.set_num_threads(before)
     assert len(official) == 2 * 2 * 3  # many masks survive: the post-processing path is exercised
     assert_same_records(official, kit)
 

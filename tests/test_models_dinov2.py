@@ -13,7 +13,7 @@ pytest.importorskip("timm")
 from official_dinov2_reference import (HUB_INTERPOLATION, RELEASED_INTERPOLATION,  # noqa: E402
                                        official_interpolate_pos_encoding, official_last_block, official_state_dict,
                                        tiny_config)
-from tiny_models import blob_image, tiny_dinov2  # noqa: E402
+from zisvfm_lite.reference.tiny_models import blob_image, tiny_dinov2  # noqa: E402
 
 from zisvfm_lite.models.checkpoints import DINOV2_VARIANTS  # noqa: E402
 from zisvfm_lite.models.dinov2 import (POS_EMBED_INTERPOLATIONS, DinoV2Descriptor, cls_patch_attention,  # noqa: E402
@@ -310,7 +310,7 @@ def test_full_size_official_file_through_load_dinov2(tmp_path):
 
 
 def test_pipeline_config_chooses_the_descriptors_interpolation():
-    from tiny_models import tiny_sam
+    from zisvfm_lite.reference.tiny_models import tiny_sam
 
     from zisvfm_lite.pipeline import DINOV2_INTERPOLATIONS, ZISVFM, PipelineConfig
 

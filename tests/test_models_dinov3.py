@@ -12,10 +12,11 @@ timm = pytest.importorskip("timm")
 if not timm.is_model("vit_small_patch16_dinov3_qkvb"):  # timm older than its DINOv3 port
     pytest.skip("this timm has no DINOv3 architectures", allow_module_level=True)
 
-from tiny_models import blob_image, dinov2_official_state_dict, tiny_dinov2, tiny_sam  # noqa: E402
-from tiny_newer_models import dinov3_official_state_dict, tiny_dinov3  # noqa: E402
+from zisvfm_lite.reference.tiny_models import blob_image, dinov2_official_state_dict, tiny_dinov2, tiny_sam  # noqa: E402
+from zisvfm_lite.reference.tiny_newer_models import dinov3_official_state_dict, tiny_dinov3  # noqa: E402
 
 from zisvfm_lite.models import checkpoints as ck  # noqa: E402
+from zisvfm_lite.models import fetch  # noqa: E402
 from zisvfm_lite.models import dinov3 as d3  # noqa: E402
 from zisvfm_lite.models.interfaces import PatchDescriptor  # noqa: E402
 from zisvfm_lite.models.newer_checkpoints import DINOV3_CHECKPOINTS, DINOV3_VARIANTS  # noqa: E402
@@ -46,7 +47,7 @@ def test_registry_names_timm_architectures_and_says_the_files_are_gated(capsys):
         assert spec.filename.startswith(variant + "_pretrain_lvd1689m-") and spec.filename.endswith(".pth")
         assert "DINOv3 License" in spec.access and "GATED" in spec.description
         assert "dinov2_checkpoint=PATH" in spec.fetch_command()
-    assert ck.fetch_main(["--list"]) == 0
+    assert fetch.fetch_main(["--list"]) == 0
     listing = capsys.readouterr().out
     assert all(spec.filename in listing for spec in DINOV3_CHECKPOINTS.values())
 
@@ -54,9 +55,9 @@ def test_registry_names_timm_architectures_and_says_the_files_are_gated(capsys):
 def test_fetch_refuses_gated_files_without_contacting_anyone(tmp_path, capsys):
     spec = DINOV3_CHECKPOINTS["dinov3_vits16"]
     with pytest.raises(ck.CheckpointDownloadError, match="gated"):
-        ck.download_checkpoint(spec, tmp_path / "cache", progress=False)
+        fetch.download_checkpoint(spec, tmp_path / "cache", progress=False)
     assert not (tmp_path / "cache").exists()
-    assert ck.fetch_main(["--dinov2", "dinov3_vits16", "--cache-dir", str(tmp_path / "c2"), "--no-progress"]) == 1
+    assert fetch.fetch_main(["--dinov2", "dinov3_vits16", "--cache-dir", str(tmp_path / "c2"), "--no-progress"]) == 1
     assert "request the download link" in capsys.readouterr().err
     with pytest.raises(FileNotFoundError, match=r"dinov3_vitb16_pretrain.*no download command.*dinov2_checkpoint"):
         d3.load_dinov3("dinov3_vitb16", device="cpu")

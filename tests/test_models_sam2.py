@@ -10,10 +10,11 @@ import torch
 
 pytest.importorskip("sam2")
 
-from tiny_models import blob_image, tiny_dinov2, tiny_sam_official  # noqa: E402
-from tiny_newer_models import TINY_SAM2_OVERRIDES, sam2_official_checkpoint, tiny_sam2  # noqa: E402
+from zisvfm_lite.reference.tiny_models import blob_image, tiny_dinov2, tiny_sam_official  # noqa: E402
+from zisvfm_lite.reference.tiny_newer_models import TINY_SAM2_OVERRIDES, sam2_official_checkpoint, tiny_sam2  # noqa: E402
 
 from zisvfm_lite.models import checkpoints as ck  # noqa: E402
+from zisvfm_lite.models import fetch  # noqa: E402
 from zisvfm_lite.models import sam2 as s2  # noqa: E402
 from zisvfm_lite.models.interfaces import PromptedSegmenter, ProposalGenerator  # noqa: E402
 from zisvfm_lite.models.newer_checkpoints import SAM2_CHECKPOINTS, SAM2_URL  # noqa: E402
@@ -58,7 +59,7 @@ def test_registry_names_the_official_files_and_configs():
 
 
 def test_fetch_models_lists_sam2(capsys):
-    assert ck.fetch_main(["--list"]) == 0
+    assert fetch.fetch_main(["--list"]) == 0
     listing = capsys.readouterr().out
     for spec in SAM2_CHECKPOINTS.values():
         assert f"--sam {spec.model_type}" in listing and spec.filename in listing
@@ -214,11 +215,11 @@ def test_pipeline_config_selects_sam2_and_loads_it(tmp_path, model, monkeypatch)
 
 
 def test_foundation_backends_pair_sam2_with_dinov3_objects(model):
-    from tiny_newer_models import tiny_dinov3
+    from zisvfm_lite.reference.tiny_newer_models import tiny_dinov3
 
     from zisvfm_lite.models.dinov3 import DinoV3Descriptor
     from zisvfm_lite.models.foundation import build_foundation_backends
-    from zisvfm_lite.models.newer_backends import uses_newer_models
+    from zisvfm_lite.models.foundation import uses_newer_models
 
     assert uses_newer_models("sam2.1_hiera_large", "vitb14_reg") and uses_newer_models("vit_h", "dinov3_vits16")
     assert not uses_newer_models("vit_h", "vitb14_reg") and not uses_newer_models("vit_h", "vitb14_reg", sam="vit_h")
@@ -230,6 +231,21 @@ def test_foundation_backends_pair_sam2_with_dinov3_objects(model):
     assert backends.proposals.generator.use_m2m is True and not backends.is_standin
     assert any("use_m2m" in note for note in backends.notes)
     assert "SAM 2.1" in backends.describe() and "DINOv3" in backends.describe()
+
+
+def test_a_mixed_pair_keeps_the_dinov2_interpolation_setting(model):
+    """SAM 2.1 with DINOv2: the descriptor resamples its position table as the config says, as with SAM v1."""
+    from zisvfm_lite.models.dinov2 import DinoV2Descriptor
+    from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
+
+    config = PipelineConfig(backend="foundation", device="cpu", dinov2_interpolation="released")
+    zisvfm = ZISVFM(config, sam=model, dinov2=tiny_dinov2(), verbose=False)
+    assert isinstance(zisvfm.backends.proposals, s2.Sam2ProposalGenerator)
+    assert isinstance(zisvfm.backends.descriptor, DinoV2Descriptor)
+    assert zisvfm.backends.descriptor.pos_embed_interpolation == "released"
+    default = ZISVFM(PipelineConfig(backend="foundation", device="cpu"), sam=model, dinov2=tiny_dinov2(),
+                     verbose=False)
+    assert default.backends.descriptor.pos_embed_interpolation == "official"
 
 
 def test_full_size_benchmark_plan_and_per_frame_total(capsys):

@@ -7,7 +7,7 @@ import pytest
 pytest.importorskip("segment_anything")
 pytest.importorskip("timm")
 
-from tiny_models import tiny_dinov2, tiny_sam  # noqa: E402
+from zisvfm_lite.reference.tiny_models import tiny_dinov2, tiny_sam  # noqa: E402
 
 from zisvfm_lite import PipelineConfig, ZISVFM, bundled_scenes  # noqa: E402
 

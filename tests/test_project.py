@@ -101,9 +101,9 @@ def test_pipeline_defaults_are_the_constants_module():
     from zisvfm_lite.scenes import Intrinsics
 
     c = PipelineConfig()
-    assert (c.tau, c.iou_threshold, c.max_combination, c.n_points, c.patch_size, c.coverage_threshold) == \
+    assert (c.tau, c.iou_threshold, c.max_combination, c.n_points, c.coverage_threshold) == \
         (constants.PAPER_TAU, constants.ALGORITHM1_THETA, constants.ALGORITHM1_K_MAX, constants.N_POINTS,
-         constants.PATCH_SIZE, constants.COVERAGE_THRESHOLD)
+         constants.COVERAGE_THRESHOLD)
     assert (constants.PAPER_TAU, constants.ALGORITHM1_THETA, constants.ALGORITHM1_K_MAX) == (0.47, 0.8, 3)
     assert PipelineConfig.released().noise_filter_mm == constants.RELEASED_NOISE_FILTER_MM == 200.0
     i = Intrinsics()
@@ -123,38 +123,6 @@ def test_the_papers_numbers_are_written_once_in_the_package():
                     and node.value in (0.47, 570, 319.5, 239.5) and not path.match("scenes/synthetic/recipes.py"):
                 found.append(f"{path.relative_to(ROOT)}:{node.lineno}: {node.value}")
     assert not found, found
-
-
-def _imported_siblings(path: Path) -> set[str]:
-    """The modules of the same package that ``path`` imports anywhere (top level or inside functions)."""
-    import ast
-
-    names = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.ImportFrom) and node.level == 1:
-            names.update([node.module.split(".")[0]] if node.module else [a.name for a in node.names])
-    return names
-
-
-def test_the_reproduce_modules_import_each_other_without_a_cycle():
-    folder = ROOT / "zisvfm_lite" / "reproduce"
-    graph = {p.stem: _imported_siblings(p) & {q.stem for q in folder.glob("*.py")} for p in folder.glob("*.py")
-             if p.stem != "__init__"}
-    assert "runner" not in graph["sweep"] and "sweep" in graph["runner"]   # the cycle of issue 18 is gone
-    done, active = set(), []
-
-    def visit(module):
-        assert module not in active, f"import cycle: {' -> '.join(active + [module])}"
-        if module in done:
-            return
-        active.append(module)
-        for other in sorted(graph.get(module, ())):
-            visit(other)
-        active.pop()
-        done.add(module)
-
-    for module in sorted(graph):
-        visit(module)
 
 
 def test_lazy_names_resolve_on_first_use_only():
@@ -181,3 +149,141 @@ def test_ruff_is_configured_and_run_first_by_the_whole_suite():
     kit = (ROOT / "kit").read_text()
     test_block = kit[kit.index("    test)"):kit.index(";;", kit.index("    test)"))]
     assert test_block.index("ruff check zisvfm_lite tests") < test_block.index("-m pytest")
+
+
+# ----------------------------------------------------------------------------- the package's shape
+
+def _package_modules() -> dict[str, Path]:
+    package = ROOT / "zisvfm_lite"
+    modules = {}
+    for path in sorted(package.rglob("*.py")):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        modules[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    return modules
+
+
+def _module_level_imports(name: str, path: Path, modules) -> set[str]:
+    """The package modules that ``name`` imports when it is itself imported (not inside functions)."""
+    import ast
+
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.ImportFrom) and node.level:
+            base = package.split(".")
+            base = base[:len(base) - node.level + 1]
+            target = ".".join(base + ([node.module] if node.module else []))
+            candidates = [target] + [f"{target}.{a.name}" for a in node.names]
+            found.update(c for c in candidates if c in modules and c != name)
+    return found
+
+
+def test_no_module_over_600_lines_and_no_function_over_80():
+    import ast
+
+    long_modules, long_functions = [], []
+    for path in _package_modules().values():
+        text = path.read_text()
+        if text.count("\n") > 600:
+            long_modules.append(f"{path.relative_to(ROOT)}: {text.count(chr(10))} lines")
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno >= 80:
+                long_functions.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name}")
+    assert not long_modules and not long_functions, (long_modules, long_functions)
+
+
+def test_the_package_has_no_import_cycle():
+    """Module-level imports only: an import inside a function runs after both modules exist."""
+    modules = _package_modules()
+    graph = {name: _module_level_imports(name, path, modules) for name, path in modules.items()}
+    assert "zisvfm_lite.reproduce.sweep" in graph["zisvfm_lite.reproduce.runner"]  # the graph is really read
+    sweep = (ROOT / "zisvfm_lite" / "reproduce" / "sweep.py").read_text()
+    assert not re.search(r"from \.runner import|import runner", sweep)  # issue 18's cycle, not even in a function
+    done, active = set(), []
+
+    def visit(module):
+        assert module not in active, f"import cycle: {' -> '.join(active[active.index(module):] + [module])}"
+        if module in done:
+            return
+        active.append(module)
+        for other in sorted(graph[module]):
+            # a package imports its own submodules: that is how it is assembled, not a cycle
+            if not other.startswith(module + "."):
+                visit(other)
+        active.pop()
+        done.add(module)
+
+    for module in sorted(graph):
+        visit(module)
+
+
+def test_the_package_does_not_reach_into_the_checkout():
+    """Folders outside the package are found in paths.py only (no ``__file__`` path arithmetic elsewhere),
+    and nothing in the package reads the checkout's tests folder."""
+    offenders = []
+    for path in _package_modules().values():
+        for i, line in enumerate(path.read_text().splitlines()):
+            code = line.split("#")[0]
+            if path.name != "paths.py" and ("__file__" in code or re.search(r"\.parents\[\d", code)):
+                offenders.append(f"{path.relative_to(ROOT)}:{i + 1}: {line.strip()}")
+            if re.search(r"[\"'/]tests[\"'/]|load_test_module", code):
+                offenders.append(f"{path.relative_to(ROOT)}:{i + 1}: names the tests folder: {line.strip()}")
+    assert not offenders, offenders
+
+
+def test_public_functions_document_parameters_and_returns_in_numpydoc():
+    sys.path.insert(0, str(ROOT / "tests"))
+    import docstyle
+
+    problems = [p for f in sorted((ROOT / "zisvfm_lite").rglob("*.py")) for p in docstyle.problems(f)]
+    assert not problems, f"{len(problems)} docstring problem(s), e.g. {problems[:5]}"
+
+
+def test_the_docstring_checker_finds_what_is_missing(tmp_path):
+    sys.path.insert(0, str(ROOT / "tests"))
+    import docstyle
+
+    source = tmp_path / "example.py"
+    source.write_text('''
+def documented(a, b=1):
+    """Sum.
+
+    Parameters
+    ----------
+    a, b : int
+        The terms.
+
+    Returns
+    -------
+    int
+        The sum.
+    """
+    return a + b
+
+
+def lacks_b_and_returns(a, b):
+    """Sum.
+
+    Parameters
+    ----------
+    a : int
+        A term.
+    """
+    return a + b
+
+
+class Thing:
+    def method(self, x):
+        return None
+
+    @property
+    def size(self):
+        return 3
+
+
+def _private(z):
+    return z
+''')
+    found = [line.split(" ", 1)[1] for line in docstyle.problems(source)]
+    assert found == ["lacks_b_and_returns: Parameters lacks b", "lacks_b_and_returns: no Returns section",
+                     "Thing.method: no docstring"]

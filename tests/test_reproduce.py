@@ -25,7 +25,9 @@ from zisvfm_lite.pipeline import PipelineConfig
 from zisvfm_lite.reproduce import RunMismatchError, merge_runs, run_reproduction, tau_sweep
 from zisvfm_lite.reproduce.cli import merge_main, reproduce_main
 from zisvfm_lite.reproduce.records import FrameLog, proposals_to_label_map, read_label_png
-from zisvfm_lite.reproduce.runner import baseline_labels, frame_indices, parse_shard
+from zisvfm_lite.reproduce.methods import baseline_labels
+from zisvfm_lite.reproduce.runner import parse_shard
+from zisvfm_lite.reproduce.shards import frame_indices
 from zisvfm_lite.scenes.datasets import open_dataset
 from zisvfm_lite.scenes.scene import Scene, save_scene
 
@@ -309,6 +311,28 @@ def test_changed_configuration_is_refused(scenes_root, tmp_path, capsys):
     assert (out / "frames.jsonl").read_bytes() == before
     # A larger --limit on the same identity extends the run.
     assert run(scenes_root, out, limit=4)["n_recorded"] == 4
+
+
+def test_a_run_stored_with_a_retired_setting_resumes(scenes_root, tmp_path):
+    """run.json written before ``patch_size`` left PipelineConfig holds ``"patch_size": 14``; that run
+    continues (same identity, same hash), and ``from_dict`` reads its stored configuration."""
+    from zisvfm_lite.pipeline import RETIRED_SETTINGS
+
+    assert PipelineConfig().hash() == "f7e89afc6d3fde8f"  # the hash of the paper's defaults before the removal
+    out = tmp_path / "run"
+    run(scenes_root, out, limit=2)
+    stored = json.loads((out / "run.json").read_text())
+    assert "patch_size" not in stored["identity"]["config"]
+    stored["identity"]["config"].update(RETIRED_SETTINGS)
+    (out / "run.json").write_text(json.dumps(stored))
+    assert run(scenes_root, out, limit=3)["n_recorded"] == 3
+    config = stored["identity"]["config"]
+    assert PipelineConfig.from_dict(config) == PipelineConfig.from_dict({k: v for k, v in config.items()
+                                                                         if k != "patch_size"})
+    with pytest.raises(ValueError, match="patch_size: this setting was removed"):
+        PipelineConfig.from_dict({**config, "patch_size": 16})
+    with pytest.raises(ValueError, match=r"unknown keys \['no_such_setting'\]"):
+        PipelineConfig.from_dict({"no_such_setting": 1})
 
 
 def test_shard_parsing_and_frame_split():

@@ -351,7 +351,8 @@ def test_stress_recipe_is_seeded_and_has_the_cases_real_frames_show():
     balls, a ball on a box, thin / dark / reflective objects, missing depth)."""
     from zisvfm_lite.scenes.synthetic import STRESS
 
-    assert set(recipe for recipe, _ in STRESS.values()) == {"household_clutter"} and len(STRESS) >= 3
+    assert {recipe for recipe, _ in STRESS.values()} == {"household_clutter", "fruit_on_dark_table"}
+    assert len(STRESS) >= 6
     spec = make_spec("household_clutter", 1, (160, 120))
     a, b = render(spec), render(make_spec("household_clutter", 1, (160, 120)))
     assert all(np.array_equal(a[k], b[k]) for k in ("rgb", "depth", "labels"))
@@ -362,6 +363,45 @@ def test_stress_recipe_is_seeded_and_has_the_cases_real_frames_show():
     assert a["depth"].max() > 8000 and spec.max_range_mm == 10000.0     # far depth is measured
     assert 0.01 < np.mean(a["depth"] == 0) < 0.2                        # holes, not an empty frame
     assert int(a["labels"].max()) == spec.designed_objects
+
+
+def test_fruit_on_dark_table_has_piles_stacks_dark_objects_and_a_table_edge():
+    """The second stress recipe: seeded, every case named, the balls of the pile touch (the
+    gap between two neighbours is closed to rounding), and its sensor blurs the disparity."""
+    from zisvfm_lite.scenes.synthetic import Sphere
+
+    spec = make_spec("fruit_on_dark_table", 1, (160, 120))
+    a, b = render(spec), render(make_spec("fruit_on_dark_table", 1, (160, 120)))
+    assert all(np.array_equal(a[k], b[k]) for k in ("rgb", "depth", "labels"))
+    kinds = " | ".join(o.kind for o in spec.objects)
+    for case in ("touching pile", "ball resting on the low box", "low box against the tall box",
+                 "dark box on dark table", "dark binder", "marker", "sheet (3 mm)", "front edge"):
+        assert case in kinds, case
+    assert spec.disparity_window == 7 and spec.sensor == "structured_light"
+    balls = [o.primitives[0] for o in spec.objects if "pile" in o.kind]
+    assert len(balls) >= 5 and all(isinstance(p, Sphere) for p in balls)
+    def touches(p, q):
+        gap = sum((p.center[i] - q.center[i]) ** 2 for i in range(3)) ** 0.5 - p.radius - q.radius
+        return abs(gap) <= 1e-6                                # in contact
+    assert all(any(touches(p, q) for q in balls if q is not p) for p in balls)
+    assert int(a["labels"].max()) == spec.designed_objects
+
+
+def test_disparity_window_mean_is_exact_and_only_over_valid_pixels():
+    """The block-matching blur: the mean over the valid pixels of the window, invalid pixels
+    stay 0; a constant stays constant; a step is smeared over the window width only."""
+    from zisvfm_lite.scenes.synthetic.raycast import _window_mean
+
+    values = np.full((9, 12), 4.0)
+    valid = np.ones((9, 12), bool)
+    valid[4, 5] = False
+    values[4, 5] = 1000.0                                  # ignored: not valid
+    out = _window_mean(values, valid, 5)
+    assert out[4, 5] == 0.0 and np.all(out[valid] == 4.0)
+    step = np.where(np.arange(12)[None, :] < 6, 10.0, 20.0) * np.ones((9, 1))
+    out = _window_mean(step, np.ones((9, 12), bool), 3)
+    assert np.all(out[:, :5] == 10.0) and np.all(out[:, 7:] == 20.0)
+    assert np.allclose(out[:, 5], 40.0 / 3.0) and np.allclose(out[:, 6], 50.0 / 3.0)
 
 
 def test_synthetic_package_runs_as_a_module_without_warnings():

@@ -248,6 +248,55 @@ def test_descriptor_separates_background_from_objects():
     assert f.attention[f.head_names.index("colour"), cover == 1].sum() > 0.9
 
 
+def test_robust_z_core_share_measures_the_dominant_surface():
+    """core_share = 0.5 is the textbook 1.4826 MAD; on one Gaussian any share estimates its
+    sd. On 60 % table + 20 % wall + 20 % floor (30 deviations either side) the MAD is
+    inflated by the other surfaces (z of the table in units of ~2 sd); the 0.3 core is
+    inflated less, so the table's z-scores spread wider (are in smaller units)."""
+    from zisvfm_lite.standins.descriptor import robust_z
+
+    rng = np.random.default_rng(5)
+    gauss = rng.normal(10.0, 2.0, (20000, 1))
+    for q in (0.5, 0.3, 0.2):
+        assert abs(np.std(robust_z(gauss, core_share=q)) - 1.0) < 0.05, q
+    med = np.median(gauss, axis=0)
+    mad = 1.4826 * np.median(np.abs(gauss - med), axis=0)
+    assert np.allclose(robust_z(gauss), (gauss - med) / mad)           # default: exactly the MAD
+    mixed = np.concatenate([rng.normal(0.0, 1.0, 6000), rng.normal(30.0, 1.0, 2000),
+                            rng.normal(-30.0, 1.0, 2000)])[:, None]
+    table = slice(0, 6000)
+    sd_mad, sd_core = np.std(robust_z(mixed)[table]), np.std(robust_z(mixed, core_share=0.3)[table])
+    assert sd_mad < 0.55 and sd_core > sd_mad + 0.05                    # measured ~0.49 and ~0.57
+    with pytest.raises(ValueError, match="core_share"):
+        HandcraftedPatchDescriptor(core_share=1.0)
+
+
+def test_far_rarity_counts_only_look_alikes_away_from_a_patch():
+    """far_pairs is the exact distance test; with it, a compact block of one appearance is
+    no longer 'common' (its look-alikes are all near), a stripe spanning the frame still is."""
+    from zisvfm_lite.standins.descriptor import far_pairs, rarity_gain
+
+    far = far_pairs((3, 4), 2.0)
+    rows, cols = np.divmod(np.arange(12), 4)
+    d2 = (rows[:, None] - rows[None, :]) ** 2 + (cols[:, None] - cols[None, :]) ** 2
+    assert np.array_equal(far, d2 >= 4) and not far.diagonal().any()
+    grid = (20, 20)
+    z = np.zeros((400, 1))
+    block = np.zeros(grid, bool)
+    block[2:6, 2:6] = True                      # 16 patches = 4 %, compact
+    stripe = np.zeros(grid, bool)
+    stripe[15, :] = True                        # 20 patches = 5 %, across the frame
+    z[block.ravel()] = 10.0
+    z[stripe.ravel()] = -10.0
+    plain = rarity_gain(z, 0.5, 0.03)
+    spatial = rarity_gain(z, 0.5, 0.03, far_pairs(grid, 5.0))
+    assert plain[block.ravel()].max() < 0.3 and plain[stripe.ravel()].max() < 0.3
+    assert spatial[block.ravel()].min() > 0.9
+    assert spatial[stripe.ravel()].max() < 0.45                 # measured 0.40: still common
+    with pytest.raises(ValueError, match="rarity_radius"):
+        HandcraftedPatchDescriptor(rarity_radius=-1.0)
+
+
 def test_heads_differ_in_focus():
     """Entropy weighting needs heads that differ: on a colour-only difference, the colour
     head is more focused (lower entropy) than the texture head."""
@@ -383,7 +432,7 @@ def test_standin_pipeline_on_the_bundled_scenes():
 
     results = _evaluate(bundled_scenes())
     f = [r["+ prompts"]["overlap_f"] for r in results.values()]
-    assert np.mean(f) >= 0.87           # measured 0.895 (issue 13: keep >= 0.88)
+    assert np.mean(f) >= 0.87           # measured 0.897 (issue 13: keep >= 0.88)
     _assert_stages_earn_their_place(results)
 
 
@@ -443,6 +492,29 @@ def test_plane_model_exact_through_three_points():
     assert model.residuals(np.array([[0.0, 50.0, 990.0]]))[0] == pytest.approx(10.0 / (1.5 + 1.5e-6 * 990.0 ** 2))
     assert depth_noise_mm(1000.0) == pytest.approx(3.0)
     assert not PlaneModel.from_estimate(np.array([[0.0, 0.0, 1.0], [1.0, 1.0, 1.0], [2.0, 2.0, 1.0]]))  # collinear
+
+
+def test_dropouts_inside_a_surface_are_filled_and_shadows_between_surfaces_are_not():
+    """fill_enclosed_dropouts: a 6x6 hole inside the tilted table gets the table's exact depth
+    back; a hole at the foot of the box (ring on the table and on the box top, 60 mm apart)
+    and a hole touching the image border stay holes, and so does a 2-pixel speck."""
+    from zisvfm_lite.standins.geometry import fill_enclosed_dropouts
+
+    depth, camera, _, book, box = _table_with_objects()
+    truth = depth.copy()
+    holed = depth.copy()
+    holed[20:26, 200:206] = 0.0                       # inside the table
+    holed[125:135, 220:230] = 0.0                     # straddles the box's top edge (y = 130)
+    holed[0:5, 100:110] = 0.0                         # touches the border
+    holed[150, 100:102] = 0.0                         # speck
+    out = fill_enclosed_dropouts(holed, camera)
+    assert np.allclose(out[20:26, 200:206], truth[20:26, 200:206], rtol=0, atol=1e-6)
+    assert np.all(out[125:135, 220:230] == 0.0)
+    assert np.all(out[0:5, 100:110] == 0.0) and np.all(out[150, 100:102] == 0.0)
+    untouched = holed > 0
+    assert np.array_equal(out[untouched], holed[untouched])
+    gen = DepthProposalGenerator()
+    assert gen.fill_dropouts and not DepthProposalGenerator(fill_dropouts=False).fill_dropouts
 
 
 def test_find_planes_recovers_the_table_and_leaves_the_objects_off_it():

@@ -11,7 +11,7 @@ import pytest  # noqa: E402
 
 from zisvfm_lite import METRIC_KEYS, evaluate_frame  # noqa: E402
 from zisvfm_lite.models.interfaces import PatchFeatures  # noqa: E402
-from zisvfm_lite.reproduce import experiments  # noqa: E402
+from zisvfm_lite.reproduce import exercises, experiments  # noqa: E402
 from zisvfm_lite.viz import common, evaluation, stage1, stage2, stage3  # noqa: E402
 
 
@@ -242,11 +242,11 @@ def test_prompt_variants_reproduce_the_pipelines_prompts(small_runs):
 
     model, _, evaluations = small_runs
     e = evaluations[0]
-    variants = experiments.prompt_variants(model, e["scene"].rgb, e["result"].kept_proposals, ("kmedoids", "box"))
-    np.testing.assert_array_equal(variants["kmedoids"].masks, e["result"].final_masks)
-    assert variants["box"].points == [] and variants["box"].boxes.shape == (len(e["result"].kept_proposals), 4)
+    variants = experiments.prompt_variants(model, e.scene.rgb, e.result.kept_proposals, ("kmedoids", "box"))
+    np.testing.assert_array_equal(variants["kmedoids"].masks, e.result.final_masks)
+    assert variants["box"].points == [] and variants["box"].boxes.shape == (len(e.result.kept_proposals), 4)
     table = experiments.prompt_ablation(model, evaluations, ("kmedoids",))
-    assert table["kmedoids"] == pytest.approx(summarize([x["metrics"] for x in evaluations]))
+    assert table["kmedoids"] == pytest.approx(summarize([x.metrics for x in evaluations]))
 
 
 def test_tau_sweep_results_in_memory_and_stored_have_one_form():
@@ -346,8 +346,8 @@ def _figures():
         "label_convention": data.show_label_convention(scene),
         "gallery": scene_gallery([scene], colorbars=True),
         "failure_cases": evaluation.show_failure_cases(
-            {"scene": scene, "result": SimpleNamespace(labels=np.where(scene.labels == 1, 0, scene.labels),
-                                                       is_standin=True)}),
+            experiments.SceneEvaluation(scene, SimpleNamespace(labels=np.where(scene.labels == 1, 0, scene.labels),
+                                                               is_standin=True), metrics={})),
     }
 
 
@@ -477,9 +477,10 @@ def test_stage2_printed_values_sit_away_from_rounding_boundaries():
     decimals. The exact values move by about 1e-6 with the CPU's SIMD kernels; a printed digit is stable
     when the value lies at least 0.01 of a last-digit unit (1e-4) from a rounding boundary."""
     from zisvfm_lite import PipelineConfig, ZISVFM
-    from zisvfm_lite.viz import data, style
+    from zisvfm_lite.scenes.selection import load_scenes, pick_scene
+    from zisvfm_lite.viz import style
 
-    scene = data.pick_scene(data.load_scenes("bundled"), "tabletop_stacked")
+    scene = pick_scene(load_scenes("bundled"), "tabletop_stacked")
     result = ZISVFM(PipelineConfig(backend="standin"), verbose=False).segment(scene.rgb, scene.depth)
     similarity = np.asarray(result.similarity, float)
     values = (list(result.entropies) + list(result.weights) + [v for v in result.scores if np.isfinite(v)]
@@ -490,6 +491,75 @@ def test_stage2_printed_values_sit_away_from_rounding_boundaries():
     combined = np.sort(np.asarray(result.weights, float) @ np.asarray(result.features.attention, float))
     assert combined[1] - combined[0] > 1e-6 * max(abs(combined[0]), 1e-12)
     assert int(np.argmin(np.asarray(result.weights) @ result.features.attention)) == result.background_patch
+
+
+# ----------------------------------------------------------------------------- exercises and scene choice
+
+def test_real_model_exercises_say_why_they_did_not_run_and_the_tables_draw_what_they_get():
+    from zisvfm_lite.viz import data
+
+    scene = SimpleNamespace(rgb=None, depth=None, intrinsics=None)  # never read when the switch is off
+    comparison = exercises.compare_backends(scene, use_real_models=False)
+    assert comparison.counts == {} and comparison.skipped.startswith("real models not run: set use_real_models")
+    assert data.backend_table(comparison) == comparison.skipped
+    heads = exercises.foundation_head_weights(scene, use_real_models=False)
+    assert heads.entropies is None and stage2.head_weights_table(heads) == heads.skipped
+    counts = {"standin": {"raw": 9, "independent": 7, "kept": 5, "final": 4},
+              "foundation": {"raw": 30, "independent": 12, "kept": 6, "final": 6}}
+    lines = data.backend_table(exercises.BackendComparison(counts=counts)).splitlines()
+    assert lines[2].split() == ["standin", "9", "7", "5", "4"]
+    assert lines[3].split() == ["foundation", "30", "12", "6", "6"]
+    table = stage2.head_weights_table(exercises.HeadWeights(np.array([1.0, 2.0]), np.array([0.75, 0.25])))
+    assert table == stage2.weights_table(np.array([1.0, 2.0]), np.array([0.75, 0.25]))
+
+
+def test_union_demo_masks_are_eroded_unions_of_touching_objects_then_the_objects():
+    from zisvfm_lite.scenes.selection import load_scenes, pick_scene
+
+    scene = pick_scene(load_scenes("bundled"), "tabletop_stacked")
+    objects = scene.object_masks()
+    demo = exercises.union_demo_masks(scene, max_unions=2, erode_px=0)
+    n_unions = len(demo) - len(objects)
+    assert 1 <= n_unions <= 2
+    np.testing.assert_array_equal(demo[n_unions:], objects)
+    for union in demo[:n_unions]:  # with no erosion, each is exactly the union of two objects
+        parts = [k for k in range(len(objects)) if (union & objects[k]).any()]
+        assert len(parts) == 2 and np.array_equal(union, objects[parts[0]] | objects[parts[1]])
+    eroded = exercises.union_demo_masks(scene, max_unions=2, erode_px=1)
+    assert all(e.sum() < u.sum() and not (e & ~u).any() for e, u in zip(eroded[:n_unions], demo[:n_unions]))
+    single = SimpleNamespace(name="one", object_masks=lambda: objects[:1])
+    with pytest.raises(ValueError, match="needs at least two labelled objects"):
+        exercises.union_demo_masks(single)
+
+
+def test_prompting_gain_evaluates_both_label_maps_and_the_table_prints_percent():
+    from zisvfm_lite.scenes.selection import load_scenes, pick_scene
+
+    scene = pick_scene(load_scenes("bundled"), "tabletop_stacked")
+    objects = scene.object_masks()
+    result = SimpleNamespace(kept_proposals=objects[:-1], labels=scene.labels)  # M_o misses the last object
+    gain = experiments.prompting_gain(scene, result)
+    without, with_prompts = gain.values()
+    assert with_prompts == evaluate_frame(scene.labels, scene.labels) and with_prompts["overlap_f"] == 1.0
+    assert without["f_at_075"] == pytest.approx((len(objects) - 1) / len(objects))
+    rows = stage3.prompting_gain_table(gain).splitlines()
+    assert rows[2].startswith("ZISVFM- (proposals M_o)") and rows[3].split()[-1] == "100.0"
+    unlabelled = SimpleNamespace(name="x", labels=None)
+    with pytest.raises(ValueError, match="has no labels"):
+        experiments.prompting_gain(unlabelled, result)
+
+
+def test_scene_choice_names_what_it_expected(tmp_path):
+    from zisvfm_lite.scenes.selection import load_scenes, pick_scene
+
+    with pytest.raises(ValueError, match="scenes: expected 'bundled'"):
+        load_scenes(str(tmp_path / "absent"))
+    scenes = load_scenes("bundled")
+    assert pick_scene(scenes) is scenes[0]
+    with pytest.raises(ValueError, match=r"scene_name: expected one of \['"):
+        pick_scene(scenes, "no such scene")
+    with pytest.raises(ValueError, match="at least one scene"):
+        pick_scene([])
 
 
 # ----------------------------------------------------------------------------- sliders

@@ -19,7 +19,8 @@ from .algorithms.independent_masks import UnionMaskReport, find_union_masks, mak
 from .algorithms.label_maps import masks_to_labels
 from .algorithms.prompts import box_prompt, kmedoids, sample_point_prompts
 from .evaluation.metrics import METRIC_KEYS, evaluate_dataset, evaluate_frame, summarize
-from .pipeline import PipelineConfig, SegmentationResult, ZISVFM
+from .config import PipelineConfig
+from .pipeline import SegmentationResult, ZISVFM
 from .standins import (DepthProposalGenerator, GrabCutPromptedSegmenter, HandcraftedPatchDescriptor,
                        build_standin_backends)
 from .reproduce import merge_runs, run_reproduction, tau_sweep

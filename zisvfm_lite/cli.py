@@ -40,7 +40,7 @@ def _scenes(argv):
 
 
 def _fetch_models(argv):
-    from .models.checkpoints import fetch_main
+    from .models.fetch import fetch_main
 
     return fetch_main(argv)
 
@@ -87,6 +87,21 @@ COMMANDS = {"run-notebooks": _run_notebooks, "site": _site, "scenes": _scenes, "
 
 
 def main(argv=None) -> int:
+    """Run ``python -m zisvfm_lite COMMAND [ARGS]``: dispatch to the command's own entry point.
+
+    Without a command, with ``-h`` / ``--help`` or with an unknown command, prints the module's
+    list of commands instead.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command and its arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The command's exit status; 0 for ``--help``, 2 for a missing or unknown command.
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
         print(__doc__.strip())

@@ -35,13 +35,26 @@ HEADLESS_KERNEL = "python3"
 
 
 def notebook_sequence(folder: Path = NOTEBOOK_DIR) -> list[Path]:
-    """The numbered notebooks (``00_...ipynb``, ``01_...``) in order."""
+    """The numbered notebooks (``00_...ipynb``, ``01_...``) in order.
+
+    Parameters
+    ----------
+    folder : pathlib.Path, default NOTEBOOK_DIR
+        Where to look.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The ``NN_*.ipynb`` files of ``folder``, sorted by name.
+    """
     return sorted(p for p in Path(folder).glob("[0-9][0-9]_*.ipynb"))
 
 
 def kernel_config():
-    """The kernel-manager settings of headless runs: IPC transport (local sockets) on POSIX, so the
-    kernels do not warn "Kernel is running over TCP without encryption"; TCP elsewhere.
+    """The kernel-manager settings of headless runs.
+
+    IPC transport (local sockets) on POSIX, so the kernels do not warn "Kernel is running over
+    TCP without encryption"; TCP elsewhere.
 
     Returns
     -------
@@ -73,8 +86,21 @@ def _parse_parameter(text: str) -> tuple[str, object]:
 
 @contextlib.contextmanager
 def stderr_to(path: Path):
-    """Send this process's stderr, and so the kernels' (they inherit it), to ``path``: the
-    kernel's start-up warnings belong in a log, not between the progress lines."""
+    """Send this process's stderr, and so the kernels' (they inherit it), to ``path``.
+
+    The kernel's start-up warnings belong in a log, not between the progress lines. A context
+    manager: the file descriptor 2 is restored on exit.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The log file, appended to.
+
+    Yields
+    ------
+    None
+        Control, while file descriptor 2 writes to ``path``.
+    """
     sys.stderr.flush()
     saved = os.dup(2)
     with open(path, "ab") as log:
@@ -88,6 +114,23 @@ def stderr_to(path: Path):
 
 
 def main(argv=None) -> int:
+    """``./kit run``: execute the notebook sequence with papermill into a new folder.
+
+    Each notebook gets an ``output_dir`` parameter (``<out>/figures/<notebook>``) and any
+    ``--parameter NAME=VALUE``; ``--only`` picks notebooks by name. Prints one progress line per
+    notebook and where the results are; kernel messages go to ``<out>/kernel.log``.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line options (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0, or 1 when no notebook matched (argparse exits with 2 on bad options or an ``--out``
+        that already holds files).
+    """
     parser = argparse.ArgumentParser(prog="./kit run", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=None,
                         help="output folder (default: runs/notebooks-<timestamp>); must not exist yet")
@@ -126,12 +169,34 @@ def main(argv=None) -> int:
 
 
 def solution_notebooks(folder: Path = SOLUTIONS_DIR) -> list[Path]:
-    """The solution notebooks (``solutions/NN_...ipynb``) in order."""
+    """The solution notebooks (``solutions/NN_...ipynb``) in order.
+
+    Parameters
+    ----------
+    folder : pathlib.Path, default SOLUTIONS_DIR
+        Where to look.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The ``NN_*.ipynb`` files of ``folder``, sorted by name.
+    """
     return sorted(p for p in Path(folder).glob("[0-9][0-9]_*.ipynb"))
 
 
 def notebook_title(path: Path) -> str:
-    """The first Markdown heading of a notebook (its file stem when it has none)."""
+    """The first Markdown heading of a notebook (its file stem when it has none).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The notebook file.
+
+    Returns
+    -------
+    str
+        The heading's text without the leading ``#``.
+    """
     import nbformat
 
     for cell in nbformat.read(str(path), as_version=4).cells:
@@ -159,21 +224,30 @@ def _page(exporter, path: Path, back: str) -> str:
 
 
 def build_site(out: Path, lessons=None, solutions=None) -> list[Path]:
-    """Render ``lessons`` (default: the numbered notebooks) and ``solutions`` (default: those in
-    ``notebooks/solutions``) with their saved outputs as HTML into ``out``, with ``index.html``.
+    """Render the lessons and their solutions with their saved outputs as HTML into ``out``.
+
+    Every lesson gets a page, its solutions notebook (same two-digit number) a page under
+    ``solutions/``, and ``index.html`` links them all.
 
     Parameters
     ----------
     out : pathlib.Path
         A folder that does not exist yet or is empty.
-    lessons, solutions : list of pathlib.Path, optional
-        The notebooks to render.
+    lessons : list of pathlib.Path, optional
+        The notebooks to render (default: the numbered notebooks).
+    solutions : list of pathlib.Path, optional
+        Their solutions (default: those in ``notebooks/solutions``).
 
     Returns
     -------
     list of pathlib.Path
         The pages written, ``index.html`` first. Images are embedded in the pages (data URIs),
         so the folder can be copied anywhere.
+
+    Raises
+    ------
+    ValueError
+        If ``out`` already holds files.
     """
     import html
 
@@ -210,7 +284,18 @@ def build_site(out: Path, lessons=None, solutions=None) -> list[Path]:
 
 
 def site_main(argv=None) -> int:
-    """``./kit site [--out DIR]``: build the static pages; prints where they are."""
+    """``./kit site [--out DIR]``: build the static pages; prints where they are.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line options (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0 (argparse exits with 2 when ``--out`` already holds files).
+    """
     parser = argparse.ArgumentParser(prog="./kit site", description="build the lessons as static HTML with an index")
     parser.add_argument("--out", type=Path, default=None,
                         help="output folder (default: runs/site-<timestamp>); must not hold files yet")

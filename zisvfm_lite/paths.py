@@ -58,7 +58,7 @@ def shared_samples_dir() -> Path:
 
 
 def checkout_dir() -> Path:
-    """The checkout (repository root) the package runs from: its ``notebooks/``, ``runs/`` and ``tests/``.
+    """The checkout (repository root) the package runs from: its ``notebooks/`` and ``runs/``.
 
     Returns
     -------

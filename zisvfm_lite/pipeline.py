@@ -3,228 +3,24 @@ removal with ViT attention and keys) and stage 3 (point-prompted masks on RGB), 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
-import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
-from .algorithms.background import (PATCH_ASSIGNMENTS, attention_entropy, background_patch_index,
+from .algorithms.background import (attention_entropy, background_patch_index,
                                     background_similarity, cls_softmax_attention, entropy_weights,
                                     mask_background_scores, remove_background_masks)
 from .algorithms.depth_colormap import colorize_depth
 from .algorithms.independent_masks import make_masks_independent
 from .algorithms.label_maps import depth_noise_filter, largest_component, masks_to_labels
 from .algorithms.prompts import box_prompt, sample_point_prompts
-from .constants import (ALGORITHM1_K_MAX, ALGORITHM1_THETA, COVERAGE_THRESHOLD, N_POINTS, PAPER_DINOV2_VARIANT,
-                        PAPER_PROMPT, PAPER_SAM_MODEL, PAPER_TAU,
-                        PATCH_SIZE, RELEASED_NOISE_FILTER_MM)
+# The settings live in config.py; their names are re-exported here for ``from zisvfm_lite.pipeline import ...``.
+from .config import (AMG_IMPLS, BACKENDS, DINOV2_INTERPOLATIONS, PROMPT_TYPES, RETIRED_SETTINGS,  # noqa: F401
+                     UNWEIGHTED_SCOPES, PipelineConfig)
 from .models.interfaces import Backends, PatchFeatures
-from .validation import (MAX_TESTED_SIDE, MIN_IMAGE_SIDE, as_metric_depth, as_rgb_image, check_amg_settings,
-                         check_bool, check_choice, check_image_size, check_int, check_number, check_positive_int,
-                         check_probability)
-
-BACKENDS = ("auto", "foundation", "standin")
-PROMPT_TYPES = ("kmedoids", "random", "box")
-AMG_IMPLS = ("fast", "official")  # as zisvfm_lite.models.sam.AMG_IMPLS (not imported: keeps torch out)
-#: as zisvfm_lite.models.dinov2.POS_EMBED_INTERPOLATIONS (not imported: keeps torch out)
-DINOV2_INTERPOLATIONS = ("official", "released", "timm")
-#: What Table IV's "w/o" (entropy_weighting=False) drops: the weights of Eq. (3) and Eq. (4),
-#: or those of Eq. (3) only (the released code's ``use_entropy_weights`` flag).
-UNWEIGHTED_SCOPES = ("eq3_eq4", "eq3")
-
-
-@dataclass
-class PipelineConfig:
-    """Every setting of ZISVFM; the defaults are the paper's (Sec. IV-A).
-
-    backend: "foundation" (SAM + DINOv2 from official checkpoints), "standin" (the
-        weight-free teaching stand-ins) or "auto" (foundation when its checkpoints are
-        present, stand-in otherwise; the choice is printed).
-    sam_model_type / dinov2_variant: "vit_h" and "vitb14_reg" in the paper.
-    amg_settings: overrides of SAM's automatic mask generator settings (the paper's are in
-        ``zisvfm_lite.models.sam.PAPER_AMG_SETTINGS``).
-    amg_impl: "fast" (the kit's exact rewrite of the generator, default) or "official"
-        (segment-anything's ``SamAutomaticMaskGenerator``); the records are the same, so it
-        is left out of ``hash()``.
-    colormap / inverse_depth: "viridis" on depth (paper); the released code uses
-        "inferno" on 1 / (depth + 1e-6).
-    depth_percentiles / depth_holes_in_range: the paper says only "viridis". The kit's own
-        default normalises between the 1st and 99th percentile of the valid pixels and
-        paints holes black, outside the colormap; the released code uses the plain min-max
-        (None) over all pixels with holes counted as 0 inside the range (True).
-    iou_threshold, max_combination: theta = 0.8 and k_max = 3 of Algorithm 1.
-    dinov2_interpolation: how DINOv2's 37 x 37 position table is resampled to the frame's
-        patch grid: "official" (default: as the official hub model of the variant does;
-        the paper ran DINOv2), "released" (the authors' own ViT in the released code: no
-        anti-aliasing, offset 0.1, for every variant) or "timm" (timm's own resampling).
-    tau: background similarity threshold (0.47); entropy_weighting: Eq. (2) on, or the
-        heads weighted 1 (Table IV "w/o"). Eq. (1)'s entropy is taken, as in the released
-        code, on each head's CLS-to-patch attention normalised over the patches (with its
-        epsilon 1e-10); Eq. (3) sums the raw softmax values (CLS/register share included).
-    unweighted_scope: what "w/o" drops: "eq3_eq4" (default, the paper's reading: no
-        weights in Eq. (3) nor Eq. (4)) or "eq3" (the released flag ``use_entropy_weights``:
-        Eq. (3) unweighted, Eq. (4)'s features still weighted).
-    patch_assignment: "majority" (default, the released code: each patch goes to the mask
-        covering most of it, if more than coverage_threshold = 0.4, and a mask scores the
-        mean over its patches) or "pixel" (another reading of the paper's "scores of the
-        image patches of masks": the mean over the mask's pixels of their patch's score).
-    point_prompts: False gives "ZISVFM-" (no stage 3). prompt_type: "kmedoids" (cluster
-        centres, paper), "random" or "box" (Table V); n_points: 3.
-    largest_component / noise_filter_mm: the released code's extra filters (off by
-        default; the released values are True and 200 mm).
-    comparison_area_rule: Table I's rule, "both methods designated all predicted masks
-        smaller than 500 pixels as background, and also ... more than 80 %": True (default)
-        applies it to ZISVFM's label maps in the reproduction runner as to the SAM
-        baselines'; False scores ZISVFM's labels as the pipeline returns them.
-    Every difference from the released code in the depth colouring and in stage 2 is one
-    of these fields, documented beside the paper's reading; ``PipelineConfig.released()``
-    sets them to the released code's values (comparison_area_rule is evaluation, which the
-    released code does not contain, so it is left as it is).
-    max_side: None (frames run at their own size) or a number of pixels: a frame whose
-        longer side exceeds it is downscaled for the three stages and its labels are
-        upscaled back (nearest neighbour) to the input size.
-    Every field is checked here (type and range), so a typo fails at construction, not
-    frames later; depth is always in millimetres (0 = hole) wherever it enters.
-    """
-
-    backend: str = "auto"
-    sam_model_type: str = PAPER_SAM_MODEL
-    dinov2_variant: str = PAPER_DINOV2_VARIANT
-    sam_checkpoint: str | None = None
-    dinov2_checkpoint: str | None = None
-    device: str | None = None
-    amg_settings: dict = field(default_factory=dict)
-    amg_impl: str = "fast"
-    standin_options: dict = field(default_factory=dict)
-    colormap: str = "viridis"
-    inverse_depth: bool = False
-    depth_percentiles: tuple[float, float] | None = (1.0, 99.0)
-    depth_holes_in_range: bool = False
-    dinov2_interpolation: str = "official"
-    iou_threshold: float = ALGORITHM1_THETA
-    max_combination: int = ALGORITHM1_K_MAX
-    tau: float = PAPER_TAU
-    entropy_weighting: bool = True
-    unweighted_scope: str = "eq3_eq4"
-    patch_size: int = PATCH_SIZE
-    patch_assignment: str = "majority"
-    coverage_threshold: float = COVERAGE_THRESHOLD
-    point_prompts: bool = True
-    prompt_type: str = PAPER_PROMPT
-    n_points: int = N_POINTS
-    largest_component: bool = False
-    noise_filter_mm: float | None = None
-    comparison_area_rule: bool = True
-    seed: int = 0
-    max_side: int | None = None
-
-    def __post_init__(self):
-        if self.backend not in BACKENDS:
-            raise ValueError(f"backend: expected one of {BACKENDS}, got {self.backend!r}")
-        if self.prompt_type not in PROMPT_TYPES:
-            raise ValueError(f"prompt_type: expected one of {PROMPT_TYPES}, got {self.prompt_type!r}")
-        check_choice(self.amg_impl, "amg_impl", AMG_IMPLS)
-        if self.patch_assignment not in PATCH_ASSIGNMENTS:
-            raise ValueError(f"patch_assignment: expected one of {PATCH_ASSIGNMENTS}, got {self.patch_assignment!r}")
-        check_probability(self.iou_threshold, "iou_threshold")
-        check_probability(self.coverage_threshold, "coverage_threshold")
-        check_positive_int(self.max_combination, "max_combination")
-        check_positive_int(self.n_points, "n_points")
-        check_positive_int(self.patch_size, "patch_size")
-        _check_config_values(self)
-
-    @classmethod
-    def released(cls, **overrides) -> "PipelineConfig":
-        """The authors' released code's behaviour instead of the paper's text.
-
-        Yinmlmaoliang/zisvfm: inferno on 1 / (d + 1e-6) with the plain min-max over all
-        pixels (holes as 0), its own ViT's position resampling, Table IV's flag on Eq. (3)
-        only, the per-patch mask scores, the largest component and the 200 mm noise filter.
-        """
-        settings = dict(colormap="inferno", inverse_depth=True, depth_percentiles=None, depth_holes_in_range=True,
-                        dinov2_interpolation="released", unweighted_scope="eq3", patch_assignment="majority",
-                        largest_component=True, noise_filter_mm=RELEASED_NOISE_FILTER_MM)
-        settings.update(overrides)
-        return cls(**settings)
-
-    def to_dict(self) -> dict:
-        data = dataclasses.asdict(self)
-        for key in _OMITTED_WHEN_NONE:  # newer fields: absent at their default, so older hashes still hold
-            if data[key] is None:
-                del data[key]
-        if data["amg_impl"] == "fast":  # added later too: absent at its default, so stored runs still match
-            del data["amg_impl"]
-        return data
-
-    def hash(self, exclude: tuple[str, ...] = ("device", "amg_impl")) -> str:
-        """A short stable hash of the settings that change results (the device and amg_impl do not)."""
-        data = {k: v for k, v in self.to_dict().items() if k not in exclude}
-        return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
-
-
-#: Fields added after runs were first recorded; left out of ``to_dict`` (and the hash) when None.
-_OMITTED_WHEN_NONE = ("max_side",)
-
-
-def _check_config_values(c: PipelineConfig) -> None:
-    """Types and ranges of every PipelineConfig field not checked in ``__post_init__`` itself."""
-    from .models.checkpoints import DINOV2_VARIANTS, SAM_CHECKPOINTS
-
-    from .models.newer_checkpoints import is_sam2_type, newer_specs  # SAM 2.1 / DINOv3 (issue 15)
-
-    check_choice(c.sam_model_type, "sam_model_type", (*SAM_CHECKPOINTS, *newer_specs("sam")))
-    check_choice(c.dinov2_variant, "dinov2_variant", (*DINOV2_VARIANTS, *newer_specs("dinov2")))
-    for name in ("sam_checkpoint", "dinov2_checkpoint"):
-        if getattr(c, name) is not None and not isinstance(getattr(c, name), (str, os.PathLike)):
-            raise TypeError(f"{name}: expected a file path or None, got {type(getattr(c, name)).__name__}")
-    if c.device is not None and not isinstance(c.device, str) and not hasattr(c.device, "type"):
-        raise TypeError(f"device: expected None, 'cpu', 'cuda' or a torch.device, got {c.device!r}")
-    if not isinstance(c.standin_options, dict):
-        raise TypeError(f"standin_options: expected a dict, got {type(c.standin_options).__name__}")
-    if c.amg_settings:
-        from .models.sam import PAPER_AMG_SETTINGS, amg_accepted_settings
-
-        if is_sam2_type(c.sam_model_type):  # SAM 2.1's generator takes three more settings
-            from .models.sam2 import sam2_accepted_settings as amg_accepted_settings
-        check_amg_settings(c.amg_settings, {**amg_accepted_settings(), **PAPER_AMG_SETTINGS})
-    elif not isinstance(c.amg_settings, dict):
-        raise TypeError(f"amg_settings: expected a dict, got {type(c.amg_settings).__name__}")
-    import matplotlib
-
-    if not isinstance(c.colormap, str) or c.colormap not in matplotlib.colormaps:
-        raise ValueError(f"colormap: expected a matplotlib colormap name such as 'viridis' (paper) or 'inferno' "
-                         f"(released code), got {c.colormap!r}")
-    for name in ("inverse_depth", "entropy_weighting", "point_prompts", "largest_component",
-                 "depth_holes_in_range", "comparison_area_rule"):
-        check_bool(getattr(c, name), name)
-    check_choice(c.dinov2_interpolation, "dinov2_interpolation", DINOV2_INTERPOLATIONS)
-    check_choice(c.unweighted_scope, "unweighted_scope", UNWEIGHTED_SCOPES)
-    _check_depth_percentiles(c.depth_percentiles)
-    # Stage-2 scores are cosine similarities in [-1, 1]; up to +-2 keeps / drops every mask whatever the rounding.
-    check_number(c.tau, "tau", -2.0, 2.0, hint=f" (a cosine-similarity threshold; paper {PAPER_TAU})")
-    if c.noise_filter_mm is not None:
-        hint = f" (millimetres; None = off, released code: {RELEASED_NOISE_FILTER_MM:g})"
-        if check_number(c.noise_filter_mm, "noise_filter_mm", 0.0, hint=hint) == 0:
-            raise ValueError(f"noise_filter_mm: expected a distance > 0{hint}, got {c.noise_filter_mm!r}")
-    check_int(c.seed, "seed", 0)
-    if c.max_side is not None:
-        check_int(c.max_side, "max_side", MIN_IMAGE_SIDE, hint=" pixels, or None (no downscaling)")
-
-
-def _check_depth_percentiles(value) -> None:
-    if value is None:
-        return
-    try:
-        low, high = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise ValueError(f"depth_percentiles: expected None or (low, high) percentiles, got {value!r}") from None
-    if not (0.0 <= low < high <= 100.0):
-        raise ValueError(f"depth_percentiles: expected 0 <= low < high <= 100 (kit default (1, 99), released "
-                         f"code None), got {value!r}")
+from .validation import MAX_TESTED_SIDE, MIN_IMAGE_SIDE, as_metric_depth, as_rgb_image, check_image_size
 
 
 class BackgroundScores(NamedTuple):
@@ -268,12 +64,38 @@ class SegmentationResult:
         return self.similarity.reshape(self.features.grid_shape)
 
     def counts(self) -> dict:
+        """How many masks are left after each step.
+
+        Returns
+        -------
+        dict of str to int
+            ``"raw"`` (stage 1 proposals), ``"independent"`` (after Algorithm 1), ``"kept"``
+            (after stage 2) and ``"final"`` (the object labels in ``labels``).
+        """
         return {"raw": len(self.raw_proposals), "independent": len(self.independent_proposals),
                 "kept": len(self.kept_proposals), "final": int(len(np.unique(self.labels)) - 1)}
 
 
 def resolve_backends(config: PipelineConfig, sam=None, dinov2=None, verbose: bool = True) -> Backends:
-    """Build the three model roles that ``config.backend`` asks for (models injected win)."""
+    """Build the three model roles that ``config.backend`` asks for (models injected win).
+
+    Parameters
+    ----------
+    config : PipelineConfig
+        The settings: backend, model types, checkpoints, device, generator and stand-in options.
+    sam : optional
+        An already built SAM (a ``segment_anything`` ``Sam`` or a sam2 model) used instead of
+        loading a checkpoint; with ``backend="auto"`` it selects the foundation backends.
+    dinov2 : optional
+        An already built timm ViT (DINOv2 or DINOv3) for stage 2, likewise.
+    verbose : bool, default True
+        Print which backend ``backend="auto"`` chose, and why.
+
+    Returns
+    -------
+    Backends
+        The proposal generator, the patch descriptor and the prompted segmenter.
+    """
     backend = config.backend
     if backend == "auto":
         if sam is not None or dinov2 is not None:
@@ -294,14 +116,11 @@ def resolve_backends(config: PipelineConfig, sam=None, dinov2=None, verbose: boo
         return build_standin_backends(seed=config.seed, **config.standin_options)
     from .models.foundation import build_foundation_backends
 
-    backends = build_foundation_backends(sam_type=config.sam_model_type, dinov2_variant=config.dinov2_variant,
-                                         sam_checkpoint=config.sam_checkpoint,
-                                         dinov2_checkpoint=config.dinov2_checkpoint, device=config.device,
-                                         amg_settings=config.amg_settings or None, sam=sam, dinov2=dinov2,
-                                         amg_impl=config.amg_impl)
-    if hasattr(backends.descriptor, "pos_embed_interpolation"):  # the DINOv2 descriptor
-        backends.descriptor.pos_embed_interpolation = config.dinov2_interpolation
-    return backends
+    return build_foundation_backends(sam_type=config.sam_model_type, dinov2_variant=config.dinov2_variant,
+                                     sam_checkpoint=config.sam_checkpoint,
+                                     dinov2_checkpoint=config.dinov2_checkpoint, device=config.device,
+                                     amg_settings=config.amg_settings or None, sam=sam, dinov2=dinov2,
+                                     amg_impl=config.amg_impl, dinov2_interpolation=config.dinov2_interpolation)
 
 
 class ZISVFM:
@@ -310,6 +129,19 @@ class ZISVFM:
     ``backends`` (a :class:`~zisvfm_lite.models.interfaces.Backends`) or ``sam``/``dinov2``
     (a ``segment_anything`` ``Sam`` and a timm ViT) may be injected instead of loading
     checkpoints; otherwise ``config.backend`` decides.
+
+    Parameters
+    ----------
+    config : PipelineConfig, optional
+        The settings; None: ``PipelineConfig(**overrides)``, the paper's defaults.
+    backends : Backends, optional
+        The three model roles, used as they are.
+    sam, dinov2 : optional
+        Models injected into :func:`resolve_backends` when ``backends`` is None.
+    verbose : bool, default True
+        Print the backends, and stage messages for frames above the tested size.
+    **overrides
+        :class:`PipelineConfig` fields that replace those of ``config``.
     """
 
     def __init__(self, config: PipelineConfig | None = None, *, backends: Backends | None = None,
@@ -333,7 +165,24 @@ class ZISVFM:
         """Colorize the depth (millimetres, 0 = hole; Sec. III-C-1) and run the proposal generator (Sec. III-C-2).
 
         ``intrinsics`` reach generators that use the camera (``accepts_intrinsics``, the
-        stand-in); SAM sees only the colorized image."""
+        stand-in); SAM sees only the colorized image.
+
+        Parameters
+        ----------
+        depth : numpy.ndarray, shape (H, W)
+            Depth in millimetres, 0 = hole.
+        intrinsics : Intrinsics, optional
+            The camera, for generators that accept it.
+
+        Returns
+        -------
+        colorized : numpy.ndarray of uint8, shape (H, W, 3)
+            The colorized depth, the generator's input.
+        records : list of dict
+            The generator's SAM-style records (``"segmentation"``, scores...).
+        masks : numpy.ndarray of bool, shape (N, H, W)
+            The records' masks (:func:`records_to_masks`).
+        """
         c = self.config
         colorized = colorize_depth(depth, c.colormap, inverse=c.inverse_depth, percentiles=c.depth_percentiles,
                                    holes_in_range=c.depth_holes_in_range)
@@ -345,7 +194,23 @@ class ZISVFM:
         return colorized, records, records_to_masks(records, depth.shape)
 
     def clean_proposals(self, raw: np.ndarray, depth: np.ndarray) -> np.ndarray:
-        """The released code's optional filters, applied before Algorithm 1 as it does."""
+        """The released code's optional filters, applied before Algorithm 1 as it does.
+
+        ``config.noise_filter_mm`` drops proposals, then ``config.largest_component`` keeps
+        the largest component of each; with both off, ``raw`` comes back as it is.
+
+        Parameters
+        ----------
+        raw : numpy.ndarray of bool, shape (N, H, W)
+            The stage-1 proposals.
+        depth : numpy.ndarray, shape (H, W)
+            Depth in millimetres, 0 = hole.
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (M, H, W)
+            The proposals left, M <= N.
+        """
         c = self.config
         masks = raw
         if c.noise_filter_mm is not None and len(masks):
@@ -360,9 +225,20 @@ class ZISVFM:
 
         Eq. (3) sums the raw softmax attention (``attention * attention_mass``); Eq. (1)
         normalises each row over the patches. Without entropy weighting the Eq. (3) weights
-        are 1, and so are Eq. (4)'s unless ``unweighted_scope == "eq3"``. Returns
-        a :class:`BackgroundScores` (entropies, Eq. (3) weights, background patch, similarity,
-        scores), which unpacks as a tuple.
+        are 1, and so are Eq. (4)'s unless ``unweighted_scope == "eq3"``.
+
+        Parameters
+        ----------
+        features : PatchFeatures
+            The descriptor's output for the frame.
+        masks : numpy.ndarray of bool, shape (M, H, W)
+            The masks to score (the independent proposals).
+
+        Returns
+        -------
+        BackgroundScores
+            Entropies, Eq. (3) weights, background patch, similarity, scores (one per mask,
+            NaN for a mask with no patch); it unpacks as a tuple.
         """
         c = self.config
         attention = cls_softmax_attention(features.attention, features.attention_mass)
@@ -406,6 +282,21 @@ class ZISVFM:
 
     # -- stage 3 -----------------------------------------------------------------------------
     def prompts_for(self, masks: np.ndarray) -> tuple[list, np.ndarray | None]:
+        """Stage 3's prompts for each mask (Sec. III-E): points, or boxes with ``prompt_type="box"``.
+
+        Parameters
+        ----------
+        masks : numpy.ndarray of bool, shape (M, H, W)
+            The object masks kept by stage 2.
+
+        Returns
+        -------
+        points : list of numpy.ndarray
+            Per mask, ``config.n_points`` (x, y) int64 points inside it (fewer for a tiny mask),
+            mask i drawn with ``config.seed + i``; empty for boxes.
+        boxes : numpy.ndarray of int64, shape (M, 4), or None
+            The masks' boxes (x0, y0, x1, y1) with ``prompt_type="box"``, else None.
+        """
         c = self.config
         if c.prompt_type == "box":
             boxes = np.stack([box_prompt(m) for m in masks]) if len(masks) else np.zeros((0, 4), np.int64)
@@ -416,25 +307,32 @@ class ZISVFM:
     def segment(self, rgb, depth, intrinsics=None) -> SegmentationResult:
         """Run one RGB-D frame through the three stages; returns every intermediate.
 
-        rgb: (H, W, 3) uint8. depth: (H, W) in millimetres, 0 = hole (16-bit or float;
-        8-bit depth, depth in metres and sides under 32 pixels are refused with the fix).
         Frames above 2048 px per side print their progress; ``config.max_side`` downscales
         them, and ``labels`` always come back at the input size.
 
-        intrinsics: the camera (``zisvfm_lite.scenes.Intrinsics``, a 3x3 K,
-        (fx, fy, cx, cy) or None for the defaults), passed to the proposal generator."""
-        rgb = as_rgb_image(rgb, "rgb")
-        depth = as_metric_depth(depth, "depth", np.float64)  # millimetres, 0 = hole
-        if intrinsics is not None:
-            from .scenes.scene import _as_intrinsics
+        Parameters
+        ----------
+        rgb : numpy.ndarray of uint8, shape (H, W, 3)
+            The colour image.
+        depth : numpy.ndarray, shape (H, W)
+            Depth in millimetres, 0 = hole (16-bit or float; 8-bit depth, depth in metres
+            and sides under 32 pixels are refused with the fix).
+        intrinsics : Intrinsics or array_like, optional
+            The camera (``zisvfm_lite.scenes.Intrinsics``, a 3x3 K,
+            (fx, fy, cx, cy) or None for the defaults), passed to the proposal generator.
 
-            try:
-                intrinsics = _as_intrinsics(intrinsics)
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"intrinsics: expected an Intrinsics, a 3x3 matrix K, (fx, fy, cx, cy) or None, "
-                                 f"got {intrinsics!r} ({exc})") from exc
-        if rgb.shape[:2] != depth.shape:
-            raise ValueError(f"depth: expected the RGB image's size {rgb.shape[:2]}, got {depth.shape}")
+        Returns
+        -------
+        SegmentationResult
+            Every intermediate of the three stages; ``labels`` (H, W) at the input size.
+
+        Raises
+        ------
+        ValueError
+            If ``rgb``, ``depth`` or ``intrinsics`` is malformed, or the sizes of ``rgb`` and
+            ``depth`` differ.
+        """
+        rgb, depth, intrinsics = _checked_frame(rgb, depth, intrinsics)
         input_shape = check_image_size(depth.shape, "rgb")
         rgb, depth, intrinsics = self._working_size(rgb, depth, intrinsics)
         say = self._progress(input_shape, depth.shape)
@@ -479,6 +377,24 @@ class ZISVFM:
             timings=timings)
 
 
+def _checked_frame(rgb, depth, intrinsics):
+    """``segment``'s inputs checked: uint8 RGB, depth in millimetres (float64, 0 = hole) of the same
+    size, and the intrinsics as an :class:`~zisvfm_lite.scenes.Intrinsics` (or None)."""
+    rgb = as_rgb_image(rgb, "rgb")
+    depth = as_metric_depth(depth, "depth", np.float64)
+    if intrinsics is not None:
+        from .scenes.scene import _as_intrinsics
+
+        try:
+            intrinsics = _as_intrinsics(intrinsics)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"intrinsics: expected an Intrinsics, a 3x3 matrix K, (fx, fy, cx, cy) or None, "
+                             f"got {intrinsics!r} ({exc})") from exc
+    if rgb.shape[:2] != depth.shape:
+        raise ValueError(f"depth: expected the RGB image's size {rgb.shape[:2]}, got {depth.shape}")
+    return rgb, depth, intrinsics
+
+
 def _to_input_size(labels: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Labels of a downscaled frame (``max_side``) back at the input size, nearest neighbour."""
     if labels.shape == tuple(shape):
@@ -489,7 +405,25 @@ def _to_input_size(labels: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
 
 
 def records_to_masks(records: list, image_shape: tuple[int, int]) -> np.ndarray:
-    """Stack the ``segmentation`` of SAM-style records into (N, H, W) bool (N may be 0)."""
+    """Stack the ``segmentation`` of SAM-style records into (N, H, W) bool (N may be 0).
+
+    Parameters
+    ----------
+    records : list of dict
+        SAM-style records, each with a ``"segmentation"`` (H, W) mask.
+    image_shape : tuple of int
+        ``(H, W)``, the size every mask must have (and that of an empty stack).
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (N, H, W)
+        The masks, in the records' order.
+
+    Raises
+    ------
+    ValueError
+        If the masks are not of size ``image_shape``.
+    """
     if not records:
         return np.zeros((0,) + tuple(image_shape), bool)
     masks = np.stack([np.asarray(r["segmentation"], bool) for r in records])

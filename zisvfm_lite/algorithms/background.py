@@ -63,7 +63,25 @@ def attention_entropy(cls_attention, epsilon: float = ENTROPY_EPSILON) -> np.nda
     E = -sum_p (P_p + epsilon) log2(P_p + epsilon) with epsilon = 1e-10, so a one-hot row
     has a tiny positive entropy (about 3.3e-9 bits per empty patch) and no log of 0 is
     taken; ``epsilon=0`` gives the textbook entropy (0 log 0 = 0). A row of zeros has
-    entropy 0. Returns (N_h,).
+    entropy 0.
+
+    Parameters
+    ----------
+    cls_attention : array_like, shape (N_h, N_p)
+        Each head's CLS-to-patch attention (finite, non-negative; raw or renormalised rows).
+    epsilon : float, default 1e-10
+        The constant added to every probability (:data:`ENTROPY_EPSILON`); must be finite and >= 0.
+
+    Returns
+    -------
+    numpy.ndarray of float64, shape (N_h,)
+        The entropy of every head, in bits.
+
+    Raises
+    ------
+    ValueError
+        If ``cls_attention`` is not a non-empty (N_h, N_p) array of finite, non-negative values,
+        or ``epsilon`` is negative or not finite.
     """
     att = _as_attention(cls_attention)
     eps = float(epsilon)
@@ -88,7 +106,16 @@ def entropy_weights(cls_attention) -> np.ndarray:
     entropy would get an infinite weight; its ratio is clamped at 1e-12 (weight ~27.6). If
     the entropies sum to zero or less, all heads get weight 1. With a single head Eq. (2)
     gives 0 (the released code then zeroes every weight); here that head gets weight 1.
-    Returns (N_h,) float64.
+
+    Parameters
+    ----------
+    cls_attention : array_like, shape (N_h, N_p)
+        Each head's CLS-to-patch attention (finite, non-negative).
+
+    Returns
+    -------
+    numpy.ndarray of float64, shape (N_h,)
+        The weight w_i of every head.
     """
     entropy = attention_entropy(cls_attention)
     total = entropy.sum()
@@ -109,10 +136,21 @@ def _as_weights(weights, n_heads: int) -> np.ndarray:
 def background_patch_index(cls_attention, weights) -> int:
     """Eq. (3): the background patch l = argmin_p sum_i w_i a_pi.
 
-    cls_attention: (N_h, N_p) the raw softmax CLS-to-patch values a_pi (see
-    :func:`cls_softmax_attention`; the paper and the released code do not renormalise them).
     Ties go to the first patch in row-major order. Pass ``weights = np.ones(N_h)`` for the
     unweighted ablation (Table IV, "w/o").
+
+    Parameters
+    ----------
+    cls_attention : array_like, shape (N_h, N_p)
+        The raw softmax CLS-to-patch values a_pi (see :func:`cls_softmax_attention`; the paper
+        and the released code do not renormalise them); N_p must be at least 1.
+    weights : array_like, shape (N_h,)
+        The finite head weights w_i (:func:`entropy_weights`).
+
+    Returns
+    -------
+    int
+        The flat (row-major) index l of the background patch.
     """
     att = _as_attention(cls_attention)
     if att.shape[1] == 0:
@@ -122,7 +160,20 @@ def background_patch_index(cls_attention, weights) -> int:
 
 
 def weighted_patch_features(keys, weights) -> np.ndarray:
-    """Eq. (4)'s input: F_w = W (.) F, reshaped from (N_h, N_p, d) to (N_p, N_h * d)."""
+    """Eq. (4)'s input: F_w = W (.) F, reshaped from (N_h, N_p, d) to (N_p, N_h * d).
+
+    Parameters
+    ----------
+    keys : array_like, shape (N_h, N_p, d)
+        The per-head patch keys F.
+    weights : array_like, shape (N_h,)
+        The finite head weights w_i.
+
+    Returns
+    -------
+    numpy.ndarray of float64, shape (N_p, N_h * d)
+        Every patch's keys, each head's part multiplied by its weight, heads concatenated.
+    """
     k = to_numpy(keys, "keys").astype(np.float64)
     check_ndim(k, 3, "keys", "(N_h, N_p, d)")
     w = _as_weights(weights, k.shape[0])
@@ -132,9 +183,22 @@ def weighted_patch_features(keys, weights) -> np.ndarray:
 def background_similarity(keys, weights, index: int) -> np.ndarray:
     """Eq. (4)-(5): cosine similarity of every patch's weighted key to the background patch.
 
-    keys: (N_h, N_p, d) per-head patch keys; weights: (N_h,); index: the patch l of Eq. (3).
     Rows are L2-normalised (Eq. (4)); a patch whose weighted key is all zero has
-    similarity 0 to everything. Returns (N_p,); reshape to the (h, w) grid for S_cos.
+    similarity 0 to everything.
+
+    Parameters
+    ----------
+    keys : array_like, shape (N_h, N_p, d)
+        The per-head patch keys.
+    weights : array_like, shape (N_h,)
+        The head weights w_i.
+    index : int
+        The background patch l of Eq. (3), in [0, N_p).
+
+    Returns
+    -------
+    numpy.ndarray of float64, shape (N_p,)
+        The similarity of every patch to patch l; reshape to the (h, w) grid for S_cos.
     """
     features = weighted_patch_features(keys, weights)
     n_p = features.shape[0]

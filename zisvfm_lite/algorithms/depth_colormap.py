@@ -66,25 +66,37 @@ def colorize_depth(depth, colormap: str = "viridis", *, inverse: bool = False,
     holes black) are the kit's own choices; :data:`RELEASED_COLORIZATION` gives the
     authors' released code exactly.
 
-    depth: (H, W) depth in millimetres, 0 = hole (no measurement); numpy or torch.
-    colormap: any matplotlib colormap; the paper uses 'viridis' (near = dark purple,
-        far = yellow).
-    inverse: map 1 / (depth + 1e-6) instead of depth (the released code does, with 'inferno').
-    percentiles: the kit's robust range: values are normalised between these percentiles
-        of the *valid* pixels and clipped, so a few far outliers or flying pixels do not
-        squeeze the whole scene into one colour. ``None`` uses the plain min and max
-        (the released code).
-    depth_range: an explicit (near, far) range in millimetres; overrides percentiles, e.g.
-        to colour a sequence of frames consistently.
-    hole_color: the one colour every hole gets (default black); holes never enter the
-        normalisation unless ``holes_in_range`` (the released code: a hole counts as the
-        value 0 inside the range and is coloured like it).
     The normalised value x in [0, 1] is coloured by matplotlib itself,
     ``cmap(x, bytes=True)`` (entry ``min(floor(256 x), 255)`` of the colormap's table,
     times 255 truncated to uint8), which is what ``(cmap(x) * 255).astype(uint8)`` of
     the released code gives.
-    Returns (H, W, 3) uint8. A frame with no valid pixel is all ``hole_color`` (all the
-    colormap's first colour with ``holes_in_range``); a constant frame gets the first colour.
+
+    Parameters
+    ----------
+    depth : numpy.ndarray or torch.Tensor, shape (H, W)
+        Depth in millimetres, 0 = hole (no measurement).
+    colormap : str, default 'viridis'
+        Any matplotlib colormap name; the paper uses 'viridis' (near = dark purple, far = yellow).
+    inverse : bool, default False
+        Map 1 / (depth + 1e-6) instead of depth (the released code does, with 'inferno').
+    percentiles : (float, float) or None, default (1.0, 99.0)
+        The kit's robust range: values are normalised between these percentiles of the
+        *valid* pixels and clipped, so a few far outliers or flying pixels do not squeeze the
+        whole scene into one colour. ``None`` uses the plain min and max (the released code).
+    depth_range : (float, float) or None, optional
+        An explicit (near, far) range in millimetres, 0 < near < far; overrides
+        ``percentiles``, e.g. to colour a sequence of frames consistently.
+    hole_color : (int, int, int), default (0, 0, 0)
+        The one RGB colour every hole gets (:data:`HOLE_COLOR`, black).
+    holes_in_range : bool, default False
+        Let holes enter the normalisation (the released code: a hole counts as the value 0
+        inside the range and is coloured like it).
+
+    Returns
+    -------
+    numpy.ndarray of uint8, shape (H, W, 3)
+        The coloured depth. A frame with no valid pixel is all ``hole_color`` (all the
+        colormap's first colour with ``holes_in_range``); a constant frame gets the first colour.
     """
     d = as_depth_image(depth, "depth")
     valid = d > 0

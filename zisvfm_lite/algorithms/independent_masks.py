@@ -165,10 +165,20 @@ def _atoms(masks: np.ndarray) -> _Atoms:
 def mask_atoms(masks) -> tuple[np.ndarray, np.ndarray]:
     """Group pixels by their membership pattern across ``masks``.
 
-    Returns ``(membership, counts)``: ``membership[a, j]`` tells whether the pixels of
-    atom ``a`` lie in mask ``j``; ``counts[a]`` is how many pixels the atom has. Every
-    area, intersection and union of the masks is a sum of atom counts, which is what
+    Every area, intersection and union of the masks is a sum of atom counts, which is what
     makes Algorithm 1 fast here. The pattern "in no mask" is an atom too, if present.
+
+    Parameters
+    ----------
+    masks : array_like of bool, shape (M, H, W)
+        The masks (numpy or torch, bool or 0/1); M may be 0.
+
+    Returns
+    -------
+    membership : numpy.ndarray of bool, shape (A, M)
+        ``membership[a, j]`` tells whether the pixels of atom ``a`` lie in mask ``j``.
+    counts : numpy.ndarray of int64, shape (A,)
+        How many pixels every atom has.
     """
     stack = as_mask_stack(masks, "masks")
     if stack.shape[0] == 0:
@@ -424,8 +434,21 @@ def subtract_overlaps(masks, return_indices: bool = False):
     """Part 2 of Algorithm 1 (Sec. III-C-2): make the masks disjoint.
 
     Masks are visited by ascending area (ties: input order); each keeps the pixels no
-    earlier mask has taken, and is dropped if none are left. Returns (M', H, W) bool,
-    and with ``return_indices`` also the input index of each output mask.
+    earlier mask has taken, and is dropped if none are left.
+
+    Parameters
+    ----------
+    masks : array_like of bool, shape (M, H, W)
+        The masks (numpy or torch, bool or 0/1); M may be 0.
+    return_indices : bool, default False
+        Also return the input index of each output mask.
+
+    Returns
+    -------
+    disjoint : numpy.ndarray of bool, shape (M', H, W)
+        The disjoint masks, by ascending area of their source mask.
+    kept : numpy.ndarray of int64, shape (M',)
+        The input index of each output mask; only with ``return_indices``.
     """
     stack = as_mask_stack(masks, "masks")
     if stack.shape[0] == 0:
@@ -445,19 +468,30 @@ def make_masks_independent(masks, iou_threshold: float = ALGORITHM1_THETA, max_c
     """Algorithm 1, "Make Masks Independent" (Sec. III-C-2): remove union masks, then
     make the remaining masks disjoint.
 
+    Empty masks are never union masks (0/0 IoU counts as 0) and never appear in the output.
+    See :func:`find_union_masks` for the combination behind each removal.
+
     Parameters
     ----------
-    masks: (M, H, W) bool / 0-1 array (numpy or torch); M may be 0.
-    iou_threshold: theta in (0, 1] (paper default 0.8).
-    max_combination: k_max >= 1, largest number of masks combined in Part 1 (paper
-        default 3; 1 disables union removal).
-    return_indices: also return ``kept`` (input index of each output mask) and
-        ``union_indices`` (masks removed in Part 1, in removal order).
+    masks : array_like of bool, shape (M, H, W)
+        The masks, bool or 0/1 (numpy or torch); M may be 0.
+    iou_threshold : float, default 0.8
+        theta of Algorithm 1, in (0, 1] (:data:`zisvfm_lite.constants.ALGORITHM1_THETA`).
+    max_combination : int, default 3
+        k_max >= 1, the largest number of masks combined in Part 1
+        (:data:`zisvfm_lite.constants.ALGORITHM1_K_MAX`; 1 disables union removal).
+    return_indices : bool, default False
+        Also return ``kept`` and ``union_indices``.
 
-    Returns exactly what the literal pseudocode returns: (M', H, W) bool, masks
-    ordered by ascending area of their source mask (ties: input order). Empty masks
-    are never union masks (0/0 IoU counts as 0) and never appear in the output.
-    See :func:`find_union_masks` for the combination behind each removal.
+    Returns
+    -------
+    independent : numpy.ndarray of bool, shape (M', H, W)
+        Exactly what the literal pseudocode returns: the masks ordered by ascending area of
+        their source mask (ties: input order).
+    kept : numpy.ndarray of int64, shape (M',)
+        The input index of each output mask; only with ``return_indices``.
+    union_indices : list of int
+        The masks removed in Part 1, in removal order; only with ``return_indices``.
     """
     stack, theta, k_max = _validate(masks, iou_threshold, max_combination)
     n_masks = stack.shape[0]

@@ -20,6 +20,21 @@ def masks_to_labels(masks, min_area: int = 0, max_fraction: float = 1.0) -> np.n
     is not swallowed. Masks with fewer than ``min_area`` pixels or more than
     ``max_fraction`` of the image are dropped first (Sec. IV-C-1 uses 500 and 0.8).
     A label whose mask is entirely covered by smaller masks does not appear.
+
+    Parameters
+    ----------
+    masks : array_like of bool, shape (M, H, W)
+        The instance masks; M may be 0.
+    min_area : int, default 0
+        Masks with fewer pixels are dropped (:data:`BASELINE_MIN_AREA` for the SAM baseline).
+    max_fraction : float, default 1.0
+        Masks covering more than this share of the image are dropped
+        (:data:`BASELINE_MAX_FRACTION` for the SAM baseline).
+
+    Returns
+    -------
+    numpy.ndarray of int32, shape (H, W)
+        The label map: 0 = not an object, mask i -> label i + 1.
     """
     m = as_mask_stack(masks)
     labels = np.zeros(m.shape[1:], np.int32)
@@ -35,7 +50,18 @@ def masks_to_labels(masks, min_area: int = 0, max_fraction: float = 1.0) -> np.n
 def largest_component(masks) -> np.ndarray:
     """The released code's option: keep only the largest 8-connected component of each mask.
 
-    Uses OpenCV's connected components; an empty mask stays empty. Returns (M, H, W) bool."""
+    Uses OpenCV's connected components; an empty mask stays empty.
+
+    Parameters
+    ----------
+    masks : array_like of bool, shape (M, H, W)
+        The masks.
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (M, H, W)
+        Every mask reduced to its largest component.
+    """
     import cv2
 
     m = as_mask_stack(masks)

@@ -29,7 +29,29 @@ def kmedoids(points, k: int = 3, seed: int = 0, max_points: int | None = DEFAULT
     ``max_points`` points. Ties resolve to the lowest index. Fewer distinct points than
     k give fewer medoids.
 
-    points: (n, 2) coordinates. Returns (k', 2) medoid coordinates, rows taken from points.
+    Parameters
+    ----------
+    points : array_like, shape (n, D)
+        The point coordinates (e.g. (x, y) pixels); n >= 1.
+    k : int, default 3
+        The number of medoids, >= 1.
+    seed : int, default 0
+        Seeds the subsampling of more than ``max_points`` points.
+    max_points : int or None, default 1500
+        Subsample to this many points first (:data:`DEFAULT_MAX_POINTS`); None uses all.
+    max_iter : int, default 100
+        The most assign/update rounds (steps 2-3).
+
+    Returns
+    -------
+    numpy.ndarray of float64, shape (k', D)
+        The medoid coordinates, rows taken from ``points``; k' < k only when there are
+        fewer than k distinct points.
+
+    Raises
+    ------
+    ValueError
+        If ``points`` is not a non-empty 2-D array or ``k`` is not a positive integer.
     """
     pts = to_numpy(points, "points").astype(np.float64)
     if pts.ndim != 2 or pts.shape[0] == 0:
@@ -115,7 +137,24 @@ def sample_point_prompts(mask, n: int = N_POINTS, method: str = "kmedoids", seed
 
 
 def box_prompt(mask) -> np.ndarray:
-    """The box prompt of Table V: the mask's tight box as XYXY (x0, y0, x1, y1), inclusive
-    pixel coordinates like SAM's ``batched_mask_to_box``. Returns (4,) int64."""
+    """The box prompt of Table V: the mask's tight box as XYXY (x0, y0, x1, y1).
+
+    The coordinates are inclusive pixel coordinates, like SAM's ``batched_mask_to_box``.
+
+    Parameters
+    ----------
+    mask : array_like of bool, shape (H, W)
+        One non-empty proposal.
+
+    Returns
+    -------
+    numpy.ndarray of int64, shape (4,)
+        The box (x0, y0, x1, y1).
+
+    Raises
+    ------
+    ValueError
+        If ``mask`` is not 2-D or is empty.
+    """
     pixels = _mask_pixels(mask)
     return np.array([pixels[:, 0].min(), pixels[:, 1].min(), pixels[:, 0].max(), pixels[:, 1].max()], np.int64)

@@ -47,21 +47,11 @@ def _jitter(mask: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return eroded if eroded.any() else mask
 
 
-def sam_like_proposals(n: int, image_shape: tuple[int, int] = IMAGE_SHAPE, seed: int = 0) -> np.ndarray:
-    """``n`` SAM-like proposals ``(n, H, W)`` bool, seeded.
-
-    A tabletop scene: a wall and a table plane (with holes where objects stand, and
-    one "table with everything on it" mask), objects (ellipses, rectangles, blobs; later
-    ones occlude earlier ones, so many touch), parts of objects (an object cut by a
-    line), unions of 2-3 touching objects (borders jittered by 1-2 px), near-duplicates
-    of objects and a few small noise blobs. Shuffled, as SAM's order carries no meaning.
-    """
-    rng = np.random.default_rng(seed)
+def _clustered_objects(rng, image_shape, horizon: int, n_objects: int) -> np.ndarray:
+    """Objects (ellipses, rectangles, blobs) drawn into a label map below the horizon, in clusters
+    so that neighbours touch; later ones occlude earlier ones."""
     h, w = image_shape
     yy, xx = np.mgrid[:h, :w]
-    horizon = int(h * rng.uniform(0.3, 0.45))
-    n_objects = max(3, int(round(n * 0.4)))
-    # Objects drawn into a label map, in clusters so that neighbours touch.
     labels = np.zeros(image_shape, dtype=np.int32)
     n_clusters = max(1, n_objects // 4)
     centres = np.column_stack([rng.uniform(horizon + 0.1 * h, 0.92 * h, n_clusters),
@@ -80,6 +70,38 @@ def sam_like_proposals(n: int, image_shape: tuple[int, int] = IMAGE_SHAPE, seed:
             radius = 1 + 0.25 * np.sin(3 * angle + rng.uniform(0, 6.3)) + 0.1 * np.cos(5 * angle)
             shape = ((yy - cy) / ry) ** 2 + ((xx - cx) / rx) ** 2 <= radius ** 2
         labels[shape] = label
+    return labels
+
+
+def sam_like_proposals(n: int, image_shape: tuple[int, int] = IMAGE_SHAPE, seed: int = 0) -> np.ndarray:
+    """``n`` SAM-like proposals ``(n, H, W)`` bool, seeded.
+
+    A tabletop scene: a wall and a table plane (with holes where objects stand, and
+    one "table with everything on it" mask), objects (ellipses, rectangles, blobs; later
+    ones occlude earlier ones, so many touch), parts of objects (an object cut by a
+    line), unions of 2-3 touching objects (borders jittered by 1-2 px), near-duplicates
+    of objects and a few small noise blobs. Shuffled, as SAM's order carries no meaning.
+
+    Parameters
+    ----------
+    n : int
+        Number of proposals.
+    image_shape : tuple of int, default IMAGE_SHAPE
+        ``(H, W)``, (480, 640).
+    seed : int, default 0
+        Seed of the generator (the same seed gives the same masks).
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (n, H, W)
+        The proposals, in random order.
+    """
+    rng = np.random.default_rng(seed)
+    h, w = image_shape
+    yy, xx = np.mgrid[:h, :w]
+    horizon = int(h * rng.uniform(0.3, 0.45))
+    n_objects = max(3, int(round(n * 0.4)))
+    labels = _clustered_objects(rng, image_shape, horizon, n_objects)
     objects = [labels == lab for lab in range(1, n_objects + 1)]
     min_area = max(4, int(h * w * 1e-4))            # 30 px at 480x640
     objects = [m for m in objects if m.sum() >= min_area]
@@ -174,13 +196,13 @@ def run(print_fn=print, sizes=SIZES, oracle_budget_s: float = ORACLE_BUDGET_S, s
 
     Parameters
     ----------
-    print_fn : callable
+    print_fn : callable, default print
         Where the lines go.
-    sizes : sequence of int
+    sizes : sequence of int, default SIZES
         The numbers N of SAM-like proposals.
-    oracle_budget_s : float
+    oracle_budget_s : float, default ORACLE_BUDGET_S
         The oracle is skipped (its time estimated) when its estimate exceeds this.
-    seed : int
+    seed : int, default 0
         The proposals' seed (plus N).
 
     Returns

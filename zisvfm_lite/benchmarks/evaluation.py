@@ -33,6 +33,22 @@ def benchmark_frame(seed: int = 0, n_objects: int = N_OBJECTS, image_shape=IMAGE
     earlier ones, so every object keeps its centre. Prediction: each object grown or shrunk
     by 1-4 px and shifted by up to 4 px under a new random id, one in ten missed, plus one
     spurious blob.
+
+    Parameters
+    ----------
+    seed : int, default 0
+        Seed of the generator.
+    n_objects : int, default N_OBJECTS
+        Number of ground-truth objects (20).
+    image_shape : tuple of int, default IMAGE_SHAPE
+        ``(H, W)``, (480, 640).
+
+    Returns
+    -------
+    prediction : numpy.ndarray of int64, shape (H, W)
+        The predicted label map.
+    ground_truth : numpy.ndarray of int64, shape (H, W)
+        The ground-truth label map, ids 1..``n_objects``.
     """
     rng = np.random.default_rng(seed)
     h, w = image_shape
@@ -81,7 +97,27 @@ def _thread_limit():
 
 
 def run(print_fn=print, seed: int = 0, repeats: int = 21, reference_repeats: int = 3) -> dict:
-    """Print (and return) the median times of ``evaluate_frame`` and of the reference."""
+    """Print (and return) the median times of ``evaluate_frame`` and of the reference.
+
+    Runs on one thread (OpenCV's setting is restored afterwards).
+
+    Parameters
+    ----------
+    print_fn : callable, default print
+        Where the lines go.
+    seed : int, default 0
+        Seed of :func:`benchmark_frame`.
+    repeats : int, default 21
+        Timed runs of ``evaluate_frame``.
+    reference_repeats : int, default 3
+        Timed runs of the reference.
+
+    Returns
+    -------
+    dict
+        ``fast_s``, ``n_gt``, ``n_pred``, ``reference_s``, ``ratio`` and ``max_abs_diff`` (the
+        largest difference between the two results' metrics).
+    """
     pred, gt = benchmark_frame(seed)
     reference = uois_reference
     previous_threads = cv2.getNumThreads()

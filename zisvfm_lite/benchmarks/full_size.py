@@ -37,10 +37,10 @@ import json
 import os
 import subprocess
 import sys
-import threading
-import time
 
 import numpy as np
+
+from .measure import PeakMemory, measure
 
 #: Benchmark key -> (family, registry key).
 MODELS: dict[str, tuple[str, str]] = {
@@ -58,81 +58,18 @@ DEFAULT_MODELS = ("sam_vit_b", "sam_vit_h", "sam2.1_hiera_tiny", "sam2.1_hiera_l
 N_OBJECTS, N_POINTS = 20, 3
 
 
-class PeakMemory:
-    """Peak memory of one stage: CPU resident set (sampled) or CUDA allocations."""
-
-    def __init__(self, device: str):
-        self.device = device
-        self._stop = threading.Event()
-        self._thread = None
-        self.base = self.peak = 0
-
-    @staticmethod
-    def rss_bytes() -> int:
-        """Resident set size of this process (Linux ``/proc/self/statm``; else the high-water mark)."""
-        try:
-            with open("/proc/self/statm") as handle:
-                return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-        except (OSError, ValueError, IndexError):  # not Linux: the process's high-water mark
-            import resource
-
-            return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-
-    def _sample(self):
-        while not self._stop.wait(0.005):
-            self.peak = max(self.peak, self.rss_bytes())
-
-    def __enter__(self):
-        if self.device == "cuda":
-            import torch
-
-            torch.cuda.synchronize()
-            torch.cuda.reset_peak_memory_stats()
-            self.base = torch.cuda.memory_allocated()
-        else:
-            self.base = self.peak = self.rss_bytes()
-            self._stop.clear()
-            self._thread = threading.Thread(target=self._sample, daemon=True)
-            self._thread.start()
-        return self
-
-    def __exit__(self, *exc):
-        if self.device == "cuda":
-            import torch
-
-            torch.cuda.synchronize()
-            self.peak = torch.cuda.max_memory_allocated()
-        else:
-            self._stop.set()
-            self._thread.join()
-            self.peak = max(self.peak, self.rss_bytes())
-        return False
-
-    @property
-    def mib(self) -> float:
-        """Peak above the level at the start of the stage, in MiB."""
-        return max(self.peak - self.base, 0) / 2 ** 20
-
-
-def measure(fn, device: str, repeat: int = 1):
-    """(best seconds, peak MiB above the start, the last result) of ``fn()`` on ``device``."""
-    import torch
-
-    best, peak, out = float("inf"), 0.0, None
-    for _ in range(repeat):
-        with PeakMemory(device) as memory:
-            start = time.perf_counter()
-            with torch.inference_mode():
-                out = fn()
-            if device == "cuda":
-                torch.cuda.synchronize()
-            seconds = time.perf_counter() - start
-        best, peak = min(best, seconds), max(peak, memory.mib)
-    return best, peak, out
-
-
 def benchmark_frame():
-    """(rgb, colorized depth, point prompts): the first bundled scene (640x480) and 20 objects x 3 points."""
+    """(rgb, colorized depth, point prompts): the first bundled scene (640x480) and 20 objects x 3 points.
+
+    Returns
+    -------
+    rgb : numpy.ndarray of uint8, shape (480, 640, 3)
+        The scene's colour image (C-contiguous).
+    colorized : numpy.ndarray of uint8, shape (480, 640, 3)
+        Its depth colorized with viridis.
+    points : list of numpy.ndarray, each shape (3, 2)
+        ``N_OBJECTS`` seeded groups of ``N_POINTS`` (x, y) pixel prompts.
+    """
     from zisvfm_lite.algorithms.depth_colormap import colorize_depth
     from zisvfm_lite.scenes import bundled_scenes
 
@@ -147,7 +84,22 @@ def benchmark_frame():
 
 
 def build_model(family: str, key: str, device: str):
-    """A randomly initialised full-size model (seeded, eval mode, on ``device``)."""
+    """A randomly initialised full-size model (seeded, eval mode, on ``device``).
+
+    Parameters
+    ----------
+    family : str
+        ``"sam"``, ``"sam2"``, ``"dinov2"`` or ``"dinov3"`` (the first entry of a :data:`MODELS` value).
+    key : str
+        The registry key within the family, e.g. ``"vit_b"`` or ``"vits14_reg"``.
+    device : str
+        ``"cpu"`` or ``"cuda"``.
+
+    Returns
+    -------
+    torch.nn.Module
+        The model, with random weights (``torch.manual_seed(0)``).
+    """
     import torch
 
     torch.manual_seed(0)
@@ -227,6 +179,33 @@ def sam_rows(family, model, colorized, points, device, repeat, points_per_side=3
     One embedding (of the colorized depth) serves the prompted decode and the generator: the
     decoders' cost does not depend on which 640x480 image was embedded, and stage 3's second
     encoder pass on the RGB image costs what the encoder row says (counted twice in the total).
+
+    Parameters
+    ----------
+    family : str
+        ``"sam"`` or ``"sam2"``.
+    model : torch.nn.Module
+        The model (:func:`build_model`).
+    colorized : numpy.ndarray of uint8, shape (H, W, 3)
+        The image embedded once.
+    points : list of numpy.ndarray, each shape (K, 2)
+        The prompts of the prompted decode.
+    device : str
+        ``"cpu"`` or ``"cuda"``.
+    repeat : int
+        Best of this many runs per stage.
+    points_per_side : int, default 32
+        The generator's grid; other than 32, its time is also scaled to 32 x 32 (``seconds_32``).
+    survive_all : bool, default False
+        Add a generator run with both quality thresholds at 0 (not counted in the frame total).
+    official_amg : bool, default False
+        SAM v1: add segment-anything's own ``SamAutomaticMaskGenerator`` (not counted).
+
+    Returns
+    -------
+    list of dict
+        One per stage: ``stage``, ``seconds``, ``peak_mib``, ``count`` (times per frame) and,
+        where it applies, ``masks`` (a note) and ``seconds_32``.
     """
     gen = _generator(family, model, {"points_per_side": points_per_side})
     enc_s, enc_mib, _ = measure(lambda: gen.predictor.set_image(colorized), device, repeat)
@@ -258,7 +237,26 @@ def sam_rows(family, model, colorized, points, device, repeat, points_per_side=3
 
 
 def time_descriptor(family, model, rgb, device, repeat):
-    """The stage-2 row: the descriptor's forward pass with the last block's attention read."""
+    """The stage-2 row: the descriptor's forward pass with the last block's attention read.
+
+    Parameters
+    ----------
+    family : str
+        ``"dinov2"`` or ``"dinov3"``.
+    model : torch.nn.Module
+        The ViT (:func:`build_model`).
+    rgb : numpy.ndarray of uint8, shape (H, W, 3)
+        The image described.
+    device : str
+        ``"cpu"`` or ``"cuda"``.
+    repeat : int
+        Best of this many runs.
+
+    Returns
+    -------
+    list of dict
+        One row: ``stage``, ``seconds``, ``peak_mib``, ``masks`` (the patch grid).
+    """
     if family == "dinov2":
         from zisvfm_lite.models.dinov2 import DinoV2Descriptor as Descriptor
     else:
@@ -285,7 +283,31 @@ def _warm_up(family, model, device):
 
 def run_one(key: str, device: str, threads: int, repeat: int = 1, survive_all: bool = False,
             points_per_side: int = 32, official_amg: bool = False) -> dict:
-    """Every row of one model on one device (in this process)."""
+    """Every row of one model on one device (in this process).
+
+    Parameters
+    ----------
+    key : str
+        A key of :data:`MODELS`.
+    device : str
+        ``"cpu"`` or ``"cuda"``.
+    threads : int
+        ``torch.set_num_threads`` value.
+    repeat : int, default 1
+        Best of this many runs per stage.
+    survive_all : bool, default False
+        See :func:`sam_rows`.
+    points_per_side : int, default 32
+        See :func:`sam_rows`.
+    official_amg : bool, default False
+        See :func:`sam_rows`.
+
+    Returns
+    -------
+    dict
+        ``model``, ``device``, ``threads``, ``params_m`` (millions of parameters),
+        ``weights_mib`` (memory of building the model) and ``rows`` (one dict per stage).
+    """
     import torch
 
     torch.set_num_threads(threads)
@@ -317,7 +339,19 @@ def _child(key, device, threads, repeat, survive_all, points_per_side, official_
 
 
 def format_rows(result: dict) -> list[str]:
-    """Markdown table rows of one model's result."""
+    """Markdown table rows of one model's result.
+
+    Parameters
+    ----------
+    result : dict
+        What :func:`run_one` returns.
+
+    Returns
+    -------
+    list of str
+        One row per stage and a last ``per frame`` row (:func:`frame_seconds`), in the columns
+        of :data:`TABLE_HEADER`.
+    """
     lines = []
     for row in result["rows"]:
         lines.append(f"| {result['model']} | {result['device']} | {result['threads']} | {row['stage']} | "
@@ -330,12 +364,34 @@ def format_rows(result: dict) -> list[str]:
 
 
 def frame_seconds(result: dict) -> float:
-    """One frame's seconds of a model (generator at 32 x 32, encoder twice, references left out)."""
+    """One frame's seconds of a model (generator at 32 x 32, encoder twice, references left out).
+
+    Parameters
+    ----------
+    result : dict
+        What :func:`run_one` returns.
+
+    Returns
+    -------
+    float
+        The sum over rows of ``seconds_32`` (else ``seconds``) times ``count``.
+    """
     return sum(r.get("seconds_32", r["seconds"]) * r.get("count", 1) for r in result["rows"])
 
 
 def pair_lines(results: list[dict]) -> list[str]:
-    """Per-frame seconds of every SAM x descriptor pair timed on the same device (stages 1-3, models only)."""
+    """Per-frame seconds of every SAM x descriptor pair timed on the same device (stages 1-3, models only).
+
+    Parameters
+    ----------
+    results : list of dict
+        Results of :func:`run_one`.
+
+    Returns
+    -------
+    list of str
+        One line per pair, per device, fastest first.
+    """
     lines = []
     for device in dict.fromkeys(r["device"] for r in results):
         here = [r for r in results if r["device"] == device]
@@ -375,7 +431,22 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None, print_fn=print) -> int:
-    """The command line; prints a Markdown table row by row as each model finishes."""
+    """The command line; prints a Markdown table row by row as each model finishes.
+
+    Each model runs in a child process (``--child``), so its peak memory is its own.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line options (default: ``sys.argv[1:]``).
+    print_fn : callable, default print
+        Where the lines go.
+
+    Returns
+    -------
+    int
+        0 (``SystemExit`` for an option below 1; ``RuntimeError`` when a child fails).
+    """
     args = _parser().parse_args(argv)
     if args.threads < 1 or args.repeat < 1 or args.points_per_side < 1:
         raise SystemExit("--threads, --repeat and --points-per-side: expected integers >= 1")
@@ -411,7 +482,20 @@ def main(argv=None, print_fn=print) -> int:
 
 
 def run(print_fn=print, **options) -> int:
-    """Entry point for ``zisvfm_lite.bench`` (all default models)."""
+    """Entry point for ``zisvfm_lite.bench`` (all default models).
+
+    Parameters
+    ----------
+    print_fn : callable, default print
+        Where the lines go.
+    **options
+        Ignored (the suite interface's other keyword arguments).
+
+    Returns
+    -------
+    int
+        What :func:`main` returns.
+    """
     return main([], print_fn=print_fn)
 
 

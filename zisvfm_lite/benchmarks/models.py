@@ -1,8 +1,8 @@
 """Speed of the foundation-model wrappers on one 480x640 frame, with tiny random models on the CPU.
 
 Run ``python -m zisvfm_lite.benchmarks.models`` (or ``python -m zisvfm_lite.bench models``).
-It builds the tiny random SAM / DINOv2 of ``tests/tiny_models.py`` (only in a source
-checkout; no weights) and times, on the CPU:
+It builds the tiny random SAM / DINOv2 of :mod:`zisvfm_lite.reference.tiny_models` (no
+weights) and times, on the CPU:
 
 * stage 1: ``SamProposalGenerator`` (the kit's generator, its default) with the paper's settings
   except the point grid: 8 x 8 = 64 prompts by default (``points_per_side``). The time grows
@@ -17,7 +17,15 @@ checkout; no weights) and times, on the CPU:
   (predicted IoU and stability at 0, so every candidate reaches the post-processing, as with
   trained weights) and once with the paper's thresholds (random weights pass few: decoder
   bound). It prints both times, the ratio, the mask counts, whether the records are identical
-  and the kit's time per step. On the CPU, and on CUDA as well when present.
+  and where each generator's time goes (:func:`official_step_timer` for the official one,
+  ``last_timings`` for the kit's). With the 32-wide tiny decoder on the CPU, and on CUDA as
+  well when present; then with SAM's real 256-wide decoder (:func:`compare_real_decoder`,
+  8 x 8 points by default) at torch's default thread count and at one thread.
+
+Options (``python -m zisvfm_lite.benchmarks.models --help``): ``--amg-only`` (comparisons only),
+``--real-points N`` / ``--tiny-points N`` (grids; 0 skips), ``--threads default,1`` and
+``--thresholds permissive,paper``. The paper's grid with the real decoder, as in issue 17:
+``python -m zisvfm_lite.benchmarks.models --amg-only --tiny-points 0 --real-points 32``.
 
 The tiny models measure the wrappers' own overhead (resizing, padding, post-processing, the
 per-prompt decoding loop), not SAM ViT-H or DINOv2 ViT-B: their compute is in the encoders,
@@ -26,10 +34,12 @@ which ``full_size=True`` times with randomly initialised full-size architectures
 """
 from __future__ import annotations
 
+import contextlib
+import os
 import time
 
 import numpy as np
-from . import load_test_module
+from ..reference import tiny_models
 
 FRAME_SHAPE = (480, 640)
 
@@ -45,7 +55,7 @@ def _timed(fn, repeat: int = 1):
 
 
 def _frame(seed: int = 0):
-    tiny = load_test_module("tiny_models", required=True)
+    tiny = tiny_models
     rgb = tiny.blob_image(*FRAME_SHAPE, seed=seed)
     rng = np.random.default_rng(seed)
     centres = rng.uniform((40, 40), (FRAME_SHAPE[1] - 40, FRAME_SHAPE[0] - 40), size=(20, 2))
@@ -54,7 +64,28 @@ def _frame(seed: int = 0):
 
 
 def time_stages(sam, dinov2, rgb, points, print_fn=print, label="tiny", amg_overrides=None) -> dict:
-    """Time the three wrappers on one frame; returns seconds per stage."""
+    """Time the three wrappers on one frame.
+
+    Parameters
+    ----------
+    sam, dinov2 : torch.nn.Module
+        The SAM and DINOv2 models.
+    rgb : numpy.ndarray
+        (H, W, 3) uint8 frame.
+    points : list of numpy.ndarray
+        Stage-3 prompts, one (K, 2) array per object.
+    print_fn : callable
+        Where the lines go.
+    label : str
+        Names the models in the header line.
+    amg_overrides : dict, optional
+        Stage-1 settings changed from the paper's.
+
+    Returns
+    -------
+    dict
+        Seconds per stage (``stage1_amg``, ``stage2_dinov2``, ``stage3_*``).
+    """
     import torch
 
     from zisvfm_lite.models.dinov2 import DinoV2Descriptor
@@ -110,57 +141,255 @@ def _timed_generate(generator, rgb, device) -> tuple[float, list]:
     return _timed(call)
 
 
-def compare_amg(sam, rgb, print_fn=print, label: str = "tiny SAM", points_per_side: int = 32,
-                device: str = "cpu") -> dict:
-    """Official vs kit stage-1 generator on the same model and frame, permissive and paper thresholds.
+#: The two threshold settings of the comparison (the paper's are ``paper_amg_settings()``'s).
+AMG_THRESHOLDS = {"permissive": {"pred_iou_thresh": 0.0, "stability_score_thresh": 0.0}, "paper": {}}
 
-    Returns ``{setting: {"official_s", "kit_s", "ratio", "records", "candidates",
-    "after_filters", "identical", "kit_steps"}}``.
+#: Steps of the official generator timed by :func:`official_step_timer`, with the helpers they wrap
+#: (names in ``segment_anything.automatic_mask_generator``; ``upsample`` is ``Sam.postprocess_masks``).
+OFFICIAL_STEPS = {"stability_boxes": ("calculate_stability_score", "batched_mask_to_box", "is_box_near_crop_edge",
+                                      "uncrop_masks"),
+                  "rle": ("mask_to_rle_pytorch",), "nms": ("batched_nms",), "records": ("rle_to_mask", "area_from_rle")}
+
+
+@contextlib.contextmanager
+def official_step_timer(sam):
+    """Time the steps of ``SamAutomaticMaskGenerator.generate`` without changing what it computes.
+
+    Wraps, for the duration of the ``with`` block, the module-level helpers the official
+    generator calls (:data:`OFFICIAL_STEPS`), ``MaskData.cat`` (the per-batch deep copies),
+    ``sam.postprocess_masks`` (upsampling) and, through forward hooks, the image encoder and the
+    prompt encoder + mask decoder (``decoder``: the same forward calls as the kit's).
+
+    Parameters
+    ----------
+    sam : segment_anything.modeling.Sam
+        The model the generator runs.
+
+    Yields
+    ------
+    dict
+        ``{step: seconds}``, filled while the block runs.
+    """
+    import segment_anything.automatic_mask_generator as amg_module
+    from segment_anything.utils.amg import MaskData
+
+    seconds, starts, undo = {}, {}, []
+
+    def timed(step, fn):
+        def wrapper(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                seconds[step] = seconds.get(step, 0.0) + time.perf_counter() - start
+        return wrapper
+
+    for step, names in OFFICIAL_STEPS.items():
+        for name in names:
+            undo.append((amg_module, name, getattr(amg_module, name)))
+            setattr(amg_module, name, timed(step, getattr(amg_module, name)))
+    undo.append((MaskData, "cat", MaskData.cat))
+    MaskData.cat = timed("cat_deepcopy", MaskData.cat)
+    sam.postprocess_masks = timed("upsample", sam.postprocess_masks)  # instance attribute, deleted below
+    for step, module in (("encoder", sam.image_encoder), ("decoder", sam.prompt_encoder),
+                         ("decoder", sam.mask_decoder)):
+        undo.append(module.register_forward_pre_hook(lambda *_, m=module: starts.__setitem__(m, time.perf_counter())))
+        undo.append(module.register_forward_hook(
+            lambda *_, m=module, s=step: seconds.__setitem__(s, seconds.get(s, 0.0) + time.perf_counter() - starts[m])))
+    try:
+        yield seconds
+    finally:
+        del sam.postprocess_masks
+        for item in reversed(undo):
+            if isinstance(item, tuple):
+                setattr(*item)
+            else:
+                item.remove()
+
+
+def _breakdown(steps: dict, total: float) -> str:
+    """``step s (share %)`` for each step, largest first, with the untimed rest."""
+    steps = {**steps, "rest": max(total - sum(steps.values()), 0.0)}
+    ordered = sorted(steps.items(), key=lambda kv: -kv[1])
+    return ", ".join(f"{k} {v:.2f} s ({100 * v / total:.0f} %)" for k, v in ordered)
+
+
+def _kit_steps(kit) -> dict:
+    """The kit's ``last_timings`` in the comparison's step names (model, upsample, stability_boxes, ...)."""
+    return {("stability_boxes" if k == "filters" else k): v for k, v in kit.last_timings.items()}
+
+
+def compare_amg(sam, rgb, print_fn=print, label: str = "tiny SAM", points_per_side: int = 32,
+                device: str = "cpu", thresholds=("permissive", "paper"), threads: int | None = None) -> dict:
+    """Official vs kit stage-1 generator on the same model and frame, in the same run.
+
+    Parameters
+    ----------
+    sam : segment_anything.modeling.Sam
+        The model both generators run.
+    rgb : numpy.ndarray
+        (H, W, 3) uint8 frame.
+    print_fn : callable
+        Where the lines go.
+    label : str
+        Names the model in the header line.
+    points_per_side : int
+        The point grid (the paper's is 32).
+    device : str
+        ``"cpu"`` or ``"cuda"``.
+    thresholds : sequence of str
+        Keys of :data:`AMG_THRESHOLDS`: ``"permissive"`` (predicted IoU and stability at 0: every
+        candidate reaches the post-processing, as with trained weights) and/or ``"paper"``.
+    threads : int, optional
+        CPU threads for this comparison (restored afterwards); default: as set.
+
+    Returns
+    -------
+    dict
+        ``{setting: {"official_s", "kit_s", "ratio", "records", "candidates", "after_filters",
+        "identical", "kit_steps", "official_steps"}}`` (steps in seconds).
     """
     import torch
+
+    before = torch.get_num_threads()
+    if threads is not None:
+        torch.set_num_threads(threads)
+    try:
+        sam = sam.to(device).eval()
+        cpu = f", {torch.get_num_threads()} thread(s)" if device == "cpu" else ""
+        print_fn(f"[{label}] stage 1 official vs kit generator, {points_per_side}^2 points, frame "
+                 f"{rgb.shape[0]}x{rgb.shape[1]}, {device}{cpu}")
+        _warm_up(sam, rgb, device)
+        return {name: _compare_one(sam, rgb, print_fn, name, points_per_side, device) for name in thresholds}
+    finally:
+        torch.set_num_threads(before)
+
+
+def _warm_up(sam, rgb, device: str) -> None:
+    """One untimed one-prompt run, so that neither timed generator pays the first call's set-up."""
+    from zisvfm_lite.models.fast_amg import FastAutomaticMaskGenerator
+
+    _timed_generate(FastAutomaticMaskGenerator(sam, points_per_side=1), rgb, device)
+
+
+def _compare_one(sam, rgb, print_fn, name: str, points_per_side: int, device: str) -> dict:
     from segment_anything import SamAutomaticMaskGenerator
 
     from zisvfm_lite.models.fast_amg import FastAutomaticMaskGenerator
     from zisvfm_lite.models.sam import paper_amg_settings
 
-    sam = sam.to(device).eval()
-    threads = f", {torch.get_num_threads()} thread(s)" if device == "cpu" else ""
-    print_fn(f"[{label}] stage 1 official vs kit generator, {points_per_side}^2 points, frame "
-             f"{rgb.shape[0]}x{rgb.shape[1]}, {device}{threads}")
-    results = {}
-    for name, thresholds in (("permissive", {"pred_iou_thresh": 0.0, "stability_score_thresh": 0.0}),
-                             ("paper", {})):
-        settings = paper_amg_settings(points_per_side=points_per_side, **thresholds)
+    settings = paper_amg_settings(points_per_side=points_per_side, **AMG_THRESHOLDS[name])
+    with official_step_timer(sam) as official_steps:
         official_s, official = _timed_generate(SamAutomaticMaskGenerator(sam, **settings), rgb, device)
-        kit = FastAutomaticMaskGenerator(sam, **settings)
-        kit_s, records = _timed_generate(kit, rgb, device)
-        steps = {k: round(v, 2) for k, v in sorted(kit.last_timings.items(), key=lambda kv: -kv[1])}
-        results[name] = {"official_s": official_s, "kit_s": kit_s, "ratio": official_s / kit_s,
-                         "records": len(records), **{k: kit.last_counts[k] for k in ("candidates", "after_filters")},
-                         "identical": _records_identical(official, records), "kit_steps": steps}
-        r = results[name]
-        print_fn(f"  {name:10s} thresholds: official {official_s:.2f} s, kit {kit_s:.2f} s -> x{r['ratio']:.1f}; "
-                 f"{r['candidates']} candidates, {r['after_filters']} past the thresholds, {r['records']} records; "
-                 f"records identical: {r['identical']}")
-        print_fn(f"             kit time per step (s): {steps}")
-    return results
+    kit = FastAutomaticMaskGenerator(sam, **settings)
+    kit_s, records = _timed_generate(kit, rgb, device)
+    r = {"official_s": official_s, "kit_s": kit_s, "ratio": official_s / kit_s, "records": len(records),
+         **{k: kit.last_counts[k] for k in ("candidates", "after_filters")},
+         "identical": _records_identical(official, records), "kit_steps": _kit_steps(kit),
+         "official_steps": dict(official_steps)}
+    print_fn(f"  {name:10s} thresholds: official {official_s:.2f} s, kit {kit_s:.2f} s -> x{r['ratio']:.2f}; "
+             f"{r['candidates']} candidates, {r['after_filters']} past the thresholds, {r['records']} records; "
+             f"records identical: {r['identical']}")
+    print_fn(f"    official: {_breakdown(r['official_steps'], official_s)}")
+    print_fn(f"    kit:      {_breakdown(r['kit_steps'], kit_s)}")
+    decoder, official_decoder = r["kit_steps"].get("decoder", 0.0), r["official_steps"].get("decoder", 0.0)
+    if decoder and official_decoder:
+        apart = (" (more than 20 % apart: a busy CPU, or the official post-processing's memory traffic slowing"
+                 " its decoder; check the load and rerun)") if abs(official_decoder / decoder - 1) > 0.2 else ""
+        print_fn(f"    decoder (the same calls in both): official {official_decoder:.2f} s, kit {decoder:.2f} s"
+                 f"{apart}; "
+                 f"bound: the kit is never faster than its decoder -> at most x{official_s / decoder:.2f}")
+    return r
+
+
+def default_threads() -> int:
+    """The CPUs this process may run on: torch's default thread count (before ``bench`` pins 1).
+
+    Returns
+    -------
+    int
+        ``len(os.sched_getaffinity(0))`` where available, else ``os.cpu_count()``.
+    """
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
+def compare_real_decoder(rgb, print_fn=print, points_per_side: int = 16, thread_counts=None,
+                         thresholds=("permissive", "paper"), sam=None) -> dict:
+    """:func:`compare_amg` with SAM's real 256-wide mask decoder (``tiny_sam_official``) on the CPU.
+
+    Parameters
+    ----------
+    rgb : numpy.ndarray
+        (H, W, 3) uint8 frame.
+    print_fn : callable
+        Where the lines go.
+    points_per_side : int
+        The point grid (16 for development, 32 for the paper's).
+    thread_counts : sequence of int, optional
+        One comparison per count; default ``(default_threads(), 1)``.
+    thresholds : sequence of str
+        Keys of :data:`AMG_THRESHOLDS`.
+    sam : segment_anything.modeling.Sam, optional
+        The model; default the tiny models' ``tiny_sam_official()`` (via :func:`_frame`).
+
+    Returns
+    -------
+    dict
+        ``{threads: compare_amg(...)}``.
+    """
+    counts = list(dict.fromkeys(thread_counts or (default_threads(), 1)))
+    sam = sam if sam is not None else _frame()[0].tiny_sam_official()
+    return {n: compare_amg(sam, rgb, print_fn, "tiny encoder + SAM's real 256-wide decoder", points_per_side,
+                           "cpu", thresholds, n) for n in counts}
 
 
 def run(print_fn=print, points_per_side: int = 8, full_size: bool = False, full_sam_type: str = "vit_b",
-        amg_points_per_side: int = 32, compare: bool = True) -> dict:
+        amg_points_per_side: int = 32, compare: bool = True, real_points_per_side: int | None = 8,
+        real_threads=None, stages: bool = True, thresholds=("permissive", "paper")) -> dict:
     """Print and return per-stage times (seconds) of one 480x640 frame on the CPU.
 
-    ``compare``: also run :func:`compare_amg` (official vs kit stage 1) at
-    ``amg_points_per_side`` points per side on the CPU, and on CUDA when present.
+    Parameters
+    ----------
+    print_fn : callable
+        Where the lines go.
+    points_per_side : int
+        The stage-1 grid of the per-stage timings.
+    full_size : bool
+        Also time randomly initialised full-size SAM (``full_sam_type``) and DINOv2 vitb14_reg.
+    full_sam_type : str
+        ``"vit_b"``, ``"vit_l"`` or ``"vit_h"``.
+    amg_points_per_side : int or None
+        Grid of :func:`compare_amg` with the 32-wide tiny decoder (CPU, and CUDA when present);
+        None skips it.
+    compare : bool
+        False skips every official-vs-kit comparison.
+    real_points_per_side : int or None
+        Grid of :func:`compare_real_decoder` (SAM's real decoder, CPU); None skips it.
+    real_threads : sequence of int, optional
+        Thread counts of the real-decoder comparison (default: torch's default and 1).
+    stages : bool
+        False skips the per-stage timings (only the comparisons run).
+    thresholds : sequence of str
+        Threshold settings of the comparisons (:data:`AMG_THRESHOLDS`).
+
+    Returns
+    -------
+    dict
+        Seconds per stage (``"tiny"``, ``"full"``) and the comparisons (``"amg_cpu"``,
+        ``"amg_cuda"``, ``"amg_real_decoder"``).
     """
     tiny, rgb, points = _frame()
-    results = {"tiny": time_stages(tiny.tiny_sam(), tiny.tiny_dinov2(), rgb, points, print_fn, "tiny models",
-                                   amg_overrides={"points_per_side": points_per_side})}
-    if points_per_side != 32:
-        scale = (32 / points_per_side) ** 2
-        print_fn(f"  stage 1 at the paper's 32^2 points: at least {results['tiny']['stage1_amg'] * scale:.0f} s "
-                 f"(x{scale:.0f}, linear in the number of prompts)")
-    if full_size:
+    results = {}
+    if stages:
+        results["tiny"] = time_stages(tiny.tiny_sam(), tiny.tiny_dinov2(), rgb, points, print_fn, "tiny models",
+                                      amg_overrides={"points_per_side": points_per_side})
+        if points_per_side != 32:
+            scale = (32 / points_per_side) ** 2
+            print_fn(f"  stage 1 at the paper's 32^2 points: at least {results['tiny']['stage1_amg'] * scale:.0f} s "
+                     f"(x{scale:.0f}, linear in the number of prompts)")
+    if stages and full_size:
         from segment_anything import sam_model_registry
 
         from zisvfm_lite.models.dinov2 import create_dinov2_model
@@ -170,16 +399,54 @@ def run(print_fn=print, points_per_side: int = 8, full_size: bool = False, full_
         results["full"] = time_stages(sam, dinov2, rgb, points, print_fn,
                                       f"random-init SAM {full_sam_type} + DINOv2 vitb14_reg",
                                       amg_overrides={"points_per_side": points_per_side})
-    if compare:
+    if compare and amg_points_per_side:
         import torch
 
-        results["amg_cpu"] = compare_amg(tiny.tiny_sam(), rgb, print_fn, "tiny SAM, 32-wide decoder",
-                                         amg_points_per_side, "cpu")
-        if torch.cuda.is_available():
-            results["amg_cuda"] = compare_amg(tiny.tiny_sam(), rgb, print_fn, "tiny SAM, 32-wide decoder",
-                                              amg_points_per_side, "cuda")
+        for device in ("cpu", "cuda") if torch.cuda.is_available() else ("cpu",):
+            results[f"amg_{device}"] = compare_amg(tiny.tiny_sam(), rgb, print_fn, "tiny SAM, 32-wide decoder",
+                                                   amg_points_per_side, device, thresholds)
+    if compare and real_points_per_side:
+        results["amg_real_decoder"] = compare_real_decoder(rgb, print_fn, real_points_per_side, real_threads,
+                                                           thresholds, tiny.tiny_sam_official())
     return results
 
 
+def main(argv=None) -> int:
+    """``python -m zisvfm_lite.benchmarks.models [options]``: the benchmark with chosen comparisons.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Options (default ``sys.argv[1:]``); ``--help`` lists them.
+
+    Returns
+    -------
+    int
+        0.
+    """
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m zisvfm_lite.benchmarks.models",
+                                     description="Official vs kit stage-1 generator (and the per-stage timings).")
+    parser.add_argument("--amg-only", action="store_true", help="only the official-vs-kit stage-1 comparisons")
+    parser.add_argument("--real-points", type=int, default=8, metavar="N",
+                        help="grid N x N with SAM's real decoder (0: skip; 32 is the paper's; default 8)")
+    parser.add_argument("--tiny-points", type=int, default=32, metavar="N",
+                        help="grid N x N with the 32-wide tiny decoder (0: skip; default 32)")
+    parser.add_argument("--threads", default="default,1",
+                        help="thread counts of the real-decoder comparison, comma-separated; 'default' = "
+                             f"torch's default ({default_threads()} here); default 'default,1'")
+    parser.add_argument("--thresholds", default="permissive,paper", help="permissive and/or paper, comma-separated")
+    args = parser.parse_args(argv)
+    threads = [default_threads() if t.strip() == "default" else int(t) for t in args.threads.split(",")]
+    thresholds = [t.strip() for t in args.thresholds.split(",")]
+    unknown = [t for t in thresholds if t not in AMG_THRESHOLDS]
+    if unknown or any(n < 1 for n in threads):
+        parser.error(f"--thresholds: expected some of {sorted(AMG_THRESHOLDS)}; --threads: positive counts")
+    run(stages=not args.amg_only, amg_points_per_side=args.tiny_points, real_points_per_side=args.real_points,
+        real_threads=threads, thresholds=thresholds)
+    return 0
+
+
 if __name__ == "__main__":
-    run()
+    raise SystemExit(main())

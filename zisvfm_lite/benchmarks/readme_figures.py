@@ -24,10 +24,20 @@ def _cells(metrics: dict) -> str:
 
 
 def figures_block(groups: list[tuple[str, list, bool]]) -> str:
-    """The README block for ``groups`` = [(title, scenes, one row per scene?), ...], default stand-in config.
+    """The README block for ``groups``, computed with the default stand-in config.
 
     Each group gets a row with the mean over its scenes (each scene weighted equally) and,
     when asked, one row per scene.
+
+    Parameters
+    ----------
+    groups : list of tuple of (str, list of Scene, bool)
+        ``[(title, scenes, one row per scene?), ...]``; groups without scenes are left out.
+
+    Returns
+    -------
+    str
+        The Markdown table between the :data:`BEGIN` and :data:`END` marker lines.
     """
     from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
 
@@ -51,6 +61,14 @@ def figures_block(groups: list[tuple[str, list, bool]]) -> str:
 
 
 def default_groups() -> list[tuple[str, list, bool]]:
+    """The groups the README quotes: the bundled scenes, and the shared real samples scene by scene.
+
+    Returns
+    -------
+    list of tuple of (str, list of Scene, bool)
+        ``[(title, scenes, one row per scene?), ...]`` for :func:`figures_block`; the shared
+        samples' list is empty when they are absent.
+    """
     from zisvfm_lite.scenes import bundled_scenes, shared_sample_scenes
 
     return [("bundled synthetic scenes (`data/`)", bundled_scenes(), False),
@@ -58,18 +76,54 @@ def default_groups() -> list[tuple[str, list, bool]]:
 
 
 def quoted_block(readme: Path) -> str:
-    """The block as README.md has it now ('' when the markers are missing)."""
+    """The block as README.md has it now ('' when the markers are missing).
+
+    Parameters
+    ----------
+    readme : pathlib.Path
+        The README file.
+
+    Returns
+    -------
+    str
+        The text from :data:`BEGIN` to :data:`END`, both included.
+    """
     match = re.search(re.escape(BEGIN) + r".*?" + re.escape(END), readme.read_text(), re.S)
     return match.group(0) if match else ""
 
 
 def quoted_rows(block: str) -> dict[str, str]:
-    """{row title: row} of a block, so that a clone without ../shared can check the rows it can."""
+    """{row title: row} of a block, so that a clone without ../shared can check the rows it can.
+
+    Parameters
+    ----------
+    block : str
+        A block as :func:`figures_block` or :func:`quoted_block` returns it.
+
+    Returns
+    -------
+    dict of str to str
+        The table's data rows (not the header) by their first cell.
+    """
     return {line.split("|")[1].strip(): line for line in block.splitlines()
             if line.startswith("| ") and not line.startswith("| scenes (")}
 
 
 def write_block(readme: Path, block: str) -> None:
+    """Replace the block between the marker lines of ``readme`` with ``block``.
+
+    Parameters
+    ----------
+    readme : pathlib.Path
+        The README file, rewritten in place.
+    block : str
+        The new block, marker lines included (:func:`figures_block`).
+
+    Raises
+    ------
+    ValueError
+        If ``readme`` lacks either marker line.
+    """
     text = readme.read_text()
     if BEGIN not in text or END not in text:
         raise ValueError(f"{readme}: expected the marker lines {BEGIN!r} ... {END!r}; add them where the figures go")
@@ -77,13 +131,36 @@ def write_block(readme: Path, block: str) -> None:
 
 
 def run(print_fn=print) -> str:
-    """Print the block (stand-in output) and return it."""
+    """Print the block (stand-in output) and return it.
+
+    Parameters
+    ----------
+    print_fn : callable, default print
+        Where the block goes.
+
+    Returns
+    -------
+    str
+        The block (:func:`figures_block` of :func:`default_groups`).
+    """
     block = figures_block(default_groups())
     print_fn(block)
     return block
 
 
 def main(argv=None) -> int:
+    """Print the block; with ``--write [README]`` also put it into the README between the markers.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line options (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0.
+    """
     import argparse
 
     parser = argparse.ArgumentParser(prog="python -m zisvfm_lite.benchmarks.readme_figures",

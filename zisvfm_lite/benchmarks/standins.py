@@ -3,15 +3,19 @@
 Run ``python -m zisvfm_lite bench standins``. On every bundled synthetic scene, on the
 stand-ins' tuning set (``zisvfm_lite.scenes.synthetic.STRESS``: the seeded
 ``household_clutter`` recipe with touching, thin, dark and reflective objects and a far
-wall) and on the real samples in ``../shared/samples`` (when present) it runs
+wall, and ``fruit_on_dark_table`` with a pile of touching fruit, balls on a box, dark
+objects on a dark table and the table's front edge) and on the real samples in
+``../shared/samples`` (when present) it runs
 ``ZISVFM(PipelineConfig(backend="standin")).segment(rgb, depth, scene.intrinsics)`` on one
 thread and prints
 
 * the configuration the numbers were measured with (tau, mask scoring rule, stand-in
   options);
 * the time of every stage per scene (the first frame is run once beforehand, so imports
-  and first-call setup are not counted), the supporting planes found, and any warning
-  the stand-ins raised on the frame (e.g. "no supporting plane found");
+  and first-call setup are not counted) and the CPU time of the whole frame (``cpu``:
+  ``time.process_time``, which a loaded machine does not inflate as it does wall time),
+  the supporting planes found, and any warning the stand-ins raised on the frame (e.g.
+  "no supporting plane found");
 * overlap and boundary P / R / F and F@.75 per scene and averaged per scene group;
 * the ablation that shows what each stage earns, from the same run: the independent
   proposals of stage 1 + Algorithm 1 ("raw"), after stage 2's background removal
@@ -26,6 +30,7 @@ import os
 for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ.setdefault(_var, "1")  # effective only if numpy is not imported yet
 
+import time  # noqa: E402
 import warnings  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -38,7 +43,8 @@ STAGE_TITLES = {"raw": "raw (stage 1 + Alg. 1)", "- bg": "- bg (after stage 2)",
 METRICS = ("overlap_precision", "overlap_recall", "overlap_f", "boundary_precision", "boundary_recall",
            "boundary_f", "f_at_075")
 SHORT = ("OP", "OR", "OF", "BP", "BR", "BF", "F@.75")
-TIMING_KEYS = ("stage1_proposals", "algorithm1", "stage2_descriptor", "stage2_scoring", "stage3_prompts", "total")
+TIMING_KEYS = ("stage1_proposals", "algorithm1", "stage2_descriptor", "stage2_scoring", "stage3_prompts", "total",
+               "cpu")
 
 
 def _one_thread():
@@ -51,13 +57,35 @@ def _one_thread():
     import cv2
 
     cv2.setNumThreads(1)
+    try:    # numpy may be imported (and its BLAS started with several threads) before this module
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)
+    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+        pass
 
 
 def evaluate_scene(model, scene) -> tuple[dict, dict]:
-    """Run one scene; returns ({stage: metrics, "counts", "planes", "warnings"}, timings)."""
+    """Run one scene through the pipeline and score every stage.
+
+    Parameters
+    ----------
+    model : ZISVFM
+        A pipeline (here with the stand-in backends).
+    scene : Scene
+        The frame and its labels.
+
+    Returns
+    -------
+    (metrics, timings)
+        {stage: metrics, "counts", "planes", "warnings"} and the pipeline's per-stage wall
+        times plus ``cpu``, the CPU time of the whole frame (s).
+    """
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
+        cpu = time.process_time()
         result = model.segment(scene.rgb, scene.depth, scene.intrinsics)
+        cpu = time.process_time() - cpu
     gt = np.asarray(scene.labels)
     metrics = {
         "raw": evaluate_frame(masks_to_labels(result.independent_proposals), gt),
@@ -68,7 +96,7 @@ def evaluate_scene(model, scene) -> tuple[dict, dict]:
     frame = getattr(model.backends.proposals, "last_frame", None)
     metrics["planes"] = frame.planes.count if frame is not None else None
     metrics["warnings"] = sorted({str(w.message) for w in caught})
-    return metrics, dict(result.timings)
+    return metrics, {**result.timings, "cpu": cpu}
 
 
 def _scene_groups():
@@ -77,7 +105,7 @@ def _scene_groups():
     from zisvfm_lite.scenes.synthetic import STRESS, generate_scene
 
     groups = [("bundled (synthetic)", bundled_scenes()),
-              ("tuning set (synthetic, household_clutter seeds 0-3)",
+              ("tuning set (synthetic, household_clutter 0-3, fruit_on_dark_table 0-2)",
                [generate_scene(recipe, seed, name=name) for name, (recipe, seed) in STRESS.items()])]
     real = shared_sample_scenes()
     if real:
@@ -90,7 +118,20 @@ def _row(name: str, m: dict) -> str:
 
 
 def run(print_fn=print, groups=None) -> dict:
-    """Print the timing and quality tables; returns {group: {scene: {stage: metrics}}}."""
+    """Print the timing and quality tables.
+
+    Parameters
+    ----------
+    print_fn : callable
+        Where the lines go (default ``print``).
+    groups : list of (title, scenes) or None
+        The scene groups (default: bundled, tuning set, real samples when present).
+
+    Returns
+    -------
+    dict
+        {group: {scene: {stage: metrics}}}.
+    """
     from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
 
     _one_thread()
@@ -113,7 +154,7 @@ def run(print_fn=print, groups=None) -> dict:
         for scene in scenes:
             metrics, timings = evaluate_scene(model, scene)
             per_scene[scene.name] = metrics
-            timings_all.append(timings["total"])
+            timings_all.append(timings["cpu"])
             print_fn(f"  {scene.name:26s}" + "  ".join(f"{timings.get(k, float('nan')):17.2f}" for k in TIMING_KEYS)
                      + f"   {metrics['counts']}, planes {metrics['planes']}")
             for message in metrics["warnings"]:
@@ -127,9 +168,10 @@ def run(print_fn=print, groups=None) -> dict:
         for stage in STAGES:
             print_fn(_row(STAGE_TITLES[stage], _mean([m[stage] for m in per_scene.values()])))
     if timings_all:
-        print_fn(f"\nwhole stand-in pipeline, one thread: median {np.median(timings_all):.2f} s, "
+        print_fn(f"\nwhole stand-in pipeline, one thread, CPU time: median {np.median(timings_all):.2f} s, "
                  f"max {np.max(timings_all):.2f} s per frame, {sum(t > 3.0 for t in timings_all)} of "
-                 f"{len(timings_all)} frames over 3 s (stand-in output; times depend on the machine's load)")
+                 f"{len(timings_all)} frames over 3 s (stand-in output; the per-stage wall times above grow "
+                 "with the machine's load)")
     return results
 
 

@@ -107,6 +107,18 @@ def f_measure(precision, recall):
     Works elementwise on arrays; the formula is evaluated in this exact form (not as
     ``2 tp / (|p| + |g|)``) so that values equal the standard code's bit for bit, which matters
     for the strict ``F > 0.75`` test of F@.75.
+
+    Parameters
+    ----------
+    precision : float or array_like
+        P, in [0, 1].
+    recall : float or array_like
+        R, in [0, 1]; broadcast against ``precision``.
+
+    Returns
+    -------
+    float or numpy.ndarray of float64
+        F; a float when both inputs are scalars, else an array of the broadcast shape.
     """
     precision = np.asarray(precision, dtype=np.float64)
     recall = np.asarray(recall, dtype=np.float64)
@@ -122,6 +134,26 @@ def pairwise_overlap(pred_compact: np.ndarray, n_pred: int, gt_compact: np.ndarr
     Returns ``(tp, pred_area, gt_area)`` with ``tp[j, i] = |g_j & p_i|`` of shape
     ``(n_gt, n_pred)``: the ``|p_i & g(p_i)|``, ``|p_i|`` and ``|g_j|`` terms of the Sec. IV-B
     equation, for every pair at once (one ``np.bincount`` over ``pred * (n_gt + 1) + gt``).
+
+    Parameters
+    ----------
+    pred_compact : numpy.ndarray of int32, shape (H, W)
+        The prediction relabelled ``0..n_pred`` (0 = not an object).
+    n_pred : int
+        The number of predicted objects.
+    gt_compact : numpy.ndarray of int32, shape (H, W)
+        The ground truth relabelled ``0..n_gt``.
+    n_gt : int
+        The number of ground-truth objects.
+
+    Returns
+    -------
+    tp : numpy.ndarray of int64, shape (n_gt, n_pred)
+        ``tp[j, i] = |g_j & p_i|``.
+    pred_area : numpy.ndarray of int64, shape (n_pred,)
+        ``|p_i|``.
+    gt_area : numpy.ndarray of int64, shape (n_gt,)
+        ``|g_j|``.
     """
     size = (n_pred + 1) * (n_gt + 1)
     if size >= 2**31:  # the compact maps are int32; keep the joint code from overflowing
@@ -137,6 +169,20 @@ def pairwise_f_measure(tp: np.ndarray, pred_area: np.ndarray, gt_area: np.ndarra
 
     Per pair, ``P = |p_i & g_j| / |p_i|`` and ``R = |p_i & g_j| / |g_j|`` (Sec. IV-B), combined
     by :func:`f_measure`; disjoint pairs get 0.
+
+    Parameters
+    ----------
+    tp : numpy.ndarray, shape (n_gt, n_pred)
+        The pairwise intersections (:func:`pairwise_overlap`).
+    pred_area : numpy.ndarray, shape (n_pred,)
+        The predicted objects' areas (all > 0).
+    gt_area : numpy.ndarray, shape (n_gt,)
+        The ground-truth objects' areas (all > 0).
+
+    Returns
+    -------
+    numpy.ndarray of float64, shape (n_gt, n_pred)
+        The F-measure of every pair.
     """
     tp = tp.astype(np.float64)
     return f_measure(tp / pred_area[None, :], tp / gt_area[:, None])
@@ -145,8 +191,19 @@ def pairwise_f_measure(tp: np.ndarray, pred_area: np.ndarray, gt_area: np.ndarra
 def match_objects(f_matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Hungarian matching maximising the total pairwise F (Sec. IV-B, after Dave et al.).
 
-    Returns ``(gt_index, pred_index)`` of the ``min(n_gt, n_pred)`` matched pairs. Pairs with
-    F = 0 are kept, as in the standard code.
+    Pairs with F = 0 are kept, as in the standard code.
+
+    Parameters
+    ----------
+    f_matrix : numpy.ndarray, shape (n_gt, n_pred)
+        The pairwise F-measures (:func:`pairwise_f_measure`).
+
+    Returns
+    -------
+    gt_index : numpy.ndarray of int, shape (min(n_gt, n_pred),)
+        The ground-truth object (row) of every matched pair.
+    pred_index : numpy.ndarray of int, shape (min(n_gt, n_pred),)
+        The predicted object (column) of every matched pair.
     """
     return linear_sum_assignment(f_matrix, maximize=True)
 
@@ -154,7 +211,23 @@ def match_objects(f_matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def overlap_prf(tp: np.ndarray, gt_index, pred_index, pred_total: int, gt_total: int):
     """Overlap P, R, F of the paper's Sec. IV-B equation over the matched pairs.
 
-    ``pred_total = sum_i |p_i|`` and ``gt_total = sum_j |g_j|`` are the object pixel counts.
+    Parameters
+    ----------
+    tp : numpy.ndarray, shape (n_gt, n_pred)
+        The pairwise intersections (:func:`pairwise_overlap`).
+    gt_index : array_like of int
+        The ground-truth side of the matched pairs (:func:`match_objects`).
+    pred_index : array_like of int
+        The prediction side of the matched pairs.
+    pred_total : int
+        ``sum_i |p_i|``, the predicted object pixel count (> 0).
+    gt_total : int
+        ``sum_j |g_j|``, the ground-truth object pixel count (> 0).
+
+    Returns
+    -------
+    precision, recall, f : float
+        Overlap P, R and F.
     """
     hits = float(tp[gt_index, pred_index].astype(np.float64).sum())
     precision = hits / pred_total
@@ -164,7 +237,26 @@ def overlap_prf(tp: np.ndarray, gt_index, pred_index, pred_total: int, gt_total:
 
 def f_at_threshold(f_matrix: np.ndarray, gt_index, pred_index, n_gt: int,
                    threshold: float = F_THRESHOLD) -> float:
-    """F@.75 (Sec. IV-B): fraction of ground-truth objects whose matched prediction has F > 0.75."""
+    """F@.75 (Sec. IV-B): fraction of ground-truth objects whose matched prediction has F > 0.75.
+
+    Parameters
+    ----------
+    f_matrix : numpy.ndarray, shape (n_gt, n_pred)
+        The pairwise F-measures.
+    gt_index : array_like of int
+        The ground-truth side of the matched pairs.
+    pred_index : array_like of int
+        The prediction side of the matched pairs.
+    n_gt : int
+        The number of ground-truth objects (> 0).
+    threshold : float, default 0.75
+        The F a matched prediction must exceed (:data:`F_THRESHOLD`).
+
+    Returns
+    -------
+    float
+        The fraction, in [0, 1].
+    """
     return int(np.count_nonzero(f_matrix[gt_index, pred_index] > threshold)) / n_gt
 
 
@@ -173,7 +265,18 @@ def f_at_threshold(f_matrix: np.ndarray, gt_index, pred_index, n_gt: int,
 # --------------------------------------------------------------------------------------
 
 def boundary_radius(image_shape) -> int:
-    """Boundary tolerance in pixels: ``ceil(0.003 * image diagonal)`` (DAVIS / UOIS protocol)."""
+    """Boundary tolerance in pixels: ``ceil(0.003 * image diagonal)`` (DAVIS / UOIS protocol).
+
+    Parameters
+    ----------
+    image_shape : tuple of int
+        (H, W) of the image.
+
+    Returns
+    -------
+    int
+        The radius of the tolerance disk.
+    """
     return int(np.ceil(BOUNDARY_FRACTION * np.linalg.norm(image_shape)))
 
 
@@ -182,7 +285,17 @@ def outer_contour_map(mask: np.ndarray) -> np.ndarray:
 
     The pixels of the mask that lie on the outer contour of each of its connected components
     (OpenCV ``findContours`` with ``RETR_EXTERNAL``, drawn one pixel wide); boundaries of holes
-    are not included. Returns a bool array of the mask's shape.
+    are not included.
+
+    Parameters
+    ----------
+    mask : numpy.ndarray, shape (H, W)
+        A binary mask (bool or 0/1).
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (H, W)
+        The boundary map.
     """
     mask = np.ascontiguousarray(mask, dtype=np.uint8)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
@@ -238,6 +351,22 @@ def boundary_prf(pred_objects, gt_objects, gt_index, pred_index):
     ``P`` = matched prediction boundary pixels lying within the tolerance disk of their matched
     ground-truth boundary / all prediction boundary pixels; ``R`` the same with the roles
     swapped, over all ground-truth boundary pixels; ``F`` their harmonic mean.
+
+    Parameters
+    ----------
+    pred_objects : list of _ObjectBoundary
+        The boundary of every predicted object (built by ``_object_boundaries``).
+    gt_objects : list of _ObjectBoundary
+        The boundary of every ground-truth object.
+    gt_index : array_like of int
+        The ground-truth side of the matched pairs (:func:`match_objects`).
+    pred_index : array_like of int
+        The prediction side of the matched pairs.
+
+    Returns
+    -------
+    precision, recall, f : float
+        Boundary P, R and F.
     """
     precision_hits = recall_hits = 0
     for j, i in zip(gt_index, pred_index):
@@ -272,10 +401,19 @@ def _edge_case(n_pred: int, n_gt: int) -> dict:
 def evaluate_frame(prediction, ground_truth) -> dict:
     """UOIS metrics of one frame (paper Sec. IV-B).
 
-    ``prediction`` and ``ground_truth`` are ``(H, W)`` instance label maps of non-negative
-    integers, 0 = not an object, each other id = one object (ids need not be consecutive).
-    Returns a dict with :data:`RESULT_KEYS`: the seven metrics in [0, 1] and the object counts
-    ``n_pred`` and ``n_gt``.
+    Parameters
+    ----------
+    prediction : array_like of int, shape (H, W)
+        The predicted instance label map of non-negative integers: 0 = not an object, each
+        other id = one object (ids need not be consecutive).
+    ground_truth : array_like of int, shape (H, W)
+        The ground-truth label map, of the same shape and form.
+
+    Returns
+    -------
+    dict
+        The :data:`RESULT_KEYS`: the seven metrics (float, in [0, 1]) and the object counts
+        ``n_pred`` and ``n_gt`` (int).
     """
     prediction = as_label_map(prediction, "prediction")
     ground_truth = as_label_map(ground_truth, "ground_truth", image_shape=prediction.shape)
@@ -304,8 +442,22 @@ def summarize(records) -> dict:
     """Data-set figures: the mean over frames of every per-frame figure (UOIS protocol).
 
     ``records`` are per-frame dicts as returned by :func:`evaluate_frame`; each must hold the
-    :data:`METRIC_KEYS` (``n_pred`` / ``n_gt`` are averaged when every record has them). The
-    result also holds ``n_frames``.
+    :data:`METRIC_KEYS` (``n_pred`` / ``n_gt`` are averaged when every record has them).
+
+    Parameters
+    ----------
+    records : iterable of dict
+        The per-frame results; at least one.
+
+    Returns
+    -------
+    dict
+        The mean (float) of every figure, and ``n_frames`` (int).
+
+    Raises
+    ------
+    ValueError
+        If there is no record, a record is not a mapping, or it lacks a metric key.
     """
     records = list(records)
     if not records:
@@ -332,6 +484,21 @@ def evaluate_dataset(frames: Iterable) -> dict:
 
     ``frames`` yields either ``(prediction, ground_truth)`` pairs, evaluated with
     :func:`evaluate_frame`, or per-frame result dicts (mixing both is allowed).
+
+    Parameters
+    ----------
+    frames : iterable of (array_like, array_like) or dict
+        ``(prediction, ground_truth)`` label-map pairs and/or per-frame result dicts; at least one.
+
+    Returns
+    -------
+    dict
+        As :func:`summarize` returns.
+
+    Raises
+    ------
+    ValueError
+        If ``frames`` is not an iterable of such items, or is empty.
     """
     if frames is None or isinstance(frames, (str, bytes, np.ndarray)):
         raise ValueError("frames: expected an iterable of (prediction, ground_truth) pairs or per-frame dicts")

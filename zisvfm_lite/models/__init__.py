@@ -15,7 +15,7 @@ _LAZY = {
     "CheckpointSpec": "checkpoints", "CheckpointDownloadError": "checkpoints",
     "SAM_CHECKPOINTS": "checkpoints", "DINOV2_CHECKPOINTS": "checkpoints", "DINOV2_VARIANTS": "checkpoints",
     "ENV_VAR": "checkpoints", "resolve_checkpoint": "checkpoints", "checkpoints_available": "checkpoints",
-    "fetch_models": "checkpoints", "fetch_main": "checkpoints", "download_checkpoint": "checkpoints",
+    "fetch_models": "fetch", "fetch_main": "fetch", "download_checkpoint": "fetch",
     "default_cache_dir": "checkpoints", "resolve_device": "checkpoints",
     # SAM
     "PAPER_AMG_SETTINGS": "sam", "SamProposalGenerator": "sam", "SamPromptedSegmenter": "sam",

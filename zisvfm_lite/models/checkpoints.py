@@ -19,7 +19,8 @@ MD5 prefix for reference. Meta publishes no digest for the DINOv2 files, so thos
 checked after download by reading the zip archive that ``torch.save`` writes and testing
 every member's CRC-32 (a truncated or damaged download fails that test).
 
-Command line (wired by the package as ``python -m zisvfm_lite fetch-models``)::
+Downloading is :mod:`.fetch`; its command line (wired by the package as
+``python -m zisvfm_lite fetch-models``)::
 
     python -m zisvfm_lite fetch-models                  # the paper's pair: SAM vit_h + DINOv2 vitb14_reg
     python -m zisvfm_lite fetch-models --sam vit_b      # only SAM ViT-B
@@ -28,11 +29,9 @@ Command line (wired by the package as ``python -m zisvfm_lite fetch-models``)::
 """
 from __future__ import annotations
 
-import argparse
 import logging
 import os
 import pickle
-import sys
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,10 +52,24 @@ _DINOV2_URL = "https://dl.fbaipublicfiles.com/dinov2/"
 class CheckpointSpec:
     """One official checkpoint file.
 
-    family: ``"sam"`` or ``"dinov2"``; model_type: the registry key (``"vit_h"``,
-    ``"vitb14_reg"``...); sha256: full SHA-256 of the file, or None when the publisher
-    gives none; md5_prefix: the MD5 start that SAM's file names carry (reference only);
-    size: the file's size in bytes when known (checked for every file already present).
+    Parameters
+    ----------
+    family : {"sam", "dinov2"}
+        ``"sam"`` or ``"dinov2"``.
+    model_type : str
+        The registry key (``"vit_h"``, ``"vitb14_reg"``...).
+    filename : str
+        The official file name, looked for in the cache folders.
+    url : str
+        Where the file comes from.
+    sha256 : str, optional
+        Full SHA-256 of the file, or None when the publisher gives none.
+    md5_prefix : str, optional
+        The MD5 start that SAM's file names carry (reference only).
+    description : str, default ""
+        What the model is, for ``fetch-models --list``.
+    size : int, optional
+        The file's size in bytes when known (checked for every file already present).
     """
 
     family: str
@@ -73,7 +86,18 @@ class CheckpointSpec:
         return f"{'SAM' if self.family == 'sam' else 'DINOv2'} {self.model_type}"
 
     def fetch_command(self, cache_dir: str | os.PathLike | None = None) -> str:
-        """The exact command that downloads this file."""
+        """The exact command that downloads this file.
+
+        Parameters
+        ----------
+        cache_dir : str or os.PathLike, optional
+            A folder to name in the command (``--cache-dir``); None: the default folders.
+
+        Returns
+        -------
+        str
+            E.g. ``"python -m zisvfm_lite fetch-models --sam vit_h"``.
+        """
         command = f"{FETCH_COMMAND} --{self.family} {self.model_type}"
         if cache_dir is not None:
             command += f" --cache-dir {cache_dir}"
@@ -143,6 +167,21 @@ def resolve_device(device=None):
     """Return a ``torch.device``: the one asked for, else CUDA when present, else the CPU.
 
     Running on the CPU logs one warning per process (the foundation models are slow there).
+
+    Parameters
+    ----------
+    device : str or torch.device, optional
+        E.g. ``"cuda"``, ``"cuda:1"`` or ``"cpu"``; None: CUDA when available, else the CPU.
+
+    Returns
+    -------
+    torch.device
+        The device the models go to.
+
+    Raises
+    ------
+    ValueError
+        If ``device`` is not a torch device, or asks for CUDA where none is available.
     """
     import torch
 
@@ -165,7 +204,27 @@ def resolve_device(device=None):
 # ----------------------------------------------------------------------------- registry look-ups
 
 def checkpoint_spec(family: str, model_type: str) -> CheckpointSpec:
-    """The registry entry of ``family`` (``"sam"``/``"dinov2"``) and ``model_type``."""
+    """The registry entry of ``family`` (``"sam"``/``"dinov2"``) and ``model_type``.
+
+    Parameters
+    ----------
+    family : {"sam", "dinov2"}
+        The role: SAM (stages 1 and 3; SAM v1 or SAM 2.1) or the stage-2 descriptor (DINOv2
+        or DINOv3).
+    model_type : str
+        A key of :data:`SAM_CHECKPOINTS` / :data:`DINOV2_CHECKPOINTS` or of the SAM 2.1 /
+        DINOv3 registries (:mod:`.newer_checkpoints`).
+
+    Returns
+    -------
+    CheckpointSpec
+        The registry entry.
+
+    Raises
+    ------
+    ValueError
+        If ``family`` or ``model_type`` is not in the registry.
+    """
     table = {"sam": SAM_CHECKPOINTS, "dinov2": DINOV2_CHECKPOINTS}.get(family)
     if table is None:
         raise ValueError(f"family: expected 'sam' or 'dinov2', got {family!r}")
@@ -179,14 +238,32 @@ def checkpoint_spec(family: str, model_type: str) -> CheckpointSpec:
 
 
 def default_cache_dir() -> Path:
-    """``torch.hub.get_dir()/checkpoints``, the folder torch.hub caches weights in."""
+    """``torch.hub.get_dir()/checkpoints``, the folder torch.hub caches weights in.
+
+    Returns
+    -------
+    pathlib.Path
+        The folder (not created here).
+    """
     import torch
 
     return Path(torch.hub.get_dir()) / "checkpoints"
 
 
 def checkpoint_dirs(cache_dir: str | os.PathLike | None = None) -> list[Path]:
-    """Folders searched for checkpoints, in order; the first is where downloads go."""
+    """Folders searched for checkpoints, in order; the first is where downloads go.
+
+    Parameters
+    ----------
+    cache_dir : str or os.PathLike, optional
+        When given, the only folder searched.
+
+    Returns
+    -------
+    list of pathlib.Path
+        ``[cache_dir]``; else ``$ZISVFM_CHECKPOINTS`` (when set), then
+        ``torch.hub.get_dir()/checkpoints``.
+    """
     if cache_dir is not None:
         return [Path(cache_dir).expanduser()]
     dirs = []
@@ -199,7 +276,22 @@ def checkpoint_dirs(cache_dir: str | os.PathLike | None = None) -> list[Path]:
 
 def find_checkpoint(spec: CheckpointSpec, path: str | os.PathLike | None = None,
                     cache_dir: str | os.PathLike | None = None) -> Path | None:
-    """Return the checkpoint's path, or None when it is nowhere (see :func:`resolve_checkpoint`)."""
+    """Return the checkpoint's path, or None when it is nowhere (see :func:`resolve_checkpoint`).
+
+    Parameters
+    ----------
+    spec : CheckpointSpec
+        The registry entry whose ``filename`` is looked for.
+    path : str or os.PathLike, optional
+        A file, or a folder holding ``spec.filename``; when given, nothing else is searched.
+    cache_dir : str or os.PathLike, optional
+        The folder searched instead of the default ones (:func:`checkpoint_dirs`).
+
+    Returns
+    -------
+    pathlib.Path or None
+        The first file found, or None.
+    """
     if path is not None:
         path = Path(path).expanduser()
         if path.is_dir():
@@ -219,6 +311,29 @@ def resolve_checkpoint(family: str, model_type: str, path: str | os.PathLike | N
     ``path`` (a file, or a folder holding the official file name) overrides the search;
     otherwise ``cache_dir`` / ``$ZISVFM_CHECKPOINTS`` / ``torch.hub.get_dir()/checkpoints``
     are searched for the official file name.
+
+    Parameters
+    ----------
+    family : {"sam", "dinov2"}
+        As in :func:`checkpoint_spec`.
+    model_type : str
+        The registry key, as in :func:`checkpoint_spec`.
+    path : str or os.PathLike, optional
+        A file, or a folder holding the official file name.
+    cache_dir : str or os.PathLike, optional
+        The folder searched instead of the default ones.
+
+    Returns
+    -------
+    pathlib.Path
+        The checkpoint file.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the file is nowhere; the message gives the ``fetch-models`` command.
+    ValueError
+        If ``family`` or ``model_type`` is not in the registry.
     """
     spec = checkpoint_spec(family, model_type)
     found = find_checkpoint(spec, path, cache_dir)
@@ -238,188 +353,30 @@ def checkpoints_available(sam_type: str = DEFAULT_SAM_TYPE, dinov2_variant: str 
                           dinov2_checkpoint=None) -> bool:
     """True when both checkpoints are on disk (for ``backend="auto"``).
 
-    ``sam_checkpoint`` / ``dinov2_checkpoint``: explicit files (or folders) that replace the
-    cache search, as in :func:`resolve_checkpoint`.
-    """
-    return (find_checkpoint(checkpoint_spec("sam", sam_type), sam_checkpoint, cache_dir) is not None
-            and find_checkpoint(checkpoint_spec("dinov2", dinov2_variant), dinov2_checkpoint, cache_dir) is not None)
-
-
-# ----------------------------------------------------------------------------- download
-
-def _check_zip_archive(path: Path) -> None:
-    """Raise ValueError unless ``path`` is a complete ``torch.save`` zip archive with valid CRCs."""
-    if not zipfile.is_zipfile(path):
-        raise ValueError(f"{path.name} is not a complete torch checkpoint archive (truncated or not a .pth zip)")
-    with zipfile.ZipFile(path) as archive:
-        bad = archive.testzip()
-    if bad is not None:
-        raise ValueError(f"{path.name} is damaged (CRC mismatch in member {bad})")
-
-
-def checkpoint_problem(spec: CheckpointSpec, path: str | os.PathLike, full: bool = False) -> str | None:
-    """What is wrong with the file at ``path`` as ``spec``'s checkpoint, or None when it looks whole.
-
     Parameters
     ----------
-    spec : CheckpointSpec
-        The registry entry the file should be.
-    path : path
-        The file.
-    full : bool
-        Also read the whole file: its SHA-256 when the registry has one, else every CRC of
-        the ``torch.save`` zip archive (slow for multi-GiB files; ``fetch-models --verify``).
+    sam_type : str, default "vit_h"
+        The SAM registry key (SAM v1 or SAM 2.1).
+    dinov2_variant : str, default "vitb14_reg"
+        The stage-2 registry key (DINOv2 or DINOv3).
+    cache_dir : str or os.PathLike, optional
+        The folder searched instead of the default ones.
+    sam_checkpoint, dinov2_checkpoint : str or os.PathLike, optional
+        Explicit files (or folders) that replace the cache search, as in
+        :func:`resolve_checkpoint`.
 
     Returns
     -------
-    str or None
-        A phrase such as "is 0 bytes, expected 375042383" (to follow the file name).
+    bool
+        Whether both files were found (their contents are not checked).
+
+    Raises
+    ------
+    ValueError
+        If ``sam_type`` or ``dinov2_variant`` is not in the registry.
     """
-    path = Path(path)
-    size = path.stat().st_size
-    if size == 0:
-        return "is empty (0 bytes)"
-    if spec.size is not None and size != spec.size:
-        return f"is {size} bytes, expected {spec.size} (an interrupted download or another file)"
-    if spec.size is None and not zipfile.is_zipfile(path):  # the archive's directory sits at its end
-        return f"is not a complete torch checkpoint archive ({size} bytes; truncated?)"
-    if full and spec.sha256 is not None:
-        import hashlib
-
-        digest = hashlib.sha256()
-        with open(path, "rb") as handle:
-            for block in iter(lambda: handle.read(1 << 20), b""):
-                digest.update(block)
-        if digest.hexdigest() != spec.sha256:
-            return f"has SHA-256 {digest.hexdigest()[:16]}..., expected {spec.sha256[:16]}... (damaged)"
-    elif full:
-        try:
-            _check_zip_archive(path)
-        except ValueError as exc:
-            return str(exc).removeprefix(path.name + " ")
-    return None
-
-
-def download_checkpoint(spec: CheckpointSpec, cache_dir: str | os.PathLike | None = None,
-                        progress: bool = True, force: bool = False) -> Path:
-    """Download ``spec`` into the first folder of :func:`checkpoint_dirs` and return its path.
-
-    Uses ``torch.hub.download_url_to_file`` (SHA-256 checked when the registry has one) into a
-    ``.download`` side file, checks DINOv2 archives' CRCs, then renames it into place, so an
-    interrupted or corrupted download never leaves a file under the official name.
-    Raises :class:`CheckpointDownloadError`.
-    """
-    import torch
-
-    from .newer_checkpoints import refuse_gated_download  # DINOv3: gated, no public URL (issue 15)
-
-    refuse_gated_download(spec)
-    folder = checkpoint_dirs(cache_dir)[0]
-    dst = folder / spec.filename
-    if dst.is_file() and not force:
-        return dst
-    folder.mkdir(parents=True, exist_ok=True)
-    tmp = folder / (spec.filename + ".download")
-    try:
-        torch.hub.download_url_to_file(spec.url, str(tmp), hash_prefix=spec.sha256, progress=progress)
-        if spec.sha256 is None:  # no published digest: at least check the archive is whole
-            _check_zip_archive(tmp)
-        os.replace(tmp, dst)
-    except Exception as exc:  # any failure: network, truncation, checksum, disk
-        raise CheckpointDownloadError(
-            f"downloading {spec.label} checkpoint {spec.filename} from {spec.url} failed "
-            f"({type(exc).__name__}: {exc}); nothing was kept, run the command again") from exc
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return dst
-
-
-def fetch_models(sam: str | None = DEFAULT_SAM_TYPE, dinov2: str | None = DEFAULT_DINOV2_VARIANT,
-                 cache_dir: str | os.PathLike | None = None, progress: bool = True, force: bool = False,
-                 print_fn=print, verify: bool = False) -> dict[str, Path]:
-    """Fetch the official SAM and DINOv2 checkpoints (None skips one); return ``{family: path}``.
-
-    Files already in the cache are checked first: their size (or, for files without a
-    published size, their zip archive's directory), and with ``verify=True`` their full
-    SHA-256 / CRCs. A file that fails is downloaded again (with a message saying why);
-    ``force=True`` downloads every file again.
-    """
-    specs = []
-    if sam is not None:
-        specs.append(checkpoint_spec("sam", sam))
-    if dinov2 is not None:
-        specs.append(checkpoint_spec("dinov2", dinov2))
-    paths = {}
-    for spec in specs:
-        existing = None if force else find_checkpoint(spec, cache_dir=cache_dir)
-        problem = None if existing is None else checkpoint_problem(spec, existing, full=verify)
-        if existing is not None and problem is None:
-            checked = "verified" if verify else "size checked"
-            print_fn(f"{spec.label}: already present at {existing} ({checked})")
-            paths[spec.family] = existing
-            continue
-        if problem is not None:
-            print_fn(f"{spec.label}: the file at {existing} {problem}; downloading it again")
-        print_fn(f"{spec.label}: downloading {spec.url}")
-        paths[spec.family] = download_checkpoint(spec, cache_dir=cache_dir, progress=progress,
-                                                 force=force or problem is not None)
-        print_fn(f"{spec.label}: saved to {paths[spec.family]}")
-    return paths
-
-
-def _list_registry(cache_dir, verify: bool) -> int:
-    """``fetch-models --list``: every registry file, marked present, DAMAGED (with the fix) or missing."""
-    damaged = 0
-    from .newer_checkpoints import newer_specs  # SAM 2.1 and DINOv3 (issue 15)
-
-    for spec in [*SAM_CHECKPOINTS.values(), *DINOV2_CHECKPOINTS.values(), *newer_specs().values()]:
-        here = find_checkpoint(spec, cache_dir=cache_dir)
-        problem = None if here is None else checkpoint_problem(spec, here, full=verify)
-        if here is None:
-            state = "missing"
-        elif problem is None:
-            state = f"present: {here}"
-        else:
-            damaged += 1
-            state = f"DAMAGED: {here} {problem}; fix: {spec.fetch_command(cache_dir)} --force"
-        print(f"--{spec.family} {spec.model_type:<11} {spec.filename:<34} {state}  {spec.description}")
-    return 1 if damaged else 0
-
-
-def fetch_main(argv: list[str] | None = None) -> int:
-    """``fetch-models`` command line; returns the exit status."""
-    parser = argparse.ArgumentParser(
-        prog=FETCH_COMMAND, description="Download the official SAM / DINOv2 checkpoints. With neither "
-        "--sam nor --dinov2, fetch the paper's pair (SAM vit_h, DINOv2 vitb14_reg); with one of them, only that one.")
-    from .newer_checkpoints import newer_specs  # SAM 2.1 types and DINOv3 variants (issue 15)
-
-    parser.add_argument("--sam", choices=[*SAM_CHECKPOINTS, *newer_specs("sam"), "none"], default=None,
-                        help="SAM model type (SAM v1 or SAM 2.1)")
-    parser.add_argument("--dinov2", choices=[*DINOV2_CHECKPOINTS, *newer_specs("dinov2"), "none"], default=None,
-                        help="stage-2 variant (DINOv2, or DINOv3: gated, local file only)")
-    parser.add_argument("--cache-dir", default=None,
-                        help=f"folder to store them in (default: ${ENV_VAR}, else torch.hub.get_dir()/checkpoints)")
-    parser.add_argument("--force", action="store_true", help="download again even when present")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.add_argument("--list", action="store_true", help="list the registry and the files present, and exit")
-    parser.add_argument("--verify", action="store_true",
-                        help="check the full SHA-256 (or archive CRCs) of files already present, not only their size")
-    args = parser.parse_args(argv)
-    if args.list:
-        return _list_registry(args.cache_dir, args.verify)
-    if args.sam is None and args.dinov2 is None:
-        sam, dinov2 = DEFAULT_SAM_TYPE, DEFAULT_DINOV2_VARIANT
-    else:
-        sam = None if args.sam in (None, "none") else args.sam
-        dinov2 = None if args.dinov2 in (None, "none") else args.dinov2
-    try:
-        fetch_models(sam, dinov2, cache_dir=args.cache_dir, progress=not args.no_progress, force=args.force,
-                     verify=args.verify)
-    except (CheckpointDownloadError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
-    return 0
+    return (find_checkpoint(checkpoint_spec("sam", sam_type), sam_checkpoint, cache_dir) is not None
+            and find_checkpoint(checkpoint_spec("dinov2", dinov2_variant), dinov2_checkpoint, cache_dir) is not None)
 
 
 # ----------------------------------------------------------------------------- loading
@@ -429,6 +386,27 @@ def load_state_dict_file(path: str | os.PathLike, what: str, fetch_command: str 
 
     A truncated, damaged or non-checkpoint file raises ``ValueError`` naming the file and
     ``what`` was expected (e.g. ``"SAM vit_h"``), instead of a pickle/zip traceback.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The checkpoint file.
+    what : str
+        The model the file should hold, for messages (e.g. ``"SAM vit_h"``).
+    fetch_command : str, optional
+        The command that fetches the file again, added to the message.
+
+    Returns
+    -------
+    dict
+        The state dict (parameter name -> tensor), on the CPU.
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no file at ``path``.
+    ValueError
+        If the file cannot be read as a checkpoint or holds no non-empty dict.
     """
     import torch
 
@@ -449,7 +427,24 @@ def load_state_dict_file(path: str | os.PathLike, what: str, fetch_command: str 
 
 
 def check_state_dict_fits(model, state: dict, file_label: str, expected: str) -> None:
-    """Raise one-sentence ``ValueError`` unless ``state`` has exactly ``model``'s keys and shapes."""
+    """Raise a one-sentence ``ValueError`` unless ``state`` has exactly ``model``'s keys and shapes.
+
+    Parameters
+    ----------
+    model : torch.nn.Module
+        The model the state dict is for.
+    state : dict
+        Parameter name -> tensor.
+    file_label : str
+        How the error names the source (e.g. the file name).
+    expected : str
+        The model the error names (e.g. ``"DINOv2 vitb14_reg"``).
+
+    Raises
+    ------
+    ValueError
+        If keys are missing, unexpected or wrongly shaped.
+    """
     own = model.state_dict()
     missing = [k for k in own if k not in state]
     unexpected = [k for k in state if k not in own]
@@ -459,3 +454,44 @@ def check_state_dict_fits(model, state: dict, file_label: str, expected: str) ->
         raise ValueError(f"{file_label} does not fit the expected {expected} model ({len(missing)} missing, "
                          f"{len(unexpected)} unexpected, {len(wrong)} wrongly shaped tensors, e.g. '{first}'); "
                          "it is probably another model type or variant")
+
+
+def load_checked_state_dict(model, state: dict, file_label: str, expected: str, convert=None):
+    """Convert a checkpoint to ``model``'s layout, check that it fits, and load it strictly.
+
+    The tail that the SAM, SAM 2.1, DINOv2 and DINOv3 loaders share; each checks first that
+    the file is of the expected kind and variant.
+
+    Parameters
+    ----------
+    model : torch.nn.Module
+        The model to fill.
+    state : dict
+        Parameter name -> tensor, in the checkpoint's layout.
+    file_label : str
+        How errors name the source (e.g. the file name).
+    expected : str
+        The model errors name (e.g. ``"DINOv2 vitb14_reg"``).
+    convert : callable, optional
+        ``convert(state, model) -> state`` mapping the official layout to the model's (timm's
+        ``checkpoint_filter_fn``); None when the layouts are the same.
+
+    Returns
+    -------
+    torch.nn.Module
+        ``model`` itself, with the weights loaded (``strict=True``).
+
+    Raises
+    ------
+    ValueError
+        If the conversion fails or the converted state does not fit ``model``.
+    """
+    if convert is not None:
+        try:
+            state = convert(dict(state), model)
+        except (RuntimeError, ValueError, AssertionError, KeyError) as exc:
+            raise ValueError(f"{file_label} could not be converted to the timm layout of {expected} "
+                             f"({type(exc).__name__})") from exc
+    check_state_dict_fits(model, state, file_label, expected)
+    model.load_state_dict(state, strict=True)
+    return model

@@ -34,7 +34,7 @@ import torch
 import torch.nn.functional as F
 
 from ..validation import as_rgb_image
-from .checkpoints import (DINOV2_VARIANTS, check_state_dict_fits, checkpoint_spec, load_state_dict_file,
+from .checkpoints import (DINOV2_VARIANTS, load_checked_state_dict, checkpoint_spec, load_state_dict_file,
                           resolve_checkpoint, resolve_device)
 from .interfaces import PatchFeatures
 
@@ -61,9 +61,26 @@ RELEASED_INTERPOLATION = (False, 0.1)
 def create_dinov2_model(variant: str = "vitb14_reg", **overrides):
     """A randomly initialised timm DINOv2 ViT of ``variant`` (see ``DINOV2_VARIANTS``).
 
-    overrides: keyword arguments for ``timm.create_model`` that replace the variant's own
-    (``embed_dim``, ``depth``, ``num_heads``...), e.g. a tiny model of the same architecture
-    for tests. The model is built at 518 px with ``dynamic_img_size=True``.
+    The model is built at 518 px with ``dynamic_img_size=True``.
+
+    Parameters
+    ----------
+    variant : str, default "vitb14_reg"
+        A key of ``DINOV2_VARIANTS``.
+    **overrides
+        Keyword arguments for ``timm.create_model`` that replace the variant's own
+        (``embed_dim``, ``depth``, ``num_heads``...), e.g. a tiny model of the same architecture
+        for tests.
+
+    Returns
+    -------
+    timm.models.vision_transformer.VisionTransformer
+        The model (random weights, no classifier head).
+
+    Raises
+    ------
+    ValueError
+        If ``variant`` is unknown.
     """
     import timm
 
@@ -138,6 +155,27 @@ def load_dinov2_state_dict(model, state: dict, file_label: str = "state dict", e
     CLS position folded into ``cls_token`` for ``no_embed_class`` models, ``mask_token``
     dropped, ``pos_embed`` resampled if the grid differs). A checkpoint of another variant
     raises a one-sentence ValueError.
+
+    Parameters
+    ----------
+    model : timm.models.vision_transformer.VisionTransformer
+        The ViT to load into (e.g. from :func:`create_dinov2_model`).
+    state : dict
+        The state dict (parameter name -> tensor), official or timm layout.
+    file_label : str, default "state dict"
+        How the error names the source (e.g. the file name).
+    expected : str, optional
+        The variant the error names (default: derived from ``model``'s width and registers).
+
+    Returns
+    -------
+    timm.models.vision_transformer.VisionTransformer
+        ``model`` itself, with the weights loaded (``strict=True``).
+
+    Raises
+    ------
+    ValueError
+        If ``state`` is not a DINOv2 state dict, is of another variant, or does not fit ``model``.
     """
     from timm.models.vision_transformer import checkpoint_filter_fn
 
@@ -150,21 +188,34 @@ def load_dinov2_state_dict(model, state: dict, file_label: str = "state dict", e
     if (width, regs) != (own_width, own_regs):
         raise ValueError(f"{file_label} holds DINOv2 {_variant_name(width, regs)} weights, not the expected "
                          f"DINOv2 {expected}")
-    try:
-        converted = checkpoint_filter_fn(dict(state), model)
-    except (RuntimeError, ValueError, AssertionError, KeyError) as exc:
-        raise ValueError(f"{file_label} could not be converted to the timm layout of DINOv2 {expected} "
-                         f"({type(exc).__name__})") from exc
-    check_state_dict_fits(model, converted, file_label, f"DINOv2 {expected}")
-    model.load_state_dict(converted, strict=True)
-    return model
+    return load_checked_state_dict(model, state, file_label, f"DINOv2 {expected}", convert=checkpoint_filter_fn)
 
 
 def load_dinov2(variant: str = "vitb14_reg", checkpoint=None, device=None, cache_dir=None):
     """Build the timm DINOv2 ``variant`` and load the official hub checkpoint into it.
 
-    ``checkpoint``: a file (or a folder holding the official file name); default: the cache.
-    Returns the model in eval mode on ``device`` (CUDA when present).
+    Parameters
+    ----------
+    variant : str, default "vitb14_reg"
+        A key of ``DINOV2_VARIANTS``.
+    checkpoint : str or pathlib.Path, optional
+        A file (or a folder holding the official file name); default: the cache.
+    device : str or torch.device, optional
+        Where the model goes (default: CUDA when present, else the CPU).
+    cache_dir : str or pathlib.Path, optional
+        The checkpoint cache to look in (default: the kit's).
+
+    Returns
+    -------
+    timm.models.vision_transformer.VisionTransformer
+        The model in eval mode on ``device``.
+
+    Raises
+    ------
+    ValueError
+        If the file holds another variant or is damaged.
+    FileNotFoundError
+        If no checkpoint is found.
     """
     spec = checkpoint_spec("dinov2", variant)
     path = resolve_checkpoint("dinov2", variant, checkpoint, cache_dir)
@@ -183,13 +234,33 @@ def cls_patch_attention(qkv: torch.Tensor, num_heads: int, scale: float, num_pre
                         q_norm=None, k_norm=None):
     """CLS-to-patch attention and patch keys of one attention block (Sec. III-D, the a_i and F).
 
-    qkv: (1, N, 3 * N_h * d), the output of the block's ``qkv`` projection for N tokens
-    ordered [CLS, registers..., patches...]. Computes ``softmax(q k^T * scale)`` for the CLS
-    query only (the CLS row of the full attention matrix; the other rows are not needed),
-    drops the ``num_prefix_tokens`` CLS/register columns and renormalises each head's row
-    over the patches. Returns ``attention`` (N_h, N_p), ``keys`` (N_h, N_p, d) and
-    ``attention_mass`` (N_h,), the share of each head's CLS attention that fell on patches,
-    so ``attention * attention_mass[:, None]`` is the raw softmax row that Eq. (3) uses.
+    Computes ``softmax(q k^T * scale)`` for the CLS query only (the CLS row of the full
+    attention matrix; the other rows are not needed), drops the ``num_prefix_tokens``
+    CLS/register columns and renormalises each head's row over the patches.
+
+    Parameters
+    ----------
+    qkv : torch.Tensor, shape (1, N, 3 * N_h * d)
+        The output of the block's ``qkv`` projection for N tokens ordered
+        [CLS, registers..., patches...].
+    num_heads : int
+        N_h.
+    scale : float
+        The attention scale (``d ** -0.5`` in DINOv2).
+    num_prefix_tokens : int
+        Number of CLS and register tokens in front of the patches.
+    q_norm, k_norm : callable, optional
+        The block's query / key normalisation, applied per head when given.
+
+    Returns
+    -------
+    attention : torch.Tensor of float32, shape (N_h, N_p)
+        Each head's CLS-to-patch attention, renormalised to sum to one.
+    keys : torch.Tensor of float32, shape (N_h, N_p, d)
+        The patch tokens' keys per head.
+    attention_mass : torch.Tensor of float32, shape (N_h,)
+        The share of each head's CLS attention that fell on patches, so
+        ``attention * attention_mass[:, None]`` is the raw softmax row that Eq. (3) uses.
     """
     _, n_tokens, width = qkv.shape
     head_dim = width // (3 * num_heads)
@@ -226,12 +297,34 @@ class PaddedViTInput:
         return (getattr(model, "pretrained_cfg", None) or {}).get("architecture") or type(model).__name__
 
     def padded_shape(self, height: int, width: int) -> tuple[int, int]:
-        """(H, W) rounded up to multiples of the patch size."""
+        """(H, W) rounded up to multiples of the patch size.
+
+        Parameters
+        ----------
+        height, width : int
+            The image size in pixels.
+
+        Returns
+        -------
+        tuple of int
+            ``(H_pad, W_pad)``.
+        """
         k = self.patch_size
         return -(-height // k) * k, -(-width // k) * k
 
     def preprocess(self, rgb: np.ndarray) -> torch.Tensor:
-        """(1, 3, H_pad, W_pad) float tensor: ImageNet-normalised RGB, zero-padded bottom/right."""
+        """(1, 3, H_pad, W_pad) float tensor: ImageNet-normalised RGB, zero-padded bottom/right.
+
+        Parameters
+        ----------
+        rgb : numpy.ndarray of uint8, shape (H, W, 3)
+            The colour image.
+
+        Returns
+        -------
+        torch.Tensor of float32, shape (1, 3, H_pad, W_pad)
+            On the descriptor's device; the padding is 0 after normalisation (the ImageNet mean colour).
+        """
         image = as_rgb_image(rgb, "rgb")
         height, width = image.shape[:2]
         x = torch.from_numpy(np.ascontiguousarray(image)).to(self.device).permute(2, 0, 1).float() / 255.0
@@ -289,7 +382,13 @@ class DinoV2Descriptor(PaddedViTInput):
         self._interpolation = value
 
     def interpolation_settings(self) -> tuple[bool, float] | None:
-        """(antialias, offset) of the chosen resampling; None for timm's own."""
+        """(antialias, offset) of the chosen resampling; None for timm's own.
+
+        Returns
+        -------
+        tuple of (bool, float) or None
+            What :func:`interpolate_pos_embed` is called with.
+        """
         if self._interpolation == "timm":
             return None
         if self._interpolation == "released":
@@ -325,7 +424,24 @@ class DinoV2Descriptor(PaddedViTInput):
         m.blocks(m.norm_pre(m.patch_drop(self._embed(x))))
 
     def describe(self, rgb: np.ndarray) -> PatchFeatures:
-        """Per-head CLS-to-patch attention and patch keys of the last block for ``rgb`` (H, W, 3) uint8."""
+        """Per-head CLS-to-patch attention and patch keys of the last block for ``rgb`` (H, W, 3) uint8.
+
+        Parameters
+        ----------
+        rgb : numpy.ndarray of uint8, shape (H, W, 3)
+            The colour image.
+
+        Returns
+        -------
+        PatchFeatures
+            ``attention`` (float64), ``keys`` (float32) and ``attention_mass`` on the padded patch
+            grid of side ``patch_size``.
+
+        Raises
+        ------
+        ValueError
+            If the model is built for a fixed input size other than the padded image's.
+        """
         x = self.preprocess(rgb)
         padded = tuple(x.shape[-2:])
         if not self.model.dynamic_img_size and tuple(self.model.patch_embed.img_size) != padded:

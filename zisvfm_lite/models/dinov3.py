@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .checkpoints import check_state_dict_fits, checkpoint_spec, load_state_dict_file, resolve_checkpoint, \
+from .checkpoints import load_checked_state_dict, checkpoint_spec, load_state_dict_file, resolve_checkpoint, \
     resolve_device
 from .dinov2 import PaddedViTInput
 from .interfaces import PatchFeatures
@@ -53,6 +53,11 @@ def create_dinov3_model(variant: str = "dinov3_vitb16", **overrides):
     -------
     timm.models.eva.Eva
         Built with ``dynamic_img_size=True`` (any padded image size) and no classifier head.
+
+    Raises
+    ------
+    ValueError
+        If ``variant`` is not a DINOv3 variant.
     """
     import timm
 
@@ -88,9 +93,14 @@ def load_dinov3_state_dict(model, state: dict, file_label: str = "state dict", e
 
     Returns
     -------
-    Eva
-        ``model``. A checkpoint that does not fit (another variant, a DINOv2 file, a damaged
-        one) raises a one-sentence ValueError.
+    timm.models.eva.Eva
+        ``model``, with the weights loaded (``strict=True``).
+
+    Raises
+    ------
+    ValueError
+        A checkpoint that does not fit (another variant, a DINOv2 file, a damaged
+        one) raises a one-sentence ValueError; so does a ``model`` that is not a timm DINOv3 ViT.
     """
     from timm.models.eva import checkpoint_filter_fn
 
@@ -102,14 +112,7 @@ def load_dinov3_state_dict(model, state: dict, file_label: str = "state dict", e
         found = _WIDTHS.get(int(weight.shape[0]), f"a ViT of width {weight.shape[0]}")
         raise ValueError(f"{file_label} holds {found} weights with {tuple(weight.shape[-2:])} patches, not the "
                          f"expected {expected} (width {model.embed_dim}, patch {tuple(model.patch_embed.patch_size)})")
-    try:
-        converted = checkpoint_filter_fn(dict(state), model)
-    except (RuntimeError, ValueError, AssertionError, KeyError) as exc:
-        raise ValueError(f"{file_label} could not be converted to the timm layout of {expected} "
-                         f"({type(exc).__name__})") from exc
-    check_state_dict_fits(model, converted, file_label, expected)
-    model.load_state_dict(converted, strict=True)
-    return model
+    return load_checked_state_dict(model, state, file_label, expected, convert=checkpoint_filter_fn)
 
 
 def load_dinov3(variant: str = "dinov3_vitb16", checkpoint=None, device=None, cache_dir=None, **overrides):
@@ -119,12 +122,12 @@ def load_dinov3(variant: str = "dinov3_vitb16", checkpoint=None, device=None, ca
     ----------
     variant : str
         A DINOv3 registry key (``"dinov3_vits16"``...).
-    checkpoint : path, optional
+    checkpoint : str or os.PathLike, optional
         A file (or a folder holding the official file name); default: the cache. The
         official files are gated (see :mod:`.newer_checkpoints`): download them yourself.
-    device : optional
+    device : str or torch.device, optional
         Where the model goes (CUDA when present).
-    cache_dir : path, optional
+    cache_dir : str or os.PathLike, optional
         The cache folder to search instead of the default ones.
     **overrides
         ``timm.create_model`` arguments (tests: a tiny model of the same architecture).
@@ -133,6 +136,13 @@ def load_dinov3(variant: str = "dinov3_vitb16", checkpoint=None, device=None, ca
     -------
     timm.models.eva.Eva
         The model in eval mode (``weights_only=True`` loading).
+
+    Raises
+    ------
+    FileNotFoundError
+        If the checkpoint is nowhere (the message says how to obtain it).
+    ValueError
+        If ``variant`` is not a DINOv3 variant, or the file is damaged or does not fit it.
     """
     spec = checkpoint_spec("dinov2", variant)
     if variant not in DINOV3_VARIANTS:
@@ -175,6 +185,21 @@ class DinoV3Descriptor(PaddedViTInput):
     The image is ImageNet-normalised and zero-padded (the ImageNet mean colour) at the bottom
     and right to a multiple of the patch size K = 16, so patch (r, c) covers pixels
     [r*K:(r+1)*K, c*K:(c+1)*K] and N_p = ceil(H/16) * ceil(W/16) (480 x 640: 30 x 40).
+
+    Parameters
+    ----------
+    model : timm.models.eva.Eva
+        A timm DINOv3 ViT (RoPE, a CLS token, square patches, built with
+        ``dynamic_img_size=True``), e.g. from :func:`load_dinov3`.
+    device : str or torch.device, optional
+        Where the model runs; None: CUDA when present, else the CPU.
+    name : str, optional
+        The name in printouts; default: the architecture, heads and registers.
+
+    Raises
+    ------
+    ValueError
+        If ``model`` is not such a ViT.
     """
 
     is_standin = False
@@ -217,7 +242,25 @@ class DinoV3Descriptor(PaddedViTInput):
         return captured["probs"], captured["keys"]
 
     def describe(self, rgb: np.ndarray) -> PatchFeatures:
-        """Per-head CLS-to-patch attention and patch keys of the last block for ``rgb`` (H, W, 3) uint8."""
+        """Per-head CLS-to-patch attention and patch keys of the last block for ``rgb`` (H, W, 3) uint8.
+
+        Parameters
+        ----------
+        rgb : numpy.ndarray of uint8, shape (H, W, 3)
+            The colour image; it is padded at the bottom and right to a multiple of 16.
+
+        Returns
+        -------
+        PatchFeatures
+            ``attention`` (N_h, N_p) float64, each row renormalised over the patches; ``keys``
+            (N_h, N_p, d) float32, before RoPE; the patch grid, ``patch_size`` (16),
+            ``padded_shape`` and ``attention_mass`` (N_h,) float64.
+
+        Raises
+        ------
+        ValueError
+            If ``rgb`` is not an (H, W, 3) uint8 image.
+        """
         x = self.preprocess(rgb)
         padded = tuple(x.shape[-2:])
         probs, keys = self._last_block_attention(x)

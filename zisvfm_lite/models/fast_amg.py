@@ -8,33 +8,40 @@ the same order, with the same ``predicted_iou``, ``stability_score``, ``bbox``, 
 
 What the official code spends its time on, and what this one does instead:
 
-* ``MaskData.cat`` deep-copies the run-length lists of every mask, batch after batch
-  (segment-anything issue #573), and every surviving mask is RLE-encoded per batch
-  (``mask_to_rle_pytorch``). Here survivors are kept as bit-packed tensors (8 pixels a byte),
-  concatenated once per crop; RLE is computed only when ``output_mode`` asks for it.
-* ``predict_torch`` upsamples every candidate (points_per_batch x 3 masks) to 1024 x 1024 and
-  then to the frame in one go (805 MB per batch of 64 points). Here the predicted-IoU filter
-  runs on the low-resolution output first, and only the survivors are upsampled, a few at a
-  time (``mask_batch``), skipping the rows of the 1024 x 1024 intermediate that the crop to
-  the input size discards.
+* ``MaskData.cat`` deep-copies the run-length lists of every batch (segment-anything issue
+  #573) and every surviving mask is RLE-encoded per batch (``mask_to_rle_pytorch``). Here
+  survivors are kept bit-packed (8 pixels a byte, row by row), concatenated once per crop; RLE
+  is computed only when ``output_mode`` asks for it.
+* ``predict_torch`` upsamples every candidate (points_per_batch x 3 masks) to 1024 x 1024, then
+  crops and resizes to the frame, in one go (805 MB per batch of 64 points). Here the
+  predicted-IoU filter runs on the low-resolution output first; the survivors are upsampled
+  three at a time, the first resize computing only the rows and columns the crop keeps.
+* Stability score, threshold and boxes: the same integers (pixel counts, first and last set
+  row and column) from numpy comparisons and the packed bytes, several times faster than
+  torch's comparisons on the CPU; the float32 division is the official one.
 
 Exactness rests on calling the same library code on the same inputs: the prompt encoder and
 mask decoder with the official batches of ``points_per_batch`` prompts (batch composition can
-change float results), ``F.interpolate`` exactly as ``Sam.postprocess_masks`` does (per-pixel
-arithmetic does not depend on how many masks are stacked, as long as the stack is not a single
-channel, which PyTorch treats as channels-last), and segment-anything's own helpers
-(``calculate_stability_score``, ``batched_mask_to_box``, ``is_box_near_crop_edge``,
-``remove_small_regions``) plus torchvision's ``batched_nms`` on the same boxes and scores in the
-same order, so ties in NMS are broken as the official code breaks them.
+change float results, so the batches are neither merged nor split), PyTorch's bilinear kernel at
+the official scales on the official layout (:func:`upsample_logits`), exact integer counts, and
+segment-anything's ``is_box_near_crop_edge`` / ``remove_small_regions`` plus torchvision's
+``batched_nms`` on the same boxes and scores in the same order, so ties in NMS are broken as the
+official code breaks them. What remains is the model: with SAM's 256-wide mask decoder on a
+CPU the decoder is about nine tenths of the time, and bounds the speed-up.
 
-Peak memory, beyond the model and the image embedding: one decoder batch
-(``points_per_batch x 3`` low-resolution logits, 256 x 256 float32 each, 50 MB for 64 points),
-one upsampling chunk (``mask_batch x`` about ``(input_h + 8) x 1024 + H x W`` float32, 5 MB per
-mask for a 640 x 480 frame), and the bit-packed masks of the proposals that survived the
-per-batch filters of the current crop plus the NMS survivors of earlier crops
-(``h * w / 8`` bytes each, 38 kB at 640 x 480); the returned records then hold one (H, W) bool
-mask per output proposal. The official generator holds every candidate at 1024 x 1024 float32
-for a batch and Python lists of run lengths for every survivor.
+Peak memory, beyond the model, the image embedding and the mask decoder's own activations for
+one batch (the same as the official code's): the decoder's output (``points_per_batch x 4``
+logits of 256 x 256 float32, 67 MB for 64 points), one upsampling chunk (``mask_batch`` masks of
+``input_h x input_w + H x W`` float32: 4.4 MB per mask at 640 x 480, 13 MB for the CPU's 3),
+and, at full resolution, only the masks of the proposals that passed the thresholds (predicted
+IoU, stability, crop edge; in the batch being processed, also those the crop-edge filter is about
+to drop): bit-packed, ``H x ceil(W / 8)`` bytes each (38 kB at 640 x 480), for the current crop's
+proposals plus the NMS survivors of earlier crops. The returned records then
+hold one (H, W) bool mask per output proposal. The official generator holds every candidate of
+a batch at 1024 x 1024 float32 and Python lists of run lengths for every proposal that passed
+the thresholds. With SAM's real decoder the decoder's activations (about 1.8 GiB for 64 prompts)
+set the peak of both (the whole process's peak resident memory at 16 x 16 points, 640 x 480:
+2,718 MiB with this generator, 2,894 MiB with the official one).
 """
 from __future__ import annotations
 
@@ -52,36 +59,55 @@ _BIT_WEIGHTS = (128, 64, 32, 16, 8, 4, 2, 1)  # np.packbits' big-endian bit orde
 # ----------------------------------------------------------------------------- helpers
 
 def pack_masks(masks: torch.Tensor) -> torch.Tensor:
-    """Bit-pack boolean masks ``(n, h, w)`` into ``(n, ceil(h * w / 8))`` uint8, on their device.
+    """Bit-pack boolean masks row by row, as ``np.packbits(masks, axis=-1)``, on their device.
 
-    The bit order is ``np.packbits``' (first pixel in the highest bit), so
-    :func:`unpack_mask` reads either. On the CPU numpy packs (one C loop); elsewhere a
-    weighted sum over groups of eight pixels does, on the masks' device.
+    Parameters
+    ----------
+    masks : torch.Tensor
+        ``(n, h, w)`` bool.
+
+    Returns
+    -------
+    torch.Tensor
+        ``(n, h, ceil(w / 8))`` uint8 (first pixel of a byte in its highest bit, each row padded
+        to whole bytes, so a row's bytes give the row's and columns' occupancy directly). On the
+        CPU numpy packs (one C loop); elsewhere a weighted sum over groups of eight pixels does.
     """
     if masks.dtype != torch.bool or masks.ndim != 3:
         raise ValueError(f"masks: expected a (n, h, w) bool tensor, got {masks.dtype} of shape {tuple(masks.shape)}")
     if masks.device.type == "cpu":
-        return torch.from_numpy(np.packbits(masks.reshape(masks.shape[0], -1).numpy(), axis=1))
+        return torch.from_numpy(np.packbits(masks.numpy(), axis=-1))
     return _pack_on_device(masks)
 
 
 def _pack_on_device(masks: torch.Tensor) -> torch.Tensor:
     """:func:`pack_masks` with torch operations only (for GPUs; same bytes as ``np.packbits``)."""
-    n = masks.shape[0]
-    flat = masks.reshape(n, -1)
-    pad = (-flat.shape[1]) % 8
+    pad = (-masks.shape[-1]) % 8
     if pad:
-        flat = torch.cat([flat, flat.new_zeros(n, pad)], dim=1)
+        masks = torch.cat([masks, masks.new_zeros(*masks.shape[:-1], pad)], dim=-1)
     weights = torch.tensor(_BIT_WEIGHTS, dtype=torch.uint8, device=masks.device)
-    return (flat.view(n, -1, 8).to(torch.uint8) * weights).sum(-1, dtype=torch.uint8)
+    grouped = masks.reshape(*masks.shape[:-1], -1, 8).to(torch.uint8)
+    return (grouped * weights).sum(-1, dtype=torch.uint8)
 
 
 def unpack_mask(packed: np.ndarray | torch.Tensor, shape: tuple[int, int]) -> np.ndarray:
-    """One packed mask (a row of :func:`pack_masks`) back to an ``(h, w)`` bool numpy array."""
+    """One packed mask (an item of :func:`pack_masks`) back to an (h, w) bool array.
+
+    Parameters
+    ----------
+    packed : numpy.ndarray or torch.Tensor
+        ``(h, ceil(w / 8))`` uint8.
+    shape : tuple of int
+        ``(h, w)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(h, w)`` bool.
+    """
     if isinstance(packed, torch.Tensor):
         packed = packed.cpu().numpy()
-    h, w = shape
-    return np.unpackbits(packed, count=h * w).reshape(h, w).view(bool)
+    return np.unpackbits(packed, axis=-1, count=shape[1]).reshape(shape).view(bool)
 
 
 def upsampled_rows(low_res_size: int, img_size: int, input_h: int) -> int:
@@ -89,10 +115,22 @@ def upsampled_rows(low_res_size: int, img_size: int, input_h: int) -> int:
 
     ``F.interpolate(..., align_corners=False)`` reads, for output row ``y``, input rows
     ``floor(s)`` and ``floor(s) + 1`` with ``s = (y + 0.5) * low_res_size / img_size - 0.5``;
-    upsampling only the first ``r`` input rows to ``r * img_size / low_res_size`` rows keeps the
-    same scale (so the same weights) and the same rows, as long as the clamp at the last input
-    row does not bite: ``r >= floor(s_max) + 2``. Returns ``low_res_size`` when nothing can be
-    skipped (or the sizes are not an integer ratio).
+    upsampling only the first ``r`` input rows, at the same scale (so with the same weights),
+    reads the same rows as long as the clamp at the last input row does not bite:
+    ``r >= floor(s_max) + 2``. The same holds for columns.
+
+    Parameters
+    ----------
+    low_res_size, img_size : int
+        The decoder's output size (256) and the model's input size (1024).
+    input_h : int
+        Output rows (or columns) kept.
+
+    Returns
+    -------
+    int
+        The rows needed; ``low_res_size`` when nothing can be skipped (or the sizes are not an
+        integer ratio).
     """
     if img_size % low_res_size:
         return low_res_size
@@ -109,8 +147,24 @@ def upsample_logits(low_res: torch.Tensor, img_size: int, input_size: tuple[int,
     with copies of the first mask), the layout of the decoder's multimask output that the
     official code upsamples: PyTorch's bilinear kernel rounds differently for other layouts when
     it runs on one thread (e.g. ``(1, n, L, L)``), so this layout is what keeps the result equal
-    at every thread count. Only the rows that survive the crop to ``input_size`` are upsampled
-    (:func:`upsampled_rows`).
+    at every thread count. The first upsample computes only the ``input_size`` rows and columns
+    that the official code keeps after it (from the low-resolution rows and columns they read,
+    :func:`upsampled_rows`), at the official scale (``img_size / L``, passed explicitly so that
+    the shorter input does not change the weights), straight into a contiguous tensor.
+
+    Parameters
+    ----------
+    low_res : torch.Tensor
+        ``(n, L, L)`` float logits.
+    img_size : int
+        The model's input size (``Sam.image_encoder.img_size``).
+    input_size, original_size : tuple of int
+        The resized image's size before padding, and the frame's (or crop's) size.
+
+    Returns
+    -------
+    torch.Tensor
+        ``(n, H, W)`` float logits at ``original_size``.
     """
     n, low_res_size = low_res.shape[0], low_res.shape[-2]
     if n == 0:
@@ -119,12 +173,88 @@ def upsample_logits(low_res: torch.Tensor, img_size: int, input_size: tuple[int,
     if 3 * groups > n:
         low_res = torch.cat([low_res, low_res[:1].expand(3 * groups - n, -1, -1)])
     stack = low_res.reshape(groups, 3, low_res_size, low_res.shape[-1])
-    rows = upsampled_rows(low_res_size, img_size, input_size[0])
-    out_rows = img_size if rows == low_res_size else rows * (img_size // low_res_size)
-    up = F.interpolate(stack[..., :rows, :], (out_rows, img_size), mode="bilinear", align_corners=False)
-    up = up[..., : input_size[0], : input_size[1]]
+    if img_size % low_res_size == 0 and low_res.shape[-1] == low_res_size:
+        rows, cols = (upsampled_rows(low_res_size, img_size, size) for size in input_size)
+        factor = float(img_size // low_res_size)
+        up = torch.ops.aten.upsample_bilinear2d.default(stack[..., :rows, :cols], list(input_size), False,
+                                                        factor, factor)
+    else:
+        up = F.interpolate(stack, (img_size, img_size), mode="bilinear", align_corners=False)
+        up = up[..., : input_size[0], : input_size[1]]
     up = F.interpolate(up, original_size, mode="bilinear", align_corners=False)
     return up.flatten(0, 1)[:n]
+
+
+def stability_scores(logits: torch.Tensor, mask_threshold: float, offset: float) -> torch.Tensor:
+    """``calculate_stability_score`` of segment-anything, the same float32 values, faster on the CPU.
+
+    The score is ``count(logits > t + offset) / count(logits > t - offset)``: the counts are
+    integers (exact however they are summed) and the division is the official one (int32 by
+    int32 in torch). On the CPU numpy compares (against the thresholds cast to float32, as
+    torch casts a Python scalar) and counts, several times faster than torch's comparison.
+
+    Parameters
+    ----------
+    logits : torch.Tensor
+        ``(n, H, W)`` float32.
+    mask_threshold, offset : float
+        ``Sam.mask_threshold`` and ``stability_score_offset``.
+
+    Returns
+    -------
+    torch.Tensor
+        ``(n,)`` float32, on ``logits``' device.
+    """
+    if logits.device.type != "cpu" or logits.dtype != torch.float32:
+        from segment_anything.utils.amg import calculate_stability_score
+
+        return calculate_stability_score(logits, mask_threshold, offset)
+    values = logits.numpy()
+    counts = [[np.count_nonzero(mask > np.float32(mask_threshold + sign * offset)) for mask in values]
+              for sign in (1, -1)]
+    intersections, unions = (torch.tensor(c, dtype=torch.int32).reshape(len(values)) for c in counts)
+    return intersections / unions
+
+
+def masks_and_boxes(logits: torch.Tensor, mask_threshold: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Bit-packed masks ``logits > mask_threshold`` and their XYXY boxes (``batched_mask_to_box``'s).
+
+    A box needs only which rows and which columns of the mask have a pixel set; both are read
+    off the row-packed bytes (:func:`pack_masks`: a row is set where one of its bytes is
+    non-zero, a column where the OR of its byte over the rows has its bit set). Boxes are
+    int64, ``[0, 0, 0, 0]`` for an empty mask, as the official helper gives.
+
+    Parameters
+    ----------
+    logits : torch.Tensor
+        ``(n, H, W)`` float logits (n >= 1).
+    mask_threshold : float
+        ``Sam.mask_threshold``.
+
+    Returns
+    -------
+    tuple of torch.Tensor
+        The packed masks ``(n, H, ceil(W / 8))`` uint8 (on the CPU) and the boxes ``(n, 4)``
+        int64 (on ``logits``' device).
+    """
+    width = logits.shape[-1]
+    if logits.device.type == "cpu" and logits.dtype == torch.float32:
+        packed = np.packbits(logits.numpy() > np.float32(mask_threshold), axis=-1)
+        rows = torch.from_numpy(packed.any(-1))
+        cols = torch.from_numpy(np.unpackbits(np.bitwise_or.reduce(packed, axis=1), axis=-1, count=width).view(bool))
+        return torch.from_numpy(packed), _boxes(rows, cols)
+    masks = logits > mask_threshold
+    return _pack_on_device(masks).cpu(), _boxes(masks.any(-1), masks.any(-2))
+
+
+def _boxes(rows: torch.Tensor, cols: torch.Tensor) -> torch.Tensor:
+    """XYXY int64 boxes from ``(n, H)`` / ``(n, W)`` occupancy; empty masks give zeros."""
+    h, w = rows.shape[-1], cols.shape[-1]
+    rows, cols = rows.to(torch.uint8), cols.to(torch.uint8)
+    top, left = rows.argmax(-1), cols.argmax(-1)  # argmax: the first maximum
+    bottom, right = h - 1 - rows.flip(-1).argmax(-1), w - 1 - cols.flip(-1).argmax(-1)
+    boxes = torch.stack([left, top, right, bottom], dim=-1)
+    return boxes * rows.amax(-1, keepdim=True).to(torch.int64)
 
 
 def _check_settings(points_per_side, point_grids, output_mode, min_mask_region_area, points_per_batch,
@@ -156,12 +286,14 @@ class FastAutomaticMaskGenerator:
     crop_n_points_downscale_factor, point_grids, min_mask_region_area, output_mode
         As in ``SamAutomaticMaskGenerator`` (same defaults).
     mask_batch : int, optional
-        Candidate masks upsampled to full resolution at a time; default 4 on the CPU, 64 on
-        other devices. Does not change the results.
+        Candidate masks upsampled to full resolution at a time; default 3 on the CPU, 63 on
+        other devices (multiples of 3 waste nothing, see :func:`upsample_logits`). Does not
+        change the results.
 
     ``self.last_timings`` holds the seconds per step of the last ``generate`` call (encoder,
-    decoder, upsample, filters, nms, small_regions, records); on a GPU they are only
-    approximate (no synchronisation). ``self.last_counts``: candidate masks decoded, left
+    decoder: prompt encoder + mask decoder, upsample, filters: stability score, threshold,
+    boxes, crop-edge filter and bit packing, nms, small_regions, records); on a GPU they are
+    only approximate (no synchronisation). ``self.last_counts``: candidate masks decoded, left
     after the per-batch filters (IoU, stability, crop edge) and returned.
     """
 
@@ -194,6 +326,7 @@ class FastAutomaticMaskGenerator:
         self.mask_batch = mask_batch
         self.last_timings: dict[str, float] = {}
         self.last_counts: dict[str, int] = {}
+        self._dense_pe = None
 
     # -- bookkeeping
     def _tick(self, step: str, start: float) -> float:
@@ -204,7 +337,7 @@ class FastAutomaticMaskGenerator:
     def _chunk(self) -> int:
         if self.mask_batch is not None:
             return self.mask_batch
-        return 4 if self.predictor.device.type == "cpu" else 64
+        return 3 if self.predictor.device.type == "cpu" else 63  # whole groups of three (upsample_logits)
 
     @torch.no_grad()
     def generate(self, image: np.ndarray) -> list[dict]:
@@ -279,7 +412,9 @@ class FastAutomaticMaskGenerator:
         crop_size = cropped.shape[:2]
         start = time.perf_counter()
         self.predictor.set_image(cropped)
-        self._tick("encoder", start)
+        start = self._tick("encoder", start)
+        self._dense_pe = self.predictor.model.prompt_encoder.get_dense_pe()  # a constant: computed once, not per batch
+        self._tick("decoder", start)
         points_for_image = self.point_grids[layer_idx] * np.array(crop_size)[None, ::-1]
         parts = [self._process_batch(points, crop_size, crop_box, orig_size)
                  for (points,) in batch_iterator(self.points_per_batch, points_for_image)]
@@ -301,14 +436,15 @@ class FastAutomaticMaskGenerator:
         return crop
 
     def _decode(self, points: np.ndarray, im_size: tuple[int, int]):
-        """Prompt encoder + mask decoder on one batch, as ``SamPredictor.predict_torch`` calls them."""
+        """Prompt encoder + mask decoder on one batch, as ``SamPredictor.predict_torch`` calls them
+        (with the crop's ``get_dense_pe()``, the same tensor for every batch)."""
         model = self.predictor.model
         transformed = self.predictor.transform.apply_coords(points, im_size)
         in_points = torch.as_tensor(transformed, device=self.predictor.device)
         in_labels = torch.ones(in_points.shape[0], dtype=torch.int, device=in_points.device)
         sparse, dense = model.prompt_encoder(points=(in_points[:, None, :], in_labels[:, None]), boxes=None, masks=None)
         low_res, iou = model.mask_decoder(image_embeddings=self.predictor.features,
-                                          image_pe=model.prompt_encoder.get_dense_pe(),
+                                          image_pe=self._dense_pe,
                                           sparse_prompt_embeddings=sparse, dense_prompt_embeddings=dense,
                                           multimask_output=True)
         return low_res.flatten(0, 1), iou.flatten(0, 1)
@@ -316,8 +452,7 @@ class FastAutomaticMaskGenerator:
     def _process_batch(self, points: np.ndarray, im_size: tuple[int, int], crop_box: list[int],
                        orig_size: tuple[int, int]) -> dict:
         """One prompt batch: IoU filter at low resolution, then survivors upsampled a few at a time."""
-        from segment_anything.utils.amg import (batched_mask_to_box, calculate_stability_score,
-                                                is_box_near_crop_edge)
+        from segment_anything.utils.amg import is_box_near_crop_edge
 
         start = time.perf_counter()
         low_res, iou = self._decode(points, im_size)
@@ -328,31 +463,32 @@ class FastAutomaticMaskGenerator:
         if self.pred_iou_thresh > 0.0:
             candidates = candidates[iou > self.pred_iou_thresh]
         model, out = self.predictor.model, {"packed": [], "boxes": [], "index": [], "stability": []}
-        threshold, orig_h, orig_w = model.mask_threshold, orig_size[0], orig_size[1]
-        stable = 0
         for chunk in candidates.split(self._chunk()) if len(candidates) else ():
             logits = upsample_logits(low_res[chunk], model.image_encoder.img_size, self.predictor.input_size, im_size)
             start = self._tick("upsample", start)
-            stability = calculate_stability_score(logits, threshold, self.stability_score_offset)
+            stability = stability_scores(logits, model.mask_threshold, self.stability_score_offset)
             if self.stability_score_thresh > 0.0:
                 passed = stability >= self.stability_score_thresh
                 chunk, stability, logits = chunk[passed], stability[passed], logits[passed]
-            stable += len(chunk)
-            masks = logits > threshold
-            boxes = batched_mask_to_box(masks)
-            keep = ~is_box_near_crop_edge(boxes, crop_box, [0, 0, orig_w, orig_h])
-            if len(chunk) and keep.any():
-                out["packed"].append(pack_masks(masks[keep]))
-                for key, value in (("boxes", boxes), ("index", chunk), ("stability", stability)):
-                    out[key].append(value[keep])
+            if len(chunk):
+                packed, boxes = masks_and_boxes(logits, model.mask_threshold)
+                for key, value in (("packed", packed), ("boxes", boxes), ("index", chunk), ("stability", stability)):
+                    out[key].append(value)
             start = self._tick("filters", start)
         index = torch.cat(out["index"]) if out["index"] else candidates[:0]
-        self.last_counts["after_filters"] += len(index)
         # The official code's dtypes: a batch left with no mask gets float32 boxes from batched_mask_to_box,
         # and torch.cat then makes the whole crop's boxes float32 (records show 0.0, not 0).
-        return {"packed": out["packed"], "boxes": out["boxes"], "stability": out["stability"],
-                "iou": iou[index], "points": points[(index // per_point).cpu().numpy()], "nbytes": _packed_len(im_size),
-                "float_boxes": stable == 0}
+        part = {"float_boxes": not out["index"], "packed_shape": (im_size[0], (im_size[1] + 7) // 8)}
+        if out["index"]:
+            boxes = torch.cat(out["boxes"])
+            keep = ~is_box_near_crop_edge(boxes, crop_box, [0, 0, orig_size[1], orig_size[0]])
+            index, keep_cpu = index[keep.to(index.device)], keep.cpu()
+            part.update(packed=torch.cat(out["packed"])[keep_cpu], boxes=boxes[keep],
+                        stability=torch.cat(out["stability"])[keep.to(iou.device)])
+            self._tick("filters", start)
+        self.last_counts["after_filters"] += len(index)
+        part.update(iou=iou[index], points=points[(index // per_point).cpu().numpy()])
+        return part
 
     # -- min_mask_region_area
     def _full_mask(self, data: dict, i: int) -> np.ndarray:
@@ -421,20 +557,15 @@ class FastAutomaticMaskGenerator:
         return records
 
 
-def _packed_len(shape: tuple[int, int]) -> int:
-    return (shape[0] * shape[1] + 7) // 8
-
-
 def _cat_parts(parts: list[dict], device) -> dict:
     """One crop's per-batch survivors concatenated once (no per-batch copies of earlier batches)."""
-    nbytes = parts[0]["nbytes"] if parts else 0
-    packed = [p for part in parts for p in part["packed"]]
-    boxes = [b for part in parts for b in part["boxes"]]
-    stability = [s for part in parts for s in part["stability"]]
+    shape = parts[0]["packed_shape"] if parts else (0, 0)
+    full = [part for part in parts if "packed" in part]
     return {
-        "packed": torch.cat(packed) if packed else torch.zeros((0, nbytes), dtype=torch.uint8),
-        "boxes": torch.cat(boxes) if boxes else torch.zeros((0, 4), dtype=torch.int64, device=device),
-        "stability": torch.cat(stability) if stability else torch.zeros(0, device=device),
+        "packed": (torch.cat([p["packed"] for p in full]) if full else torch.zeros((0, *shape), dtype=torch.uint8)),
+        "boxes": (torch.cat([p["boxes"] for p in full]) if full
+                  else torch.zeros((0, 4), dtype=torch.int64, device=device)),
+        "stability": torch.cat([p["stability"] for p in full]) if full else torch.zeros(0, device=device),
         "iou": torch.cat([part["iou"] for part in parts]) if parts else torch.zeros(0, device=device),
         "points": (np.concatenate([part["points"] for part in parts]) if parts
                    else np.zeros((0, 2))),

@@ -66,11 +66,19 @@ class ProposalGenerator(Protocol):
     def generate(self, colorized_depth: np.ndarray, depth_mm: np.ndarray | None = None) -> list[dict]:
         """Return proposals as SAM's ``SamAutomaticMaskGenerator.generate`` records.
 
-        colorized_depth: (H, W, 3) uint8, the output of ``colorize_depth``.
-        depth_mm: (H, W) depth in millimetres; SAM ignores it, a stand-in may use it.
-        Each record has at least: ``segmentation`` (H, W) bool, ``area`` int,
-        ``bbox`` [x, y, w, h], ``predicted_iou`` float, ``stability_score`` float,
-        ``point_coords`` [[x, y]].
+        Parameters
+        ----------
+        colorized_depth : numpy.ndarray of uint8, shape (H, W, 3)
+            The output of ``colorize_depth``.
+        depth_mm : numpy.ndarray, shape (H, W), optional
+            Depth in millimetres; SAM ignores it, a stand-in may use it.
+
+        Returns
+        -------
+        list of dict
+            Each record has at least: ``segmentation`` (H, W) bool, ``area`` int,
+            ``bbox`` [x, y, w, h], ``predicted_iou`` float, ``stability_score`` float,
+            ``point_coords`` [[x, y]].
         """
 
 
@@ -83,7 +91,18 @@ class PatchDescriptor(Protocol):
     patch_size: int
 
     def describe(self, rgb: np.ndarray) -> PatchFeatures:
-        """rgb: (H, W, 3) uint8. Returns :class:`PatchFeatures` on the padded patch grid."""
+        """Last-layer attention and patch keys of the ViT on one RGB image.
+
+        Parameters
+        ----------
+        rgb : numpy.ndarray of uint8, shape (H, W, 3)
+            The colour image.
+
+        Returns
+        -------
+        PatchFeatures
+            Attention and keys on the padded patch grid.
+        """
 
 
 @runtime_checkable
@@ -94,16 +113,32 @@ class PromptedSegmenter(Protocol):
     is_standin: bool
 
     def set_image(self, rgb: np.ndarray) -> None:
-        """Embed the RGB image once; every later ``segment`` call reuses it."""
+        """Embed the RGB image once; every later ``segment`` call reuses it.
+
+        Parameters
+        ----------
+        rgb : numpy.ndarray of uint8, shape (H, W, 3)
+            The colour image.
+        """
 
     def segment(self, points: list[np.ndarray] | None = None, boxes: np.ndarray | None = None,
                 proposals: np.ndarray | None = None) -> np.ndarray:
         """Return (M, H, W) bool, one mask per object, in prompt order.
 
-        points: M arrays of shape (n_i, 2), positive point prompts as (x, y) pixels.
-        boxes: (M, 4) XYXY box prompts (the Table V ablation); used when points is None.
-        proposals: (M, H, W) bool, the depth proposals the prompts came from; SAM
-            ignores them, a stand-in may use them as a prior.
+        Parameters
+        ----------
+        points : list of numpy.ndarray, each shape (n_i, 2), optional
+            M arrays of positive point prompts as (x, y) pixels.
+        boxes : numpy.ndarray, shape (M, 4), optional
+            XYXY box prompts (the Table V ablation); used when ``points`` is None.
+        proposals : numpy.ndarray of bool, shape (M, H, W), optional
+            The depth proposals the prompts came from; SAM ignores them, a stand-in may use
+            them as a prior.
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (M, H, W)
+            One mask per prompt set (or box).
         """
 
 
@@ -121,6 +156,14 @@ class Backends:
         return any(m.is_standin for m in (self.proposals, self.descriptor, self.segmenter))
 
     def describe(self) -> str:
+        """Which implementation plays each role, for printouts.
+
+        Returns
+        -------
+        str
+            A first line saying whether stand-ins or foundation models are used, then one line
+            per stage with the model's ``name``.
+        """
         kind = "STAND-IN (weight-free teaching models, not the paper's SAM/DINOv2)" if self.is_standin \
             else "foundation models"
         return (f"backend: {kind}\n  stage 1: {self.proposals.name}\n  stage 2: {self.descriptor.name}\n"

@@ -36,9 +36,17 @@ DINOV3_LICENSE_URL = "https://ai.meta.com/resources/models-and-libraries/dinov3-
 class NewerCheckpointSpec(CheckpointSpec):
     """A :class:`CheckpointSpec` that names its own model family and, if gated, how to get it.
 
-    family_label: ``"SAM 2.1"`` or ``"DINOv3"`` (said in messages). access: None for a public
-    download, else the sentence that says how to obtain the file (no download is tried).
-    licence: the licence of the weights.
+    The fields of :class:`CheckpointSpec` come first; these three follow.
+
+    Parameters
+    ----------
+    family_label : str, default ""
+        ``"SAM 2.1"`` or ``"DINOv3"`` (said in messages).
+    access : str, optional
+        None for a public download, else the sentence that says how to obtain the file (no
+        download is tried).
+    licence : str, default ""
+        The licence of the weights.
     """
 
     family_label: str = ""
@@ -50,7 +58,19 @@ class NewerCheckpointSpec(CheckpointSpec):
         return f"{self.family_label} {self.model_type}"
 
     def fetch_command(self, cache_dir: str | os.PathLike | None = None) -> str:
-        """The download command, or for a gated file what to do instead."""
+        """The download command, or for a gated file what to do instead.
+
+        Parameters
+        ----------
+        cache_dir : str or os.PathLike, optional
+            A folder to name in the command (public files only; see
+            :meth:`CheckpointSpec.fetch_command`).
+
+        Returns
+        -------
+        str
+            The command, or the sentence saying how to obtain the gated file and where to put it.
+        """
         if self.access is None:
             return super().fetch_command(cache_dir)
         option = "sam_checkpoint" if self.family == "sam" else "dinov2_checkpoint"
@@ -120,24 +140,67 @@ NEWER_CHECKPOINTS: dict[str, dict[str, NewerCheckpointSpec]] = {"sam": SAM2_CHEC
 
 
 def is_sam2_type(sam_type) -> bool:
-    """True for a SAM 2.1 registry key (``"sam2.1_hiera_large"``...)."""
+    """True for a SAM 2.1 registry key (``"sam2.1_hiera_large"``...).
+
+    Parameters
+    ----------
+    sam_type : object
+        A ``PipelineConfig.sam_model_type``; anything that is not a str gives False.
+
+    Returns
+    -------
+    bool
+    """
     return isinstance(sam_type, str) and sam_type in SAM2_CHECKPOINTS
 
 
 def is_dinov3_variant(variant) -> bool:
-    """True for a DINOv3 registry key (``"dinov3_vitb16"``...)."""
+    """True for a DINOv3 registry key (``"dinov3_vitb16"``...).
+
+    Parameters
+    ----------
+    variant : object
+        A ``PipelineConfig.dinov2_variant``; anything that is not a str gives False.
+
+    Returns
+    -------
+    bool
+    """
     return isinstance(variant, str) and variant in DINOV3_CHECKPOINTS
 
 
 def newer_specs(family: str | None = None) -> dict[str, NewerCheckpointSpec]:
-    """The SAM 2.1 (``family="sam"``) or DINOv3 (``"dinov2"``) entries; both when None."""
+    """The SAM 2.1 (``family="sam"``) or DINOv3 (``"dinov2"``) entries; both when None.
+
+    Parameters
+    ----------
+    family : {"sam", "dinov2"}, optional
+        Which registry; None gives both, any other value an empty dict.
+
+    Returns
+    -------
+    dict of str to NewerCheckpointSpec
+        Registry key -> entry.
+    """
     if family is None:
         return {**SAM2_CHECKPOINTS, **DINOV3_CHECKPOINTS}
     return NEWER_CHECKPOINTS.get(family, {})
 
 
 def refuse_gated_download(spec: CheckpointSpec) -> None:
-    """Raise :class:`CheckpointDownloadError` saying how to get ``spec`` when it has no public download."""
+    """Raise :class:`CheckpointDownloadError` saying how to get ``spec`` when it has no public download.
+
+    Parameters
+    ----------
+    spec : CheckpointSpec
+        The entry about to be downloaded; one without an ``access`` sentence (every
+        :class:`CheckpointSpec`, a public :class:`NewerCheckpointSpec`) passes.
+
+    Raises
+    ------
+    CheckpointDownloadError
+        If ``spec.access`` is set (a gated file: DINOv3).
+    """
     access = getattr(spec, "access", None)
     if access:
         raise CheckpointDownloadError(f"{spec.label} ({spec.filename}) cannot be fetched by {FETCH_COMMAND}: {access}, "

@@ -30,7 +30,18 @@ class ModelPairFacts:
 
 
 def descriptor_patch_size(dinov2_variant: str) -> int:
-    """The stage-2 ViT's patch size: 16 for DINOv3, 14 for DINOv2 (every step after reads it)."""
+    """The stage-2 ViT's patch size: 16 for DINOv3, 14 for DINOv2 (every step after reads it).
+
+    Parameters
+    ----------
+    dinov2_variant : str
+        The stage-2 registry key, as ``PipelineConfig.dinov2_variant`` takes it.
+
+    Returns
+    -------
+    int
+        16 for a DINOv3 variant, else 14.
+    """
     from .newer_checkpoints import is_dinov3_variant
 
     return 16 if is_dinov3_variant(dinov2_variant) else 14
@@ -38,22 +49,25 @@ def descriptor_patch_size(dinov2_variant: str) -> int:
 
 def model_pair_facts(sam_model_type: str, dinov2_variant: str, image_shape=(480, 640),
                      cache_dir=None) -> ModelPairFacts:
-    """What a pair means for one frame, from the checkpoint registry (``in_cache`` says whether
-    both files are on this machine; tables leave it out, so that a lesson's text does not
-    depend on the machine).
+    """What a pair means for one frame, from the checkpoint registry.
+
+    ``in_cache`` says whether both files are on this machine; tables leave it out, so that a
+    lesson's text does not depend on the machine.
 
     Parameters
     ----------
     sam_model_type, dinov2_variant : str
         Registry keys as ``PipelineConfig`` takes them (SAM v1 / SAM 2.1, DINOv2 / DINOv3).
-    image_shape : (int, int)
+    image_shape : tuple of int, default (480, 640)
         The frame (H, W); the descriptor pads it to a multiple of its patch size.
-    cache_dir : path or None
+    cache_dir : str or pathlib.Path, optional
         Where to look for the files (default: the kit's checkpoint folders).
 
     Returns
     -------
     ModelPairFacts
+        The pair's label, patch size and grid, licences, how to get the weights, whether they
+        are cached, and whether it is the paper's pair.
     """
     from .checkpoints import checkpoint_spec, find_checkpoint
     from .newer_checkpoints import model_pair_label

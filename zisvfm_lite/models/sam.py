@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from ..validation import as_rgb_image, check_positive_int, to_numpy
-from .checkpoints import (check_state_dict_fits, checkpoint_spec, load_state_dict_file,
+from .checkpoints import (load_checked_state_dict, checkpoint_spec, load_state_dict_file,
                           resolve_checkpoint, resolve_device)
 
 #: ``SamAutomaticMaskGenerator`` settings of the paper (Sec. IV-A): box_nms_thresh 0.5,
@@ -46,7 +46,23 @@ SAM_EMBED_DIMS: dict[str, int] = {"vit_h": 1280, "vit_l": 1024, "vit_b": 768}
 
 
 def sam_type_of(sam) -> str:
-    """``"vit_h"``/``"vit_l"``/``"vit_b"`` from the encoder width, else ``"custom-<dim>"``."""
+    """``"vit_h"``/``"vit_l"``/``"vit_b"`` from the encoder width, else ``"custom-<dim>"``.
+
+    Parameters
+    ----------
+    sam : segment_anything.modeling.Sam
+        A SAM model (e.g. from ``sam_model_registry``).
+
+    Returns
+    -------
+    str
+        The SAM type.
+
+    Raises
+    ------
+    ValueError
+        If ``sam`` is not a segment-anything ``Sam``.
+    """
     dim = _check_sam(sam).image_encoder.patch_embed.proj.out_channels
     return {v: k for k, v in SAM_EMBED_DIMS.items()}.get(dim, f"custom-{dim}")
 
@@ -79,22 +95,64 @@ def _check_sam_width(state: dict, own_dim: int, file_label: str, expected: str) 
 
 
 def load_sam_state_dict(sam, state, file_label: str = "state dict", expected: str | None = None):
-    """Load a SAM ``state_dict`` (the official layout) into ``sam``; one-sentence ValueError on mismatch."""
+    """Load a SAM ``state_dict`` (the official layout) into ``sam``; one-sentence ValueError on mismatch.
+
+    Parameters
+    ----------
+    sam : segment_anything.modeling.Sam
+        A SAM model (e.g. from ``sam_model_registry``).
+    state : dict
+        The state dict (parameter name -> tensor).
+    file_label : str, default "state dict"
+        How the error names the source (e.g. the file name).
+    expected : str, optional
+        The SAM type the error names (default: :func:`sam_type_of` of ``sam``).
+
+    Returns
+    -------
+    segment_anything.modeling.Sam
+        ``sam`` itself, with the weights loaded (``strict=True``).
+
+    Raises
+    ------
+    ValueError
+        If ``state`` is not a SAM state dict, has another encoder width, or does not fit ``sam``.
+    """
     _check_sam(sam)
     expected = expected or sam_type_of(sam)
     _check_sam_width(state, sam.image_encoder.patch_embed.proj.out_channels, file_label, expected)
-    check_state_dict_fits(sam, state, file_label, f"SAM {expected}")
-    sam.load_state_dict(state, strict=True)
-    return sam
+    return load_checked_state_dict(sam, state, file_label, f"SAM {expected}")
 
 
 def load_sam(sam_type: str = "vit_h", checkpoint=None, device=None, cache_dir=None):
     """Build ``segment_anything.sam_model_registry[sam_type]`` and load the official weights.
 
-    ``checkpoint``: a file (or a folder holding the official file name); default: the cache
-    (see :mod:`zisvfm_lite.models.checkpoints`). Loads with ``weights_only=True``; a wrong
-    type or a damaged file raises ValueError, a missing one FileNotFoundError with the
-    fetch command. Returns the model in eval mode on ``device`` (CUDA when present).
+    Loads with ``weights_only=True``; a wrong type or a damaged file raises ValueError, a
+    missing one FileNotFoundError with the fetch command.
+
+    Parameters
+    ----------
+    sam_type : str, default "vit_h"
+        ``"vit_h"``, ``"vit_l"`` or ``"vit_b"``.
+    checkpoint : str or pathlib.Path, optional
+        A file (or a folder holding the official file name); default: the cache
+        (see :mod:`zisvfm_lite.models.checkpoints`).
+    device : str or torch.device, optional
+        Where the model goes (default: CUDA when present, else the CPU).
+    cache_dir : str or pathlib.Path, optional
+        The checkpoint cache to look in (default: the kit's).
+
+    Returns
+    -------
+    segment_anything.modeling.Sam
+        The model in eval mode on ``device``.
+
+    Raises
+    ------
+    ValueError
+        If the file holds another model or is damaged.
+    FileNotFoundError
+        If no checkpoint is found.
     """
     from segment_anything import sam_model_registry
 
@@ -114,6 +172,11 @@ def amg_accepted_settings() -> dict:
 
     Read from the generator's own signature (the model argument left out), so a name it does
     not take is refused before a run starts, whatever the backend.
+
+    Returns
+    -------
+    dict
+        ``{name: default}``.
     """
     import inspect
 
@@ -124,7 +187,23 @@ def amg_accepted_settings() -> dict:
 
 
 def paper_amg_settings(**overrides) -> dict:
-    """:data:`PAPER_AMG_SETTINGS` with ``overrides`` applied (unknown names raise ValueError)."""
+    """:data:`PAPER_AMG_SETTINGS` with ``overrides`` applied (unknown names raise ValueError).
+
+    Parameters
+    ----------
+    **overrides
+        Settings to change, by their ``SamAutomaticMaskGenerator`` names.
+
+    Returns
+    -------
+    dict
+        The effective settings (a new dict).
+
+    Raises
+    ------
+    ValueError
+        If a name is not in :data:`PAPER_AMG_SETTINGS`, or ``output_mode`` is not ``"binary_mask"``.
+    """
     unknown = sorted(set(overrides) - set(PAPER_AMG_SETTINGS))
     if unknown:
         raise ValueError(f"amg settings: unknown name(s) {unknown}; expected some of {sorted(PAPER_AMG_SETTINGS)}")
@@ -162,11 +241,31 @@ class SamProposalGenerator:
         self.name = f"SAM {sam_type_of(self.sam)} automatic mask generator (colorized depth)"
 
     def changed_settings(self) -> dict:
-        """The settings that differ from the paper's (:data:`PAPER_AMG_SETTINGS`)."""
+        """The settings that differ from the paper's (:data:`PAPER_AMG_SETTINGS`).
+
+        Returns
+        -------
+        dict
+            ``{name: value}`` (:func:`changed_amg_settings`).
+        """
         return changed_amg_settings(self.settings, PAPER_AMG_SETTINGS)
 
     def generate(self, colorized_depth: np.ndarray, depth_mm: np.ndarray | None = None) -> list[dict]:
-        """SAM AMG records for ``colorized_depth`` (H, W, 3) uint8; ``depth_mm`` is not used by SAM."""
+        """SAM AMG records for ``colorized_depth`` (H, W, 3) uint8; ``depth_mm`` is not used by SAM.
+
+        Parameters
+        ----------
+        colorized_depth : numpy.ndarray of uint8, shape (H, W, 3)
+            The colorized depth image.
+        depth_mm : numpy.ndarray, optional
+            Ignored (part of the :class:`~zisvfm_lite.models.interfaces.ProposalGenerator` interface).
+
+        Returns
+        -------
+        list of dict
+            The generator's records (``segmentation``, ``area``, ``bbox``, ``predicted_iou``,
+            ``point_coords``, ``stability_score``, ``crop_box``).
+        """
         return generate_records(self.generator, colorized_depth)
 
 
@@ -193,7 +292,21 @@ def changed_amg_settings(settings: dict, paper: dict) -> dict:
 
 
 def generate_records(generator, colorized_depth: np.ndarray) -> list[dict]:
-    """A SAM / SAM 2.1 automatic mask generator's records for ``colorized_depth`` (H, W, 3) uint8."""
+    """A SAM / SAM 2.1 automatic mask generator's records for ``colorized_depth`` (H, W, 3) uint8.
+
+    Parameters
+    ----------
+    generator : object
+        ``SamAutomaticMaskGenerator``, ``FastAutomaticMaskGenerator`` or
+        ``SAM2AutomaticMaskGenerator``.
+    colorized_depth : numpy.ndarray of uint8, shape (H, W, 3)
+        The colorized depth image (validated, made C-contiguous).
+
+    Returns
+    -------
+    list of dict
+        ``generator.generate``'s records, run under ``torch.inference_mode``.
+    """
     image = as_rgb_image(colorized_depth, "colorized_depth")
     with torch.inference_mode():
         return generator.generate(np.ascontiguousarray(image))
@@ -208,6 +321,18 @@ def pad_point_sets(point_sets: list[np.ndarray], n_points: int | None = None) ->
     points. A mask that gave fewer than ``n`` K-Medoids points (a tiny region) is padded by
     cycling through its own points, so the padded prompt contains only points of that
     object (``n`` defaults to the longest set).
+
+    Parameters
+    ----------
+    point_sets : list of numpy.ndarray, each shape (n_i, 2)
+        The (x, y) points of each object, at least one set.
+    n_points : int, optional
+        ``n`` (default: the longest set's length; longer sets are cut).
+
+    Returns
+    -------
+    numpy.ndarray of float64, shape (M, n, 2)
+        The padded sets.
     """
     n = max(len(p) for p in point_sets) if n_points is None else n_points
     return np.stack([np.resize(np.asarray(p, dtype=np.float64), (n, 2)) for p in point_sets])
@@ -252,7 +377,13 @@ class SamPromptedSegmenter:
         self.name = f"SAM {sam_type_of(self.sam)} predictor (prompts on RGB)"
 
     def set_image(self, rgb: np.ndarray) -> None:
-        """Embed the RGB image (H, W, 3) uint8 once; later ``segment`` calls reuse it."""
+        """Embed the RGB image (H, W, 3) uint8 once; later ``segment`` calls reuse it.
+
+        Parameters
+        ----------
+        rgb : numpy.ndarray of uint8, shape (H, W, 3)
+            The colour image.
+        """
         image = as_rgb_image(rgb, "rgb")
         with torch.inference_mode():
             self.predictor.set_image(np.ascontiguousarray(image), image_format="RGB")
@@ -317,8 +448,28 @@ class SamPromptedSegmenter:
                 proposals: np.ndarray | None = None) -> np.ndarray:
         """Return (M, H, W) bool, one mask per prompt set, in prompt order.
 
-        points: M arrays (n_i, 2) of positive (x, y) pixel prompts; boxes: (M, 4) XYXY,
-        used when points is None. ``proposals`` is ignored (SAM needs no prior).
+        ``self.last_scores`` is set to SAM's predicted IoU of each returned mask.
+
+        Parameters
+        ----------
+        points : list of numpy.ndarray, each shape (n_i, 2), optional
+            M arrays of positive (x, y) pixel prompts, inside the image.
+        boxes : numpy.ndarray, shape (M, 4), optional
+            XYXY box prompts, used when ``points`` is None.
+        proposals : numpy.ndarray, optional
+            Ignored (SAM needs no prior).
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (M, H, W)
+            One mask per prompt set (or box).
+
+        Raises
+        ------
+        RuntimeError
+            If :meth:`set_image` was not called first.
+        ValueError
+            If neither prompt is given, or the prompts have the wrong shape or lie outside the image.
         """
         if self.image_shape is None:
             raise RuntimeError("SamPromptedSegmenter.segment: call set_image(rgb) first")

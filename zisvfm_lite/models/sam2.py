@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from ..validation import as_rgb_image, check_positive_int
-from .checkpoints import check_state_dict_fits, checkpoint_spec, load_state_dict_file, resolve_checkpoint, \
+from .checkpoints import load_checked_state_dict, checkpoint_spec, load_state_dict_file, resolve_checkpoint, \
     resolve_device
 from .newer_checkpoints import SAM2_MODELS
 from .sam import PAPER_AMG_SETTINGS, SamPromptedSegmenter, changed_amg_settings, generate_records
@@ -58,7 +58,18 @@ SAM2_INSTALL = ("SAM2_BUILD_CUDA=0 pip install --no-deps sam2==1.1.0 && pip inst
 
 
 def require_sam2():
-    """Import the official ``sam2`` package, or raise ImportError saying how to install it."""
+    """Import the official ``sam2`` package, or raise ImportError saying how to install it.
+
+    Returns
+    -------
+    module
+        The ``sam2`` package.
+
+    Raises
+    ------
+    ImportError
+        If ``sam2`` is not installed (the message gives :data:`SAM2_INSTALL`).
+    """
     try:
         import sam2
     except ImportError as exc:
@@ -106,9 +117,9 @@ def create_sam2_model(sam_type: str = "sam2.1_hiera_large", device="cpu", hydra_
 
     Parameters
     ----------
-    sam_type : str
+    sam_type : str, default "sam2.1_hiera_large"
         A SAM 2.1 registry type (its official hydra config is used).
-    device : str or torch.device
+    device : str or torch.device, default "cpu"
         Where the model is built.
     hydra_overrides : list of str, optional
         Extra ``++model.<key>=value`` overrides of the official config (e.g. a tiny trunk for
@@ -137,7 +148,7 @@ def load_sam2_state_dict(model, state: dict, file_label: str = "state dict", exp
         The model to fill.
     state : dict
         ``{"model": state_dict}`` (the official files) or the state dict itself.
-    file_label : str
+    file_label : str, default "state dict"
         The file's name, for messages.
     expected : str, optional
         The type the caller expects (default: read from ``model``).
@@ -158,9 +169,7 @@ def load_sam2_state_dict(model, state: dict, file_label: str = "state dict", exp
     if (width, blocks) != own:
         found = {v: k for k, v in SAM2_TRUNKS.items()}.get((width, blocks), f"a model of trunk {width}x{blocks}")
         raise ValueError(f"{file_label} holds SAM 2.1 {found} weights, not the expected SAM 2.1 {expected}")
-    check_state_dict_fits(model, state, file_label, f"SAM 2.1 {expected}")
-    model.load_state_dict(state, strict=True)
-    return model
+    return load_checked_state_dict(model, state, file_label, f"SAM 2.1 {expected}")
 
 
 def load_sam2(sam_type: str = "sam2.1_hiera_large", checkpoint=None, device=None, cache_dir=None,
@@ -169,13 +178,13 @@ def load_sam2(sam_type: str = "sam2.1_hiera_large", checkpoint=None, device=None
 
     Parameters
     ----------
-    sam_type : str
+    sam_type : str, default "sam2.1_hiera_large"
         A SAM 2.1 registry type (``"sam2.1_hiera_large"``...).
-    checkpoint : path, optional
+    checkpoint : str or pathlib.Path, optional
         A file (or a folder holding the official file name); default: the cache.
-    device : optional
-        Where the model goes (CUDA when present).
-    cache_dir : path, optional
+    device : str or torch.device, optional
+        Where the model goes (default: CUDA when present, else the CPU).
+    cache_dir : str or pathlib.Path, optional
         The cache folder to search instead of the default ones.
     hydra_overrides : list of str, optional
         Overrides of the official config (tests: a tiny trunk of the same architecture).
@@ -206,6 +215,11 @@ def sam2_accepted_settings() -> dict:
 
     Without the ``sam2`` package installed, the names of :data:`SAM2_PAPER_AMG_SETTINGS` (a
     configuration can be written before the package is installed; building it needs it).
+
+    Returns
+    -------
+    dict
+        ``{name: value}``: sam2's defaults overridden by :data:`SAM2_PAPER_AMG_SETTINGS`.
     """
     import inspect
 
@@ -263,11 +277,30 @@ class Sam2ProposalGenerator:
         self.name = f"SAM 2.1 {sam2_type_of(self.sam)} automatic mask generator (colorized depth)"
 
     def changed_settings(self) -> dict:
-        """The settings that differ from the paper's (:data:`SAM2_PAPER_AMG_SETTINGS`)."""
+        """The settings that differ from the paper's (:data:`SAM2_PAPER_AMG_SETTINGS`).
+
+        Returns
+        -------
+        dict
+            ``{name: value}`` (:func:`~zisvfm_lite.models.sam.changed_amg_settings`).
+        """
         return changed_amg_settings(self.settings, SAM2_PAPER_AMG_SETTINGS)
 
     def generate(self, colorized_depth: np.ndarray, depth_mm: np.ndarray | None = None) -> list[dict]:
-        """SAM 2 AMG records for ``colorized_depth`` (H, W, 3) uint8; ``depth_mm`` is not used."""
+        """SAM 2 AMG records for ``colorized_depth`` (H, W, 3) uint8; ``depth_mm`` is not used.
+
+        Parameters
+        ----------
+        colorized_depth : numpy.ndarray of uint8, shape (H, W, 3)
+            The colorized depth image.
+        depth_mm : numpy.ndarray, optional
+            Ignored (part of the :class:`~zisvfm_lite.models.interfaces.ProposalGenerator` interface).
+
+        Returns
+        -------
+        list of dict
+            ``SAM2AutomaticMaskGenerator``'s records (SAM v1's keys plus ``crop_box``).
+        """
         return generate_records(self.generator, colorized_depth)
 
 
@@ -294,7 +327,13 @@ class Sam2PromptedSegmenter(SamPromptedSegmenter):
         self.name = f"SAM 2.1 {sam2_type_of(self.sam)} predictor (prompts on RGB)"
 
     def set_image(self, rgb: np.ndarray) -> None:
-        """Embed the RGB image (H, W, 3) uint8 once; later ``segment`` calls reuse it."""
+        """Embed the RGB image (H, W, 3) uint8 once; later ``segment`` calls reuse it.
+
+        Parameters
+        ----------
+        rgb : numpy.ndarray of uint8, shape (H, W, 3)
+            The colour image.
+        """
         image = as_rgb_image(rgb, "rgb")
         with torch.inference_mode():
             self.predictor.set_image(np.ascontiguousarray(image))

@@ -18,7 +18,20 @@ import numpy as np
 
 
 def iou_literal(mask: np.ndarray, union: np.ndarray) -> float:
-    """IoU = |m_i ∩ U_C| / |m_i ∪ U_C|, with 0/0 := 0 (what nan >= theta amounts to)."""
+    """IoU = |m_i ∩ U_C| / |m_i ∪ U_C|, with 0/0 := 0 (what nan >= theta amounts to).
+
+    Parameters
+    ----------
+    mask : numpy.ndarray of bool, shape (H, W)
+        m_i.
+    union : numpy.ndarray of bool, shape (H, W)
+        U_C.
+
+    Returns
+    -------
+    float
+        The IoU, in [0, 1].
+    """
     inter = int(np.logical_and(mask, union).sum())
     uni = int(np.logical_or(mask, union).sum())
     if uni == 0:
@@ -28,9 +41,33 @@ def iou_literal(mask: np.ndarray, union: np.ndarray) -> float:
 
 def make_masks_independent_oracle(masks, iou_threshold: float = 0.8, max_combination: int = 3,
                                   return_details: bool = False):
-    """Algorithm 1, literally. Returns (M', H, W) bool; with ``return_details`` also
-    ``(kept_source_indices, union_indices, union_combinations, n_combinations_evaluated)``
-    where ``union_combinations[i]`` is the combination C that made mask i a union mask."""
+    """Algorithm 1, literally.
+
+    Parameters
+    ----------
+    masks : array_like, shape (M, H, W)
+        The masks (bool or 0/1).
+    iou_threshold : float, default 0.8
+        theta.
+    max_combination : int, default 3
+        k_max.
+    return_details : bool, default False
+        Also return the details below.
+
+    Returns
+    -------
+    independent : numpy.ndarray of bool, shape (M', H, W)
+        The independent masks, by ascending area of their source mask.
+    kept_source_indices : list of int
+        The input index of each output mask; only with ``return_details``.
+    union_indices : list of int
+        The masks removed as union masks, in removal order; only with ``return_details``.
+    union_combinations : dict of int to tuple of int
+        ``union_combinations[i]`` is the combination C that made mask i a union mask; only
+        with ``return_details``.
+    n_combinations_evaluated : int
+        How many combinations the pseudocode evaluated; only with ``return_details``.
+    """
     masks = np.asarray(masks)
     theta = float(iou_threshold)
     k_max = int(max_combination)

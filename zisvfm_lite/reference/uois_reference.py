@@ -27,36 +27,27 @@ BACKGROUND = 0
 
 
 def reference_bmap(mask: np.ndarray) -> np.ndarray:
-    """seg2bmap of UOIS-Net: outer contours of the mask drawn one pixel wide (uint8 0/1)."""
+    """seg2bmap of UOIS-Net: outer contours of the mask drawn one pixel wide.
+
+    Parameters
+    ----------
+    mask : numpy.ndarray, shape (H, W)
+        A binary mask (bool or 0/1).
+
+    Returns
+    -------
+    numpy.ndarray of uint8, shape (H, W)
+        The boundary map, 0/1.
+    """
     mask = mask.astype(np.uint8)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     return cv2.drawContours(np.zeros_like(mask), contours, -1, 1, 1)
 
 
-def reference_metrics(prediction: np.ndarray, gt: np.ndarray, threshold: float = 0.75,
-                      solver=None) -> dict:
-    """Reference behaviour of ``multilabel_metrics``, with this project's key names.
-
-    ``solver(cost) -> (rows, cols)`` minimises ``cost``; default: scipy's Hungarian solver.
-    """
-    solver = solver or linear_sum_assignment
-    labels_gt = [v for v in np.unique(gt) if v != BACKGROUND]
-    labels_pred = [v for v in np.unique(prediction) if v != BACKGROUND]
+def _pairwise_tables(prediction, gt, labels_pred, labels_gt):
+    """Per (gt, prediction) pair: overlap F (nan without overlap), true positives, and the boundary
+    hits (precision, recall); and every label's boundary map, keyed ("p" | "g", label)."""
     n_gt, n_pred = len(labels_gt), len(labels_pred)
-
-    def result(op, orec, of, bp, br, bf, f75):
-        return {"overlap_precision": op, "overlap_recall": orec, "overlap_f": of,
-                "boundary_precision": bp, "boundary_recall": br, "boundary_f": bf,
-                "f_at_075": f75, "n_pred": n_pred, "n_gt": n_gt}
-
-    # Edge cases, returned before anything is computed.
-    if n_pred == 0 and n_gt > 0:
-        return result(1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
-    if n_pred > 0 and n_gt == 0:
-        return result(0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
-    if n_pred == 0 and n_gt == 0:
-        return result(1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
-
     radius = np.ceil(0.003 * np.linalg.norm(prediction.shape))
     kernel = disk(int(radius))
     bmap, dilated = {}, {}
@@ -80,6 +71,50 @@ def reference_metrics(prediction: np.ndarray, gt: np.ndarray, threshold: float =
                 F[i, j] = (2 * prec * rec) / (prec + rec)  # nan when tp == 0
             boundary_tp[i, j, 0] = np.sum(np.logical_and(bmap["p", p], dilated["g", g]))
             boundary_tp[i, j, 1] = np.sum(np.logical_and(bmap["g", g], dilated["p", p]))
+    return F, true_positives, boundary_tp, bmap
+
+
+def reference_metrics(prediction: np.ndarray, gt: np.ndarray, threshold: float = 0.75,
+                      solver=None) -> dict:
+    """Reference behaviour of ``multilabel_metrics``, with this project's key names.
+
+    Parameters
+    ----------
+    prediction : numpy.ndarray of int, shape (H, W)
+        The predicted label map, 0 = not an object.
+    gt : numpy.ndarray of int, shape (H, W)
+        The ground-truth label map.
+    threshold : float, default 0.75
+        The overlap F a matched prediction must exceed for F@.75.
+    solver : callable, optional
+        ``solver(cost) -> (rows, cols)`` minimises ``cost``; default: scipy's Hungarian solver
+        (``scipy.optimize.linear_sum_assignment``).
+
+    Returns
+    -------
+    dict
+        The seven metrics and ``n_pred`` / ``n_gt``, keyed as
+        :data:`zisvfm_lite.evaluation.metrics.RESULT_KEYS`.
+    """
+    solver = solver or linear_sum_assignment
+    labels_gt = [v for v in np.unique(gt) if v != BACKGROUND]
+    labels_pred = [v for v in np.unique(prediction) if v != BACKGROUND]
+    n_gt, n_pred = len(labels_gt), len(labels_pred)
+
+    def result(op, orec, of, bp, br, bf, f75):
+        return {"overlap_precision": op, "overlap_recall": orec, "overlap_f": of,
+                "boundary_precision": bp, "boundary_recall": br, "boundary_f": bf,
+                "f_at_075": f75, "n_pred": n_pred, "n_gt": n_gt}
+
+    # Edge cases, returned before anything is computed.
+    if n_pred == 0 and n_gt > 0:
+        return result(1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+    if n_pred > 0 and n_gt == 0:
+        return result(0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+    if n_pred == 0 and n_gt == 0:
+        return result(1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+
+    F, true_positives, boundary_tp, bmap = _pairwise_tables(prediction, gt, labels_pred, labels_gt)
 
     prec_denom = 0.0
     for p in labels_pred:

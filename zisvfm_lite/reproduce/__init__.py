@@ -9,7 +9,10 @@ return named result types that :mod:`zisvfm_lite.viz` draws.
 Module layering (no cycles): ``records`` <- ``shards`` <- ``sweep`` <- ``runner`` <- ``experiments``.
 """
 from .published import published_match, published_results, published_row
-from .runner import METHODS, RunMismatchError, merge_runs, run_reproduction
+from .merge import merge_runs
+from .methods import METHODS
+from .run_checks import RunMismatchError
+from .runner import run_reproduction
 from .sweep import save_tau_sweep, tau_sweep
 from .tables import STANDIN_NOTE, TableRow, table_for_runs, to_csv, to_latex, to_markdown, write_tables
 

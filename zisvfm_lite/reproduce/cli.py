@@ -3,23 +3,20 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib
 import json
 import sys
+from pathlib import Path
 
 from ..constants import PAPER_TAU
-from ..pipeline import BACKENDS, PROMPT_TYPES, PipelineConfig
-from .runner import METHODS, ON_ERROR, RunMismatchError, merge_runs, run_reproduction
+from ..config import BACKENDS, PROMPT_TYPES, PipelineConfig
+from .launcher import LAUNCH_FILE, ClusterOptions, is_launch_folder, launch_shards, load_factory, parse_time_limit
+from .merge import merge_runs
+from .methods import METHODS
+from .records import read_json
+from .run_checks import RunMismatchError
+from .runner import ON_ERROR, run_reproduction
 
 DATASET_KINDS = ("ocid", "osd", "hiod", "folder", "bundled")
-
-
-def _load_factory(spec: str):
-    """``module:function`` -> the function (it receives the PipelineConfig, returns Backends)."""
-    module, _, name = spec.partition(":")
-    if not module or not name:
-        raise ValueError(f"--backends-factory: expected MODULE:FUNCTION, got {spec!r}")
-    return getattr(importlib.import_module(module), name)
 
 
 def _parse_set(items) -> dict:
@@ -37,7 +34,100 @@ def _parse_set(items) -> dict:
     return overrides
 
 
+# ----------------------------------------------------------------------------------------------
+# The cluster options of `reproduce` (launcher.py runs them)
+# ----------------------------------------------------------------------------------------------
+
+def _key_value(text: str) -> tuple[str, object]:
+    key, sep, value = str(text).partition("=")
+    if not sep or not key:
+        raise ValueError(f"--slurm-param: expected KEY=VALUE (a submitit SlurmExecutor parameter), got {text!r}")
+    try:
+        return key.replace("-", "_"), json.loads(value)
+    except json.JSONDecodeError:
+        return key.replace("-", "_"), value
+
+
+def add_launcher_arguments(parser) -> None:
+    """The cluster options of ``reproduce`` (``--launcher slurm`` and what each task asks for).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The parser to add the option group to (changed in place).
+    """
+    group = parser.add_argument_group("cluster runs (--launcher slurm: the shards as a SLURM job array via submitit)")
+    group.add_argument("--launcher", choices=("local", "slurm"), default="local",
+                       help="local: run here, in this process (default); slurm: submit --shards N array tasks")
+    group.add_argument("--shards", type=int, default=None, help="N, the number of array tasks (shard i/N each)")
+    group.add_argument("--partition", default=None, help="SLURM partition")
+    group.add_argument("--gpus-per-task", type=int, default=1, help="GPUs per array task (default 1)")
+    group.add_argument("--cpus-per-task", type=int, default=None)
+    group.add_argument("--mem-gb", type=float, default=None)
+    group.add_argument("--time-limit", default="2:00:00",
+                       help="per task: minutes or [D-]H:MM[:SS] (default 2:00:00); at the limit a task is "
+                            "requeued and resumes")
+    group.add_argument("--array-parallelism", type=int, default=None, help="at most this many tasks at once")
+    group.add_argument("--slurm-param", action="append", default=[], metavar="KEY=VALUE",
+                       help="any other submitit SlurmExecutor parameter, e.g. account=abc, qos=normal")
+    group.add_argument("--slurm-setup", action="append", default=[], metavar="LINE",
+                       help="a shell line run before each task, e.g. 'module load cuda'")
+    waiting = group.add_mutually_exclusive_group()
+    waiting.add_argument("--wait", dest="wait", action="store_true", help="wait for the array, then merge")
+    waiting.add_argument("--no-wait", dest="wait", action="store_false", help="return after submitting (default)")
+    parser.set_defaults(wait=False)
+
+
+def launch_main(args, config: PipelineConfig, cluster: str = "slurm") -> int:
+    """``reproduce --launcher slurm``: the parsed arguments -> :func:`launch_shards`; the exit status.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        As ``reproduce_parser`` parses them (with :func:`add_launcher_arguments`' options).
+    config : PipelineConfig
+    cluster : {"slurm", "local"}, default "slurm"
+        For :func:`launch_shards`.
+
+    Returns
+    -------
+    int
+        0 when complete (or submitted without ``--wait``), 1 when waited for and incomplete, 2 on bad input.
+    """
+    try:
+        if args.launcher == "local":
+            raise RunMismatchError(f"{args.out}: holds a cluster launch ({LAUNCH_FILE}); continue it with "
+                                   "--launcher slurm, or merge it with `python -m zisvfm_lite merge`")
+        if args.shard not in (None, "0/1"):
+            raise ValueError("--shard: not with --launcher slurm (each array task gets its own shard); use --shards N")
+        stored = read_json(Path(args.out) / LAUNCH_FILE) if is_launch_folder(args.out) else None
+        n = args.shards if args.shards is not None else (stored or {}).get("n_shards")
+        if n is None:
+            raise ValueError("--shards: how many array tasks? (e.g. --shards 8)")
+        options = ClusterOptions(partition=args.partition, gpus_per_task=args.gpus_per_task,
+                                 cpus_per_task=args.cpus_per_task, mem_gb=args.mem_gb,
+                                 time_limit_min=parse_time_limit(args.time_limit),
+                                 array_parallelism=args.array_parallelism,
+                                 slurm_params=dict(_key_value(t) for t in args.slurm_param),
+                                 setup=list(args.slurm_setup))
+        result = launch_shards(args.dataset, args.root, args.method, args.out, n, config=config, limit=args.limit,
+                               backends_factory=args.backends_factory, cluster=cluster, options=options,
+                               wait=args.wait, plots=not args.no_plots, tau_sweep=args.tau_sweep,
+                               on_error=getattr(args, "on_error", "stop"))
+    except (RunMismatchError, ValueError, FileNotFoundError, RuntimeError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0 if result["complete"] or (result["jobs"] and not args.wait) else 1
+
+
 def reproduce_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``python -m zisvfm_lite reproduce`` (launcher options included).
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser.
+    """
     p = argparse.ArgumentParser(prog="python -m zisvfm_lite reproduce",
                                 description="Run a method of the paper over a dataset (resumable, shardable). "
                                             "Re-running the same command resumes where it stopped.")
@@ -63,13 +153,29 @@ def reproduce_parser() -> argparse.ArgumentParser:
                         "the reason (counted in the summary, left out of the means)")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-progress", action="store_true")
-    from .launcher import add_launcher_arguments
-
     add_launcher_arguments(p)  # --launcher {local,slurm} and the SLURM job array's options
     return p
 
 
 def config_from_args(args) -> PipelineConfig:
+    """The pipeline configuration that ``reproduce``'s options ask for.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        As :func:`reproduce_parser` parses them (``--set``, ``--backend``, ``--tau``,
+        ``--no-entropy-weighting``, ``--prompt``, ``--seed``).
+
+    Returns
+    -------
+    PipelineConfig
+        The defaults with those options applied.
+
+    Raises
+    ------
+    ValueError
+        If a ``--set`` item is not ``KEY=VALUE`` with KEY a PipelineConfig field.
+    """
     settings = _parse_set(args.set)
     settings["backend"] = args.backend
     if args.tau is not None:
@@ -89,14 +195,25 @@ def _fail(exc: Exception) -> int:
 
 
 def reproduce_main(argv=None) -> int:
+    """Entry point of ``reproduce``: run (or resume) a method over a dataset, or launch its shards.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command-line arguments; None reads ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status: 0 when every frame is recorded, 1 when the run is incomplete, 2 on
+        bad input (the error is printed to stderr); with ``--launcher slurm``, the launcher's.
+    """
     args = reproduce_parser().parse_args(argv)
     try:
         config = config_from_args(args)
-        from .launcher import is_launch_folder, launch_main
-
         if args.launcher == "slurm" or is_launch_folder(args.out):
             return launch_main(args, config)  # the shards as a SLURM job array (launcher.py)
-        factory = _load_factory(args.backends_factory) if args.backends_factory else None
+        factory = load_factory(args.backends_factory)
         summary = run_reproduction(args.dataset, args.root, args.method, args.out, config=config,
                                    limit=args.limit, shard=args.shard, backends_factory=factory,
                                    progress=not args.no_progress, plots=not args.no_plots, verbose=True,
@@ -110,6 +227,13 @@ def reproduce_main(argv=None) -> int:
 
 
 def merge_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``python -m zisvfm_lite merge``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser.
+    """
     p = argparse.ArgumentParser(prog="python -m zisvfm_lite merge",
                                 description="Combine the shards of one reproduction run and check that every "
                                             "frame is there exactly once.")
@@ -122,6 +246,18 @@ def merge_parser() -> argparse.ArgumentParser:
 
 
 def merge_main(argv=None) -> int:
+    """Entry point of ``merge``: combine the shards of one run and check that every frame is there once.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command-line arguments; None reads ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status: 0 when merged, 2 on bad input (the error is printed to stderr).
+    """
     args = merge_parser().parse_args(argv)
     try:
         from .launcher import expand_launch_folders
@@ -137,7 +273,18 @@ def merge_main(argv=None) -> int:
 
 
 def table_main(argv=None) -> int:
-    """``python -m zisvfm_lite.reproduce table RUN... --out PREFIX``: one table row per finished run."""
+    """``python -m zisvfm_lite.reproduce table RUN... --out PREFIX``: one table row per finished run.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command-line arguments; None reads ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status: 0 when the table was printed, 2 on bad input.
+    """
     from .tables import format_console, table_for_runs
 
     p = argparse.ArgumentParser(prog="python -m zisvfm_lite.reproduce table")
@@ -153,7 +300,20 @@ def table_main(argv=None) -> int:
 
 
 def sweep_main(argv=None) -> int:
-    """``python -m zisvfm_lite.reproduce sweep RUN... [--taus START:STOP:STEP] --out DIR``."""
+    """``python -m zisvfm_lite.reproduce sweep RUN... [--taus START:STOP:STEP] --out DIR``.
+
+    The Fig. 9 tau sweep over the stored scores of one zisvfm- run.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command-line arguments; None reads ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status: 0 when the sweep was written, 2 on bad input.
+    """
     from .sweep import save_tau_sweep, tau_sweep
 
     p = argparse.ArgumentParser(prog="python -m zisvfm_lite.reproduce sweep")
@@ -178,6 +338,18 @@ SUBCOMMANDS = {"run": reproduce_main, "merge": merge_main, "table": table_main, 
 
 
 def main(argv=None) -> int:
+    """Entry point of ``python -m zisvfm_lite.reproduce {run,merge,table,sweep} ...``.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The subcommand and its arguments; None reads ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The subcommand's exit status; 2 (after the usage line) without a known subcommand.
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] not in SUBCOMMANDS:
         print("usage: python -m zisvfm_lite.reproduce {run,merge,table,sweep} ...")

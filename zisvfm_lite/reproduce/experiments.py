@@ -129,7 +129,27 @@ class PromptVariant:
 # One run per scene, and the cheap steps after the models
 # ----------------------------------------------------------------------------------------------
 
-def evaluate_scenes(model, scenes) -> list[dict]:
+@dataclass(frozen=True)
+class SceneEvaluation:
+    """One full run of the pipeline on one labelled scene (:func:`evaluate_scenes`).
+
+    Attributes
+    ----------
+    scene : Scene
+        The frame.
+    result : SegmentationResult
+        What ``ZISVFM.segment`` returned on it.
+    metrics : dict
+        :func:`~zisvfm_lite.evaluation.metrics.evaluate_frame` of ``result.labels`` against the
+        scene's labels.
+    """
+
+    scene: object
+    result: object
+    metrics: dict
+
+
+def evaluate_scenes(model, scenes) -> list[SceneEvaluation]:
     """Run ``model`` on every labelled scene (unlabelled ones are skipped).
 
     Parameters
@@ -141,16 +161,15 @@ def evaluate_scenes(model, scenes) -> list[dict]:
 
     Returns
     -------
-    list of dict
-        One per labelled scene: ``scene``, ``result`` (``SegmentationResult``) and ``metrics``
-        (:func:`~zisvfm_lite.evaluation.metrics.evaluate_frame`).
+    list of SceneEvaluation
+        One per labelled scene, in order.
     """
     out = []
     for s in scenes:
         if s.labels is None:
             continue
         result = model.segment(s.rgb, s.depth, s.intrinsics)
-        out.append({"scene": s, "result": result, "metrics": evaluate_frame(result.labels, s.labels)})
+        out.append(SceneEvaluation(s, result, evaluate_frame(result.labels, s.labels)))
     return out
 
 
@@ -162,18 +181,18 @@ def _variant(model, **changes):
 
 def _stage2_scores(model, evaluation) -> np.ndarray:
     """Stage 2's per-mask background scores of one evaluation's independent proposals under ``model``."""
-    r = evaluation["result"]
+    r = evaluation.result
     return model.background_scores(r.features, r.independent_proposals).scores
 
 
 def _no_prompt_labels(evaluation, scores, tau) -> np.ndarray:
     """ZISVFM-'s label map: the independent proposals whose score does not exceed ``tau``."""
-    kept, _ = remove_background_masks(evaluation["result"].independent_proposals, scores, tau)
+    kept, _ = remove_background_masks(evaluation.result.independent_proposals, scores, tau)
     return masks_to_labels(kept)
 
 
 def _no_prompt_summary(evaluations, scores, tau) -> dict:
-    return summarize([evaluate_frame(_no_prompt_labels(e, s, tau), e["scene"].labels)
+    return summarize([evaluate_frame(_no_prompt_labels(e, s, tau), e.scene.labels)
                       for e, s in zip(evaluations, scores)])
 
 
@@ -188,7 +207,7 @@ def entropy_weighting_ablation(model, evaluations) -> EntropyWeightingResult:
     ----------
     model : ZISVFM
         The pipeline whose runs ``evaluations`` hold; its other settings are kept.
-    evaluations : list of dict
+    evaluations : list of SceneEvaluation
         As :func:`evaluate_scenes` returns.
 
     Returns
@@ -215,7 +234,7 @@ def scene_tau_sweep(model, evaluations, taus=SCENE_TAUS) -> TauSweepResult:
     ----------
     model : ZISVFM
         The pipeline whose runs ``evaluations`` hold.
-    evaluations : list of dict
+    evaluations : list of SceneEvaluation
         As :func:`evaluate_scenes` returns.
     taus : sequence of float
         The thresholds (default :data:`SCENE_TAUS`).
@@ -272,7 +291,7 @@ def prompt_ablation(model, evaluations, prompt_types=PROMPT_TYPES) -> PromptAbla
     ----------
     model : ZISVFM
         The pipeline whose runs ``evaluations`` hold.
-    evaluations : list of dict
+    evaluations : list of SceneEvaluation
         As :func:`evaluate_scenes` returns.
     prompt_types : sequence of str
         The prompt types to compare.
@@ -284,10 +303,40 @@ def prompt_ablation(model, evaluations, prompt_types=PROMPT_TYPES) -> PromptAbla
     """
     frames = {kind: [] for kind in prompt_types}
     for e in evaluations:
-        variants = prompt_variants(model, e["scene"].rgb, e["result"].kept_proposals, prompt_types)
+        variants = prompt_variants(model, e.scene.rgb, e.result.kept_proposals, prompt_types)
         for kind, v in variants.items():
-            frames[kind].append(evaluate_frame(masks_to_labels(v.masks), e["scene"].labels))
+            frames[kind].append(evaluate_frame(masks_to_labels(v.masks), e.scene.labels))
     return PromptAblationResult({kind: summarize(f) for kind, f in frames.items()})
+
+
+def prompting_gain(scene, result) -> dict:
+    """One scene's metrics without stage 3 and with it (what point prompting adds, Sec. III-E).
+
+    Without stage 3 is ZISVFM- (the object proposals M_o as the result), with it ZISVFM (the
+    prompted masks).
+
+    Parameters
+    ----------
+    scene : Scene
+        The frame, with ground-truth ``labels``.
+    result : SegmentationResult
+        ``ZISVFM.segment``'s result on ``scene`` (``kept_proposals`` and ``labels`` are read).
+
+    Returns
+    -------
+    dict
+        ``{"ZISVFM- (proposals M_o)": metrics, "ZISVFM (point prompts)": metrics}``, each
+        :func:`~zisvfm_lite.evaluation.metrics.evaluate_frame`'s.
+
+    Raises
+    ------
+    ValueError
+        If ``scene`` has no labels.
+    """
+    if scene.labels is None:
+        raise ValueError(f"scene: {scene.name!r} has no labels to evaluate against")
+    return {"ZISVFM- (proposals M_o)": evaluate_frame(masks_to_labels(result.kept_proposals), scene.labels),
+            "ZISVFM (point prompts)": evaluate_frame(result.labels, scene.labels)}
 
 
 # ----------------------------------------------------------------------------------------------

@@ -22,20 +22,21 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
-import json
 import math
 import os
 import re
 import shutil
 import socket
-import sys
 import time
 from pathlib import Path
 
-from ..pipeline import PipelineConfig
+from ..config import PipelineConfig
 from .records import FRAMES_FILE, RUN_FILE, FrameLog, atomic_write_json, read_json, run_lock
-from .runner import (RunMismatchError, frame_indices, identity_differences, merge_runs, method_config, run_identity,
-                     run_reproduction)
+from .merge import merge_runs
+from .methods import method_config
+from .run_checks import RunMismatchError, identity_differences
+from .runner import run_identity, run_reproduction
+from .shards import frame_indices
 
 LAUNCH_FILE = "launch.json"
 SUBMITIT_DIR = "submitit"
@@ -104,17 +105,48 @@ def parse_time_limit(text) -> int:
 
 
 def shard_folder(out, i: int, n: int) -> Path:
-    """``OUT/shard-i-of-N`` (i zero-padded to N's width, so the folders sort)."""
+    """``OUT/shard-i-of-N`` (i zero-padded to N's width, so the folders sort).
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The launch folder.
+    i, n : int
+        Shard i (in [0, n)) of n.
+
+    Returns
+    -------
+    pathlib.Path
+    """
     return Path(out) / f"shard-{int(i):0{len(str(n))}d}-of-{int(n)}"
 
 
 def is_launch_folder(path) -> bool:
-    """True when ``path`` holds a cluster launch (``launch.json``)."""
+    """True when ``path`` holds a cluster launch (``launch.json``).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+
+    Returns
+    -------
+    bool
+    """
     return (Path(path) / LAUNCH_FILE).is_file()
 
 
 def load_factory(spec: str | None):
-    """``MODULE:FUNCTION`` -> the function (None stays None)."""
+    """``MODULE:FUNCTION`` -> the function (None stays None).
+
+    Parameters
+    ----------
+    spec : str or None
+        ``MODULE:FUNCTION`` (else ValueError); the function receives the PipelineConfig, returns Backends.
+
+    Returns
+    -------
+    callable or None
+    """
     if not spec:
         return None
     module, _, name = str(spec).partition(":")
@@ -146,15 +178,26 @@ class ShardJob:
         self._record_worker()
         extra = {} if self.on_error == "stop" else {"on_error": self.on_error}  # the runner's default
         summary = run_reproduction(self.dataset, self.root, self.method, self.out,
-                                   config=PipelineConfig(**self.config), limit=self.limit, shard=tuple(self.shard),
+                                   config=PipelineConfig.from_dict(self.config), limit=self.limit,
+                                   shard=tuple(self.shard),
                                    backends_factory=load_factory(self.backends_factory), progress=False, plots=False,
                                    verbose=True, **extra)
         return {"shard": list(self.shard), "n_recorded": summary["n_recorded"], "n_expected": summary["n_expected"],
                 "complete": bool(summary["complete"])}
 
     def checkpoint(self, *args, **kwargs):
-        """At the time limit or on preemption submitit calls this and requeues the same shard;
-        the runner resumes after the frames already recorded."""
+        """Called by submitit at the time limit or on preemption: requeue the shard, which resumes.
+
+        Parameters
+        ----------
+        *args, **kwargs
+            Unused.
+
+        Returns
+        -------
+        submitit.helpers.DelayedSubmission
+            This same job again; the runner resumes after the frames already recorded.
+        """
         from submitit.helpers import DelayedSubmission
 
         return DelayedSubmission(self)
@@ -287,6 +330,20 @@ def expand_launch_folders(runs, out=None) -> tuple[list, object]:
     """For ``merge``: a launch folder stands for its shard folders, and is the default ``--out``.
 
     Raises ValueError naming the shards that are not complete yet (and how to finish them).
+
+    Parameters
+    ----------
+    runs : sequence of str or pathlib.Path
+        The folders given to ``merge``.
+    out : str or pathlib.Path, optional
+        The ``--out`` given to ``merge``.
+
+    Returns
+    -------
+    runs : list of pathlib.Path
+        The shard folders (``runs`` unchanged unless it is one launch folder).
+    out : str, pathlib.Path or None
+        Where the merge is written: ``out``, or the launch folder when ``out`` is None.
     """
     runs = [Path(r) for r in runs]
     if len(runs) != 1 or not is_launch_folder(runs[0]):
@@ -454,69 +511,3 @@ def _merge_if_complete(out: Path, statuses, n: int, plots: bool, tau_sweep, wait
     else:
         print(f"when they are done: python -m zisvfm_lite merge {out}  (or rerun this command with --wait)")
     return None
-
-
-# ----------------------------------------------------------------------------------------------
-# Command line (options of `reproduce`)
-# ----------------------------------------------------------------------------------------------
-
-def _key_value(text: str) -> tuple[str, object]:
-    key, sep, value = str(text).partition("=")
-    if not sep or not key:
-        raise ValueError(f"--slurm-param: expected KEY=VALUE (a submitit SlurmExecutor parameter), got {text!r}")
-    try:
-        return key.replace("-", "_"), json.loads(value)
-    except json.JSONDecodeError:
-        return key.replace("-", "_"), value
-
-
-def add_launcher_arguments(parser) -> None:
-    """The cluster options of ``reproduce`` (``--launcher slurm`` and what each task asks for)."""
-    group = parser.add_argument_group("cluster runs (--launcher slurm: the shards as a SLURM job array via submitit)")
-    group.add_argument("--launcher", choices=("local", "slurm"), default="local",
-                       help="local: run here, in this process (default); slurm: submit --shards N array tasks")
-    group.add_argument("--shards", type=int, default=None, help="N, the number of array tasks (shard i/N each)")
-    group.add_argument("--partition", default=None, help="SLURM partition")
-    group.add_argument("--gpus-per-task", type=int, default=1, help="GPUs per array task (default 1)")
-    group.add_argument("--cpus-per-task", type=int, default=None)
-    group.add_argument("--mem-gb", type=float, default=None)
-    group.add_argument("--time-limit", default="2:00:00",
-                       help="per task: minutes or [D-]H:MM[:SS] (default 2:00:00); at the limit a task is "
-                            "requeued and resumes")
-    group.add_argument("--array-parallelism", type=int, default=None, help="at most this many tasks at once")
-    group.add_argument("--slurm-param", action="append", default=[], metavar="KEY=VALUE",
-                       help="any other submitit SlurmExecutor parameter, e.g. account=abc, qos=normal")
-    group.add_argument("--slurm-setup", action="append", default=[], metavar="LINE",
-                       help="a shell line run before each task, e.g. 'module load cuda'")
-    waiting = group.add_mutually_exclusive_group()
-    waiting.add_argument("--wait", dest="wait", action="store_true", help="wait for the array, then merge")
-    waiting.add_argument("--no-wait", dest="wait", action="store_false", help="return after submitting (default)")
-    parser.set_defaults(wait=False)
-
-
-def launch_main(args, config: PipelineConfig, cluster: str = "slurm") -> int:
-    """``reproduce --launcher slurm``: the parsed arguments -> :func:`launch_shards`; the exit status."""
-    try:
-        if args.launcher == "local":
-            raise RunMismatchError(f"{args.out}: holds a cluster launch ({LAUNCH_FILE}); continue it with "
-                                   "--launcher slurm, or merge it with `python -m zisvfm_lite merge`")
-        if args.shard not in (None, "0/1"):
-            raise ValueError("--shard: not with --launcher slurm (each array task gets its own shard); use --shards N")
-        stored = read_json(Path(args.out) / LAUNCH_FILE) if is_launch_folder(args.out) else None
-        n = args.shards if args.shards is not None else (stored or {}).get("n_shards")
-        if n is None:
-            raise ValueError("--shards: how many array tasks? (e.g. --shards 8)")
-        options = ClusterOptions(partition=args.partition, gpus_per_task=args.gpus_per_task,
-                                 cpus_per_task=args.cpus_per_task, mem_gb=args.mem_gb,
-                                 time_limit_min=parse_time_limit(args.time_limit),
-                                 array_parallelism=args.array_parallelism,
-                                 slurm_params=dict(_key_value(t) for t in args.slurm_param),
-                                 setup=list(args.slurm_setup))
-        result = launch_shards(args.dataset, args.root, args.method, args.out, n, config=config, limit=args.limit,
-                               backends_factory=args.backends_factory, cluster=cluster, options=options,
-                               wait=args.wait, plots=not args.no_plots, tau_sweep=args.tau_sweep,
-                               on_error=getattr(args, "on_error", "stop"))
-    except (RunMismatchError, ValueError, FileNotFoundError, RuntimeError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    return 0 if result["complete"] or (result["jobs"] and not args.wait) else 1

@@ -62,7 +62,22 @@ def plot_tau_sweep(sweep: dict, path, title: str = "tau sweep") -> Path:
 
 
 def plot_f_histograms(records, path, title: str = "per-frame F") -> Path:
-    """Histograms of the per-frame overlap F and boundary F (evaluated frames only)."""
+    """Histograms of the per-frame overlap F and boundary F (evaluated frames only).
+
+    Parameters
+    ----------
+    records : list of dict
+        The run's frame records; those with ``metrics`` None (failed frames) are left out.
+    path : str or pathlib.Path
+        The image file to write.
+    title : str, default "per-frame F"
+        The figure's title (the frame count is appended).
+
+    Returns
+    -------
+    pathlib.Path
+        The written file.
+    """
     figure = _figure(8, 3.2)
     evaluated = [r for r in records if r.get("metrics") is not None]
     bins = np.linspace(0, 1, 21)
@@ -80,7 +95,30 @@ def plot_f_histograms(records, path, title: str = "per-frame F") -> Path:
 
 def plot_worst_frames(records, reader, run_dirs, path, k: int = 6, key: str = "overlap_f",
                       title: str = "worst frames") -> Path | None:
-    """A gallery of the ``k`` frames with the lowest ``key``: RGB, ground truth, prediction."""
+    """A gallery of the ``k`` frames with the lowest ``key``: RGB, ground truth, prediction.
+
+    Parameters
+    ----------
+    records : list of dict
+        The run's frame records (only evaluated ones are considered).
+    reader : DatasetReader
+        The run's dataset, to load each frame's RGB and ground truth.
+    run_dirs : sequence of str or pathlib.Path
+        The run folder(s); a record without ``run_dir`` reads its prediction from the first.
+    path : str or pathlib.Path
+        The image file to write.
+    k : int, default 6
+        The number of frames shown.
+    key : str, default "overlap_f"
+        The metric the frames are ranked by (ties: lower index first).
+    title : str, default "worst frames"
+        The figure's title.
+
+    Returns
+    -------
+    pathlib.Path or None
+        The written file; None (nothing written) when no frame was evaluated.
+    """
     evaluated = sorted((r for r in records if r.get("metrics") is not None),
                        key=lambda r: (r["metrics"][key], r["index"]))[:k]
     if not evaluated:

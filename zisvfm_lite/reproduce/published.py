@@ -24,7 +24,13 @@ PROMPT_ROWS = {"box": "Boxes", "random": "Random points", "kmedoids": "Cluster c
 
 @lru_cache(maxsize=1)
 def published_results() -> dict:
-    """The whole data file (``tables`` and ``figures``), parsed once."""
+    """The whole data file (``tables`` and ``figures``), parsed once.
+
+    Returns
+    -------
+    dict
+        The parsed ``published_results.json`` (cached: do not modify it).
+    """
     text = resources.files(__package__).joinpath("published_results.json").read_text()
     return json.loads(text)
 
@@ -32,7 +38,24 @@ def published_results() -> dict:
 def published_row(table: str, dataset: str, method: str) -> dict:
     """One row of a published table: {metric: percent} (plus ``input`` where the table has it).
 
-    Raises ``ValueError`` naming what is available when the table, dataset or row is unknown.
+    Parameters
+    ----------
+    table : str
+        The table number in Roman numerals ("I" to "V").
+    dataset : str
+        The dataset as the data file keys it (e.g. "ocid").
+    method : str
+        The paper's row label (e.g. "ZISVFM", "w/o", "Cluster centers").
+
+    Returns
+    -------
+    dict
+        A copy of the row.
+
+    Raises
+    ------
+    ValueError
+        Naming what is available when the table, dataset or row is unknown.
     """
     tables = published_results()["tables"]
     if table not in tables:
@@ -46,7 +69,13 @@ def published_row(table: str, dataset: str, method: str) -> dict:
 
 
 def figure_9_note() -> str:
-    """Why a tau sweep has no published numbers to compare with."""
+    """Why a tau sweep has no published numbers to compare with.
+
+    Returns
+    -------
+    str
+        The note stored for Fig. 9.
+    """
     return published_results()["figures"]["9"]["note"]
 
 
@@ -72,7 +101,22 @@ def published_match(method: str, dataset: str, config: dict) -> PublishedMatch:
     * ZISVFM- without entropy weighting: Table IV "w/o" (overlap only); with it, Table I/II;
     * ZISVFM with box / random prompts: Table V (OCID only); with cluster centres, Table I/II;
     * SAM on RGB / depth: Table I (OCID, OSD) or Table II (HIOD).
-    Other datasets (folder, bundled) have no published numbers.
+    Other datasets (folder, bundled) have no published numbers, and neither has a model pair
+    other than the paper's.
+
+    Parameters
+    ----------
+    method : str
+        The runner's method name ("zisvfm", "zisvfm-", "sam-rgb" or "sam-depth").
+    dataset : str
+        The dataset kind (e.g. "ocid").
+    config : dict
+        The run's configuration (``PipelineConfig.to_dict()``); missing keys take the paper's values.
+
+    Returns
+    -------
+    PublishedMatch
+        The table, row and values, or None for them and the reason in words.
     """
     tau = float(config.get("tau", PAPER_TAU))
     weighting = bool(config.get("entropy_weighting", True))

@@ -22,7 +22,8 @@ such as ``{}``) is an error naming the line; a line repeated verbatim is kept on
 different records of one frame are an error; a record whose PNG was deleted is moved to
 ``frames.dropped.jsonl`` and its frame redone; a missing ``run.json`` is recreated only when
 the records fit the command; a shrinking ``limit`` is refused; a full disk raises
-:class:`RunWriteError` (one sentence: make room, run the same command again).
+:class:`RunWriteError` (one sentence: make room, run the same command again). The checks
+before a run is continued are :mod:`.run_checks`.
 """
 from __future__ import annotations
 
@@ -34,7 +35,6 @@ import os
 import platform
 import re
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -52,7 +52,14 @@ VERSIONED_PACKAGES = ("zisvfm-lite", "numpy", "scipy", "scikit-image", "opencv-p
 
 
 def package_versions() -> dict:
-    """Python, platform and the versions of the packages that can change a result."""
+    """Python, platform and the versions of the packages that can change a result.
+
+    Returns
+    -------
+    dict of str to str or None
+        ``python``, ``platform`` and one entry per :data:`VERSIONED_PACKAGES` (None when not
+        installed; zisvfm-lite from a checkout is marked "(not installed)").
+    """
     from importlib import metadata
 
     versions = {"python": sys.version.split()[0], "platform": platform.platform()}
@@ -73,7 +80,20 @@ def package_versions() -> dict:
 # ----------------------------------------------------------------------------------------------
 
 def jsonable(value):
-    """Numpy scalars/arrays to Python, non-finite floats to None, recursively."""
+    """Numpy scalars/arrays to Python, non-finite floats to None, recursively.
+
+    Dict keys become str, tuples become lists and paths become str.
+
+    Parameters
+    ----------
+    value : object
+        A value made of dicts, lists, tuples, numpy arrays and scalars, paths and JSON types.
+
+    Returns
+    -------
+    object
+        The same value in types :func:`json.dumps` writes as strict JSON.
+    """
     if isinstance(value, dict):
         return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -90,6 +110,18 @@ def jsonable(value):
 
 
 def dumps(value) -> str:
+    """One-line strict JSON of ``value`` (keys sorted, non-finite floats as null).
+
+    Parameters
+    ----------
+    value : object
+        Anything :func:`jsonable` accepts.
+
+    Returns
+    -------
+    str
+        The JSON text, without a newline.
+    """
     return json.dumps(jsonable(value), sort_keys=True, allow_nan=False)
 
 
@@ -121,6 +153,17 @@ def write_errors(path):
 
     What was committed before (earlier frames, a torn last line that the next run repairs) is
     safe, so the message says to make room and run the same command again.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file being written (named in the message).
+
+    Yields
+    ------
+    None
+        The body of the ``with`` block runs here; any ``OSError`` it raises becomes a
+        :class:`RunWriteError`.
     """
     try:
         yield
@@ -143,8 +186,23 @@ def _write_durably(handle, data: bytes) -> None:
 def atomic_write_bytes(path, data: bytes) -> Path:
     """Write ``data`` to a temporary file beside ``path``, fsync it, then ``os.replace`` it in.
 
-    Raises :class:`RunWriteError` (disk full, not writable); the temporary file is removed and
-    ``path`` keeps its old content.
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file to write (its folder is created when missing).
+    data : bytes
+        The new content.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    RunWriteError
+        When the file cannot be written (disk full, not writable); the temporary file is
+        removed and ``path`` keeps its old content.
     """
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
@@ -163,11 +221,37 @@ def atomic_write_bytes(path, data: bytes) -> Path:
 
 
 def atomic_write_json(path, value) -> Path:
+    """Write ``value`` as indented strict JSON with :func:`atomic_write_bytes`.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file to write.
+    value : object
+        Anything :func:`jsonable` accepts.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     text = json.dumps(jsonable(value), indent=1, sort_keys=True, allow_nan=False) + "\n"
     return atomic_write_bytes(path, text.encode())
 
 
 def read_json(path) -> dict:
+    """Read a JSON file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file.
+
+    Returns
+    -------
+    dict
+        The parsed content (ValueError naming the file when it is not valid JSON).
+    """
     path = Path(path)
     try:
         return json.loads(path.read_text())
@@ -176,7 +260,20 @@ def read_json(path) -> dict:
 
 
 def write_label_png(path, labels) -> Path:
-    """Save an (H, W) label map as an 8-bit PNG (16-bit when a label exceeds 255), atomically."""
+    """Save an (H, W) label map as an 8-bit PNG (16-bit when a label exceeds 255), atomically.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The PNG file to write.
+    labels : array_like of int, shape (H, W)
+        Non-negative labels, at most 65535.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     import cv2
 
     labels = np.asarray(labels)
@@ -193,6 +290,18 @@ def write_label_png(path, labels) -> Path:
 
 
 def read_label_png(path) -> np.ndarray:
+    """Read a label PNG written by :func:`write_label_png`.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The PNG file.
+
+    Returns
+    -------
+    numpy.ndarray of int32, shape (H, W)
+        The labels (FileNotFoundError when the file is missing or unreadable).
+    """
     import cv2
 
     array = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
@@ -206,6 +315,16 @@ def proposals_to_label_map(masks) -> np.ndarray:
 
     Algorithm 1 returns disjoint, non-empty masks, so one label map holds them all; anything
     else is refused because the tau sweep relies on decoding them exactly.
+
+    Parameters
+    ----------
+    masks : array_like of bool, shape (M, H, W)
+        Disjoint masks.
+
+    Returns
+    -------
+    numpy.ndarray of int32, shape (H, W)
+        The label map, 0 where no mask lies.
     """
     from ..validation import as_mask_stack
 
@@ -220,13 +339,39 @@ def proposals_to_label_map(masks) -> np.ndarray:
 
 
 def label_map_to_proposals(labels, n_masks: int) -> np.ndarray:
-    """Inverse of :func:`proposals_to_label_map`: (n_masks, H, W) bool."""
+    """Inverse of :func:`proposals_to_label_map`.
+
+    Parameters
+    ----------
+    labels : array_like of int, shape (H, W)
+        The stored label map (mask i -> label i + 1).
+    n_masks : int
+        The number of masks M it holds (from the frame's record).
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (n_masks, H, W)
+        The masks; a mask whose label is absent is empty.
+    """
     labels = np.asarray(labels)
     return labels[None] == np.arange(1, n_masks + 1)[:, None, None]
 
 
 def safe_name(index: int, frame_id: str) -> str:
-    """A file name for a frame: its index (unique) and a readable, sanitised form of its id."""
+    """A file name for a frame: its index (unique) and a readable, sanitised form of its id.
+
+    Parameters
+    ----------
+    index : int
+        The frame's index in its dataset.
+    frame_id : str
+        The frame's id.
+
+    Returns
+    -------
+    str
+        ``"<index:06d>_<id>"``, the id reduced to ``[A-Za-z0-9._-]`` and at most 120 characters.
+    """
     text = re.sub(r"[^A-Za-z0-9._-]+", "_", str(frame_id)).strip("._")[:120]
     return f"{int(index):06d}_{text}" if text else f"{int(index):06d}"
 
@@ -242,12 +387,24 @@ class FrameLog:
         self.path = Path(path)
 
     def load(self, repair: bool = False) -> tuple[list[dict], bool]:
-        """Read every record; returns (records, torn).
+        """Read every record.
 
         A last line that is unparseable or lacks its newline (a write interrupted by a kill)
         is "torn": it is ignored, and with ``repair`` the file is truncated to the end of the
         last complete line so the next append starts on a fresh line. An unparseable line
         before the last one is not what a kill can produce, so it raises ``ValueError``.
+
+        Parameters
+        ----------
+        repair : bool, default False
+            Truncate a torn last line from the file.
+
+        Returns
+        -------
+        records : list of dict
+            The records, in file order (an absent file gives none).
+        torn : bool
+            Whether the last line was torn.
         """
         if not self.path.exists():
             return [], False
@@ -289,15 +446,29 @@ class FrameLog:
     def append(self, record: dict) -> None:
         """Append one record as a line; returns after the line is flushed and fsync'ed.
 
-        Raises :class:`RunWriteError` (disk full...): a partly written line is then a torn last
-        line, which the next :meth:`load` with ``repair`` removes.
+        Parameters
+        ----------
+        record : dict
+            The frame's record.
+
+        Raises
+        ------
+        RunWriteError
+            When the line cannot be written (disk full...): a partly written line is then a
+            torn last line, which the next :meth:`load` with ``repair`` removes.
         """
         line = (dumps(record) + "\n").encode()
         with write_errors(self.path), open(self.path, "ab") as handle:
             _write_durably(handle, line)
 
     def rewrite(self, records: list[dict]) -> None:
-        """Replace the log by ``records`` atomically (used to drop records whose files are gone)."""
+        """Replace the log by ``records`` atomically (used to drop records whose files are gone).
+
+        Parameters
+        ----------
+        records : list of dict
+            The records the log is to hold, in order.
+        """
         atomic_write_bytes(self.path, "".join(dumps(r) + "\n" for r in records).encode())
 
 
@@ -315,10 +486,24 @@ def _check_record(record: dict, path: Path, line_no: int, text: str) -> None:
 
 
 def unique_records(records: list[dict], path) -> tuple[list[dict], int]:
-    """One record per frame: returns (records, number of exact duplicate lines left out).
+    """One record per frame.
 
     A line repeated verbatim (a copy or a double append) is kept once; two *different*
     records of one frame cannot both be right, so they raise ``ValueError`` naming the frame.
+
+    Parameters
+    ----------
+    records : list of dict
+        The records as read.
+    path : str or pathlib.Path
+        The log they came from (named in the error).
+
+    Returns
+    -------
+    records : list of dict
+        The first record of every frame, in order.
+    dropped : int
+        The number of exact duplicate lines left out.
     """
     first: dict[str, dict] = {}
     kept, dropped = [], 0
@@ -337,7 +522,20 @@ def unique_records(records: list[dict], path) -> tuple[list[dict], int]:
 
 
 def missing_files(records: list[dict], folder) -> list[str]:
-    """The prediction / proposal PNGs that ``records`` name but ``folder`` no longer holds."""
+    """The prediction / proposal PNGs that ``records`` name but ``folder`` no longer holds.
+
+    Parameters
+    ----------
+    records : list of dict
+        Frame records.
+    folder : str or pathlib.Path
+        The run folder the records' paths are relative to.
+
+    Returns
+    -------
+    list of str
+        The missing files, as the records name them.
+    """
     folder = Path(folder)
     return [r[key] for r in records for key in ("prediction", "proposals")
             if r.get(key) and not (folder / r[key]).is_file()]
@@ -345,7 +543,23 @@ def missing_files(records: list[dict], folder) -> list[str]:
 
 @contextlib.contextmanager
 def run_lock(folder):
-    """Hold an exclusive lock on a run folder (released by the OS even after kill -9)."""
+    """Hold an exclusive lock on a run folder (released by the OS even after kill -9).
+
+    Parameters
+    ----------
+    folder : str or pathlib.Path
+        The run folder (created when missing); the lock file is :data:`LOCK_FILE` in it.
+
+    Yields
+    ------
+    None
+        The body of the ``with`` block runs while the lock is held.
+
+    Raises
+    ------
+    RuntimeError
+        If another process holds the lock.
+    """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     handle = open(folder / LOCK_FILE, "a+")
@@ -363,139 +577,3 @@ def run_lock(folder):
         yield
     finally:
         handle.close()
-
-
-# ----------------------------------------------------------------------------------------------
-# Checks of a run folder before it is continued
-# ----------------------------------------------------------------------------------------------
-
-class RunMismatchError(ValueError):
-    """A run folder holds a run of another identity (method, configuration, dataset, root, shard)."""
-
-
-#: Records whose PNG files were deleted are moved here when their frames are redone.
-DROPPED_FILE = "frames.dropped.jsonl"
-
-
-def limit_text(limit) -> str:
-    """How a ``limit`` reads on the command line ("--limit 3" or "no --limit")."""
-    return "no --limit" if limit is None else f"--limit {limit}"
-
-
-def check_limit(stored_limit, limit, size: int, out) -> None:
-    """A changed ``limit`` may extend a run, never shrink it (a later merge would cover fewer frames).
-
-    Parameters
-    ----------
-    stored_limit, limit : int or None
-        The limit in run.json and the one of this command (None: the whole dataset).
-    size : int
-        The dataset's number of frames.
-    out : path
-        The run folder (named in the error).
-    """
-    old = size if stored_limit is None else min(size, int(stored_limit))
-    new = size if limit is None else min(size, int(limit))
-    if new < old:
-        raise RunMismatchError(f"{out}: this run covers the first {old} frames ({limit_text(stored_limit)}) and "
-                               f"{limit_text(limit)} would shrink it to {new}; repeat {limit_text(stored_limit)} "
-                               "(a larger --limit extends the run), or use another --out")
-
-
-def check_records(records: list[dict], identity: dict, frame_ids: dict, log_path, out) -> None:
-    """RunMismatchError when recorded frames belong to another run, or their ids moved to other indices."""
-    foreign = [r for r in records if r.get("identity_hash") != identity["identity_hash"]]
-    if foreign:
-        raise RunMismatchError(f"{log_path}: {len(foreign)} records belong to another run "
-                               f"(identity {foreign[0].get('identity_hash')})")
-    moved = [r["frame_id"] for r in records if r["index"] in frame_ids and frame_ids[r["index"]] != r["frame_id"]]
-    if moved:
-        raise RunMismatchError(f"{out}: frame ids no longer match their indices (e.g. {moved[0]!r}); the "
-                               "dataset changed, start a new run")
-
-
-def identity_differences(stored: dict, current: dict) -> list[str]:
-    """Human-readable differences between two identities ("config.tau: 0.47 (stored) vs 0.5 (now)")."""
-    diffs = []
-    for key in ("method", "dataset", "root"):
-        if stored.get(key) != current.get(key):
-            diffs.append(f"{key}: {stored.get(key)!r} (stored) vs {current.get(key)!r} (now)")
-    old, new = stored.get("config", {}), current.get("config", {})
-    for key in sorted(set(old) | set(new)):
-        if json.loads(dumps(old.get(key))) != json.loads(dumps(new.get(key))):
-            diffs.append(f"config.{key}: {old.get(key, '<absent>')!r} (stored) vs {new.get(key, '<absent>')!r} (now)")
-    if not diffs and stored.get("config_hash") != current.get("config_hash"):
-        diffs.append(f"config_hash: {stored.get('config_hash')} (stored) vs {current.get('config_hash')} (now)")
-    return diffs
-
-
-def check_run_json(stored: dict, identity: dict, shard, out: Path) -> None:
-    diffs = identity_differences(stored["identity"], identity)
-    if diffs:
-        raise RunMismatchError(f"{out}: this folder holds a different run; refusing to mix results. "
-                               "Differences:\n  " + "\n  ".join(diffs)
-                               + "\nUse another --out, or repeat the stored settings.")
-    if tuple(stored["shard"]) != tuple(shard):
-        raise RunMismatchError(f"{out}: this folder holds shard {stored['shard'][0]}/{stored['shard'][1]}, "
-                               f"not {shard[0]}/{shard[1]}; give each shard its own folder")
-
-
-def check_stored(out: Path, records, identity, shard, size, limit, indices):
-    """run.json against this command; a lost run.json is recreated only when the records fit this run."""
-    run_path = out / RUN_FILE
-    if run_path.exists():
-        stored = read_json(run_path)
-        check_run_json(stored, identity, shard, out)
-        if int(stored["dataset_size"]) != size:
-            raise RunMismatchError(f"{out}: the dataset had {stored['dataset_size']} frames when this run "
-                                   f"started and has {size} now; the dataset changed, start a new run")
-        check_limit(stored.get("limit"), limit, size, out)
-        return stored
-    if records:
-        outside = sorted({r["index"] for r in records} - set(indices))
-        if outside:
-            raise RunMismatchError(f"{run_path} is missing (deleted?) and {len(outside)} recorded frame(s) (e.g. index "
-                                   f"{outside[0]}) lie outside shard {shard[0]}/{shard[1]} with "
-                                   f"{limit_text(limit)}; restore {RUN_FILE}, or repeat the original --shard "
-                                   "and --limit")
-        print(f"warning: {run_path} is missing (deleted?); it is recreated from this command, and the "
-              f"{len(records)} records already in {FRAMES_FILE} were checked to belong to this run")
-    return None
-
-
-def load_log(log: FrameLog, verbose: bool = True) -> list[dict]:
-    """The records of ``log``: a torn last line repaired, damaged lines refused, exact repeats dropped."""
-    records, torn = log.load(repair=True)
-    if torn and verbose:
-        print(f"{log.path}: the last line was torn (interrupted write); it was removed and its frame is redone")
-    records, repeated = unique_records(records, log.path)
-    if repeated:
-        log.rewrite(records)
-        print(f"{log.path}: {repeated} repeated record line(s) removed (one record per frame is kept)")
-    return records
-
-
-def drop_records_without_files(records: list[dict], log: FrameLog, out) -> list[dict]:
-    """Records whose PNGs were deleted move to :data:`DROPPED_FILE` and leave the log (their frames are redone)."""
-    out = Path(out)
-    lost = [r for r in records if missing_files([r], out)]
-    if not lost:
-        return records
-    with write_errors(out / DROPPED_FILE), open(out / DROPPED_FILE, "ab") as handle:
-        _write_durably(handle, "".join(dumps(r) + "\n" for r in lost).encode())
-    kept = [r for r in records if not missing_files([r], out)]
-    log.rewrite(kept)
-    print(f"{out}: {len(lost)} recorded frame(s) lost their PNG files (e.g. {missing_files(lost, out)[0]}); they "
-          f"are computed again (the old records are kept in {DROPPED_FILE})")
-    return kept
-
-
-def failed_record(index: int, frame_id: str, exc: BaseException, identity: dict, session: str,
-                  is_standin: bool, timings: dict) -> dict:
-    """The record of a frame that raised under ``on_error="skip"``: no prediction, the reason kept."""
-    reason = f"{type(exc).__name__}: {exc}"
-    return {"frame_id": frame_id, "index": int(index), "name": str(frame_id), "method": identity["method"],
-            "identity_hash": identity["identity_hash"], "config_hash": identity["config_hash"],
-            "is_standin": bool(is_standin), "session": session, "failed": True,
-            "error": reason if len(reason) <= 500 else reason[:497] + "...", "prediction": None,
-            "metrics": None, "counts": {}, "timings": timings, "time": time.time()}

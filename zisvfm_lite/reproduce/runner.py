@@ -14,18 +14,18 @@ ZISVFM's segments ("both methods") unless ``PipelineConfig.comparison_area_rule`
 
 Everything a frame produces is stored as it is produced (:mod:`.records`); re-running the
 same command resumes, and a run whose identity (method + pipeline configuration + dataset +
-root) differs from the one in the folder is refused. ``merge_runs`` combines the shards of a
-run and checks that every frame is there exactly once.
+root) differs from the one in the folder is refused. :func:`.merge.merge_runs` combines the
+shards of a run and checks that every frame is there exactly once.
 
 A run is a few named steps with their state passed explicitly: :class:`RunRequest` (the
 checked arguments), :func:`plan_run` (:class:`RunPlan`: the dataset, the shard's frames, the
 identity), then, holding the folder's lock, :func:`open_session` (:class:`RunSession`: the
 models, run.json, the log), :func:`pending_frames`, :func:`run_frames` and :func:`finish_run`.
-Reading shards back is :mod:`.shards`, the summary :mod:`.summary`, the tau sweep :mod:`.sweep`.
+The methods and one frame of each are :mod:`.methods`; reading shards back is :mod:`.shards`,
+merging them :mod:`.merge`, the summary :mod:`.summary`, the tau sweep :mod:`.sweep`.
 """
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import time
 import uuid
@@ -33,31 +33,19 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
-from ..algorithms.label_maps import masks_to_labels
-from ..constants import BASELINE_MAX_FRACTION, BASELINE_MIN_AREA
 from ..evaluation.metrics import METRIC_KEYS, evaluate_frame
-from ..pipeline import ZISVFM, PipelineConfig, records_to_masks
-from ..validation import check_image_size
-from .records import (FRAMES_FILE, PRED_DIR, PROPOSALS_DIR, RUN_FILE, FrameLog, RunMismatchError,
-                      RunWriteError, atomic_write_bytes, atomic_write_json, check_records, check_stored,
-                      drop_records_without_files, dumps, failed_record, identity_differences, load_log,
-                      package_versions, proposals_to_label_map, run_lock, safe_name, write_errors, write_label_png)
-from .shards import expected_indices, frame_indices, load_runs, reopen_dataset
+from ..config import PipelineConfig
+from ..pipeline import ZISVFM
+from .methods import STAGE2_METHODS, method_config, predict_frame
+from .records import (FRAMES_FILE, PRED_DIR, PROPOSALS_DIR, RUN_FILE, FrameLog, RunWriteError, atomic_write_json,
+                      dumps, package_versions, proposals_to_label_map, run_lock, safe_name, write_errors,
+                      write_label_png)
+from .run_checks import (RunMismatchError, check_records, check_stored, drop_records_without_files, failed_record,
+                         load_log)
+from .shards import frame_indices
 from .summary import summarize_records, write_outputs
 from .sweep import save_tau_sweep, tau_sweep
 
-# Re-exported for the launcher and the tests, which import them from here.
-__all__ = ["METHODS", "STAGE2_METHODS", "ON_ERROR", "RunRequest", "RunPlan", "RunSession", "run_reproduction",
-           "merge_runs", "method_config", "parse_shard", "run_identity", "identity_hash", "identity_differences",
-           "baseline_labels", "predict_frame", "summarize_records", "plan_run", "open_session", "pending_frames",
-           "run_frames", "finish_run", "frame_indices", "expected_indices", "load_runs", "RunMismatchError",
-           "write_outputs"]
-
-METHODS = ("zisvfm", "zisvfm-", "sam-rgb", "sam-depth")
-#: Methods whose records carry stage 2's per-mask scores and the independent proposals.
-STAGE2_METHODS = ("zisvfm", "zisvfm-")
 RUN_FORMAT = 1
 #: What a frame that raises does: stop the run, or be recorded as failed (with the reason).
 ON_ERROR = ("stop", "skip")
@@ -66,31 +54,6 @@ ON_ERROR = ("stop", "skip")
 # ----------------------------------------------------------------------------------------------
 # What a run is
 # ----------------------------------------------------------------------------------------------
-
-def method_config(method: str, config: PipelineConfig | None = None) -> PipelineConfig:
-    """The pipeline configuration a method runs with: ZISVFM- is ZISVFM without point prompts.
-
-    Parameters
-    ----------
-    method : str
-        One of :data:`METHODS`.
-    config : PipelineConfig or None
-        The base configuration (default: the paper's).
-
-    Returns
-    -------
-    PipelineConfig
-        ``config`` with ``point_prompts`` set by the method (the baselines' is unchanged).
-    """
-    if method not in METHODS:
-        raise ValueError(f"method: expected one of {METHODS}, got {method!r}")
-    config = PipelineConfig() if config is None else config
-    if not isinstance(config, PipelineConfig):
-        raise ValueError(f"config: expected a PipelineConfig, got {type(config).__name__}")
-    if method in STAGE2_METHODS:
-        config = dataclasses.replace(config, point_prompts=(method == "zisvfm"))
-    return config
-
 
 def parse_shard(shard) -> tuple[int, int]:
     """Read a shard given as ``(i, n)`` or ``"i/n"`` (shards are numbered from 0).
@@ -175,71 +138,6 @@ def identity_hash(identity: dict) -> str:
     """
     core = {k: identity[k] for k in ("method", "config_hash", "dataset", "root")}
     return hashlib.sha256(dumps(core).encode()).hexdigest()[:16]
-
-
-# ----------------------------------------------------------------------------------------------
-# One frame
-# ----------------------------------------------------------------------------------------------
-
-def baseline_labels(masks) -> np.ndarray:
-    """Sec. IV-C-1: an automatic-mask-generator output as a label map (masks < 500 px or > 80 % dropped).
-
-    Parameters
-    ----------
-    masks : ndarray (M, H, W) bool
-        The masks.
-
-    Returns
-    -------
-    ndarray (H, W) int32
-        The label map (Table I's rule, :data:`~zisvfm_lite.constants.BASELINE_MIN_AREA`).
-    """
-    return masks_to_labels(masks, min_area=BASELINE_MIN_AREA, max_fraction=BASELINE_MAX_FRACTION)
-
-
-def predict_frame(model: ZISVFM, method: str, scene) -> tuple[np.ndarray, dict]:
-    """Run ``method`` on one scene.
-
-    Parameters
-    ----------
-    model : ZISVFM
-        The pipeline (its configuration is the method's, :func:`method_config`).
-    method : str
-        One of :data:`METHODS`.
-    scene : Scene
-        The frame.
-
-    Returns
-    -------
-    (ndarray, dict)
-        The label map (H, W) int32 and the extras for the record (timings, counts; for
-        ZISVFM / ZISVFM- also the independent proposals, their scores and keep flags).
-    """
-    check_image_size(scene.shape, f"rgb of frame {getattr(scene, 'name', '?')!r}")
-    extras: dict = {"timings": {}}
-    if method in STAGE2_METHODS:
-        result = model.segment(scene.rgb, scene.depth, scene.intrinsics)
-        extras["timings"].update(result.timings)
-        extras["proposals"] = result.independent_proposals
-        extras["scores"] = [float(s) for s in result.scores]
-        extras["keep"] = [bool(k) for k in result.keep]
-        extras["counts"] = result.counts()
-        labels = result.labels
-        if model.config.comparison_area_rule:  # Table I, "both methods": the baselines' 500 px / 80 % rule
-            ids = np.unique(labels[labels > 0])
-            labels = baseline_labels(labels[None] == ids[:, None, None])
-        return labels, extras
-    start = time.perf_counter()
-    if method == "sam-rgb":
-        # The baseline sees the RGB image only; no metric depth is passed.
-        records = model.backends.proposals.generate(scene.rgb, depth_mm=None)
-        masks = records_to_masks(records, scene.shape)
-    else:
-        _, records, masks = model.propose(scene.depth)
-    extras["timings"]["stage1_proposals"] = time.perf_counter() - start
-    labels = baseline_labels(masks)
-    extras["counts"] = {"raw": int(len(masks)), "final": int(len(np.unique(labels)) - 1)}
-    return labels, extras
 
 
 def _frame_record(index, frame_id, scene, labels, extras, names, identity, session, is_standin) -> dict:
@@ -601,71 +499,3 @@ def run_reproduction(dataset, root, method: str, out, config: PipelineConfig | N
         session = open_session(request, plan, backends, backends_factory)
         run_frames(request, plan, session, pending_frames(request, plan, session))
         return finish_run(request, plan, session)
-
-
-# ----------------------------------------------------------------------------------------------
-# Shards
-# ----------------------------------------------------------------------------------------------
-
-def _write_merged_log(out: Path, info: dict, records, summary: dict) -> list[dict]:
-    """frames.jsonl (every shard's records by index) and merge.json of a merge folder; returns the records."""
-    out.mkdir(parents=True, exist_ok=True)
-    merged = sorted(records, key=lambda r: r["index"])
-    atomic_write_bytes(out / "frames.jsonl", "".join(dumps(r) + "\n" for r in merged).encode())
-    atomic_write_json(out / "merge.json", {"identity": info["identity"], "dataset_size": info["dataset_size"],
-                                            "limit": info.get("limit"), "backend": info.get("backend"),
-                                            "is_standin": info.get("is_standin"),
-                                            "shards": summary["shards"], "run_dirs": summary["run_dirs"]})
-    return merged
-
-
-def merge_runs(run_dirs, out=None, plots: bool = True, verbose: bool = True, reader=None,
-               taus=None, progress: bool = True) -> dict:
-    """Combine the shards ``run_dirs`` of one run into one summary (written to ``out`` if given).
-
-    Refuses (ValueError naming the problem) when the configurations disagree, a shard is
-    missing or given twice, a frame is recorded twice, or a frame of the dataset (as recorded
-    in run.json: its size and limit) is missing from every shard.
-
-    Parameters
-    ----------
-    run_dirs : iterable of path
-        The shard folders of one run.
-    out : path or None
-        The merge folder (frames.jsonl, merge.json, summary, plots); None: only print the row.
-    plots, verbose, progress : bool
-        The plots; printing; the tau sweep's progress bar.
-    reader : DatasetReader or None
-        The dataset, for the gallery and the sweep (reopened from run.json when omitted).
-    taus : str or sequence of float or None
-        With ``out``: also the Fig. 9 sweep over all shards at these taus.
-
-    Returns
-    -------
-    dict
-        The merged summary.
-    """
-    info, records, runs = load_runs(run_dirs)
-    expected = expected_indices(info)
-    missing = sorted(set(expected) - {r["index"] for r in records})
-    if missing:
-        raise ValueError(f"{len(missing)} of {len(expected)} frames are missing from every shard (indices "
-                         f"{missing[:20]}{' ...' if len(missing) > 20 else ''}); resume the shard(s) that "
-                         "should hold them")
-    summary = summarize_records(records, expected, info)
-    summary["shards"] = sorted(list(i["shard"]) for _, i, _ in runs)
-    summary["run_dirs"] = [str(f) for f, _, _ in runs]
-    if out is None:
-        if verbose:
-            from .tables import format_console, row_from_summary
-
-            print(format_console([row_from_summary(summary)]))
-        return summary
-    out = Path(out)
-    merged = _write_merged_log(out, info, records, summary)
-    if plots and reader is None and summary["n_evaluated"]:
-        reader = reopen_dataset(info)
-    write_outputs(out, summary, merged, plots, reader=reader, run_dirs=[f for f, _, _ in runs], verbose=verbose)
-    if taus is not None:
-        save_tau_sweep(tau_sweep([f for f, _, _ in runs], taus, reader=reader, progress=progress), out)
-    return summary

@@ -8,8 +8,8 @@ from __future__ import annotations
 from collections import Counter
 from pathlib import Path
 
-from .records import (FRAMES_FILE, RUN_FILE, FrameLog, RunMismatchError, identity_differences, missing_files,
-                      read_json, unique_records)
+from .records import FRAMES_FILE, RUN_FILE, FrameLog, missing_files, read_json, unique_records
+from .run_checks import RunMismatchError, identity_differences
 
 
 def frame_indices(size: int, limit: int | None, shard: tuple[int, int]) -> list[int]:

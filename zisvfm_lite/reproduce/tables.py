@@ -83,7 +83,19 @@ def method_label(method: str, config: dict) -> str:
 
 
 def row_from_summary(summary: dict) -> TableRow:
-    """A table row from a run's (or a merge's) summary dict."""
+    """A table row from a run's (or a merge's) summary dict.
+
+    Parameters
+    ----------
+    summary : dict
+        The content of ``summary.json`` (``method``, ``dataset``, ``config``, ``n_evaluated``,
+        ``is_standin``, ``metrics``).
+
+    Returns
+    -------
+    TableRow
+        The row, with the published values that match it (:func:`published_match`).
+    """
     config = summary["config"]
     match = published_match(summary["method"], summary["dataset"], config)
     return TableRow(label=method_label(summary["method"], config), dataset=summary["dataset"],
@@ -93,7 +105,18 @@ def row_from_summary(summary: dict) -> TableRow:
 
 
 def run_model_pair(summary: dict) -> str:
-    """The models a run used, as tables name them: only the SAM model for the SAM baselines."""
+    """The models a run used, as tables name them: only the SAM model for the SAM baselines.
+
+    Parameters
+    ----------
+    summary : dict
+        The run's summary (``method`` and ``config``).
+
+    Returns
+    -------
+    str
+        E.g. "SAM vit_h + DINOv2 vitb14_reg".
+    """
     from ..models.newer_checkpoints import model_pair_label
 
     config = summary["config"]
@@ -117,6 +140,18 @@ def _with_published(rows) -> bool:
 
 
 def table_header(rows) -> list[str]:
+    """The column names; the paper and difference columns only when a row has published values.
+
+    Parameters
+    ----------
+    rows : list of TableRow
+        The table's rows.
+
+    Returns
+    -------
+    list of str
+        The header row.
+    """
     header = list(LEADING_HEADERS)
     for key in METRIC_KEYS:
         name = METRIC_HEADERS[key]
@@ -129,7 +164,18 @@ def table_header(rows) -> list[str]:
 
 
 def table_cells(rows) -> list[list[str | None]]:
-    """The body of the table, one list per row; None marks an empty cell (no value)."""
+    """The body of the table, one list per row; None marks an empty cell (no value).
+
+    Parameters
+    ----------
+    rows : list of TableRow
+        The table's rows.
+
+    Returns
+    -------
+    list of list of str or None
+        The cells, in :func:`table_header`'s order (values in percent, one decimal).
+    """
     body = []
     published_columns = _with_published(rows)
     for row in rows:
@@ -147,11 +193,34 @@ def table_cells(rows) -> list[list[str | None]]:
 
 
 def uses_standin(rows) -> bool:
+    """Whether any row comes from the stand-in models.
+
+    Parameters
+    ----------
+    rows : list of TableRow
+        The table's rows.
+
+    Returns
+    -------
+    bool
+        True when a row has ``is_standin``.
+    """
     return any(r.is_standin for r in rows)
 
 
 def to_csv(rows) -> str:
-    """CSV: the header row, then one line per run; empty cells where there is no value."""
+    """CSV: the header row, then one line per run; empty cells where there is no value.
+
+    Parameters
+    ----------
+    rows : list of TableRow
+        The table's rows.
+
+    Returns
+    -------
+    str
+        The CSV text.
+    """
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(table_header(rows))
@@ -161,7 +230,18 @@ def to_csv(rows) -> str:
 
 
 def to_markdown(rows) -> str:
-    """A GitHub Markdown table ('-' in empty cells), preceded by the stand-in note when it applies."""
+    """A GitHub Markdown table ('-' in empty cells), preceded by the stand-in note when it applies.
+
+    Parameters
+    ----------
+    rows : list of TableRow
+        The table's rows.
+
+    Returns
+    -------
+    str
+        The Markdown text.
+    """
     header = table_header(rows)
     lines = []
     if uses_standin(rows):
@@ -178,11 +258,34 @@ _LATEX_SPECIALS = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$"
 
 
 def latex_escape(text: str) -> str:
+    """Escape LaTeX's special characters.
+
+    Parameters
+    ----------
+    text : str
+        Any text (converted with ``str``).
+
+    Returns
+    -------
+    str
+        The text with ``\\ & % $ # _ { } ~ ^`` escaped.
+    """
     return "".join(_LATEX_SPECIALS.get(ch, ch) for ch in str(text))
 
 
 def to_latex(rows) -> str:
-    """A ``tabular`` in the paper's layout: metric groups over (ours, paper, $\\Delta$) columns."""
+    """A ``tabular`` in the paper's layout: metric groups over (ours, paper, $\\Delta$) columns.
+
+    Parameters
+    ----------
+    rows : list of TableRow
+        The table's rows.
+
+    Returns
+    -------
+    str
+        The LaTeX text (with the stand-in note when it applies).
+    """
     published_columns = _with_published(rows)
     per_metric = 3 if published_columns else 1
     n_cols = len(LEADING_HEADERS) + per_metric * len(METRIC_KEYS) + (1 if published_columns else 0)
@@ -210,7 +313,18 @@ def to_latex(rows) -> str:
 
 
 def format_console(rows) -> str:
-    """What the runner prints: the Markdown table, the stand-in note and the published references."""
+    """What the runner prints: the Markdown table, the stand-in note and the published references.
+
+    Parameters
+    ----------
+    rows : list of TableRow
+        The table's rows.
+
+    Returns
+    -------
+    str
+        The text.
+    """
     text = to_markdown(rows)
     for row in rows:
         for note in row.notes:
@@ -221,7 +335,20 @@ def format_console(rows) -> str:
 
 
 def write_tables(rows, prefix) -> dict[str, Path]:
-    """Write ``PREFIX.csv``, ``PREFIX.md`` and ``PREFIX.tex``; returns the three paths."""
+    """Write ``PREFIX.csv``, ``PREFIX.md`` and ``PREFIX.tex`` (atomically).
+
+    Parameters
+    ----------
+    rows : list of TableRow
+        The table's rows.
+    prefix : str or pathlib.Path
+        The files' path without extension (its folder is created when missing).
+
+    Returns
+    -------
+    dict of str to pathlib.Path
+        The written files under ``"csv"``, ``"md"`` and ``"tex"``.
+    """
     prefix = Path(prefix)
     prefix.parent.mkdir(parents=True, exist_ok=True)
     from .records import atomic_write_bytes
@@ -233,7 +360,25 @@ def write_tables(rows, prefix) -> dict[str, Path]:
 
 
 def table_for_runs(run_dirs, prefix=None) -> list[TableRow]:
-    """One row per run (or merged) folder, read from each folder's ``summary.json``."""
+    """One row per run (or merged) folder, read from each folder's ``summary.json``.
+
+    Parameters
+    ----------
+    run_dirs : iterable of str or pathlib.Path
+        The run or merged folders.
+    prefix : str or pathlib.Path, optional
+        Also write the table there (:func:`write_tables`).
+
+    Returns
+    -------
+    list of TableRow
+        One row per folder, in order.
+
+    Raises
+    ------
+    FileNotFoundError
+        If a folder has no ``summary.json`` (the run is not finished or merged).
+    """
     from .records import SUMMARY_FILE, read_json
 
     rows = []

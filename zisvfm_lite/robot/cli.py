@@ -22,7 +22,14 @@ from .graspnet import RGB_ORDERS, contact_graspnet_input, save_contact_graspnet_
 
 
 def export_parser() -> argparse.ArgumentParser:
-    from ..pipeline import BACKENDS
+    """The argument parser of ``export-grasp-input``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser of the command's options (see the module docstring).
+    """
+    from ..config import BACKENDS
 
     p = argparse.ArgumentParser(prog="python -m zisvfm_lite export-grasp-input",
                                 description="Write a frame's object masks, depth (metres), RGB and camera matrix as "
@@ -93,7 +100,8 @@ def _masks(args, scene) -> tuple:
         if scene.labels is None:
             raise ValueError(f"--ground-truth: scene {scene.name!r} has no labels")
         return scene.labels, "ground-truth labels", False
-    from ..pipeline import ZISVFM, PipelineConfig
+    from ..config import PipelineConfig
+    from ..pipeline import ZISVFM
 
     model = ZISVFM(PipelineConfig(backend=args.backend))
     result = model.segment(scene.rgb, scene.depth)
@@ -124,7 +132,18 @@ def _load_frame(args) -> tuple:
 
 
 def export_main(argv=None) -> int:
-    """Entry point of ``export-grasp-input``; returns the exit status (2 on bad input)."""
+    """Entry point of ``export-grasp-input``.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command-line arguments; None reads ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success, 2 on bad input (the error is printed to stderr).
+    """
     from ..viz import format_table
     from .pointcloud import clouds_table, object_clouds
     from .ply import write_ply

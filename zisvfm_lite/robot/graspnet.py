@@ -161,7 +161,19 @@ def load_contact_graspnet_input(path) -> dict:
 
 
 def check_graspnet_dict(data) -> None:
-    """ValueError unless ``data`` has Contact-GraspNet's keys with consistent shapes and dtypes."""
+    """ValueError unless ``data`` has Contact-GraspNet's keys with consistent shapes and dtypes.
+
+    Parameters
+    ----------
+    data : dict
+        The dict to check: ``rgb`` (H, W, 3) uint8, ``depth`` (H, W) float metres,
+        ``segmap`` (H, W) integers and ``K`` 3x3.
+
+    Raises
+    ------
+    ValueError
+        If ``data`` is not such a dict; the message lists every problem.
+    """
     if not isinstance(data, dict) or not set(GRASPNET_KEYS) <= set(data):
         keys = sorted(data) if isinstance(data, dict) else type(data).__name__
         raise ValueError(f"data: expected a dict with keys {GRASPNET_KEYS}, got {keys}")

@@ -59,7 +59,18 @@ class GraspCandidate:
         return pose
 
     def pregrasp(self, standoff_m: float = 0.10) -> np.ndarray:
-        """The position ``standoff_m`` back along the approach (where the motion to the grasp starts)."""
+        """The position ``standoff_m`` back along the approach (where the motion to the grasp starts).
+
+        Parameters
+        ----------
+        standoff_m : float, default 0.10
+            The distance back along ``approach``, in metres.
+
+        Returns
+        -------
+        numpy.ndarray of float64, shape (3,)
+            The pre-grasp position in the camera frame (metres).
+        """
         return self.position - float(standoff_m) * self.approach
 
     @property
@@ -83,6 +94,21 @@ def judge_grasp(width_m: float, length_m: float, max_width_m: float = PANDA_MAX_
     The jaws must open to the width plus ``clearance_m`` on each side; a footprint thinner
     than ``min_width_m`` is a vertical surface seen from above (a wall, a panel), and one
     longer than ``max_length_m`` is not an object a gripper lifts (a table edge, a shelf).
+
+    Parameters
+    ----------
+    width_m : float
+        The footprint's extent along the closing direction, in metres.
+    length_m : float
+        The footprint's long side, in metres.
+    max_width_m : float, default 0.08
+        The gripper's largest opening (:data:`PANDA_MAX_WIDTH_M`, Franka Panda).
+    clearance_m : float, default 0.005
+        Free space wanted between each finger and the object.
+    min_width_m : float, default 0.005
+        Thinner footprints are vertical surfaces, not objects.
+    max_length_m : float, default 0.5
+        Longer footprints are not objects a gripper lifts.
 
     Returns
     -------
@@ -157,7 +183,21 @@ def top_down_grasp(cloud, up=None, max_width_m: float = PANDA_MAX_WIDTH_M, finge
 
 
 def top_down_grasps(clouds, **kwargs) -> list[GraspCandidate]:
-    """:func:`top_down_grasp` for every cloud that gets a candidate (same keyword arguments)."""
+    """:func:`top_down_grasp` for every cloud that gets a candidate (same keyword arguments).
+
+    Parameters
+    ----------
+    clouds : iterable of ObjectCloud
+        The objects' point clouds.
+    **kwargs
+        Passed to :func:`top_down_grasp` (``up``, ``max_width_m``, ``finger_depth_m``,
+        ``clearance_m``, ``min_points``).
+
+    Returns
+    -------
+    list of GraspCandidate
+        One candidate per cloud with enough points, in the clouds' order.
+    """
     return [g for g in (top_down_grasp(c, **kwargs) for c in clouds) if g is not None]
 
 

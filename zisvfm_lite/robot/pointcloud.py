@@ -86,8 +86,25 @@ def principal_axes(points) -> tuple[np.ndarray, np.ndarray]:
 
 def orient(vector, references, tolerance: float = 1e-9) -> np.ndarray:
     """``vector`` or ``-vector``: the one with a positive dot product with the first reference
-    it is not (numerically) perpendicular to. An axis of an eigen-decomposition has no sign of
-    its own; without this rule the sign could differ between machines."""
+    it is not (numerically) perpendicular to.
+
+    An axis of an eigen-decomposition has no sign of its own; without this rule the sign could
+    differ between machines.
+
+    Parameters
+    ----------
+    vector : array_like, shape (3,)
+        The axis to orient.
+    references : array_like, shape (3,) or (R, 3)
+        The reference directions, tried in order.
+    tolerance : float, default 1e-9
+        A normalised dot product of at most this magnitude counts as perpendicular.
+
+    Returns
+    -------
+    numpy.ndarray of float64, shape (3,)
+        ``vector`` or ``-vector``; ``vector`` unchanged when it is perpendicular to every reference.
+    """
     vector = np.asarray(vector, dtype=np.float64)
     for reference in np.atleast_2d(references):
         d = float(vector @ reference) / max(float(np.linalg.norm(reference)), 1e-300)

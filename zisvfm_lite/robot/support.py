@@ -54,7 +54,13 @@ class SupportPlane:
         return float(90.0 - np.degrees(np.arccos(np.clip(-self.normal[2], -1.0, 1.0))))
 
     def describe(self) -> str:
-        """One sentence: the normal (2 decimals), how the camera sees the plane, the inlier share."""
+        """One sentence: the normal (2 decimals), how the camera sees the plane, the inlier share.
+
+        Returns
+        -------
+        str
+            The sentence; it warns when the plane is seen from below (no support to grasp from).
+        """
         normal = (np.round(self.normal, 2) + 0.0).tolist()
         share = f"{100 * self.inlier_fraction:.0f} % of the background on it"
         if self.normal[1] < 0:  # the normal points up in the image: a surface below the camera's eye line

@@ -37,8 +37,19 @@ def _folder_section(title: str, reader) -> list[str]:
 def list_scenes_report(folders=()) -> str:
     """The text of ``python -m zisvfm_lite scenes``: bundled scenes, the shared samples
     (``../shared/samples`` beside the repository, when present) and each folder in
-    ``folders`` (a path or a list of paths of ``*_rgb.png`` / ``*_depth.png`` / ``*_label.png``),
-    with image sizes and object counts."""
+    ``folders``, with image sizes and object counts.
+
+    Parameters
+    ----------
+    folders : str, pathlib.Path or sequence of them, default ()
+        Folders of ``*_rgb.png`` / ``*_depth.png`` / ``*_label.png`` files to list too
+        (searched recursively); a folder that cannot be read is reported in the text.
+
+    Returns
+    -------
+    str
+        The report, one line per section title and per scene.
+    """
     if isinstance(folders, (str, Path)):
         folders = [folders]
     lines = []

@@ -68,8 +68,25 @@ class FrameFiles:
 def ocid_instance_labels(raw: np.ndarray, support: str) -> np.ndarray:
     """OCID raw labels -> instance labels: background and support labels set to 0.
 
-    support: ``"floor"`` (labels 0 and 1 are not objects) or ``"table"`` (0, 1 and 2), as in
-    UOAIS ``eval_utils.BG_LABELS`` and UCN ``ocid_object.py``. The caller renumbers.
+    The background labels are those of UOAIS ``eval_utils.BG_LABELS`` and UCN
+    ``ocid_object.py``. The caller renumbers.
+
+    Parameters
+    ----------
+    raw : numpy.ndarray of int, shape (H, W)
+        The label image as OCID stores it.
+    support : {'floor', 'table'}
+        ``"floor"`` (labels 0 and 1 are not objects) or ``"table"`` (0, 1 and 2).
+
+    Returns
+    -------
+    numpy.ndarray of int32, shape (H, W)
+        A copy with the background and support labels set to 0.
+
+    Raises
+    ------
+    ValueError
+        If ``support`` is neither ``"floor"`` nor ``"table"``.
     """
     if support not in OCID_BACKGROUND_LABELS:
         raise ValueError(f"support: expected 'floor' or 'table', got {support!r}")
@@ -79,7 +96,18 @@ def ocid_instance_labels(raw: np.ndarray, support: str) -> np.ndarray:
 
 
 def ocid_support(relative_path) -> str:
-    """``"table"`` when a folder of the path below the OCID root is named ``table``, else ``"floor"``."""
+    """``"table"`` when a folder of the path below the OCID root is named ``table``, else ``"floor"``.
+
+    Parameters
+    ----------
+    relative_path : str or pathlib.Path
+        A frame's file path relative to the OCID root.
+
+    Returns
+    -------
+    str
+        ``"table"`` or ``"floor"``.
+    """
     parts = Path(relative_path).parts[:-1]
     return "table" if "table" in parts else "floor"
 
@@ -126,24 +154,83 @@ class DatasetReader:
             yield self[i]
 
     def frame_id(self, i) -> str:
-        """Stable identifier of frame ``i`` (relative path without extension)."""
+        """Stable identifier of frame ``i`` (relative path without extension).
+
+        Parameters
+        ----------
+        i : int
+            The frame index; negative counts from the end.
+
+        Returns
+        -------
+        str
+            The frame id.
+        """
         return self._frames[self._check_index(i)].frame_id
 
     def frame_files(self, i) -> FrameFiles:
+        """The files of frame ``i``, without loading them.
+
+        Parameters
+        ----------
+        i : int
+            The frame index; negative counts from the end.
+
+        Returns
+        -------
+        FrameFiles
+            The frame's id, file paths and label metadata.
+        """
         return self._frames[self._check_index(i)]
 
     def frame_ids(self) -> list[str]:
+        """The ids of all frames, in index order.
+
+        Returns
+        -------
+        list of str
+            One id per frame.
+        """
         return [f.frame_id for f in self._frames]
 
     def index_of(self, frame_id: str) -> int:
-        """Index of ``frame_id`` (KeyError naming the reader when it is not there)."""
+        """Index of ``frame_id`` (KeyError naming the reader when it is not there).
+
+        Parameters
+        ----------
+        frame_id : str
+            A frame id, as :meth:`frame_id` gives it.
+
+        Returns
+        -------
+        int
+            The frame's index.
+        """
         try:
             return self._index[frame_id]
         except KeyError:
             raise KeyError(f"frame {frame_id!r} is not in the {self.kind} reader at {self.root}") from None
 
     def shard_indices(self, num_shards: int, shard: int) -> list[int]:
-        """Indices of shard ``shard`` of ``num_shards`` (round robin, stable)."""
+        """Indices of shard ``shard`` of ``num_shards`` (round robin, stable).
+
+        Parameters
+        ----------
+        num_shards : int
+            The number of shards, >= 1.
+        shard : int
+            This shard, in [0, num_shards).
+
+        Returns
+        -------
+        list of int
+            The frame indices ``shard, shard + num_shards, ...``.
+
+        Raises
+        ------
+        ValueError
+            If ``num_shards`` or ``shard`` is not an integer in its range.
+        """
         if isinstance(num_shards, bool) or not isinstance(num_shards, (int, np.integer)) or num_shards < 1:
             raise ValueError(f"num_shards: expected an integer >= 1, got {num_shards!r}")
         if isinstance(shard, bool) or not isinstance(shard, (int, np.integer)) or not 0 <= shard < num_shards:
@@ -325,8 +412,25 @@ DATASETS = {"ocid": OCIDDataset, "osd": OSDDataset, "hiod": HIODDataset, "folder
 def open_dataset(kind: str, root=None, **kwargs) -> DatasetReader:
     """Open a dataset reader by name: ``"ocid"``, ``"osd"``, ``"hiod"``, ``"folder"`` or ``"bundled"``.
 
-    ``root`` is required except for ``"bundled"`` (default: the repository's ``data/``).
-    Extra keyword arguments go to the reader (e.g. ``intrinsics=``).
+    Parameters
+    ----------
+    kind : str
+        The reader's name (case-insensitive), a key of :data:`DATASETS`.
+    root : str or pathlib.Path, optional
+        The dataset folder; required except for ``"bundled"`` (default: the repository's
+        ``data/``, see :mod:`zisvfm_lite.paths`).
+    **kwargs
+        Passed to the reader (e.g. ``intrinsics=``).
+
+    Returns
+    -------
+    DatasetReader
+        The reader.
+
+    Raises
+    ------
+    ValueError
+        If ``kind`` is unknown, or ``root`` is None for a reader that needs it.
     """
     key = str(kind).lower()
     if key not in DATASETS:
@@ -337,7 +441,13 @@ def open_dataset(kind: str, root=None, **kwargs) -> DatasetReader:
 
 
 def bundled_scenes() -> list[Scene]:
-    """All bundled synthetic scenes (``data/``), in sorted name order."""
+    """All bundled synthetic scenes (``data/``), in sorted name order.
+
+    Returns
+    -------
+    list of Scene
+        The loaded scenes.
+    """
     return list(BundledDataset())
 
 
@@ -345,6 +455,16 @@ def shared_sample_scenes(root=None) -> list[Scene]:
     """The real sample scenes in ``../shared/samples`` (empty list when that folder is absent).
 
     Their intrinsics are not published, so they carry the defaults marked ``defaulted``.
+
+    Parameters
+    ----------
+    root : str or pathlib.Path, optional
+        The samples folder; default :data:`SHARED_SAMPLES_DIR` (see :mod:`zisvfm_lite.paths`).
+
+    Returns
+    -------
+    list of Scene
+        The loaded scenes, empty when the folder is absent or holds no ``*_rgb.png``.
     """
     root = Path(root) if root is not None else SHARED_SAMPLES_DIR
     if not root.is_dir() or not any(root.glob("*_rgb.png")):

@@ -46,7 +46,18 @@ def label_palette(n: int, seed: int = 0) -> np.ndarray:
 
 def label_colormap(num_labels: int):
     """A matplotlib ``ListedColormap`` for labels 0..num_labels: 0 black, objects in
-    :data:`LABEL_PALETTE` (repeating after 20)."""
+    :data:`LABEL_PALETTE` (repeating after 20).
+
+    Parameters
+    ----------
+    num_labels : int
+        The largest label; values below 1 count as 1.
+
+    Returns
+    -------
+    matplotlib.colors.ListedColormap
+        ``num_labels + 1`` colours, named ``"instance_labels"``.
+    """
     from matplotlib.colors import ListedColormap
 
     n = max(int(num_labels), 1)
@@ -105,14 +116,35 @@ def _default_colorize():
 def scene_gallery(scenes, colorize=None, titles: bool = True, panel_width: float = 2.8, colorbars: bool = False):
     """A matplotlib Figure with one row per scene: RGB, colorized depth, labels.
 
-    scenes: a Scene or an iterable of Scenes. colorize: ``f(depth_mm) -> (H, W, 3)`` image
-    for the depth column; default ``zisvfm_lite.algorithms.depth_colormap.colorize_depth``
-    with viridis (Sec. III-C-1), falling back to a plain viridis normalisation between the
-    1st and 99th percentile of valid depth when that module cannot be imported. Holes are
-    black. Labels use a colour map with 0 drawn black. ``colorbars`` adds a colour bar to each
-    depth panel (viridis between the 1st and 99th percentile, in mm) and each label panel
-    (object id), as notebook 00 draws it. Built on ``matplotlib.figure.Figure``
-    (no pyplot), so it works under the Agg backend and in scripts.
+    Holes are black. Labels use a colour map with 0 drawn black. Built on
+    ``matplotlib.figure.Figure`` (no pyplot), so it works under the Agg backend and in scripts.
+
+    Parameters
+    ----------
+    scenes : Scene or iterable of Scene
+        The scenes, at least one.
+    colorize : callable, optional
+        ``f(depth_mm) -> (H, W, 3)`` image for the depth column (uint8, or floats clipped to
+        [0, 1]); default ``zisvfm_lite.algorithms.depth_colormap.colorize_depth`` with viridis
+        (Sec. III-C-1), falling back to a plain viridis normalisation between the 1st and 99th
+        percentile of valid depth when that module cannot be imported.
+    titles : bool, default True
+        Title every panel (scene name, hole share, object count).
+    panel_width : float, default 2.8
+        The width of one panel, in inches.
+    colorbars : bool, default False
+        Add a colour bar to each depth panel (viridis between the 1st and 99th percentile, in
+        mm) and each label panel (object id), as notebook 00 draws it.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The gallery, ``len(scenes)`` rows of three panels.
+
+    Raises
+    ------
+    ValueError
+        If ``scenes`` is empty or holds something that is not a Scene.
     """
     from matplotlib.figure import Figure
 

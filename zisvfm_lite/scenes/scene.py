@@ -47,7 +47,13 @@ class Intrinsics:
 
     @classmethod
     def default(cls) -> "Intrinsics":
-        """The defaults (fx = fy = 570, cx = 319.5, cy = 239.5), marked as defaulted."""
+        """The defaults (fx = fy = 570, cx = 319.5, cy = 239.5), marked as defaulted.
+
+        Returns
+        -------
+        Intrinsics
+            The kit's default camera (:mod:`zisvfm_lite.constants`) with ``defaulted=True``.
+        """
         return cls(defaulted=True)
 
     @property
@@ -56,7 +62,20 @@ class Intrinsics:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
     def scaled(self, sx: float, sy: float) -> "Intrinsics":
-        """Intrinsics for the image resized by (sx, sy) (pixel centres kept aligned)."""
+        """Intrinsics for the image resized by (sx, sy) (pixel centres kept aligned).
+
+        Parameters
+        ----------
+        sx : float
+            The horizontal scale factor (new width / old width).
+        sy : float
+            The vertical scale factor (new height / old height).
+
+        Returns
+        -------
+        Intrinsics
+            The scaled camera; ``defaulted`` is kept.
+        """
         return Intrinsics(self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5,
                           self.defaulted)
 
@@ -135,14 +154,26 @@ class Scene:
         return self.depth > 0
 
     def object_masks(self) -> np.ndarray:
-        """(K, H, W) bool stack, one mask per object id in ``object_ids`` order."""
+        """One mask per object id, in ``object_ids`` order.
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (K, H, W)
+            The object masks; K = 0 for an unlabelled frame.
+        """
         ids = self.object_ids
         if self.labels is None:
             return np.zeros((0,) + self.shape, bool)
         return self.labels[None] == ids[:, None, None]
 
     def points(self) -> np.ndarray:
-        """(H, W, 3) float32 back-projected camera-frame points in millimetres (0 at holes)."""
+        """Every pixel back-projected through ``intrinsics`` into the camera frame.
+
+        Returns
+        -------
+        numpy.ndarray of float32, shape (H, W, 3)
+            (x, y, z) camera-frame points in millimetres (0 at holes).
+        """
         h, w = self.shape
         k = self.intrinsics
         u = np.arange(w, dtype=np.float32)[None, :]
@@ -230,6 +261,26 @@ def read_rgb(path, bits: int | None = None) -> np.ndarray:
     per channel it really uses: ``bits`` if given, else the file's sBIT chunk, else the
     smallest of 10/12/14/16 bits that holds its values (with a warning), so 12-bit camera
     data is not read almost black.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The image file.
+    bits : int, optional
+        The bits per channel (1..16) a 16-bit PNG really uses; None reads the sBIT chunk or
+        guesses from the values.
+
+    Returns
+    -------
+    numpy.ndarray of uint8, shape (H, W, 3)
+        The RGB image.
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no file at ``path``.
+    ValueError
+        If the file cannot be decoded or is not a 3-channel colour image, or ``bits`` is out of range.
     """
     from PIL import Image
 
@@ -266,6 +317,26 @@ def read_depth(path, depth_scale: float = 1.0) -> np.ndarray:
     8-bit or multi-channel images are refused: an 8-bit "depth" is almost always a
     visualisation, not a measurement. Depth whose median is implausible in millimetres
     (below 20 mm or above 20 m) is refused with the ``depth_scale`` to use.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The depth file.
+    depth_scale : float, default 1.0
+        Millimetres per stored unit (> 0; 1000 for depth stored in metres).
+
+    Returns
+    -------
+    numpy.ndarray of float32, shape (H, W)
+        Depth in millimetres, 0 = hole.
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no file at ``path``.
+    ValueError
+        If the file cannot be decoded, is not single-channel 16-bit / float depth, the depth is
+        implausible in millimetres, or ``depth_scale`` is not a number > 0.
     """
     import cv2
 
@@ -297,6 +368,23 @@ def read_label(path) -> np.ndarray:
 
     A 3-channel image whose channels are identical is read as its first channel; a colour
     (RGB) label picture is refused because colours are not instance indices.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The label file (0 = not an object, 1..K = objects).
+
+    Returns
+    -------
+    numpy.ndarray of int32, shape (H, W)
+        The instance indices, as stored (not renumbered).
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no file at ``path``.
+    ValueError
+        If the file cannot be decoded, is a colour picture, or holds non-integer or negative values.
     """
     from PIL import Image
 
@@ -323,7 +411,18 @@ def read_label(path) -> np.ndarray:
 
 
 def relabel_consecutive(labels: np.ndarray) -> np.ndarray:
-    """Renumber object labels to 1..K in increasing order of the old label, 0 kept as 0."""
+    """Renumber object labels to 1..K in increasing order of the old label, 0 kept as 0.
+
+    Parameters
+    ----------
+    labels : numpy.ndarray of int, shape (H, W)
+        Instance labels of non-negative integers.
+
+    Returns
+    -------
+    numpy.ndarray of int32, shape (H, W)
+        The renumbered labels.
+    """
     from skimage.segmentation import relabel_sequential
 
     out, _, _ = relabel_sequential(np.asarray(labels).astype(np.int32, copy=False))
@@ -334,19 +433,44 @@ def load_scene(rgb_path, depth_path, label_path=None, *, name: str | None = None
                intrinsics=None, depth_scale: float = 1.0, label_transform=None, rgb_bits: int | None = None) -> Scene:
     """Load one RGB-D frame (and its instance labels) from image files.
 
-    rgb_path: 8-bit or 16-bit colour image (read as RGB, not OpenCV's BGR; 16-bit scaled to
+    Parameters
+    ----------
+    rgb_path : str or pathlib.Path
+        8-bit or 16-bit colour image (read as RGB, not OpenCV's BGR; 16-bit scaled to
         0..255 by ``rgb_bits`` / the PNG's sBIT, see :func:`read_rgb`).
-    depth_path: 16-bit PNG in millimetres (0 = hole), float TIFF/EXR, or .npy; multiplied by
-        ``depth_scale`` to get millimetres (1000 for depth stored in metres). Depth whose
-        median is implausible in millimetres is refused, naming ``depth_scale``.
-    label_path: optional index image (0 = not an object, 1..K objects, any integer depth).
-    label_transform: optional ``f(raw_labels) -> labels`` applied before renumbering (the
-        dataset readers pass their protocol's background/table handling here). Labels are
-        always renumbered to consecutive 1..K.
-    intrinsics: ``Intrinsics``, dict, (fx, fy, cx, cy) or 3x3 K; when omitted the defaults
+    depth_path : str or pathlib.Path
+        16-bit PNG in millimetres (0 = hole), float TIFF/EXR, or .npy; multiplied by
+        ``depth_scale`` to get millimetres. Depth whose median is implausible in millimetres
+        is refused, naming ``depth_scale``.
+    label_path : str or pathlib.Path, optional
+        Index image (0 = not an object, 1..K objects, any integer depth). Labels are always
+        renumbered to consecutive 1..K.
+    name : str, optional
+        The scene's name; default the RGB file's stem without a trailing ``_rgb``.
+    dataset : str, default 'file'
+        The dataset kind recorded in ``Scene.source``.
+    intrinsics : Intrinsics, dict, sequence of 4 float or array_like of shape (3, 3), optional
+        ``Intrinsics``, dict, (fx, fy, cx, cy) or 3x3 K; when omitted the defaults
         (fx = fy = 570, cx = 319.5, cy = 239.5) are used and marked ``defaulted``.
-    Raises FileNotFoundError for a missing file and ValueError (naming the file) for a wrong
-    format or an RGB / depth / label size mismatch.
+    depth_scale : float, default 1.0
+        Millimetres per stored depth unit (1000 for depth stored in metres).
+    label_transform : callable, optional
+        ``f(raw_labels) -> labels`` applied before renumbering (the dataset readers pass their
+        protocol's background/table handling here).
+    rgb_bits : int, optional
+        The bits per channel of a 16-bit RGB image (see :func:`read_rgb`).
+
+    Returns
+    -------
+    Scene
+        The frame, with ``labels`` None when ``label_path`` is None.
+
+    Raises
+    ------
+    FileNotFoundError
+        For a missing file.
+    ValueError
+        Naming the file, for a wrong format or an RGB / depth / label size mismatch.
     """
     rgb_path, depth_path = Path(rgb_path), Path(depth_path)
     rgb = read_rgb(rgb_path, rgb_bits)
@@ -375,6 +499,20 @@ def save_scene(scene: Scene, folder, name: str | None = None) -> dict[str, Path]
 
     Depth is rounded to whole millimetres; labels are written as 8-bit when K < 256, else
     16-bit. This is the layout :class:`~zisvfm_lite.scenes.datasets.FolderDataset` reads.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene to write; the label file is written only when it has labels.
+    folder : str or pathlib.Path
+        The folder (created when missing).
+    name : str, optional
+        The file name prefix; default ``scene.name``.
+
+    Returns
+    -------
+    dict of str to pathlib.Path
+        The written files under ``"rgb"``, ``"depth"`` and (with labels) ``"label"``.
     """
     import cv2
 

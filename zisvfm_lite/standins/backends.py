@@ -16,6 +16,18 @@ def build_standin_backends(seed: int = 0, **options) -> Backends:
     options are passed to the constructors, prefixed by role: ``proposals_points_per_side=16``,
     ``descriptor_temperature=0.5``, ``segmenter_iterations=2``. An unprefixed or unknown
     option raises ``ValueError``.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the stage-3 stand-in (GrabCut's GMM initialisation).
+    **options
+        Constructor options, prefixed by role (see above).
+
+    Returns
+    -------
+    Backends
+        The three stand-ins.
     """
     kwargs = {cls: {} for cls in _PREFIXES.values()}
     for key, value in options.items():

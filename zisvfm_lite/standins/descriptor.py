@@ -26,7 +26,10 @@ head                   patch descriptor (its "key")
 =====================  ==========================================================
 
 Keys: each feature is turned into a robust z-score against the whole image (minus the
-image median, divided by 1.4826 x the median absolute deviation), the head's z-vector is
+image median, divided by the robust spread of the ``core_share`` = 30 % of the patches
+nearest to the median, :func:`robust_z`; with 50 % this would be 1.4826 x the median
+absolute deviation, which a frame of table, wall and floor inflates, so that a dark box
+on a grey table would sit only a deviation or two from the median), the head's z-vector is
 divided by ``spread`` * sqrt(#features), and a constant 1 is prepended:
 ``key = [1, z / (spread sqrt(D))]``. The median patch (the background, which covers most
 of a tabletop image) has key ~ [1, 0], so its cosine similarity to another patch is
@@ -35,9 +38,13 @@ well below tau = 0.47 for objects, which sit many deviations away from the media
 
 Frequent appearances count as background: a patch's z-vector is multiplied by a rarity
 gain that is ~1 when few patches look like it and falls to 0 when more than twice
-``common_share`` (5 %) of the patches do (:func:`rarity_gain`, kernel density in the
+``common_share`` (4 %) of the patches do (:func:`rarity_gain`, kernel density in the
 z-space), so a second large background surface (a wall behind the table, a white
-sheet on a shelf) is not mistaken for an object because it is far from the median.
+sheet on a shelf, the table's front edge) is not mistaken for an object because it is
+far from the median. Only look-alikes at least ``rarity_radius`` = 5 patches (70 px)
+away count (:func:`far_pairs`): a surface repeats its appearance across the frame, a
+large compact object (a box covering 4 % of the image) only within itself, and is no
+longer treated as common because it is large.
 
 Attention: a head's distinctiveness of patch p is log(1 + RMS z-score); the attention
 row is softmax(distinctiveness / temperature), one distribution over the patches per
@@ -79,7 +86,20 @@ N_ORIENTATION_BINS = 8
 
 def pad_to_patches(image: np.ndarray, patch_size: int) -> np.ndarray:
     """Pad at the bottom and right to a multiple of ``patch_size`` (edge replication, so the
-    padding adds no artificial edge; DINOv2 pads its normalised input with zeros)."""
+    padding adds no artificial edge; DINOv2 pads its normalised input with zeros).
+
+    Parameters
+    ----------
+    image : numpy.ndarray
+        (H, W) or (H, W, C) image.
+    patch_size : int
+        The patch side K.
+
+    Returns
+    -------
+    numpy.ndarray
+        The padded image, (ceil(H / K) K, ceil(W / K) K[, C]).
+    """
     h, w = image.shape[:2]
     ph, pw = -h % patch_size, -w % patch_size
     return cv2.copyMakeBorder(image, 0, ph, 0, pw, cv2.BORDER_REPLICATE)
@@ -92,7 +112,20 @@ def _blocks(channel: np.ndarray, k: int) -> np.ndarray:
 
 
 def patch_cues(rgb: np.ndarray, patch_size: int = 14) -> dict[str, np.ndarray]:
-    """The raw descriptor of every patch for every head: name -> (h, w, D_head)."""
+    """The raw descriptor of every patch for every head: name -> (h, w, D_head).
+
+    Parameters
+    ----------
+    rgb : (H, W, 3) uint8
+        The image.
+    patch_size : int
+        Patch side (14 as DINOv2).
+
+    Returns
+    -------
+    dict
+        Head name -> (h, w, D_head) float64 cue vectors.
+    """
     k = patch_size
     img = pad_to_patches(rgb, k)
     lab = cv2.cvtColor(img.astype(np.float32) / 255.0, cv2.COLOR_RGB2LAB)
@@ -127,6 +160,18 @@ def orientation_bins(gx: np.ndarray, gy: np.ndarray, n_bins: int = N_ORIENTATION
     The bins are centred on multiples of 180 / n_bins degrees, so the orientations that
     drawn and man-made edges take most often (0, 45, 90, 135 degrees with 8 bins) fall in
     the middle of a bin, never on an edge where the last bit of arctan2 would decide.
+
+    Parameters
+    ----------
+    gx, gy : numpy.ndarray
+        Image gradients (float64).
+    n_bins : int
+        Number of orientation bins.
+
+    Returns
+    -------
+    numpy.ndarray of int
+        The bin of every pixel.
     """
     angle = np.arctan2(gy, gx) % np.pi
     return np.floor(angle / np.pi * n_bins + 0.5).astype(int) % n_bins
@@ -135,7 +180,20 @@ def orientation_bins(gx: np.ndarray, gy: np.ndarray, n_bins: int = N_ORIENTATION
 def layout_cue(lightness: np.ndarray, patch_size: int) -> np.ndarray:
     """The ``layout`` head's descriptor, (h, w, 3): patch row and column in [0, 1] and the
     mean of L* low-passed with a Gaussian of sigma = 1/8 of the longer image side (the
-    large-scale illumination: a lamp's fall-off, a shadowed half of the table)."""
+    large-scale illumination: a lamp's fall-off, a shadowed half of the table).
+
+    Parameters
+    ----------
+    lightness : (H_pad, W_pad) float64
+        CIELAB L* of the padded image.
+    patch_size : int
+        Patch side.
+
+    Returns
+    -------
+    numpy.ndarray
+        (h, w, 3) row, column, large-scale shading.
+    """
     k = patch_size
     h, w = lightness.shape[0] // k, lightness.shape[1] // k
     shading = cv2.GaussianBlur(lightness, (0, 0), max(lightness.shape) / 8.0)
@@ -143,29 +201,104 @@ def layout_cue(lightness: np.ndarray, patch_size: int) -> np.ndarray:
     return np.stack([rows / max(h - 1, 1), cols / max(w - 1, 1), _blocks(shading, k).mean(-1)], -1)
 
 
-def robust_z(features: np.ndarray, floor: float = 1e-3) -> np.ndarray:
-    """(N_p, D) -> robust z-scores: (f - median) / (1.4826 MAD), MAD floored at ``floor`` x the
-    feature's overall scale so a perfectly uniform background does not divide by zero."""
+def robust_z(features: np.ndarray, floor: float = 1e-3, core_share: float = 0.5) -> np.ndarray:
+    """(N_p, D) -> robust z-scores: (f - median) / scale, the scale the robust deviation of the
+    patches nearest to the median, floored at ``floor`` x the feature's overall scale so a
+    perfectly uniform background does not divide by zero.
+
+    With ``core_share = 0.5`` the scale is 1.4826 MAD (the median absolute deviation). A
+    smaller share measures the spread on the ``core_share`` of the patches closest to the
+    median only, i.e. on the dominant surface (the table) rather than on the mix of
+    table, wall and floor: scale = q-quantile of |f - median| / Phi^-1((1 + q) / 2), which
+    is the standard deviation for Gaussian data at any q.
+
+    Parameters
+    ----------
+    features : (N_p, D) float64
+        One feature vector per patch.
+    floor : float
+        Lower bound of the scale, relative to the feature's largest magnitude.
+    core_share : float in (0, 1)
+        The share q of patches the spread is measured on (0.5: the MAD).
+
+    Returns
+    -------
+    numpy.ndarray
+        (N_p, D) robust z-scores.
+    """
+    from scipy.stats import norm
+
     med = np.median(features, axis=0)
-    mad = 1.4826 * np.median(np.abs(features - med), axis=0)
-    scale = np.maximum(mad, floor * (np.abs(features).max(axis=0) + 1e-6))
+    deviation = np.abs(features - med)
+    if core_share == 0.5:
+        spread = 1.4826 * np.median(deviation, axis=0)
+    else:
+        spread = np.quantile(deviation, core_share, axis=0) / norm.ppf(0.5 + 0.5 * core_share)
+    scale = np.maximum(spread, floor * (np.abs(features).max(axis=0) + 1e-6))
     return (features - med) / scale
 
 
-def appearance_share(z: np.ndarray, bandwidth: float) -> np.ndarray:
-    """(N_p, D) -> (N_p,): the share of the image's patches that look like each patch
-    (Gaussian kernel density in the robust-z space, bandwidth in RMS deviations)."""
+def appearance_share(z: np.ndarray, bandwidth: float, far: np.ndarray | None = None) -> np.ndarray:
+    """The share of the image's patches that look like each patch.
+
+    Parameters
+    ----------
+    z : (N_p, D) float64, the patches' robust z-scores.
+    bandwidth : width of the Gaussian kernel in the z-space (RMS deviations).
+    far : (N_p, N_p) bool or None; when given, only the pairs marked True count (the
+        patches far from each patch), still divided by N_p.
+
+    Returns
+    -------
+    (N_p,) float64 in [0, 1]
+    """
     sq = np.sum(z * z, axis=1)
     d2 = np.maximum(sq[:, None] + sq[None, :] - 2.0 * z @ z.T, 0.0)
-    return np.exp(-d2 / (2.0 * bandwidth ** 2)).mean(axis=1)
+    kernel = np.exp(-d2 / (2.0 * bandwidth ** 2))
+    if far is not None:
+        kernel = np.where(far, kernel, 0.0)
+    return kernel.mean(axis=1)
 
 
-def rarity_gain(z: np.ndarray, bandwidth: float, common_share: float) -> np.ndarray:
-    """exp(-share / common_share), cut linearly to 0 between one and two ``common_share``:
-    ~1 for rare appearances, 0 for appearances shared by more than twice ``common_share`` of
-    the patches. This is the global-contrast saliency prior (Cheng et al., CVPR 2011): what
-    covers a large part of the image is background, even when it is not the median."""
-    share = appearance_share(z, bandwidth) / common_share
+def far_pairs(grid_shape: tuple[int, int], radius: float) -> np.ndarray:
+    """(N_p, N_p) bool: the patch pairs at least ``radius`` patches apart (centre to centre).
+
+    Parameters
+    ----------
+    grid_shape : (h, w) patch grid.
+    radius : distance in patches; integer arithmetic on squared distances (exact).
+
+    Returns
+    -------
+    (N_p, N_p) bool
+    """
+    rows, cols = np.divmod(np.arange(grid_shape[0] * grid_shape[1]), grid_shape[1])
+    d2 = (rows[:, None] - rows[None, :]) ** 2 + (cols[:, None] - cols[None, :]) ** 2
+    return d2 >= float(radius) ** 2
+
+
+def rarity_gain(z: np.ndarray, bandwidth: float, common_share: float, far: np.ndarray | None = None) -> np.ndarray:
+    """The rarity gain of every patch: ~1 for rare appearances, 0 for common ones.
+
+    exp(-share / common_share), cut linearly to 0 between one and two ``common_share``,
+    share = :func:`appearance_share`. This is the global-contrast saliency prior (Cheng et
+    al., CVPR 2011): what covers a large part of the image is background, even when it is
+    not the median. With ``far`` only look-alikes *away* from the patch count, so an
+    appearance is common when it recurs across the frame (a table, a wall), not when one
+    large compact object repeats it within itself.
+
+    Parameters
+    ----------
+    z : (N_p, D) float64 robust z-scores.
+    bandwidth : kernel width (:func:`appearance_share`).
+    common_share : the share at which the gain is exp(-1) (it is 0 from twice that on).
+    far : optional (N_p, N_p) bool pairs that count (:func:`far_pairs`).
+
+    Returns
+    -------
+    (N_p,) float64 in [0, 1]
+    """
+    share = appearance_share(z, bandwidth, far) / common_share
     return np.exp(-share) * np.clip(2.0 - share, 0.0, 1.0)
 
 
@@ -178,6 +311,9 @@ class HandcraftedPatchDescriptor:
     (0 makes its key [1, 0] everywhere, i.e. harmless). spread: how many robust deviations
     count as "one unit" in a key (larger = background patches more similar to each other
     and to objects).
+    core_share: share of the patches the z-scores' spread is measured on (:func:`robust_z`;
+    0.5 = the MAD). rarity_radius: look-alikes nearer than this many patches do not make
+    an appearance common (None: all count, as before issue 13).
     common_share / bandwidth: the rarity gain (module docstring); ``common_share=None``
     turns it off.
     Output: :class:`~zisvfm_lite.models.interfaces.PatchFeatures` with 6 heads
@@ -189,8 +325,9 @@ class HandcraftedPatchDescriptor:
     is_standin = True
 
     def __init__(self, patch_size: int = 14, temperature: float = 0.25, spread: float = 2.0,
-                 common_share: float | None = 0.05, bandwidth: float = 0.5,
-                 layout_temperature: float = 2.0, layout_gain: float = 2.4):
+                 common_share: float | None = 0.04, bandwidth: float = 0.5,
+                 layout_temperature: float = 2.0, layout_gain: float = 2.4, rarity_radius: float | None = 5.0,
+                 core_share: float = 0.3):
         self.patch_size = check_positive_int(patch_size, "patch_size", minimum=2)
         for value, label in ((temperature, "temperature"), (layout_temperature, "layout_temperature")):
             if not (value > 0 and np.isfinite(value)):
@@ -209,9 +346,27 @@ class HandcraftedPatchDescriptor:
         if not (bandwidth > 0 and np.isfinite(bandwidth)):
             raise ValueError(f"bandwidth: expected a positive number, got {bandwidth}")
         self.bandwidth = float(bandwidth)
+        if rarity_radius is not None and not (rarity_radius >= 0 and np.isfinite(rarity_radius)):
+            raise ValueError(f"rarity_radius: expected a non-negative number of patches or None, got {rarity_radius}")
+        self.rarity_radius = None if rarity_radius is None else float(rarity_radius)
+        if not (0.0 < core_share < 1.0):
+            raise ValueError(f"core_share: expected a share in (0, 1), got {core_share}")
+        self.core_share = float(core_share)
         self.head_names = list(HEAD_NAMES)
 
     def describe(self, rgb: np.ndarray) -> PatchFeatures:
+        """The stand-in's last-layer attention and keys for one image (see the module docstring).
+
+        Parameters
+        ----------
+        rgb : (H, W, 3) uint8
+            The RGB image.
+
+        Returns
+        -------
+        PatchFeatures
+            Six heads' attention rows and keys on the 14-pixel patch grid.
+        """
         rgb = as_rgb_image(rgb, "rgb")
         k = self.patch_size
         cues = patch_cues(rgb, k)
@@ -220,13 +375,14 @@ class HandcraftedPatchDescriptor:
         d = 1 + max(c.shape[-1] for c in cues.values())
         keys = np.zeros((len(HEAD_NAMES), n_p, d))
         attention = np.zeros((len(HEAD_NAMES), n_p))
+        far = None if self.rarity_radius is None else far_pairs(grid, self.rarity_radius)
         for i, head in enumerate(HEAD_NAMES):
             f = cues[head].reshape(n_p, -1).astype(np.float64)
-            z = robust_z(f)
+            z = robust_z(f, core_share=self.core_share)
             dim = f.shape[1]
             layout = head == LAYOUT_HEAD
             if self.common_share is not None and not layout:
-                z = z * rarity_gain(z / np.sqrt(dim), self.bandwidth, self.common_share)[:, None]
+                z = z * rarity_gain(z / np.sqrt(dim), self.bandwidth, self.common_share, far)[:, None]
             keys[i, :, 0] = 1.0
             keys[i, :, 1:1 + dim] = (self.layout_gain if layout else 1.0) * z / (self.spread * np.sqrt(dim))
             distinct = np.log1p(np.sqrt((z ** 2).mean(axis=1)))

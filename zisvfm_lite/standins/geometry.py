@@ -58,6 +58,16 @@ def fill_holes_nearest(depth_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Returns (filled depth, hole mask). Uses the exact Euclidean distance transform's
     nearest-index output, so it is one pass however large the holes are. A frame without
     any measurement is returned as ones (a flat wall at 1 mm) with every pixel a hole.
+
+    Parameters
+    ----------
+    depth_mm : (H, W) array
+        Depth in mm, 0 = hole.
+
+    Returns
+    -------
+    (filled, holes)
+        The filled float64 depth and the bool hole mask.
     """
     d = as_depth_image(depth_mm, "depth_mm")
     holes = d <= 0
@@ -69,8 +79,103 @@ def fill_holes_nearest(depth_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return d[iy, ix], holes
 
 
+def fill_enclosed_dropouts(depth_mm: np.ndarray, intrinsics: Intrinsics, max_residual: float = 4.0,
+                           max_share: float = 0.005, min_area: int = 20, min_facing: float = 0.25) -> np.ndarray:
+    """Fill the dropouts that lie inside one surface with that surface's depth.
+
+    A structured-light sensor loses the depth on highlights and reflective patches *inside*
+    an object (a shiny bag, a glossy box); left as holes they cut the object in two. A
+    projector shadow or an occlusion edge also leaves a hole, but one *between* two
+    surfaces. The two are told apart by the ring of measured pixels around the hole (2 px
+    wide): when a plane fits every one of the ring's back-projected points to within
+    ``max_residual`` noise deviations (:func:`~.planes.depth_noise_mm`), the hole is a dropout and its
+    pixels get the depth of that plane along their rays; otherwise it stays a hole. Holes
+    touching the image border, smaller than ``min_area`` pixels (speckle and the dropouts
+    along depth edges, which the regions grow over anyway), larger than ``max_share`` of
+    the frame, with fewer than 8 ring pixels, or whose plane is seen more obliquely than
+    ``min_facing`` (the cosine between its normal and the line of sight; a plane fitted
+    across a depth step is nearly parallel to the rays) stay holes too.
+
+    Parameters
+    ----------
+    depth_mm : (H, W) array
+        Depth in mm, 0 = hole.
+    intrinsics : Intrinsics
+        The camera.
+    max_residual : float
+        Largest distance of a ring point to the ring's plane, in noise deviations.
+    max_share : float
+        Largest hole that is filled, as a share of the frame.
+    min_area : int
+        Smallest hole that is filled, pixels.
+    min_facing : float
+        Smallest cosine between the ring plane's normal and the line of sight.
+
+    Returns
+    -------
+    numpy.ndarray
+        (H, W) float64 depth with the enclosed dropouts filled.
+    """
+    from .planes import PlaneModel, depth_noise_mm
+
+    d = as_depth_image(depth_mm, "depth_mm").copy()
+    holes = d <= 0
+    if not holes.any() or holes.all():
+        return d
+    h, w = d.shape
+    labels, n = ndimage.label(holes)
+    border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+    limit = max_share * h * w
+    for k, sl in enumerate(ndimage.find_objects(labels), start=1):
+        if sl is None or k in border:
+            continue
+        ys = slice(max(sl[0].start - 2, 0), min(sl[0].stop + 2, h))
+        xs = slice(max(sl[1].start - 2, 0), min(sl[1].stop + 2, w))
+        comp = labels[ys, xs] == k
+        if not min_area <= comp.sum() <= limit:
+            continue
+        ring = ndimage.binary_dilation(comp, np.ones((3, 3), bool), iterations=2) & ~holes[ys, xs]
+        if ring.sum() < 8:
+            continue
+        v, u = np.nonzero(ring)
+        z = d[ys, xs][ring]
+        pts = np.stack([(u + xs.start - intrinsics.cx) * z / intrinsics.fx,
+                        (v + ys.start - intrinsics.cy) * z / intrinsics.fy, z], axis=1)
+        plane = PlaneModel.from_estimate(pts)
+        if not plane:
+            continue
+        worst = float(np.max(np.abs(plane.distance(pts)) / depth_noise_mm(z)))
+        centre = pts.mean(axis=0)
+        facing = abs(float(centre @ plane.normal)) / float(np.sqrt(centre @ centre))
+        # A step between two surfaces fits a plane nearly parallel to the rays (a steep ramp
+        # across the hole); a surface seen that obliquely has no depth worth filling anyway.
+        if worst > max_residual or facing < min_facing:
+            continue
+        hv, hu = np.nonzero(comp)
+        rays = np.stack([(hu + xs.start - intrinsics.cx) / intrinsics.fx,
+                         (hv + ys.start - intrinsics.cy) / intrinsics.fy, np.ones(hu.size)], axis=1)
+        along = rays @ plane.normal
+        fill = np.divide(plane.offset, along, out=np.zeros_like(along), where=np.abs(along) > 1e-9)
+        ok = fill > 0
+        d[hv[ok] + ys.start, hu[ok] + xs.start] = fill[ok]
+    return d
+
+
 def smooth_depth(depth_mm: np.ndarray, sigma: float) -> np.ndarray:
-    """Gaussian-smoothed depth that ignores holes (normalised convolution)."""
+    """Gaussian-smoothed depth that ignores holes (normalised convolution).
+
+    Parameters
+    ----------
+    depth_mm : (H, W) array
+        Depth in mm, 0 = hole.
+    sigma : float
+        Gaussian sigma in pixels (<= 0: no smoothing).
+
+    Returns
+    -------
+    numpy.ndarray
+        (H, W) float64 smoothed depth (0 where no valid pixel is near).
+    """
     d = as_depth_image(depth_mm, "depth_mm")
     valid = (d > 0).astype(np.float64)
     if sigma <= 0:
@@ -81,7 +186,20 @@ def smooth_depth(depth_mm: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def back_project(depth_mm: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
-    """3-D points (H, W, 3) in millimetres: X = (u - cx) z / fx, Y = (v - cy) z / fy, Z = z."""
+    """3-D points (H, W, 3) in millimetres: X = (u - cx) z / fx, Y = (v - cy) z / fy, Z = z.
+
+    Parameters
+    ----------
+    depth_mm : (H, W) float64
+        Depth in mm.
+    intrinsics : Intrinsics
+        The camera.
+
+    Returns
+    -------
+    numpy.ndarray
+        (H, W, 3) float64 points, mm.
+    """
     h, w = depth_mm.shape
     u = np.arange(w, dtype=np.float64)[None, :]
     v = np.arange(h, dtype=np.float64)[:, None]
@@ -91,7 +209,18 @@ def back_project(depth_mm: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
 
 def surface_normals(points: np.ndarray) -> np.ndarray:
     """Unit surface normals (H, W, 3) from a point image: the cross product of the image
-    derivatives dP/du x dP/dv (central differences), oriented towards the camera."""
+    derivatives dP/du x dP/dv (central differences), oriented towards the camera.
+
+    Parameters
+    ----------
+    points : (H, W, 3) float64
+        Back-projected points.
+
+    Returns
+    -------
+    numpy.ndarray
+        (H, W, 3) unit normals (zero where undefined).
+    """
     pu = np.gradient(points, axis=1)
     pv = np.gradient(points, axis=0)
     n = np.cross(pu, pv)
@@ -128,7 +257,20 @@ class BoundaryCues:
 
 
 def label_edges(labels: np.ndarray, holes: np.ndarray) -> np.ndarray:
-    """Pixels with a 4-neighbour of another label (both sides marked; hole pixels excluded)."""
+    """Pixels with a 4-neighbour of another label (both sides marked; hole pixels excluded).
+
+    Parameters
+    ----------
+    labels : (H, W) int
+        Any label map.
+    holes : (H, W) bool
+        Pixels without depth.
+
+    Returns
+    -------
+    numpy.ndarray
+        (H, W) bool edge map.
+    """
     edge = np.zeros(labels.shape, bool)
     dv = (labels[1:, :] != labels[:-1, :]) & ~holes[1:, :] & ~holes[:-1, :]
     dh = (labels[:, 1:] != labels[:, :-1]) & ~holes[:, 1:] & ~holes[:, :-1]
@@ -144,6 +286,16 @@ def depth_jumps(depth_filled: np.ndarray) -> np.ndarray:
 
     Both pixels on either side of an occlusion edge get the jump, so a wall is two
     pixels thick. Image borders compare with themselves (jump 0).
+
+    Parameters
+    ----------
+    depth_filled : (H, W) float64
+        Hole-filled depth in mm.
+
+    Returns
+    -------
+    numpy.ndarray
+        (H, W) float64 relative jumps.
     """
     z = depth_filled
     padded = np.pad(z, 1, mode="edge")
@@ -162,6 +314,20 @@ def crease_cues(points: np.ndarray, normals: np.ndarray, radius: int) -> tuple[n
     (n_b - n_a) . (P_b - P_a) < 0, convex (a ridge) otherwise: on a convex surface the
     normal turns the way one walks (the LCCP convexity criterion). The direction with
     the larger angle decides the concavity.
+
+    Parameters
+    ----------
+    points : (H, W, 3) float64
+        Back-projected points.
+    normals : (H, W, 3) float64
+        Unit normals.
+    radius : int
+        Offset in pixels on either side.
+
+    Returns
+    -------
+    (angle, concave)
+        (H, W) float64 crease angle in degrees and (H, W) bool valley mask.
     """
     r = int(radius)
     pn = np.pad(normals, ((r, r), (r, r), (0, 0)), mode="edge")
@@ -189,6 +355,21 @@ def boundary_cues(depth_mm, intrinsics: Intrinsics | None = None, smoothing_sigm
     flying pixels, keeps steps sharp); normals from a Gaussian-smoothed depth
     (``smoothing_sigma`` px, holes ignored), because raw sensor depth is quantised in
     steps of a few millimetres and per-pixel normals would be noise.
+
+    Parameters
+    ----------
+    depth_mm : (H, W) array
+        Depth in mm, 0 = hole.
+    intrinsics : Intrinsics or None
+        The camera (see :func:`resolve_intrinsics`).
+    smoothing_sigma : float
+        Smoothing of the depth for the normals, pixels.
+    crease_radius : int
+        See :func:`crease_cues`.
+
+    Returns
+    -------
+    BoundaryCues
     """
     d = as_depth_image(depth_mm, "depth_mm")
     intrinsics = resolve_intrinsics(intrinsics, d.shape)
@@ -212,6 +393,20 @@ def depth_from_colorized(colorized_depth: np.ndarray, colormap: str = "viridis",
     entries), mapped linearly to [near_mm, far_mm]; pixels far from every entry (the
     black hole colour) become holes (0). The true scale is lost in colorization, so this
     is only a fallback for when ``depth_mm`` is not given.
+
+    Parameters
+    ----------
+    colorized_depth : (H, W, 3) uint8
+        The colorized depth.
+    colormap : str
+        The matplotlib colormap it was painted with.
+    near_mm, far_mm : float
+        The range the colormap is mapped to.
+
+    Returns
+    -------
+    numpy.ndarray
+        (H, W) float64 relative depth in mm, 0 = hole.
     """
     import matplotlib
     from scipy.spatial import cKDTree

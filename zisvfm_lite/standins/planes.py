@@ -38,7 +38,18 @@ NOISE_Z2_PER_MM = 1.5e-6
 
 
 def depth_noise_mm(z_mm: np.ndarray) -> np.ndarray:
-    """Expected depth noise (mm) at depth ``z_mm``: 1.5 mm + 1.5e-6 z^2 (z in mm)."""
+    """Expected depth noise (mm) at depth ``z_mm``: 1.5 mm + 1.5e-6 z^2 (z in mm).
+
+    Parameters
+    ----------
+    z_mm : array_like
+        Depth in mm.
+
+    Returns
+    -------
+    numpy.ndarray
+        float64 noise deviation in mm, shaped like ``z_mm``.
+    """
     z = np.asarray(z_mm, dtype=np.float64)
     return NOISE_FLOOR_MM + NOISE_Z2_PER_MM * z * z
 
@@ -60,7 +71,18 @@ class PlaneModel:
     @classmethod
     def from_estimate(cls, data: np.ndarray) -> "PlaneModel":
         """Least-squares plane through ``data`` (exact through three points); an empty
-        (falsy) model when the points are (nearly) collinear."""
+        (falsy) model when the points are (nearly) collinear.
+
+        Parameters
+        ----------
+        data : (N, 3) array
+            Points in mm, N >= 3.
+
+        Returns
+        -------
+        PlaneModel
+            The fitted plane (falsy when none could be fitted).
+        """
         pts = np.asarray(data, dtype=np.float64)
         if len(pts) == 3:
             # Three points: the cross product, elementwise and exact on every machine.
@@ -79,12 +101,34 @@ class PlaneModel:
         return cls(n, float(np.mean(pts @ n)))
 
     def distance(self, points: np.ndarray) -> np.ndarray:
-        """Signed distance (mm) of points (..., 3); positive on the camera's side."""
+        """Signed distance (mm) of points (..., 3); positive on the camera's side.
+
+        Parameters
+        ----------
+        points : (..., 3) array
+            Points in mm.
+
+        Returns
+        -------
+        numpy.ndarray
+            float64 signed distances, mm.
+        """
         p = np.asarray(points, dtype=np.float64)
         return p[..., 0] * self.normal[0] + p[..., 1] * self.normal[1] + p[..., 2] * self.normal[2] - self.offset
 
     def residuals(self, data: np.ndarray) -> np.ndarray:
-        """|distance| / sensor noise at the point's depth (dimensionless)."""
+        """|distance| / sensor noise at the point's depth (dimensionless).
+
+        Parameters
+        ----------
+        data : (N, 3) array
+            Points in mm.
+
+        Returns
+        -------
+        numpy.ndarray
+            (N,) float64 residuals in noise deviations.
+        """
         return np.abs(self.distance(data)) / depth_noise_mm(np.asarray(data)[:, 2])
 
 
@@ -138,7 +182,30 @@ def plane_membership(points: np.ndarray, normals: np.ndarray, valid: np.ndarray,
                      tolerance: float, max_normal_deg: float, min_area: int) -> np.ndarray:
     """Pixels on ``model``: distance <= ``tolerance`` noise deviations and (when ``normals``
     is given) normal within ``max_normal_deg``; speckle (components < ``min_area`` px, in
-    and out) removed."""
+    and out) removed.
+
+    Parameters
+    ----------
+    points : (H, W, 3) float64
+        Back-projected points, mm.
+    normals : (H, W, 3) float64 or None
+        Unit normals (None: distance test only).
+    valid : (H, W) bool
+        Pixels that may join.
+    model : PlaneModel
+        The plane.
+    tolerance : float
+        Inlier distance in noise deviations.
+    max_normal_deg : float
+        Largest angle between a pixel's normal and the plane's.
+    min_area : int
+        Speckle size in pixels.
+
+    Returns
+    -------
+    numpy.ndarray
+        (H, W) bool, the pixels on the plane.
+    """
     dist = np.abs(model.distance(points)) / depth_noise_mm(points[..., 2])
     on = valid & (dist <= tolerance)
     if normals is not None:

@@ -36,6 +36,11 @@ jump and the crease angle of its surface normals; at three tolerance sets (the t
            A frame without any plane gets a :class:`StandinWarning` ("no supporting plane
            found"), and depth jumps and creases must do alone.
 
+Dropouts (holes) *inside* one surface, such as the reflections on a shiny bag, would cut
+an object in two; before anything else they are filled with the plane their ring of
+measured pixels lies on (:func:`~zisvfm_lite.standins.geometry.fill_enclosed_dropouts`),
+while the holes between two surfaces (projector shadows, occlusion edges) stay holes.
+
 Growing pixel by pixel (flood fill) leaks through the first one-pixel gap in an edge, so
 the region grows over superpixels instead (:mod:`~zisvfm_lite.standins.regions`): the
 image is cut into ~10 px superpixels along the strength ridges, and adjacent regions are
@@ -78,7 +83,8 @@ from skimage.segmentation import expand_labels
 
 from ..validation import as_depth_image, check_positive_int, check_probability, to_numpy
 from ..scenes.scene import Intrinsics
-from .geometry import BoundaryCues, back_project, boundary_cues, depth_from_colorized, label_edges, resolve_intrinsics
+from .geometry import (BoundaryCues, back_project, boundary_cues, depth_from_colorized, fill_enclosed_dropouts,
+                       label_edges, resolve_intrinsics)
 from .planes import SupportPlanes, find_planes
 from .regions import HOLE, Snapshot, agglomerate, border_statistics, oversegment
 
@@ -124,6 +130,20 @@ def boundary_strength(cues: BoundaryCues, granularity: Granularity, plane_wall: 
     plane_wall on the edges of supporting planes); holes are walls at every tolerance
     (b = inf). The plane edge is a wall at *every* granularity: what stands on a table
     is never part of the table, however small the depth step at its foot.
+
+    Parameters
+    ----------
+    cues : BoundaryCues
+        The frame's cues.
+    granularity : Granularity
+        The tolerance set.
+    plane_wall : float
+        Strength of a plane's edge, in tolerances (0: no plane walls).
+
+    Returns
+    -------
+    numpy.ndarray
+        (H, W) float64 strength, ``inf`` on holes.
     """
     b = cues.jump / granularity.jump
     if granularity.crease_deg is not None:
@@ -203,7 +223,8 @@ class DepthProposalGenerator:
     holes, whose pixels have no depth), planes (find supporting planes with RANSAC,
     :mod:`~.planes`), plane_wall (the strength, in tolerances, of a plane's edge at every
     granularity), max_planes, plane_tolerance (inlier distance in noise deviations,
-    :func:`~.planes.depth_noise_mm`).
+    :func:`~.planes.depth_noise_mm`), fill_dropouts (fill the holes inside one surface,
+    :func:`~.geometry.fill_enclosed_dropouts`).
 
     After :meth:`generate`, ``last_frame`` (:class:`FrameGeometry`), ``last_point_grid``
     ((N, 2) pixel x, y), ``last_point_details`` (one :class:`PointDetail` per point and
@@ -224,7 +245,7 @@ class DepthProposalGenerator:
                  superpixel_spacing: int = 10, strength_cap: float = 3.0, quality_margin: float = 1.3,
                  hole_px: int = 3, quality_reference: str = "object", min_thickness_px: float = 5.0,
                  colormap: str = "viridis", planes: bool = True, plane_wall: float = 2.0, max_planes: int = 3,
-                 plane_tolerance: float = 3.0):
+                 plane_tolerance: float = 3.0, fill_dropouts: bool = True):
         self.points_per_side = check_positive_int(points_per_side, "points_per_side")
         self.pred_iou_thresh = check_probability(pred_iou_thresh, "pred_iou_thresh")
         self.stability_score_thresh = check_probability(stability_score_thresh, "stability_score_thresh")
@@ -252,6 +273,7 @@ class DepthProposalGenerator:
         if not (plane_tolerance > 0 and np.isfinite(plane_tolerance)):
             raise ValueError(f"plane_tolerance: expected a positive number of noise deviations, got {plane_tolerance}")
         self.plane_tolerance = float(plane_tolerance)
+        self.fill_dropouts = bool(fill_dropouts)
         self.last_frame: FrameGeometry | None = None
         self.last_point_grid: np.ndarray | None = None
         self.last_point_details: list[PointDetail] = []
@@ -262,7 +284,18 @@ class DepthProposalGenerator:
 
     # ----------------------------------------------------------------- helpers
     def point_grid(self, shape: tuple[int, int]) -> np.ndarray:
-        """SAM's point grid (``segment_anything.utils.amg.build_point_grid``) in pixels (x, y)."""
+        """SAM's point grid (``segment_anything.utils.amg.build_point_grid``) in pixels (x, y).
+
+        Parameters
+        ----------
+        shape : (H, W)
+            Image size.
+
+        Returns
+        -------
+        numpy.ndarray
+            (points_per_side ** 2, 2) float64 pixel coordinates (x, y).
+        """
         from segment_anything.utils.amg import build_point_grid
 
         h, w = shape
@@ -330,6 +363,8 @@ class DepthProposalGenerator:
         depth = self._depth(colorized_depth, depth_mm)
         h, w = depth.shape
         camera = resolve_intrinsics(intrinsics if intrinsics is not None else self.intrinsics, (h, w))
+        if self.fill_dropouts:
+            depth = fill_enclosed_dropouts(depth, camera)
         cues = boundary_cues(depth, camera, self.smoothing_sigma, self.crease_radius)
         warnings_: list[str] = []
         if cues.holes.all():
@@ -432,6 +467,20 @@ class DepthProposalGenerator:
         tolerance 1 - offset and 1 + offset (both are on the ladder), so
         ``segment_anything.utils.amg.calculate_stability_score(logits, 0.0, offset)`` equals
         the stability score :meth:`generate` reports. Requires a previous :meth:`generate`.
+
+        Parameters
+        ----------
+        point : (x, y)
+            The seed, in pixels.
+        granularity : str or int
+            Name or index of a granularity.
+        ladder : array_like or None
+            The tolerances tried (default 0.5 .. 2.0 plus 1 -/+ offset).
+
+        Returns
+        -------
+        numpy.ndarray
+            (H, W) float64 logits.
         """
         frame = self.last_frame
         if frame is None:

@@ -36,6 +36,20 @@ def oversegment(strength: np.ndarray, holes: np.ndarray, spacing: int = 10) -> n
     Returns (H, W) int32 labels 1..n, 0 on holes. Valid pixels the flooding cannot reach
     from any seed are labelled by their own connected components, so every valid pixel
     belongs to a superpixel.
+
+    Parameters
+    ----------
+    strength : (H, W) float64
+        Boundary strength (``inf`` allowed).
+    holes : (H, W) bool
+        Pixels without depth.
+    spacing : int
+        Seed spacing in pixels.
+
+    Returns
+    -------
+    numpy.ndarray
+        (H, W) int32 superpixel labels.
     """
     from scipy import ndimage
     from skimage.segmentation import watershed
@@ -86,6 +100,21 @@ def border_statistics(labels: np.ndarray, strength: np.ndarray, cap: float = 2.0
     A pixel pair (p, q) of horizontal or vertical neighbours with different labels
     straddles the border; its strength is max(b(p), b(q)) capped at ``cap`` (so one very
     deep jump cannot outvote a long gap). Pairs touching a hole get strength ``cap``.
+
+    Parameters
+    ----------
+    labels : (H, W) int
+        Superpixels (0 = hole).
+    strength : (H, W) float64
+        Boundary strength.
+    cap : float
+        Largest strength one pixel pair contributes.
+    margin : float
+        A pair is clear from this strength on.
+
+    Returns
+    -------
+    BorderStats
     """
     s = np.minimum(np.where(np.isfinite(strength), strength, cap), cap)
     la = np.concatenate([labels[:, :-1].ravel(), labels[:-1, :].ravel()])
@@ -127,6 +156,22 @@ def agglomerate(n: int, stats: BorderStats, areas: np.ndarray, tolerances) -> li
     over boundary pixels). Merging continues until the weakest remaining border has a
     mean >= tolerance; snapshots are therefore nested. Returns one :class:`Snapshot` per
     tolerance, in increasing order of tolerance.
+
+    Parameters
+    ----------
+    n : int
+        Number of superpixels.
+    stats : BorderStats
+        Their borders (:func:`border_statistics`).
+    areas : (n + 1,) array
+        Pixel counts.
+    tolerances : iterable of float
+        Where to snapshot.
+
+    Returns
+    -------
+    list of Snapshot
+        One per tolerance, increasing.
     """
     adj: list[dict] = [dict() for _ in range(n + 1)]
     for a, b, t, c, k in zip(stats.a.tolist(), stats.b.tolist(), stats.total.tolist(),

@@ -62,7 +62,13 @@ class GrabCutPromptedSegmenter:
 
     def set_image(self, rgb: np.ndarray) -> None:
         """Keep the image (GrabCut has no embedding to precompute; OpenCV wants BGR order,
-        which only permutes the colour axes of its GMMs and changes nothing)."""
+        which only permutes the colour axes of its GMMs and changes nothing).
+
+        Parameters
+        ----------
+        rgb : (H, W, 3) uint8
+            The RGB image.
+        """
         self._image = np.ascontiguousarray(as_rgb_image(rgb, "rgb"))
 
     # ---------------------------------------------------------------- helpers
@@ -152,7 +158,22 @@ class GrabCutPromptedSegmenter:
     # ---------------------------------------------------------------- main
     def segment(self, points: list[np.ndarray] | None = None, boxes: np.ndarray | None = None,
                 proposals: np.ndarray | None = None) -> np.ndarray:
-        """(M, H, W) bool, one mask per prompt (see the module docstring)."""
+        """(M, H, W) bool, one mask per prompt (see the module docstring).
+
+        Parameters
+        ----------
+        points : list of (n_i, 2) arrays or None
+            Positive point prompts (x, y), one array per object.
+        boxes : (M, 4) array or None
+            XYXY box prompts, used when ``points`` is None.
+        proposals : (M, H, W) bool or None
+            The depth proposals the prompts came from (the prior).
+
+        Returns
+        -------
+        numpy.ndarray
+            (M, H, W) bool, one mask per prompt.
+        """
         if self._image is None:
             raise ValueError("segment: call set_image(rgb) first")
         h, w = self._image.shape[:2]

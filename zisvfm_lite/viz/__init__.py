@@ -17,12 +17,17 @@ with rounded numbers, so the notebooks' printed output is stable for ``pytest --
   interactive sliders (ipywidgets): tau over stored scores, theta / k_max of Algorithm 1
 
 viz only draws. The experiments the lessons run (one run per scene, Table IV / V, Fig. 9, the
-reproduction runner over several methods) live in :mod:`zisvfm_lite.reproduce.experiments` and
-return named result types; their names are re-exported here so that a lesson needs one namespace.
+reproduction runner over several methods) live in :mod:`zisvfm_lite.reproduce.experiments`, the
+exercises (the real models, masks built from labels) in :mod:`zisvfm_lite.reproduce.exercises`;
+both return named result types. The choice of scenes is :mod:`zisvfm_lite.scenes.selection`. Their
+names are re-exported here so that a lesson needs one namespace.
 """
-from ..reproduce.experiments import (PromptVariant, entropy_weighting_ablation, evaluate_scenes, prompt_ablation,
-                                     prompt_variants, reproduction_folder, run_methods, scene_tau_sweep,
-                                     stored_tau_sweep)
+from ..reproduce.exercises import (BackendComparison, HeadWeights, compare_backends, foundation_head_weights,
+                                   real_models_skipped, union_demo_masks)
+from ..reproduce.experiments import (PromptVariant, SceneEvaluation, entropy_weighting_ablation, evaluate_scenes,
+                                     prompt_ablation, prompt_variants, prompting_gain, reproduction_folder,
+                                     run_methods, scene_tau_sweep, stored_tau_sweep)
+from ..scenes.selection import load_scenes, pick_scene
 from .ablations import (best_tau, comparison_table, model_pairs_table, published_table, show_comparison,
                         show_tau_sweep, tau_table)
 from .common import (FOUNDATION_TAG, STANDIN_TAG, FigureSaver, RichTable, backend_tag, finish, format_table,
@@ -30,16 +35,16 @@ from .common import (FOUNDATION_TAG, STANDIN_TAG, FigureSaver, RichTable, backen
                      titled)
 from .interactive import algorithm1_slider, tau_slider
 from .style import apply_style, figure_style, rounding_margin, stable_format
-from .data import (compare_backends, label_conventions, load_scenes, ocid_label_demo, pick_scene, scene_summary,
+from .data import (backend_table, label_conventions, ocid_label_demo, scene_summary,
                    show_depth, show_label_convention, show_pipeline_overview, show_scene, show_scenes)
 from .evaluation import (failure_cases, failure_table, match, matched_colors, metrics_table,
                          show_boundaries,
                          show_failure_cases, show_matching, show_predictions, toy_example, toy_hand_computation,
                          worst_scene)
-from .stage1 import (algorithm1_counts, point_status_table, show_colorizations, show_overlap_removal, union_demo_masks,
+from .stage1 import (algorithm1_counts, point_status_table, show_colorizations, show_overlap_removal,
                      show_point_grid, show_proposal_gallery, show_rgb_vs_depth_edges, show_stability,
                      show_stability_of, show_union_masks, union_report, union_table)
-from .stage2 import (foundation_head_entropies, score_table, show_attention_heads, show_background_patch,
+from .stage2 import (head_weights_table, score_table, show_attention_heads, show_background_patch,
                      show_entropy_weights,
                      show_kept_removed, show_scores_vs_tau, show_similarity_map, weights_table)
 from .stage3 import (edge_change_table, prompting_gain_table, show_edge_changes,

@@ -50,11 +50,11 @@ def comparison_table(ours: dict, published: dict, keys=METRIC_KEYS, row_titles: 
         ``{setting: summary}``, e.g. a result of :mod:`zisvfm_lite.reproduce.experiments`.
     published : mapping
         ``{setting: values}`` (:func:`published_table`); empty rows are left out.
-    keys : sequence of str
+    keys : sequence of str, default METRIC_KEYS
         The metrics (columns).
-    row_titles : dict or None
+    row_titles : dict, optional
         Display names of the settings.
-    ours_label, paper_label : str
+    ours_label, paper_label : str, default "this run" and "paper"
         The source column's text for each block.
 
     Returns
@@ -90,8 +90,10 @@ def _grouped_bars(ax, blocks: dict, keys, title):
 
 def show_comparison(ours: dict, published: dict, keys, title: str, ours_title: str, paper_title: str,
                     row_titles: dict | None = None, source=None):
-    """Two panels of grouped bars: this run's rows (left) and the paper's (right), each titled
-    with the models and data that produced it, so the two are never mistaken for each other.
+    """Two panels of grouped bars: this run's rows (left) and the paper's (right).
+
+    Each panel is titled with the models and data that produced it, so the two are never
+    mistaken for each other.
 
     Parameters
     ----------
@@ -101,9 +103,9 @@ def show_comparison(ours: dict, published: dict, keys, title: str, ours_title: s
         The metrics (bar groups).
     title, ours_title, paper_title : str
         The figure's and the panels' titles.
-    row_titles : dict or None
+    row_titles : dict, optional
         Display names of the settings.
-    source : object
+    source : object or bool, optional
         What made ``ours`` (a model, a result or a bool "is stand-in"), for the title's tag.
 
     Returns
@@ -138,9 +140,9 @@ def tau_table(sweep: dict, keys=OVERLAP_KEYS + BOUNDARY_KEYS + ("f_at_075",), ev
     ----------
     sweep : mapping
         ``{tau: summary}`` (a :class:`~zisvfm_lite.reproduce.experiments.TauSweepResult` or a dict).
-    keys : sequence of str
+    keys : sequence of str, default OVERLAP_KEYS + BOUNDARY_KEYS + ("f_at_075",)
         The metrics (columns).
-    every : int
+    every : int, default 2
         Show every ``every``-th tau.
 
     Returns
@@ -161,7 +163,7 @@ def best_tau(sweep: dict, key: str = "overlap_f") -> float:
     ----------
     sweep : mapping
         ``{tau: summary}``.
-    key : str
+    key : str, default "overlap_f"
         The metric.
 
     Returns
@@ -180,11 +182,11 @@ def show_tau_sweep(sweep: dict, tau: float = PAPER_TAU, note: str | None = None,
     ----------
     sweep : mapping
         ``{tau: summary}``.
-    tau : float
+    tau : float, default PAPER_TAU
         The tau marked (the paper's 0.47).
-    note : str or None
+    note : str, optional
         Printed under the plot (e.g. ``figure_9_note()``).
-    source : object
+    source : object or bool, optional
         What made the sweep, for the title's tag.
 
     Returns
@@ -222,7 +224,19 @@ def show_tau_sweep(sweep: dict, tau: float = PAPER_TAU, note: str | None = None,
 
 
 def model_pairs_table(facts):
-    """What swapping the models changes (:func:`zisvfm_lite.models.pairs.model_pair_facts` rows) as a table."""
+    """What swapping the models changes (:func:`zisvfm_lite.models.pairs.model_pair_facts` rows) as a table.
+
+    Parameters
+    ----------
+    facts : iterable of ModelPairFacts
+        One per pair (``in_cache`` is left out, so the text does not depend on the machine).
+
+    Returns
+    -------
+    RichTable
+        One row per pair, with a note that the published numbers and tau = 0.47 hold for the
+        paper's pair only.
+    """
     from .common import RichTable
 
     rows = [{"model pair": f.pair + (" (paper)" if f.is_paper_pair else ""), "patch px": f.patch_size,

@@ -32,6 +32,22 @@ def setup_notebook(seed: int = 0, output_dir=None, threads: int = 1, dpi: int = 
     reductions may otherwise round differently from run to run), and sets the kit's figure style
     (:func:`zisvfm_lite.viz.style.apply_style`: ``dpi``, fonts) so figures look the same headless
     and interactive. Prints nothing.
+
+    Parameters
+    ----------
+    seed : int, default 0
+        Seed of Python's, NumPy's and torch's random generators.
+    output_dir : str or pathlib.Path, optional
+        Folder the returned saver writes figures to (None or "": figures are not saved).
+    threads : int, default 1
+        Thread count of OpenCV, torch and BLAS.
+    dpi : int, default DEFAULT_DPI
+        Figure resolution passed to :func:`~zisvfm_lite.viz.style.apply_style`.
+
+    Returns
+    -------
+    FigureSaver
+        The saver for ``output_dir``.
     """
     seed = int(seed)
     random.seed(seed)
@@ -69,7 +85,23 @@ class FigureSaver:
         self.saved: list[Path] = []
 
     def save(self, fig, name: str) -> None:
-        """Write ``fig`` to ``<output_dir>/<name>.png`` (``name`` may only hold [A-Za-z0-9_.-])."""
+        """Write ``fig`` to ``<output_dir>/<name>.png`` (``name`` may only hold [A-Za-z0-9_.-]).
+
+        Does nothing (after checking ``name``) when the saver has no ``output_dir``; the path
+        written is appended to ``saved``.
+
+        Parameters
+        ----------
+        fig : matplotlib.figure.Figure
+            The figure to save (``bbox_inches="tight"``).
+        name : str
+            File stem of letters, digits, ``_``, ``.`` and ``-``.
+
+        Raises
+        ------
+        ValueError
+            If ``name`` holds any other character.
+        """
         if not re.fullmatch(r"[A-Za-z0-9_.-]+", str(name)):
             raise ValueError(f"name: expected a file stem of letters, digits, '_', '.', '-', got {name!r}")
         if self.output_dir is None:
@@ -83,8 +115,21 @@ class FigureSaver:
 def backend_tag(source) -> str:
     """The tag for a figure title: :data:`STANDIN_TAG` or :data:`FOUNDATION_TAG`.
 
-    ``source`` is a ``SegmentationResult``, a ``ZISVFM``, a ``Backends``, anything with an
-    ``is_standin`` attribute, or a bool (True = stand-in).
+    Parameters
+    ----------
+    source : object or bool
+        A ``SegmentationResult``, a ``ZISVFM``, a ``Backends``, anything with an
+        ``is_standin`` attribute, or a bool (True = stand-in).
+
+    Returns
+    -------
+    str
+        :data:`STANDIN_TAG` for a stand-in source, else :data:`FOUNDATION_TAG`.
+
+    Raises
+    ------
+    ValueError
+        If ``source`` is neither a bool nor has an ``is_standin`` attribute.
     """
     if isinstance(source, (bool, np.bool_)):
         standin = bool(source)
@@ -96,8 +141,20 @@ def backend_tag(source) -> str:
 
 
 def titled(text: str, source=None) -> str:
-    """``text`` and, on a line of its own, the backend tag of ``source`` (no tag when ``source``
-    is None)."""
+    r"""``text`` and, on a line of its own, the backend tag of ``source``.
+
+    Parameters
+    ----------
+    text : str
+        The title.
+    source : object or bool, optional
+        What :func:`backend_tag` accepts; no tag when None.
+
+    Returns
+    -------
+    str
+        ``text``, or ``text + "\n" + backend_tag(source)``.
+    """
     return text if source is None else f"{text}\n{backend_tag(source)}"
 
 
@@ -106,6 +163,18 @@ def instance_colors(n: int, seed: int = 0) -> np.ndarray:
 
     The kit's one label palette (``zisvfm_lite.scenes.gallery.LABEL_PALETTE``, also used by the
     scene gallery and ``colorize_labels``), repeated with a small deterministic jitter beyond 20.
+
+    Parameters
+    ----------
+    n : int
+        Number of colours, >= 0.
+    seed : int, default 0
+        Seed of the jitter of the repeats.
+
+    Returns
+    -------
+    numpy.ndarray of float64, shape (n, 3)
+        Entry i is the colour of instance i + 1.
     """
     from ..scenes.gallery import label_palette
 
@@ -119,6 +188,26 @@ def overlay_masks(image, masks, alpha: float = 0.55, colors=None, outline: bool 
     Overlapping masks are painted in order (later on top). ``outline`` draws each mask's
     border (``skimage.segmentation.find_boundaries``) in its full colour; ``dim`` darkens
     the image first (0 = not at all, 1 = black) so the masks stand out.
+
+    Parameters
+    ----------
+    image : array_like, shape (H, W, 3) uint8 or (H, W)
+        The picture; a 2-D image (e.g. depth) is shown as grey, stretched to 0..255 unless uint8.
+    masks : array_like of bool, shape (M, H, W)
+        The masks (M may be 0).
+    alpha : float, default 0.55
+        Opacity of the tint.
+    colors : array_like, shape (M, 3), optional
+        RGB colours in [0, 1], one per mask (default: :func:`instance_colors`).
+    outline : bool, default True
+        Draw each mask's border in its full colour.
+    dim : float, default 0.0
+        How much to darken the image first (0 = not at all, 1 = black).
+
+    Returns
+    -------
+    numpy.ndarray of uint8, shape (H, W, 3)
+        The overlay.
     """
     from skimage.segmentation import find_boundaries
 
@@ -134,8 +223,23 @@ def overlay_masks(image, masks, alpha: float = 0.55, colors=None, outline: bool 
 
 
 def label_colors(labels, colors: dict | None = None) -> dict:
-    """``{label id: RGB}`` for the objects of a label map: label k gets palette entry k - 1
-    (so the same id has the same colour in every figure), unless ``colors`` gives it one."""
+    """``{label id: RGB}`` for the objects of a label map.
+
+    Label k gets palette entry k - 1 (so the same id has the same colour in every figure),
+    unless ``colors`` gives it one.
+
+    Parameters
+    ----------
+    labels : array_like of int
+        Instance label map (0 = background).
+    colors : dict, optional
+        ``{label id: RGB}`` overrides; ids not in ``labels`` are ignored.
+
+    Returns
+    -------
+    dict of int to numpy.ndarray
+        RGB colour in [0, 1], shape (3,), of every non-zero label.
+    """
     ids = np.unique(np.asarray(labels))
     ids = ids[ids > 0]
     palette = instance_colors(int(ids.max(initial=0)))
@@ -145,8 +249,29 @@ def label_colors(labels, colors: dict | None = None) -> dict:
 
 
 def overlay_labels(image, labels, alpha: float = 0.55, outline: bool = True, colors: dict | None = None) -> np.ndarray:
-    """Overlay an instance label map (0 = background) on an image, one colour per label
-    (:func:`label_colors`; ``colors`` maps label ids to RGB, e.g. from ``matched_colors``)."""
+    """Overlay an instance label map (0 = background) on an image, one colour per label.
+
+    Colours come from :func:`label_colors`; ``colors`` maps label ids to RGB, e.g. from
+    ``matched_colors``.
+
+    Parameters
+    ----------
+    image : array_like, shape (H, W, 3) uint8 or (H, W)
+        The picture (see :func:`overlay_masks`).
+    labels : array_like of int, shape (H, W)
+        Instance label map, 0 = background.
+    alpha : float, default 0.55
+        Opacity of the tint.
+    outline : bool, default True
+        Draw each object's border in its full colour.
+    colors : dict, optional
+        ``{label id: RGB}`` overrides of the palette.
+
+    Returns
+    -------
+    numpy.ndarray of uint8, shape (H, W, 3)
+        The overlay.
+    """
     labels = np.asarray(labels)
     table = label_colors(labels, colors)
     ids = np.array(sorted(table), dtype=labels.dtype)
@@ -155,7 +280,20 @@ def overlay_labels(image, labels, alpha: float = 0.55, outline: bool = True, col
 
 
 def label_image(labels, colors: dict | None = None) -> np.ndarray:
-    """Colour picture (H, W, 3) uint8 of a label map: black background, one colour per object."""
+    """Colour picture (H, W, 3) uint8 of a label map: black background, one colour per object.
+
+    Parameters
+    ----------
+    labels : array_like of int, shape (H, W)
+        Instance label map, 0 = background.
+    colors : dict, optional
+        ``{label id: RGB}`` overrides of the palette (see :func:`label_colors`).
+
+    Returns
+    -------
+    numpy.ndarray of uint8, shape (H, W, 3)
+        The picture.
+    """
     labels = np.asarray(labels)
     return overlay_labels(np.zeros(labels.shape + (3,), np.uint8), labels, alpha=1.0, outline=False, colors=colors)
 
@@ -171,15 +309,46 @@ def _as_display_image(image) -> np.ndarray:
 
 
 def hide_axes(axes) -> None:
-    """Switch off ticks and frames of one axis or an array of axes."""
+    """Switch off ticks and frames of one axis or an array of axes.
+
+    Parameters
+    ----------
+    axes : matplotlib.axes.Axes or array_like of Axes
+        The axes to switch off.
+    """
     for ax in np.atleast_1d(axes).ravel():
         ax.set_axis_off()
 
 
 def image_grid(n: int, ncols: int, cell: float = 2.4, aspect: float = 0.75, squeeze_title: bool = True,
                title_lines: int = 1):
-    """A figure with ``n`` image axes in ``ncols`` columns (unused cells hidden), no wider than
-    ``MAX_FIGURE_WIDTH_IN``; each row leaves room for ``title_lines`` lines of axes title."""
+    """A figure with ``n`` image axes in ``ncols`` columns (unused cells hidden).
+
+    The figure is no wider than ``MAX_FIGURE_WIDTH_IN``; each row leaves room for
+    ``title_lines`` lines of axes title.
+
+    Parameters
+    ----------
+    n : int
+        Number of image axes.
+    ncols : int
+        Number of columns (clipped to 1..n).
+    cell : float, default 2.4
+        Width of one cell in inches (reduced to fit ``MAX_FIGURE_WIDTH_IN``).
+    aspect : float, default 0.75
+        Height / width of an image cell.
+    squeeze_title : bool, default True
+        Add 0.8 in of height for a figure title.
+    title_lines : int, default 1
+        Lines of axes title each row leaves room for.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+        The figure; all axes are switched off.
+    axes : numpy.ndarray of matplotlib.axes.Axes, shape (n,)
+        The first ``n`` axes, row by row.
+    """
     import matplotlib.pyplot as plt
 
     from .style import MAX_FIGURE_WIDTH_IN, MIN_FONT_PT
@@ -200,6 +369,24 @@ def format_table(rows, columns, header=None, digits: int = 3, index: str | None 
     Floats are rounded to ``digits`` decimals (stable text for ``nbval``); ``header`` gives
     column titles (default: the keys); ``index`` is the key printed first. Numeric columns
     are right-aligned, text columns left-aligned.
+
+    Parameters
+    ----------
+    rows : iterable of dict or sequence
+        One entry per row; a sequence holds the cells in column order (``index`` first).
+    columns : sequence of str
+        The keys to show.
+    header : sequence of str, optional
+        Column titles (default: ``columns``).
+    digits : int, default 3
+        Decimals of float cells.
+    index : str, optional
+        Key of a first column (titled by the key itself).
+
+    Returns
+    -------
+    str
+        The table: a header line, a rule of dashes, one line per row.
     """
     header = list(header or columns)
     cols = ([index] if index else []) + list(columns)
@@ -230,8 +417,23 @@ def _fmt(value, digits: int) -> str:
 
 
 def finish(fig, pad: float = 0.6):
-    """Lay out ``fig`` for the lessons: wrap every axes title and the figure title to the width
-    they have (so no title runs into its neighbour at 10 pt and up), then ``tight_layout``."""
+    """Lay out ``fig`` for the lessons: wrap titles to their width, then ``tight_layout``.
+
+    Every axes title and the figure title are wrapped to the width they have (so no title
+    runs into its neighbour at 10 pt and up).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure, changed in place.
+    pad : float, default 0.6
+        Padding passed to ``Figure.tight_layout``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        ``fig`` itself.
+    """
     for ax in fig.axes:
         for loc in ("center", "left", "right"):
             text = ax.get_title(loc)

@@ -11,6 +11,16 @@ def scene_summary(scenes) -> str:
 
     Depth range is the 1st-99th percentile of the measured (non-hole) pixels, rounded to
     whole millimetres so the text is stable.
+
+    Parameters
+    ----------
+    scenes : iterable of Scene
+        The scenes, one row each.
+
+    Returns
+    -------
+    str
+        A plain-text table, or ``"(no scenes)"`` when there are none.
     """
     rows = []
     for s in scenes:
@@ -28,7 +38,22 @@ def scene_summary(scenes) -> str:
 
 def show_scene(scene, axes=None, title_prefix: str = ""):
     """One scene in three panels: RGB, depth in millimetres (viridis, the paper's colormap, with a
-    colour bar in mm; holes, which viridis never produces, black) and instance labels."""
+    colour bar in mm; holes, which viridis never produces, black) and instance labels.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene; without labels the third panel says "no labels".
+    axes : sequence of matplotlib.axes.Axes, optional
+        Three axes to draw on (RGB, depth, labels); default: a new figure of one row.
+    title_prefix : str, default ""
+        Put before the RGB panel's title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The new figure, or the figure ``axes`` belong to.
+    """
     import matplotlib.pyplot as plt
 
     fig = None
@@ -52,7 +77,22 @@ def show_scene(scene, axes=None, title_prefix: str = ""):
 def show_depth(ax, depth, label: str = "depth (mm)"):
     """Draw a depth map in millimetres on ``ax``: viridis between the 1st and 99th percentile of
     the measured pixels (near = dark purple, far = yellow), holes (0) black, and a colour bar
-    in mm. Returns the image."""
+    in mm. Returns the image.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw; its title gets the share of holes.
+    depth : array_like, shape (H, W)
+        Depth in millimetres, 0 = hole.
+    label : str, default "depth (mm)"
+        The colour bar's label.
+
+    Returns
+    -------
+    matplotlib.image.AxesImage
+        The image drawn on ``ax``.
+    """
     import matplotlib
 
     depth = np.asarray(depth)
@@ -67,7 +107,25 @@ def show_depth(ax, depth, label: str = "depth (mm)"):
 
 
 def show_scenes(scenes, title: str = "scenes"):
-    """Every scene as one row of :func:`show_scene` (RGB | depth | labels)."""
+    """Every scene as one row of :func:`show_scene` (RGB | depth | labels).
+
+    Parameters
+    ----------
+    scenes : iterable of Scene
+        The scenes, one row each.
+    title : str, default "scenes"
+        The figure's title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One row of three panels per scene.
+
+    Raises
+    ------
+    ValueError
+        If ``scenes`` is empty.
+    """
     import matplotlib.pyplot as plt
 
     scenes = list(scenes)
@@ -83,7 +141,25 @@ def show_scenes(scenes, title: str = "scenes"):
 
 def show_label_convention(scene, title: str | None = None):
     """What a label map means: background (0) in black and each object id in its colour, with
-    the ids written on the objects."""
+    the ids written on the objects.
+
+    Parameters
+    ----------
+    scene : Scene
+        A labelled scene.
+    title : str, optional
+        The figure's title; default ``"<scene name>: instance label convention"``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two panels: the label map with the ids, and the pixels per label (log scale).
+
+    Raises
+    ------
+    ValueError
+        If ``scene`` has no labels.
+    """
     import matplotlib.pyplot as plt
     from scipy import ndimage
 
@@ -108,49 +184,17 @@ def show_label_convention(scene, title: str | None = None):
     return fig
 
 
-# ----------------------------------------------------------------------------- loading
-
-def load_scenes(which="bundled") -> list:
-    """The scenes a notebook works on.
-
-    which: ``"bundled"`` (the repository's synthetic scenes, always present), ``"shared"``
-    (the real samples in ``../shared/samples``; an empty list when that folder is absent),
-    ``"bundled+shared"``, or the path of a folder of ``*_rgb.png`` / ``*_depth.png`` /
-    ``*_label.png`` files.
-    """
-    from ..scenes import bundled_scenes, open_dataset, shared_sample_scenes
-
-    if which == "bundled":
-        return bundled_scenes()
-    if which == "shared":
-        return shared_sample_scenes()
-    if which == "bundled+shared":
-        return bundled_scenes() + shared_sample_scenes()
-    from pathlib import Path
-
-    if not Path(str(which)).is_dir():
-        raise ValueError(f"scenes: expected 'bundled', 'shared', 'bundled+shared' or a folder, got {which!r}")
-    return list(open_dataset("folder", which))
-
-
-def pick_scene(scenes, name: str | None = None):
-    """The scene called ``name`` (default: the first); ValueError listing the names otherwise."""
-    scenes = list(scenes)
-    if not scenes:
-        raise ValueError("scenes: expected at least one scene, got none (is ../shared/samples absent?)")
-    if name is None:
-        return scenes[0]
-    for s in scenes:
-        if s.name == name:
-            return s
-    raise ValueError(f"scene_name: expected one of {[s.name for s in scenes]}, got {name!r}")
-
-
 # ----------------------------------------------------------------------------- label conventions
 
 def label_conventions() -> str:
     """How each dataset reader turns the published label images into 0 = not an object,
-    1..K = objects (the UOIS evaluation protocol, see ``zisvfm_lite.scenes.datasets``)."""
+    1..K = objects (the UOIS evaluation protocol, see ``zisvfm_lite.scenes.datasets``).
+
+    Returns
+    -------
+    str
+        A plain-text table, one row per dataset, and a line on the renumbering.
+    """
     from ..scenes.datasets import OCID_BACKGROUND_LABELS
 
     floor = ", ".join(str(v) for v in OCID_BACKGROUND_LABELS["floor"])
@@ -167,7 +211,13 @@ def label_conventions() -> str:
 
 
 def ocid_label_demo() -> str:
-    """The OCID rule on a 3 x 6 raw label image: 0 unlabelled, 1 floor, 2 table, 3 and 5 objects."""
+    """The OCID rule on a 3 x 6 raw label image: 0 unlabelled, 1 floor, 2 table, 3 and 5 objects.
+
+    Returns
+    -------
+    str
+        The raw labels, then the instance labels of a floor and of a table sequence.
+    """
     from ..scenes import ocid_instance_labels, relabel_consecutive
 
     raw = np.array([[0, 1, 1, 2, 2, 2], [1, 1, 3, 3, 2, 5], [1, 1, 3, 3, 2, 5]], np.int32)
@@ -182,7 +232,20 @@ def ocid_label_demo() -> str:
 
 def show_pipeline_overview(scene, result):
     """The three stages on one scene: input, colorized depth, raw proposals, independent masks
-    (Algorithm 1), object masks after stage 2, and the final prompted masks (stage 3)."""
+    (Algorithm 1), object masks after stage 2, and the final prompted masks (stage 3).
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene segmented.
+    result : SegmentationResult
+        What ``ZISVFM.segment`` returned for ``scene`` (it also tags the title's backend).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Six panels in two rows, one per step.
+    """
     import matplotlib.pyplot as plt
 
     from .common import overlay_masks, titled
@@ -208,35 +271,20 @@ def show_pipeline_overview(scene, result):
     return fig
 
 
-# ----------------------------------------------------------------------------- exercises
+def backend_table(comparison) -> str:
+    """The mask counts after each step per backend, or why the real models were not run.
 
-def compare_backends(scene, use_real_models: bool = False, device=None, seed: int = 0) -> str:
-    """The masks after each step from the stand-ins and, when ``use_real_models`` and the
-    checkpoints are present, from SAM + DINOv2 on the same scene (an exercise of notebook 00).
+    Parameters
+    ----------
+    comparison : BackendComparison
+        What :func:`~zisvfm_lite.reproduce.exercises.compare_backends` returned.
 
-    Off by default, so a headless run prints the same sentence on every machine; set
-    ``use_real_models=True`` after ``python -m zisvfm_lite fetch-models``.
+    Returns
+    -------
+    str
+        A plain-text table (one row per backend), or the reason it is empty.
     """
-    from ..pipeline import PipelineConfig, ZISVFM
-
-    skipped = real_models_skipped(use_real_models)
-    if skipped:
-        return skipped
-    rows = []
-    for backend in ("standin", "foundation"):
-        model = ZISVFM(PipelineConfig(backend=backend, seed=seed, device=device), verbose=False)
-        rows.append({"backend": backend, **model.segment(scene.rgb, scene.depth).counts()})
+    if comparison.skipped:
+        return comparison.skipped
+    rows = [{"backend": backend, **counts} for backend, counts in comparison.counts.items()]
     return format_table(rows, ["raw", "independent", "kept", "final"], index="backend")
-
-
-def real_models_skipped(use_real_models: bool) -> str | None:
-    """Why an exercise on the real models is not run (``None`` when it can run): the lesson's
-    ``use_real_models`` switch is off, or the checkpoints are not in the cache."""
-    from ..models.checkpoints import checkpoints_available
-
-    if not use_real_models:
-        return ("real models not run: set use_real_models = True "
-                "(needs the checkpoints: python -m zisvfm_lite fetch-models)")
-    if not checkpoints_available():
-        return "real models not run: the SAM / DINOv2 checkpoints are absent (python -m zisvfm_lite fetch-models)"
-    return None

@@ -3,6 +3,7 @@ and the failure cases of Sec. IV-F (over- and under-segmentation)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -12,6 +13,9 @@ from ..reproduce.experiments import evaluate_scenes  # noqa: F401 - the lessons'
 from ..validation import as_label_map
 from .common import finish, format_table, hide_axes, label_image, overlay_labels, titled
 from .style import stable_format
+
+if TYPE_CHECKING:
+    from ..reproduce.experiments import SceneEvaluation
 
 #: Short column titles of the seven figures, in the paper's table order.
 METRIC_TITLES = {"overlap_precision": "O-P", "overlap_recall": "O-R", "overlap_f": "O-F",
@@ -27,6 +31,13 @@ def toy_example() -> tuple[np.ndarray, np.ndarray]:
     prediction: 1 = rows 0-3 x cols 0-3 (16 px, object 1 plus a column of background),
     2 = rows 0-2 x cols 4-6 (9 px) and 3 = row 3 x cols 4-6 (3 px) split object 2,
     4 = rows 4-5 x cols 0-3 (8 px) lies on background; object 3 is missed.
+
+    Returns
+    -------
+    gt : numpy.ndarray of int32, shape (6, 10)
+        The ground-truth label map.
+    pred : numpy.ndarray of int32, shape (6, 10)
+        The predicted label map.
     """
     gt = np.zeros((6, 10), np.int32)
     gt[0:4, 0:3] = 1
@@ -54,8 +65,22 @@ class Matching:
 
 
 def match(prediction, ground_truth) -> Matching:
-    """Pairwise intersections, pairwise F and the Hungarian matching (the metric module's own
-    functions), with the original label ids kept for the drawings."""
+    """Pairwise intersections, pairwise F and the Hungarian matching of two label maps.
+
+    Uses the metric module's own functions, with the original label ids kept for the drawings.
+
+    Parameters
+    ----------
+    prediction : array_like of int, shape (H, W)
+        Predicted instance label map, 0 = not an object.
+    ground_truth : array_like of int, shape (H, W)
+        Ground-truth instance label map, 0 = not an object.
+
+    Returns
+    -------
+    Matching
+        The ids, intersections, areas, pairwise F and the matched ``(gt index, pred index)`` pairs.
+    """
     from skimage.segmentation import relabel_sequential
 
     pred = as_label_map(prediction, "prediction")
@@ -103,8 +128,23 @@ def matched_colors(prediction, ground_truth) -> dict:
 
 
 def toy_hand_computation(ground_truth, prediction) -> str:
-    """The Sec. IV-B formulas written out with the toy example's pixel counts, next to what
-    ``evaluate_frame`` returns for the same maps."""
+    """The Sec. IV-B formulas written out with the toy example's pixel counts.
+
+    Printed next to what ``evaluate_frame`` returns for the same maps.
+
+    Parameters
+    ----------
+    ground_truth : array_like of int, shape (H, W)
+        Ground-truth instance label map (e.g. from :func:`toy_example`).
+    prediction : array_like of int, shape (H, W)
+        Predicted instance label map.
+
+    Returns
+    -------
+    str
+        The matched pairs, the overlap P, R, F and F@.75 computed by hand, and a last line with
+        ``evaluate_frame``'s seven metrics.
+    """
     m = match(prediction, ground_truth)
     lines = ["matched pairs (Hungarian, maximising the sum of pairwise F):"]
     for j, i in m.pairs:
@@ -130,8 +170,25 @@ def toy_hand_computation(ground_truth, prediction) -> str:
 
 
 def show_matching(ground_truth, prediction, title: str = "Hungarian matching on the toy example"):
-    """Ground truth and prediction with their ids written on every pixel, and the pairwise
-    F matrix with the Hungarian pairs outlined."""
+    """Draw the Hungarian matching of two label maps.
+
+    Ground truth and prediction with their ids written on every pixel, and the pairwise
+    F matrix with the Hungarian pairs outlined.
+
+    Parameters
+    ----------
+    ground_truth : array_like of int, shape (H, W)
+        Ground-truth instance label map.
+    prediction : array_like of int, shape (H, W)
+        Predicted instance label map.
+    title : str, default "Hungarian matching on the toy example"
+        The figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (three panels).
+    """
     import matplotlib.pyplot as plt
     from matplotlib.patches import Rectangle
 
@@ -165,13 +222,28 @@ def show_matching(ground_truth, prediction, title: str = "Hungarian matching on 
 
 
 def metrics_table(evaluations, keys=METRIC_KEYS, mean: bool = True) -> str:
-    """Per-scene metrics (in %, one decimal, as the paper's tables), the object counts, and the
-    mean over scenes."""
+    """Per-scene metrics (in %, one decimal, as the paper's tables), the object counts, and the mean over scenes.
+
+    Parameters
+    ----------
+    evaluations : list of SceneEvaluation
+        Evaluations as :func:`~zisvfm_lite.reproduce.experiments.evaluate_scenes` returns them
+        (``scene``, ``result``, ``metrics``).
+    keys : sequence of str, default METRIC_KEYS
+        The metrics to show (keys of :data:`METRIC_TITLES`).
+    mean : bool, default True
+        Add a last row with the mean over scenes.
+
+    Returns
+    -------
+    str
+        The plain-text table (:func:`~zisvfm_lite.viz.common.format_table`).
+    """
     rows = []
     for e in evaluations:
-        row = {"scene": e["scene"].name if hasattr(e["scene"], "name") else str(e["scene"])}
-        row.update({METRIC_TITLES[k]: 100 * float(e["metrics"][k]) for k in keys})
-        row.update({"#pred": int(e["metrics"]["n_pred"]), "#gt": int(e["metrics"]["n_gt"])})
+        row = {"scene": e.scene.name if hasattr(e.scene, "name") else str(e.scene)}
+        row.update({METRIC_TITLES[k]: 100 * float(e.metrics[k]) for k in keys})
+        row.update({"#pred": int(e.metrics["n_pred"]), "#gt": int(e.metrics["n_gt"])})
         rows.append(row)
     if mean and rows:
         avg = {"scene": "mean"}
@@ -183,8 +255,31 @@ def metrics_table(evaluations, keys=METRIC_KEYS, mean: bool = True) -> str:
 
 
 def show_predictions(evaluations, source=None, max_scenes: int = 6):
-    """One row per scene: RGB, ground truth and prediction (with its overlap F and F@.75); every
-    predicted object has the colour of the ground-truth object it is matched to (:func:`matched_colors`)."""
+    """One row per scene: RGB, ground truth and prediction (with its overlap F and F@.75).
+
+    Every predicted object has the colour of the ground-truth object it is matched to
+    (:func:`matched_colors`).
+
+    Parameters
+    ----------
+    evaluations : list of SceneEvaluation
+        Evaluations as :func:`~zisvfm_lite.reproduce.experiments.evaluate_scenes` returns them
+        (``scene``, ``result``, ``metrics``).
+    source : object, optional
+        What the backend tag of the title is taken from (default: the first result).
+    max_scenes : int, default 6
+        Draw at most this many scenes (the first ones).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
+    Raises
+    ------
+    ValueError
+        If ``evaluations`` is empty.
+    """
     import matplotlib.pyplot as plt
 
     evaluations = list(evaluations)[:max_scenes]
@@ -192,7 +287,7 @@ def show_predictions(evaluations, source=None, max_scenes: int = 6):
         raise ValueError("evaluations: expected at least one evaluated scene, got none")
     fig, axes = plt.subplots(len(evaluations), 3, figsize=(9.6, 2.9 * len(evaluations)), squeeze=False)
     for row, e in zip(axes, evaluations):
-        s, r, mtr = e["scene"], e["result"], e["metrics"]
+        s, r, mtr = e.scene, e.result, e.metrics
         row[0].imshow(s.rgb)
         row[0].set_title(s.name)
         row[1].imshow(overlay_labels(s.rgb, s.labels))
@@ -201,7 +296,7 @@ def show_predictions(evaluations, source=None, max_scenes: int = 6):
         row[2].set_title(f"prediction: {mtr['n_pred']} masks\nO-F {stable_format(mtr['overlap_f'], 1, 100)} %, "
                          f"F@.75 {stable_format(mtr['f_at_075'], 1, 100)} %")
     hide_axes(axes)
-    fig.suptitle(titled("ZISVFM on the scenes", source if source is not None else evaluations[0]["result"]))
+    fig.suptitle(titled("ZISVFM on the scenes", source if source is not None else evaluations[0].result))
     finish(fig)
     return fig
 
@@ -216,8 +311,23 @@ def failure_cases(prediction, ground_truth, share: float = 0.5, min_part: float 
     * ``under``: predictions covering > ``share`` of each of >= 2 ground-truth objects (merges);
     * ``missed``: ground-truth objects of which predictions cover <= ``share`` in total;
     * ``false_positive``: predictions lying mostly (> 1 - ``share``) on background.
-    Returns lists of label ids: ``{"over": [gt ids], "under": [(pred id, [gt ids])],
-    "missed": [gt ids], "false_positive": [pred ids]}``.
+
+    Parameters
+    ----------
+    prediction : array_like of int, shape (H, W)
+        Predicted instance label map, 0 = not an object.
+    ground_truth : array_like of int, shape (H, W)
+        Ground-truth instance label map, 0 = not an object.
+    share : float, default 0.5
+        The "mostly" / "covers" fraction of the rules above.
+    min_part : float, default 0.1
+        Smallest fraction of an object a part must cover to count for ``over``.
+
+    Returns
+    -------
+    dict
+        Lists of label ids: ``{"over": [gt ids], "under": [(pred id, [gt ids])],
+        "missed": [gt ids], "false_positive": [pred ids]}``.
     """
     m = match(prediction, ground_truth)
     pred = as_label_map(prediction, "prediction")
@@ -237,24 +347,54 @@ def failure_cases(prediction, ground_truth, share: float = 0.5, min_part: float 
 
 
 def failure_table(evaluations) -> str:
-    """One row per scene: how many objects were over-segmented, under-segmented (merged into
-    one prediction), missed, and how many predictions are false positives."""
+    """One row per scene of the failure categories of :func:`failure_cases`.
+
+    How many objects were over-segmented, under-segmented (merged into one prediction),
+    missed, and how many predictions are false positives.
+
+    Parameters
+    ----------
+    evaluations : list of SceneEvaluation
+        Evaluations as :func:`~zisvfm_lite.reproduce.experiments.evaluate_scenes` returns them
+        (``scene``, ``result``, ``metrics``).
+
+    Returns
+    -------
+    str
+        The plain-text table.
+    """
     rows = []
     for e in evaluations:
-        f = failure_cases(e["result"].labels, e["scene"].labels)
-        rows.append({"scene": e["scene"].name, "over-seg.": len(f["over"]),
+        f = failure_cases(e.result.labels, e.scene.labels)
+        rows.append({"scene": e.scene.name, "over-seg.": len(f["over"]),
                      "under-seg. (merges)": len(f["under"]), "missed": len(f["missed"]),
-                     "false pos.": len(f["false_positive"]), "gt objects": e["scene"].num_objects})
+                     "false pos.": len(f["false_positive"]), "gt objects": e.scene.num_objects})
     return format_table(rows, ["over-seg.", "under-seg. (merges)", "missed", "false pos.", "gt objects"],
                         index="scene")
 
 
 def show_failure_cases(evaluation, source=None):
-    """The failure categories of one scene drawn on the image: over-segmented objects (their
-    predictions), merges, missed objects and false positives."""
+    """The failure categories of one scene drawn on the image.
+
+    Four panels: over-segmented objects (their predictions), merges, missed objects and
+    false positives (:func:`failure_cases`).
+
+    Parameters
+    ----------
+    evaluation : SceneEvaluation
+        One evaluation (``scene``, ``result``, ``metrics``) as
+        :func:`~zisvfm_lite.reproduce.experiments.evaluate_scenes` returns it.
+    source : object, optional
+        What the backend tag of the title is taken from (default: the result).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (2 x 2 panels).
+    """
     import matplotlib.pyplot as plt
 
-    s, r = evaluation["scene"], evaluation["result"]
+    s, r = evaluation.scene, evaluation.result
     f = failure_cases(r.labels, s.labels)
     over_preds = np.isin(r.labels, np.unique(r.labels[np.isin(s.labels, f["over"]) & (r.labels > 0)]))
     panels = [
@@ -277,18 +417,54 @@ def show_failure_cases(evaluation, source=None):
 
 
 
-def worst_scene(evaluations, key: str = "overlap_f") -> dict:
-    """The evaluation with the lowest ``key`` (ties: the first)."""
+def worst_scene(evaluations, key: str = "overlap_f") -> SceneEvaluation:
+    """The evaluation with the lowest ``key`` (ties: the first).
+
+    Parameters
+    ----------
+    evaluations : list of SceneEvaluation
+        Evaluations as :func:`~zisvfm_lite.reproduce.experiments.evaluate_scenes` returns them
+        (``scene``, ``result``, ``metrics``).
+    key : str, default "overlap_f"
+        The metric to compare.
+
+    Returns
+    -------
+    SceneEvaluation
+        One of ``evaluations``.
+
+    Raises
+    ------
+    ValueError
+        If ``evaluations`` is empty.
+    """
     evaluations = list(evaluations)
     if not evaluations:
         raise ValueError("evaluations: expected at least one evaluated scene, got none")
-    return evaluations[int(np.argmin([e["metrics"][key] for e in evaluations]))]
+    return evaluations[int(np.argmin([e.metrics[key] for e in evaluations]))]
 
 
 def show_boundaries(ground_truth, prediction, title: str = "boundary P / R: contours within a tolerance"):
-    """The boundary measure: one-pixel outer contours of the ground truth and prediction
-    (``outer_contour_map``), and the tolerance ``boundary_radius`` around the ground truth's
-    (a predicted contour pixel inside it counts for precision)."""
+    """Draw the boundary P / R measure on one frame.
+
+    One-pixel outer contours of the ground truth and prediction (``outer_contour_map``), and
+    the tolerance ``boundary_radius`` around the ground truth's (a predicted contour pixel
+    inside it counts for precision).
+
+    Parameters
+    ----------
+    ground_truth : array_like of int, shape (H, W)
+        Ground-truth instance label map.
+    prediction : array_like of int, shape (H, W)
+        Predicted instance label map.
+    title : str, default "boundary P / R: contours within a tolerance"
+        The figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (one panel).
+    """
     import cv2
     import matplotlib.pyplot as plt
     from skimage.morphology import disk

@@ -46,26 +46,33 @@ def _show(out, fig) -> None:
 
 
 def tau_slider(rgb, masks, scores, tau: float = PAPER_TAU, source=None):
-    """A tau slider over stored background scores (Sec. III-D): moving it redraws which masks
-    are kept (score <= tau) and which are removed, without running any model.
+    """A tau slider over stored background scores (Sec. III-D).
+
+    Moving it redraws which masks are kept (score <= tau) and which are removed, without
+    running any model.
 
     Parameters
     ----------
-    rgb : numpy.ndarray
-        (H, W, 3) image the masks are drawn on.
-    masks : numpy.ndarray
-        (M, H, W) independent masks M'.
-    scores : numpy.ndarray
-        (M,) background scores of the masks.
-    tau : float
-        The slider's start value.
-    source : optional
+    rgb : numpy.ndarray of uint8, shape (H, W, 3)
+        The image the masks are drawn on.
+    masks : numpy.ndarray of bool, shape (M, H, W)
+        The independent masks M'.
+    scores : numpy.ndarray, shape (M,)
+        Background scores of the masks (NaN counts as removed).
+    tau : float, default PAPER_TAU
+        The slider's start value (0.47).
+    source : object or bool, optional
         What produced the scores, for the figure tag (see ``backend_tag``).
 
     Returns
     -------
     ipywidgets.VBox
         The widget (display it as a cell's last expression).
+
+    Raises
+    ------
+    ValueError
+        If ``scores`` does not hold one score per mask.
     """
     import ipywidgets as widgets
 
@@ -87,20 +94,22 @@ def tau_slider(rgb, masks, scores, tau: float = PAPER_TAU, source=None):
 
 
 def algorithm1_slider(image, masks, theta: float = ALGORITHM1_THETA, k_max: int = ALGORITHM1_K_MAX, source=None):
-    """Sliders for theta and k_max of Algorithm 1, Part 1 (Sec. III-C-2): moving one re-runs
-    ``find_union_masks`` on the same masks and redraws the union masks it removes.
+    """Sliders for theta and k_max of Algorithm 1, Part 1 (Sec. III-C-2).
+
+    Moving one re-runs ``find_union_masks`` on the same masks and redraws the union masks it
+    removes.
 
     Parameters
     ----------
-    image : numpy.ndarray
-        (H, W, 3) image the masks are drawn on.
-    masks : numpy.ndarray
-        (M, H, W) proposals.
-    theta : float
-        Start value of the IoU threshold.
-    k_max : int
-        Start value of the largest combination size.
-    source : optional
+    image : numpy.ndarray of uint8, shape (H, W, 3)
+        The image the masks are drawn on.
+    masks : numpy.ndarray of bool, shape (M, H, W)
+        The proposals.
+    theta : float, default ALGORITHM1_THETA
+        Start value of the IoU threshold (0.8).
+    k_max : int, default ALGORITHM1_K_MAX
+        Start value of the largest combination size (3).
+    source : object or bool, optional
         What produced the masks, for the figure tag.
 
     Returns

@@ -19,10 +19,23 @@ from .evaluation import METRIC_TITLES
 
 
 def results_table(runs: dict):
-    """The runs as the paper's table: a :class:`~zisvfm_lite.viz.common.RichTable` (rendered
-    Markdown in JupyterLab, aligned text for nbval) in percent, one decimal, with the paper's
-    value and the difference (ours minus the paper's) after each metric where the paper has
-    the row, and each note once under the table."""
+    """The runs as the paper's table, in percent, one decimal.
+
+    A :class:`~zisvfm_lite.viz.common.RichTable` (rendered Markdown in JupyterLab, aligned text
+    for nbval) with the paper's value and the difference (ours minus the paper's) after each
+    metric where the paper has the row, and each note once under the table.
+
+    Parameters
+    ----------
+    runs : dict of str to path
+        ``{method: run folder}`` (:func:`~zisvfm_lite.reproduce.experiments.run_methods`); each
+        folder holds a finished run's ``summary.json``.
+
+    Returns
+    -------
+    RichTable
+        One row per run.
+    """
     from ..reproduce.tables import STANDIN_NOTE, table_cells, table_header, uses_standin
 
     rows = run_rows(runs)
@@ -38,16 +51,45 @@ def results_table(runs: dict):
 
 
 def run_rows(runs: dict):
-    """The :class:`~zisvfm_lite.reproduce.tables.TableRow` of every run, in ``runs`` order."""
+    """The :class:`~zisvfm_lite.reproduce.tables.TableRow` of every run, in ``runs`` order.
+
+    Parameters
+    ----------
+    runs : dict of str to path
+        ``{method: run folder}`` (:func:`~zisvfm_lite.reproduce.experiments.run_methods`); each
+        folder holds a finished run's ``summary.json``.
+
+    Returns
+    -------
+    list of TableRow
+        One per run.
+
+    Raises
+    ------
+    FileNotFoundError
+        If a run folder has no ``summary.json``.
+    """
     from ..reproduce.tables import table_for_runs
 
     return table_for_runs(list(runs.values()))
 
 
 def published_reference(dataset: str):
-    """The paper's own table for ``dataset`` (Table I for OCID / OSD, II for HIOD), in percent,
-    as a :class:`~zisvfm_lite.viz.common.RichTable`; for a dataset the paper did not use, Table I
-    on OCID, labelled as such."""
+    """The paper's own table for ``dataset``, in percent, as a :class:`~zisvfm_lite.viz.common.RichTable`.
+
+    Table I for OCID / OSD, II for HIOD; for a dataset the paper did not use, Table I on OCID,
+    labelled as such.
+
+    Parameters
+    ----------
+    dataset : str
+        ``"ocid"``, ``"osd"``, ``"hiod"`` or any other name.
+
+    Returns
+    -------
+    RichTable
+        One row per published method; the note under it says which table it is.
+    """
     from ..reproduce.published import published_results
 
     tables = published_results()["tables"]
@@ -62,8 +104,28 @@ def published_reference(dataset: str):
 
 
 def show_runs(runs: dict, title: str | None = None):
-    """Grouped bars of every run's seven figures, with the paper's value of the same row as a
-    black tick where the paper has one."""
+    """Grouped bars of every run's seven figures.
+
+    The paper's value of the same row is drawn as a black tick where the paper has one.
+
+    Parameters
+    ----------
+    runs : dict of str to path
+        ``{method: run folder}`` (:func:`~zisvfm_lite.reproduce.experiments.run_methods`); each
+        folder holds a finished run's ``summary.json``.
+    title : str, optional
+        The axes title (default: the methods, the dataset and the frame count).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
+    Raises
+    ------
+    ValueError
+        If ``runs`` is empty.
+    """
     import matplotlib.pyplot as plt
 
     rows = run_rows(runs)
@@ -92,12 +154,13 @@ def show_runs(runs: dict, title: str | None = None):
 
 
 def sweep_from_run(run_dir):
-    """The Fig. 9 sweep stored by a ZISVFM- run (``tau_sweep.json``), the form
-    :func:`zisvfm_lite.viz.ablations.show_tau_sweep` draws.
+    """The Fig. 9 sweep stored by a ZISVFM- run (``tau_sweep.json``).
+
+    The form :func:`zisvfm_lite.viz.ablations.show_tau_sweep` draws.
 
     Parameters
     ----------
-    run_dir : path
+    run_dir : str or pathlib.Path
         A ZISVFM- run folder made with ``taus=...``.
 
     Returns
@@ -109,8 +172,27 @@ def sweep_from_run(run_dir):
 
 
 def show_worst_frames(run_dir, width: int = 960):
-    """The runner's own gallery of the run's worst frames (``worst_frames.png``), for display,
-    scaled to ``width`` pixels and JPEG-compressed so the notebook stays small."""
+    """The runner's own gallery of the run's worst frames (``worst_frames.png``), for display.
+
+    Scaled to ``width`` pixels and JPEG-compressed so the notebook stays small.
+
+    Parameters
+    ----------
+    run_dir : str or pathlib.Path
+        The run folder.
+    width : int, default 960
+        Largest width in pixels (narrower pictures are not enlarged).
+
+    Returns
+    -------
+    IPython.display.Image
+        The JPEG picture.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the folder has no ``worst_frames.png``.
+    """
     import io
 
     from IPython.display import Image
@@ -132,7 +214,7 @@ def show_run_sweep(runs: dict):
 
     Parameters
     ----------
-    runs : dict
+    runs : dict of str to path
         ``{method: run folder}`` (:func:`~zisvfm_lite.reproduce.experiments.run_methods`).
 
     Returns
@@ -161,7 +243,7 @@ def sweep_summary(runs: dict) -> str:
 
     Parameters
     ----------
-    runs : dict
+    runs : dict of str to path
         ``{method: run folder}``.
 
     Returns

@@ -57,23 +57,27 @@ def show_object_clouds(clouds, grasps=None, plane=None, source=None, title: str 
     Parameters
     ----------
     clouds : list of ObjectCloud
+        The objects' camera-frame point clouds (metres), from
+        :mod:`zisvfm_lite.robot.pointcloud`.
     grasps : list of GraspCandidate, optional
-        Drawn as black parallel-jaw grippers with their approach line.
+        Drawn as black (feasible) or grey (refused) parallel-jaw grippers with their approach line.
     plane : SupportPlane, optional
-        Its normal is drawn as an arrow ("up") from the objects' mean centroid.
-    source : result or bool, optional
+        Its normal is drawn as an arrow ("up") from a corner of the scene.
+    source : object or bool, optional
         Tags the title with the backend (stand-in or SAM + DINOv2).
-    title : str
-    max_points : int
+    title : str, default "object point clouds"
+        Start of the axes title.
+    max_points : int, default MAX_POINTS_PER_OBJECT
         Most points drawn per object.
-    max_extent_m : float
+    max_extent_m : float, default 0.6
         Clouds whose largest extent exceeds this are left out of the picture (and named).
-    elev, azim : float
-        The 3D view.
+    elev, azim : float, default 20.0 and -70.0
+        The 3D view, in degrees.
 
     Returns
     -------
     matplotlib.figure.Figure
+        The figure (one 3D axes).
     """
     import matplotlib.pyplot as plt
 
@@ -119,7 +123,20 @@ def show_object_clouds(clouds, grasps=None, plane=None, source=None, title: str 
 
 
 def project(points, intrinsics) -> np.ndarray:
-    """Camera-frame points (N, 3) to pixel coordinates (N, 2) as (u, v) = (column, row)."""
+    """Camera-frame points (N, 3) to pixel coordinates (N, 2) as (u, v) = (column, row).
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 3) or (3,)
+        Camera-frame points (x right, y down, z forward).
+    intrinsics : Intrinsics
+        The pinhole camera (``fx``, ``fy``, ``cx``, ``cy`` in pixels).
+
+    Returns
+    -------
+    numpy.ndarray of float64, shape (N, 2)
+        ``(u, v)`` per point; NaN for points with z <= 0.
+    """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     z = np.where(points[:, 2] > 0, points[:, 2], np.nan)
     return np.stack([intrinsics.fx * points[:, 0] / z + intrinsics.cx,
@@ -134,17 +151,23 @@ def show_grasps_on_image(rgb, labels, grasps, intrinsics, source=None, title: st
 
     Parameters
     ----------
-    rgb : ndarray, shape (H, W, 3) uint8
-    labels : ndarray, shape (H, W)
+    rgb : numpy.ndarray of uint8, shape (H, W, 3)
+        The colour image.
+    labels : numpy.ndarray of int, shape (H, W)
+        Instance label map, 0 = background (drawn as coloured overlays).
     grasps : list of GraspCandidate
+        The candidates, in the camera frame (metres).
     intrinsics : Intrinsics
-    source : result or bool, optional
+        The camera that projects them (:func:`project`).
+    source : object or bool, optional
         Tags the title with the backend.
-    title : str
+    title : str, default "grasp candidates"
+        Start of the axes title.
 
     Returns
     -------
     matplotlib.figure.Figure
+        The figure.
     """
     import matplotlib.pyplot as plt
 

@@ -17,8 +17,23 @@ STATUS_COLORS = {"kept": "lime", "nms": "orange", "duplicate": "white", "unstabl
 
 
 def show_colorizations(depth, title: str = "what SAM sees: depth as a colour image"):
-    """The depth map as raw grey values (near dark, far light, holes red), with the paper's viridis
-    on depth and with the released code's inferno on inverse depth (``RELEASED_COLORIZATION``)."""
+    """The depth map as SAM could see it, three ways.
+
+    Raw grey values (near dark, far light, holes red), the paper's viridis on depth and the
+    released code's inferno on inverse depth (``RELEASED_COLORIZATION``).
+
+    Parameters
+    ----------
+    depth : numpy.ndarray, shape (H, W)
+        Depth in millimetres, 0 = hole.
+    title : str, default "what SAM sees: depth as a colour image"
+        The figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (three panels).
+    """
     import matplotlib.pyplot as plt
 
     panels = [("raw depth as grey\n(near dark, holes red)", colorize_depth(depth, "gray", hole_color=(220, 30, 30))),
@@ -35,8 +50,25 @@ def show_colorizations(depth, title: str = "what SAM sees: depth as a colour ima
 
 
 def show_rgb_vs_depth_edges(rgb, depth, title: str = "texture edges (RGB) vs geometry edges (depth)"):
-    """Why depth: Canny edges of the RGB image (texture, print, shadows) next to those of
-    the colorized depth (object outlines), both from OpenCV with the same thresholds."""
+    """Why depth: Canny edges of the RGB image next to those of the colorized depth.
+
+    The RGB edges follow texture, print and shadows; those of the colorized depth follow object
+    outlines. Both come from OpenCV with the same thresholds (50, 150).
+
+    Parameters
+    ----------
+    rgb : array_like of uint8, shape (H, W, 3)
+        The colour image.
+    depth : numpy.ndarray, shape (H, W)
+        Depth in millimetres, 0 = hole (colorized with viridis).
+    title : str, default "texture edges (RGB) vs geometry edges (depth)"
+        The figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (two panels, each titled with its share of edge pixels).
+    """
     import cv2
     import matplotlib.pyplot as plt
 
@@ -58,6 +90,18 @@ def generator_point_grid(generator, shape) -> np.ndarray:
 
     Uses the generator's own ``point_grid`` when it has one (the stand-in), otherwise SAM's
     ``build_point_grid`` with the generator's ``points_per_side`` (32 by default).
+
+    Parameters
+    ----------
+    generator : object
+        A mask generator: the stand-in (with ``point_grid``) or SAM's ``SamAutomaticMaskGenerator``.
+    shape : tuple of int
+        ``(H, W)`` of the image.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 2)
+        Pixel coordinates (x, y) of the points.
     """
     if hasattr(generator, "point_grid"):
         return np.asarray(generator.point_grid(tuple(shape)))
@@ -69,9 +113,29 @@ def generator_point_grid(generator, shape) -> np.ndarray:
 
 
 def show_point_grid(colorized, generator, granularity: str | None = None, source=None):
-    """The generator's grid of point prompts on the colorized depth; when the generator
-    reports what happened to each point (the stand-in's ``last_point_details``), every
-    point is coloured by its fate at ``granularity`` (default: the coarsest whole-object level)."""
+    """The generator's grid of point prompts on the colorized depth.
+
+    When the generator reports what happened to each point (the stand-in's
+    ``last_point_details``), every point is coloured by its fate at ``granularity`` (default: the
+    coarsest whole-object level), with a legend of :data:`STATUS_COLORS`.
+
+    Parameters
+    ----------
+    colorized : array_like of uint8, shape (H, W, 3)
+        The colorized depth.
+    generator : object
+        The mask generator (see :func:`generator_point_grid`).
+    granularity : str, optional
+        Which granularity's fates to show (default: the second reported, else the first).
+    source : object or bool, optional
+        What the backend tag of the title is taken from (:func:`~zisvfm_lite.viz.common.backend_tag`);
+        no tag when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
 
@@ -105,6 +169,17 @@ def point_status_table(generator) -> str:
     The statuses follow SAM's automatic mask generator: ``wall`` (the point lies on an edge),
     ``duplicate`` (another point gave the same region), ``low quality`` (predicted-IoU filter),
     ``unstable`` (stability-score filter), ``nms`` (removed by box NMS), ``kept``.
+
+    Parameters
+    ----------
+    generator : object
+        The mask generator, after a run (its ``last_point_details`` are read).
+
+    Returns
+    -------
+    str
+        The plain-text table with a last row ``all``, or a one-line note when the generator does
+        not report per-point details.
     """
     details = list(getattr(generator, "last_point_details", None) or [])
     if not details:
@@ -120,12 +195,39 @@ def point_status_table(generator) -> str:
 
 
 def show_stability(generator, point, granularity: str = "object", source=None, margin: int = 25):
-    """SAM's stability score on one seed point: the mask logits thresholded at +offset (tight)
-    and at -offset (loose), and their IoU (``segment_anything.utils.amg.calculate_stability_score``).
+    """SAM's stability score on one seed point.
+
+    The mask logits thresholded at +offset (tight) and at -offset (loose), and their IoU
+    (``segment_anything.utils.amg.calculate_stability_score``).
 
     The panels are cropped to the loose mask's box (plus ``margin`` px). Needs a generator
     exposing ``soft_logits`` and ``stability_offset`` (the stand-in); SAM's own logits are
     internal to its generator.
+
+    Parameters
+    ----------
+    generator : object
+        A generator with ``soft_logits(point, granularity)``, ``stability_offset`` and
+        ``stability_score_thresh`` (the stand-in).
+    point : tuple of float
+        The seed point ``(x, y)`` in pixels.
+    granularity : str, default "object"
+        The granularity passed to ``soft_logits``.
+    source : object or bool, optional
+        What the backend tag of the title is taken from (:func:`~zisvfm_lite.viz.common.backend_tag`);
+        no tag when None.
+    margin : int, default 25
+        Pixels added around the loose mask's box.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (logits, tight mask, loose mask).
+
+    Raises
+    ------
+    ValueError
+        If ``generator`` has no ``soft_logits``.
     """
     import matplotlib.pyplot as plt
     import torch
@@ -166,8 +268,34 @@ def show_stability(generator, point, granularity: str = "object", source=None, m
 
 def show_proposal_gallery(image, masks, records=None, max_masks: int = 24, ncols: int = 5,
                           title: str = "raw proposals", source=None):
-    """One thumbnail per proposal (the first ``max_masks``), with its area and, when SAM-style
-    ``records`` are given, its predicted IoU and stability score."""
+    """One thumbnail per proposal (the first ``max_masks``), with its area.
+
+    When SAM-style ``records`` are given, each thumbnail also shows its predicted IoU and
+    stability score.
+
+    Parameters
+    ----------
+    image : array_like, shape (H, W, 3) uint8 or (H, W)
+        The picture the masks are drawn on (RGB or colorized depth).
+    masks : array_like of bool, shape (M, H, W)
+        The proposals.
+    records : sequence of dict, optional
+        One per mask, with ``predicted_iou`` and ``stability_score`` (SAM's generator records).
+    max_masks : int, default 24
+        Draw at most this many proposals.
+    ncols : int, default 5
+        Columns of the grid.
+    title : str, default "raw proposals"
+        The figure title (the count is appended).
+    source : object or bool, optional
+        What the backend tag of the title is taken from (:func:`~zisvfm_lite.viz.common.backend_tag`);
+        no tag when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     m = as_mask_stack(masks)
     n = min(len(m), int(max_masks))
     fig, axes = image_grid(max(n, 1), ncols, cell=1.92, title_lines=2 if records is not None else 1)
@@ -192,10 +320,12 @@ def union_report(masks, iou_threshold: float = ALGORITHM1_THETA, max_combination
 
     Parameters
     ----------
-    masks : array-like (M, H, W) bool
+    masks : array_like of bool, shape (M, H, W)
         The proposals.
-    iou_threshold, max_combination : float, int
-        theta and k_max (paper 0.8 and 3).
+    iou_threshold : float, default ALGORITHM1_THETA
+        theta (paper 0.8).
+    max_combination : int, default ALGORITHM1_K_MAX
+        k_max (paper 3).
 
     Returns
     -------
@@ -206,7 +336,18 @@ def union_report(masks, iou_threshold: float = ALGORITHM1_THETA, max_combination
 
 
 def union_table(report) -> str:
-    """One line per union mask: ``mask i = j + k (+ l)`` and the IoU that removed it."""
+    """One line per union mask: ``mask i = j + k (+ l)`` and the IoU that removed it.
+
+    Parameters
+    ----------
+    report : UnionMaskReport
+        What :func:`union_report` returned.
+
+    Returns
+    -------
+    str
+        The lines, or a one-line note when there is no union mask.
+    """
     if not report.union_indices:
         return "no union masks: every proposal is kept by Part 1"
     lines = [f"mask {i:3d} = " + " + ".join(f"{j}" for j in report.combinations[i])
@@ -215,7 +356,27 @@ def union_table(report) -> str:
 
 
 def show_union_masks(image, masks, report, max_rows: int = 4, source=None):
-    """Each union mask Algorithm 1 removed, drawn as "this mask = that + that (IoU)"."""
+    """Each union mask Algorithm 1 removed, drawn as "this mask = that + that (IoU)".
+
+    Parameters
+    ----------
+    image : array_like, shape (H, W, 3) uint8 or (H, W)
+        The picture the masks are drawn on (RGB or colorized depth).
+    masks : array_like of bool, shape (M, H, W)
+        The proposals ``report`` was computed on.
+    report : UnionMaskReport
+        What :func:`union_report` returned.
+    max_rows : int, default 4
+        Draw at most this many union masks, one per row.
+    source : object or bool, optional
+        What the backend tag of the title is taken from (:func:`~zisvfm_lite.viz.common.backend_tag`);
+        no tag when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (a one-line note when there is no union mask).
+    """
     import matplotlib.pyplot as plt
 
     m = as_mask_stack(masks)
@@ -243,8 +404,28 @@ def show_union_masks(image, masks, report, max_rows: int = 4, source=None):
 
 
 def show_overlap_removal(image, survivors, independent, source=None):
-    """Part 2 of Algorithm 1: how many surviving masks cover each pixel before, and the
-    disjoint masks after (smallest masks keep contested pixels)."""
+    """Part 2 of Algorithm 1: overlaps before, disjoint masks after.
+
+    How many surviving masks cover each pixel before, and the disjoint masks after (smallest
+    masks keep contested pixels).
+
+    Parameters
+    ----------
+    image : array_like, shape (H, W, 3) uint8 or (H, W)
+        The picture the masks are drawn on (RGB or colorized depth).
+    survivors : array_like of bool, shape (K, H, W)
+        The masks after Part 1 (overlapping).
+    independent : array_like of bool, shape (N, H, W)
+        The independent masks M' after Part 2 (disjoint).
+    source : object or bool, optional
+        What the backend tag of the title is taken from (:func:`~zisvfm_lite.viz.common.backend_tag`);
+        no tag when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (coverage map, survivors, independent masks).
+    """
     import matplotlib.pyplot as plt
 
     s = as_mask_stack(survivors)
@@ -265,7 +446,22 @@ def show_overlap_removal(image, survivors, independent, source=None):
 
 
 def algorithm1_counts(raw, report, independent) -> str:
-    """The mask counts through Algorithm 1: raw -> after Part 1 -> independent."""
+    """The mask counts through Algorithm 1: raw -> after Part 1 -> independent.
+
+    Parameters
+    ----------
+    raw : array_like of bool, shape (M, H, W)
+        The raw proposals.
+    report : UnionMaskReport
+        Part 1's report on ``raw``.
+    independent : array_like of bool, shape (N, H, W)
+        The independent masks M'.
+
+    Returns
+    -------
+    str
+        Five aligned lines of counts.
+    """
     n_raw = len(as_mask_stack(raw))
     n_union = len(report.union_indices)
     n_ind = len(as_mask_stack(independent))
@@ -277,9 +473,28 @@ def algorithm1_counts(raw, report, independent) -> str:
 
 
 def show_stability_of(generator, records, index: int | None = None, source=None):
-    """:func:`show_stability` for the seed point of proposal ``index`` at its granularity
-    (default: the kept proposal with the lowest stability score, the closest call); a figure
-    saying so when the generator does not expose its logits (SAM)."""
+    """:func:`show_stability` for the seed point of proposal ``index`` at its granularity.
+
+    The default proposal is the kept one with the lowest stability score, the closest call; a
+    figure saying so is returned when the generator does not expose its logits (SAM).
+
+    Parameters
+    ----------
+    generator : object
+        The mask generator that produced ``records``.
+    records : sequence of dict
+        One per proposal, with ``stability_score``, ``point_coords`` and optionally ``granularity``.
+    index : int, optional
+        The proposal whose seed point is shown (default: lowest stability score).
+    source : object or bool, optional
+        What the backend tag of the title is taken from (:func:`~zisvfm_lite.viz.common.backend_tag`);
+        no tag when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     import matplotlib.pyplot as plt
 
     if not hasattr(generator, "soft_logits") or not records:
@@ -292,29 +507,3 @@ def show_stability_of(generator, records, index: int | None = None, source=None)
     record = records[int(index)]
     point = tuple(record["point_coords"][0])
     return show_stability(generator, point, record.get("granularity", "object"), source)
-
-def union_demo_masks(scene, max_unions: int = 3, erode_px: int = 1) -> np.ndarray:
-    """Masks built from a scene's labels that show Part 1 of Algorithm 1 at work.
-
-    The unions of up to ``max_unions`` pairs of touching ground-truth objects (4-connected
-    within 2 px, pairs in label order), eroded by ``erode_px`` so that they are close to but
-    not exactly the union (as a generator's union mask would be), followed by every object's
-    own mask. Returns (n_unions + K, H, W) bool: the union masks come first.
-    """
-    import cv2
-
-    objects = scene.object_masks()
-    if len(objects) < 2:
-        raise ValueError(f"scene: {scene.name!r} needs at least two labelled objects, has {len(objects)}")
-    kernel = np.ones((5, 5), np.uint8)
-    grown = [cv2.dilate(m.astype(np.uint8), kernel).astype(bool) for m in objects]
-    pairs = [(i, j) for i in range(len(objects)) for j in range(i + 1, len(objects)) if (grown[i] & objects[j]).any()]
-    unions = []
-    for i, j in pairs[:int(max_unions)]:
-        union = (objects[i] | objects[j]).astype(np.uint8)
-        if erode_px:
-            union = cv2.erode(union, np.ones((2 * erode_px + 1,) * 2, np.uint8))
-        unions.append(union.astype(bool))
-    if not unions:
-        return objects
-    return np.concatenate([np.stack(unions), objects])

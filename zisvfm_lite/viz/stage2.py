@@ -12,7 +12,22 @@ from .style import stable_format
 
 def patch_map_to_image(values, features, image_shape) -> np.ndarray:
     """A per-patch map (N_p,) or (h, w) as an (H, W) image: each patch's value on its K x K
-    pixels, cropped from the padded grid to the image (the descriptor pads bottom/right)."""
+    pixels, cropped from the padded grid to the image (the descriptor pads bottom/right).
+
+    Parameters
+    ----------
+    values : array_like, shape (N_p,) or (h, w)
+        One value per patch, row-major on ``features.grid_shape``.
+    features : PatchFeatures
+        The descriptor's output (its ``grid_shape`` and ``patch_size``).
+    image_shape : tuple of int
+        ``(H, W)`` of the image (at most the padded size).
+
+    Returns
+    -------
+    numpy.ndarray of float64, shape (H, W)
+        Each pixel holds the value of the patch it lies in.
+    """
     grid = np.asarray(values, dtype=np.float64).reshape(features.grid_shape)
     k = int(features.patch_size)
     full = np.kron(grid, np.ones((k, k)))
@@ -20,13 +35,49 @@ def patch_map_to_image(values, features, image_shape) -> np.ndarray:
 
 
 def head_label(features, i: int) -> str:
+    """The name of head ``i`` in figures and tables.
+
+    Parameters
+    ----------
+    features : PatchFeatures
+        The descriptor's output; its ``head_names`` are used when it has them.
+    i : int
+        The head's index.
+
+    Returns
+    -------
+    str
+        ``features.head_names[i]`` (the stand-in's cues), else ``"head i"``.
+    """
     names = features.head_names
     return names[i] if names else f"head {i}"
 
 
 def show_attention_heads(rgb, features, entropies=None, weights=None, ncols: int = 3, source=None):
     """Every head's CLS-to-patch attention a_i on the image (the paper's Fig. 3), with its
-    entropy E(a_i) (Eq. (1)) and weight w_i (Eq. (2)) when given."""
+    entropy E(a_i) (Eq. (1)) and weight w_i (Eq. (2)) when given.
+
+    Parameters
+    ----------
+    rgb : numpy.ndarray of uint8, shape (H, W, 3)
+        The image the attention is drawn on.
+    features : PatchFeatures
+        The descriptor's output for ``rgb``.
+    entropies : array_like, shape (N_h,), optional
+        E(a_i) per head, written in each panel's title (bits).
+    weights : array_like, shape (N_h,), optional
+        w_i per head, written in each panel's title after the entropy.
+    ncols : int, default 3
+        Panels per row.
+    source : object or bool, optional
+        What the title's backend tag is for (a ``SegmentationResult``, ``ZISVFM``,
+        ``Backends`` or a bool, see :func:`~zisvfm_lite.viz.common.backend_tag`); no tag when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One panel per head: the attention as an inferno heat map over the image.
+    """
     rgb = np.asarray(rgb)
     n_h = features.attention.shape[0]
     fig, axes = image_grid(n_h, ncols, cell=3.2, title_lines=1 + (entropies is not None))
@@ -46,7 +97,25 @@ def show_attention_heads(rgb, features, entropies=None, weights=None, ncols: int
 
 
 def show_entropy_weights(entropies, weights, features=None, source=None):
-    """Eq. (1) and Eq. (2) as bar charts: focused heads (low entropy) get high weights."""
+    """Eq. (1) and Eq. (2) as bar charts: focused heads (low entropy) get high weights.
+
+    Parameters
+    ----------
+    entropies : array_like, shape (N_h,)
+        E(a_i) per head, in bits (Eq. (1)).
+    weights : array_like, shape (N_h,)
+        w_i per head (Eq. (2)).
+    features : PatchFeatures, optional
+        Names the heads on the x axis (:func:`head_label`); default ``"head i"``.
+    source : object or bool, optional
+        What the title's backend tag is for (a ``SegmentationResult``, ``ZISVFM``,
+        ``Backends`` or a bool, see :func:`~zisvfm_lite.viz.common.backend_tag`); no tag when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two bar charts side by side: the entropy and the weight of each head.
+    """
     import matplotlib.pyplot as plt
 
     e = np.asarray(entropies, float)
@@ -72,7 +141,22 @@ def weights_table(entropies, weights, features=None) -> str:
     """Entropy and weight per head, to two decimals (the numbers behind :func:`show_entropy_weights`).
 
     Both come from float32 model outputs and move in the third decimal with the CPU's SIMD
-    kernels, so the lesson prints two; ``tests/test_viz.py`` checks them with a tolerance."""
+    kernels, so the lesson prints two; ``tests/test_viz.py`` checks them with a tolerance.
+
+    Parameters
+    ----------
+    entropies : array_like, shape (N_h,)
+        E(a_i) per head, in bits (Eq. (1)).
+    weights : array_like, shape (N_h,)
+        w_i per head (Eq. (2)).
+    features : PatchFeatures, optional
+        Names the rows (:func:`head_label`); default ``"head i"``.
+
+    Returns
+    -------
+    str
+        A plain-text table, one row per head.
+    """
     rows = [{"head": head_label(features, i) if features is not None else f"head {i}",
              "entropy (bits)": float(e), "weight": float(w)} for i, (e, w) in enumerate(zip(entropies, weights))]
     return format_table(rows, ["entropy (bits)", "weight"], index="head", digits=2)
@@ -80,7 +164,29 @@ def weights_table(entropies, weights, features=None) -> str:
 
 def show_background_patch(rgb, features, weights, index: int, source=None):
     """Eq. (3): the weighted attention sum_i w_i a_pi per patch and its argmin, the background
-    patch l, marked on the image."""
+    patch l, marked on the image.
+
+    Parameters
+    ----------
+    rgb : numpy.ndarray of uint8, shape (H, W, 3)
+        The image.
+    features : PatchFeatures
+        The descriptor's output for ``rgb`` (the raw softmax attention is rebuilt from
+        ``attention`` and ``attention_mass``, as Eq. (3) sums it).
+    weights : array_like, shape (N_h,)
+        The head weights Eq. (3) used (ones without entropy weighting).
+    index : int
+        The background patch l (row-major on ``features.grid_shape``).
+    source : object or bool, optional
+        What the title's backend tag is for (a ``SegmentationResult``, ``ZISVFM``,
+        ``Backends`` or a bool, see :func:`~zisvfm_lite.viz.common.backend_tag`); no tag when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two panels: the weighted attention as a heat map with a colour bar, and the image;
+        patch l is outlined and marked on both.
+    """
     import matplotlib.pyplot as plt
     from matplotlib.patches import Rectangle
 
@@ -106,7 +212,30 @@ def show_background_patch(rgb, features, weights, index: int, source=None):
 def show_similarity_map(rgb, features, similarity, index: int | None = None, tau: float | None = None,
                         source=None):
     """Eq. (4)-(5): S_cos, every patch's cosine similarity to the background patch, as a heat
-    map on the image, and (with ``tau``) the patches above tau."""
+    map on the image, and (with ``tau``) the patches above tau.
+
+    Parameters
+    ----------
+    rgb : numpy.ndarray of uint8, shape (H, W, 3)
+        The image.
+    features : PatchFeatures
+        The descriptor's output for ``rgb`` (its patch grid).
+    similarity : array_like, shape (N_p,) or (h, w)
+        S_cos of every patch (Eq. (5)).
+    index : int, optional
+        The background patch l, marked with a cross when given.
+    tau : float, optional
+        When given, a third panel shades the patches with S_cos > tau.
+    source : object or bool, optional
+        What the title's backend tag is for (a ``SegmentationResult``, ``ZISVFM``,
+        ``Backends`` or a bool, see :func:`~zisvfm_lite.viz.common.backend_tag`); no tag when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The image, S_cos as a coolwarm heat map in [-1, 1] with a colour bar, and (with
+        ``tau``) the patches above tau.
+    """
     import matplotlib.pyplot as plt
 
     rgb = np.asarray(rgb)
@@ -134,7 +263,25 @@ def show_similarity_map(rgb, features, similarity, index: int | None = None, tau
 
 def show_scores_vs_tau(scores, tau: float, keep=None, source=None):
     """Each proposal's background score (mean S_cos over its patches) against tau: bars above
-    the line are removed as background."""
+    the line are removed as background.
+
+    Parameters
+    ----------
+    scores : array_like, shape (M,)
+        One background score per proposal (NaN: no patch, drawn as 0 and removed).
+    tau : float
+        The threshold, drawn as a dashed line.
+    keep : array_like of bool, shape (M,), optional
+        Which proposals were kept; default ``scores <= tau`` (NaN removed).
+    source : object or bool, optional
+        What the title's backend tag is for (a ``SegmentationResult``, ``ZISVFM``,
+        ``Backends`` or a bool, see :func:`~zisvfm_lite.viz.common.backend_tag`); no tag when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        A bar chart, kept proposals green and removed ones grey, with the counts in the title.
+    """
     import matplotlib.pyplot as plt
 
     s = np.asarray(scores, float)
@@ -156,7 +303,27 @@ def show_scores_vs_tau(scores, tau: float, keep=None, source=None):
 
 def score_table(scores, keep, masks) -> str:
     """One row per proposal: area, background score (two decimals: a float32 mean that moves in
-    the third decimal with the CPU's SIMD kernels) and kept/removed."""
+    the third decimal with the CPU's SIMD kernels) and kept/removed.
+
+    Parameters
+    ----------
+    scores : array_like, shape (M,)
+        One background score per proposal.
+    keep : array_like of bool, shape (M,)
+        Which proposals stage 2 kept.
+    masks : array_like of bool, shape (M, H, W)
+        The proposals (for their areas in pixels).
+
+    Returns
+    -------
+    str
+        A plain-text table.
+
+    Raises
+    ------
+    ValueError
+        If ``masks`` is not a stack of binary masks.
+    """
     m = as_mask_stack(masks)
     rows = [{"mask": i, "area": int(m[i].sum()), "score": float(s), "kept": bool(k)}
             for i, (s, k) in enumerate(zip(scores, keep))]
@@ -164,7 +331,30 @@ def score_table(scores, keep, masks) -> str:
 
 
 def show_kept_removed(rgb, masks, keep, source=None):
-    """The independent masks split into the kept objects (M_o) and the removed non-objects."""
+    """The independent masks split into the kept objects (M_o) and the removed non-objects.
+
+    Parameters
+    ----------
+    rgb : numpy.ndarray of uint8, shape (H, W, 3)
+        The image.
+    masks : array_like of bool, shape (M, H, W)
+        The independent masks (stage 2's input).
+    keep : array_like of bool, shape (M,)
+        Which masks stage 2 kept.
+    source : object or bool, optional
+        What the title's backend tag is for (a ``SegmentationResult``, ``ZISVFM``,
+        ``Backends`` or a bool, see :func:`~zisvfm_lite.viz.common.backend_tag`); no tag when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two panels: the kept masks over the image, and the removed ones over the dimmed image.
+
+    Raises
+    ------
+    ValueError
+        If ``masks`` is not a stack of binary masks.
+    """
     import matplotlib.pyplot as plt
 
     m = as_mask_stack(masks)
@@ -180,15 +370,19 @@ def show_kept_removed(rgb, masks, keep, source=None):
     return fig
 
 
-def foundation_head_entropies(scene, use_real_models: bool = False, device=None, seed: int = 0) -> str:
-    """The entropy and weight of every head of DINOv2 ViT-B/14 (registers) on ``scene`` (an
-    exercise of notebook 02), or why the real models were not run (see ``real_models_skipped``)."""
-    from ..pipeline import PipelineConfig, ZISVFM
-    from .data import real_models_skipped
+def head_weights_table(heads) -> str:
+    """:func:`weights_table` of the real model's heads, or why the real models were not run.
 
-    skipped = real_models_skipped(use_real_models)
-    if skipped:
-        return skipped
-    model = ZISVFM(PipelineConfig(backend="foundation", seed=seed, device=device), verbose=False)
-    result = model.segment(scene.rgb, scene.depth)
-    return weights_table(result.entropies, result.weights, result.features)
+    Parameters
+    ----------
+    heads : HeadWeights
+        What :func:`~zisvfm_lite.reproduce.exercises.foundation_head_weights` returned.
+
+    Returns
+    -------
+    str
+        The table, or the reason it is empty.
+    """
+    if heads.skipped:
+        return heads.skipped
+    return weights_table(heads.entropies, heads.weights, heads.features)

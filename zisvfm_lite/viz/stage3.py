@@ -24,7 +24,27 @@ def _draw_prompts(ax, points=None, boxes=None, colors=None):
 
 
 def show_point_prompts(rgb, proposals, points, source=None, title: str | None = None):
-    """The object proposals M_o with the positive point prompts sampled in each."""
+    """The object proposals M_o with the positive point prompts sampled in each.
+
+    Parameters
+    ----------
+    rgb : array_like of uint8, shape (H, W, 3)
+        The colour image.
+    proposals : array_like of bool, shape (N, H, W)
+        The object proposals M_o.
+    points : list of array_like, each shape (K, 2)
+        The (x, y) pixel prompts of each proposal, in the order of ``proposals``.
+    source : object or bool, optional
+        What the backend tag of the title is taken from (:func:`~zisvfm_lite.viz.common.backend_tag`);
+        no tag when None.
+    title : str, optional
+        The axes title (default: how many K-Medoids prompts in how many proposals).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     import matplotlib.pyplot as plt
 
     m = as_mask_stack(proposals)
@@ -40,8 +60,29 @@ def show_point_prompts(rgb, proposals, points, source=None, title: str | None = 
 
 
 def show_prompt_comparison(rgb, proposals, variants: dict, source=None):
-    """One column per prompt type: the prompts on the proposals (top) and the masks the
-    segmenter returned for them (bottom)."""
+    """One column per prompt type: the prompts on the proposals and the masks they gave.
+
+    The prompts on the proposals (top) and the masks the segmenter returned for them (bottom),
+    for the prompt types of Table V.
+
+    Parameters
+    ----------
+    rgb : array_like of uint8, shape (H, W, 3)
+        The colour image.
+    proposals : array_like of bool, shape (N, H, W)
+        The object proposals M_o.
+    variants : dict of str to PromptVariant
+        ``{prompt type: variant}`` as
+        :func:`~zisvfm_lite.reproduce.experiments.prompt_variants` returns it.
+    source : object or bool, optional
+        What the backend tag of the title is taken from (:func:`~zisvfm_lite.viz.common.backend_tag`);
+        no tag when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (2 rows, one column per variant).
+    """
     import matplotlib.pyplot as plt
 
     m = as_mask_stack(proposals)
@@ -60,7 +101,26 @@ def show_prompt_comparison(rgb, proposals, variants: dict, source=None):
 
 
 def edge_changes(proposals, final) -> list[dict]:
-    """Per object: proposal area, prompted-mask area, pixels added and removed, and their IoU."""
+    """Per object: proposal area, prompted-mask area, pixels added and removed, and their IoU.
+
+    Parameters
+    ----------
+    proposals : array_like of bool, shape (N, H, W)
+        The object proposals M_o.
+    final : array_like of bool, shape (N, H, W)
+        The prompted mask of each proposal, in the same order.
+
+    Returns
+    -------
+    list of dict
+        One per object: ``object``, ``proposal px``, ``prompted px``, ``added``, ``removed``,
+        ``IoU`` (1.0 when both masks are empty).
+
+    Raises
+    ------
+    ValueError
+        If ``final`` does not hold one mask per proposal of the same image size.
+    """
     p = as_mask_stack(proposals)
     f = as_mask_stack(final, "final", image_shape=p.shape[1:])
     if len(p) != len(f):
@@ -75,14 +135,47 @@ def edge_changes(proposals, final) -> list[dict]:
 
 
 def edge_change_table(proposals, final) -> str:
-    """:func:`edge_changes` as a text table."""
+    """:func:`edge_changes` as a text table.
+
+    Parameters
+    ----------
+    proposals : array_like of bool, shape (N, H, W)
+        The object proposals M_o.
+    final : array_like of bool, shape (N, H, W)
+        The prompted mask of each proposal, in the same order.
+
+    Returns
+    -------
+    str
+        The plain-text table, one row per object.
+    """
     rows = edge_changes(proposals, final)
     return format_table(rows, ["proposal px", "prompted px", "added", "removed", "IoU"], index="object")
 
 
 def show_edge_changes(rgb, proposals, final, source=None):
-    """Where stage 3 moved the object borders: proposal outlines vs prompted-mask outlines,
-    and the pixels added (green) and removed (red) by prompting on RGB."""
+    """Where stage 3 moved the object borders.
+
+    Proposal outlines vs prompted-mask outlines, and the pixels added (green) and removed
+    (red) by prompting on RGB.
+
+    Parameters
+    ----------
+    rgb : array_like of uint8, shape (H, W, 3)
+        The colour image.
+    proposals : array_like of bool, shape (N, H, W)
+        The object proposals M_o.
+    final : array_like of bool, shape (N, H, W)
+        The prompted masks, same image size.
+    source : object or bool, optional
+        What the backend tag of the title is taken from (:func:`~zisvfm_lite.viz.common.backend_tag`);
+        no tag when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (two panels).
+    """
     import matplotlib.pyplot as plt
     from skimage.segmentation import find_boundaries
 
@@ -110,18 +203,21 @@ def show_edge_changes(rgb, proposals, final, source=None):
     return fig
 
 
-def prompting_gain_table(scene, result) -> str:
-    """The scene's metrics without stage 3 (ZISVFM-: the object proposals M_o as the result)
-    and with it (ZISVFM: the prompted masks), in percent."""
-    from ..algorithms.label_maps import masks_to_labels
-    from ..evaluation.metrics import METRIC_KEYS, evaluate_frame
+def prompting_gain_table(gain) -> str:
+    """The scene's metrics without stage 3 and with it, in percent.
+
+    Parameters
+    ----------
+    gain : dict
+        ``{method: metrics}`` as :func:`~zisvfm_lite.reproduce.experiments.prompting_gain` returns.
+
+    Returns
+    -------
+    str
+        The plain-text table, one row per method, one decimal.
+    """
+    from ..evaluation.metrics import METRIC_KEYS
     from .evaluation import METRIC_TITLES
 
-    if scene.labels is None:
-        raise ValueError(f"scene: {scene.name!r} has no labels to evaluate against")
-    rows = []
-    for name, labels in (("ZISVFM- (proposals M_o)", masks_to_labels(result.kept_proposals)),
-                         ("ZISVFM (point prompts)", result.labels)):
-        m = evaluate_frame(labels, scene.labels)
-        rows.append({"method": name, **{METRIC_TITLES[k]: 100 * m[k] for k in METRIC_KEYS}})
+    rows = [{"method": name, **{METRIC_TITLES[k]: 100 * m[k] for k in METRIC_KEYS}} for name, m in gain.items()]
     return format_table(rows, [METRIC_TITLES[k] for k in METRIC_KEYS], index="method", digits=1)

@@ -25,7 +25,7 @@ def figure_style(dpi: int = FIGURE_DPI) -> dict:
 
     Parameters
     ----------
-    dpi : int
+    dpi : int, default FIGURE_DPI
         Figure resolution; fonts are chosen so that ``MIN_FONT_PT`` at this resolution is at
         least ``MIN_TEXT_PX`` pixels.
 
@@ -45,8 +45,20 @@ def figure_style(dpi: int = FIGURE_DPI) -> dict:
 
 
 def apply_style(dpi: int = FIGURE_DPI) -> None:
-    """Set :func:`figure_style` in ``matplotlib.rcParams`` (the notebooks call it through
-    ``setup_notebook``)."""
+    """Set :func:`figure_style` in ``matplotlib.rcParams``.
+
+    The notebooks call it through ``setup_notebook``.
+
+    Parameters
+    ----------
+    dpi : int, default FIGURE_DPI
+        Figure resolution, >= 72.
+
+    Raises
+    ------
+    ValueError
+        If ``dpi`` is not a number >= 72.
+    """
     import matplotlib
 
     matplotlib.rcParams.update(figure_style(dpi))
@@ -90,9 +102,9 @@ def stable_format(value, digits: int = 1, scale: float = 1.0) -> str:
     ----------
     value : float or int
         The number (NaN prints as ``nan``).
-    digits : int
+    digits : int, default 1
         Decimals to keep, >= 0.
-    scale : float
+    scale : float, default 1.0
         Factor applied first (100 for a fraction printed as a percentage).
 
     Returns
@@ -110,12 +122,26 @@ def stable_format(value, digits: int = 1, scale: float = 1.0) -> str:
 
 
 def rounding_margin(value, digits: int = 1, scale: float = 1.0) -> float:
-    """How far ``value * scale`` lies from the nearest rounding boundary of :func:`stable_format`,
-    in units of its last printed digit (0 = on a boundary, 0.5 = as far as possible).
+    """How far ``value * scale`` lies from the nearest rounding boundary of :func:`stable_format`.
 
-    A printed digit is stable against a numerical change ``e`` when the margin exceeds
+    The margin is in units of its last printed digit (0 = on a boundary, 0.5 = as far as
+    possible). A printed digit is stable against a numerical change ``e`` when the margin exceeds
     ``e / 10**-digits``; the tests use this to check that the lessons' printed values do not sit
     on a knife edge.
+
+    Parameters
+    ----------
+    value : float or int
+        The number.
+    digits : int, default 1
+        Decimals that :func:`stable_format` keeps.
+    scale : float, default 1.0
+        Factor applied first (100 for a fraction printed as a percentage).
+
+    Returns
+    -------
+    float
+        The margin, in [0, 0.5].
     """
     number = float(value) * float(scale) * 10 ** int(digits)
     return abs(abs(number - math.floor(number)) - 0.5)

@@ -23,6 +23,9 @@ Bundled scenes (each exercises a part of the paper):
 * ``floor_clutter``: a dozen small objects on the floor, OCID-style, placed at random from the
   seed, some touching.
 
+Not bundled, the stand-ins' tuning set ``STRESS`` (:mod:`.stress`): ``household_clutter``
+(seeds 0-3) and ``fruit_on_dark_table`` (seeds 0-2), the cases real tabletop frames show.
+
 Regenerate them (bit for bit) with::
 
     python -m zisvfm_lite.scenes.synthetic --regenerate            # rewrites data/

@@ -22,14 +22,36 @@ def _default_data_dir() -> Path:
 
 
 def array_digest(array: np.ndarray) -> str:
-    """sha256 of an array's values (little-endian, C order), independent of the PNG encoder."""
+    """sha256 of an array's values (little-endian, C order), independent of the PNG encoder.
+
+    Parameters
+    ----------
+    array : numpy.ndarray
+        Any array.
+
+    Returns
+    -------
+    str
+        Hex sha256 digest of the values.
+    """
     array = np.ascontiguousarray(array)
     little = array.astype(array.dtype.newbyteorder("<"), copy=False)
     return hashlib.sha256(little.tobytes()).hexdigest()
 
 
 def bundled_arrays(name: str) -> dict[str, np.ndarray]:
-    """The exact arrays of bundled scene ``name`` as written to ``data/`` (rgb, depth uint16, label uint8)."""
+    """The exact arrays of bundled scene ``name`` as written to ``data/`` (rgb, depth uint16, label uint8).
+
+    Parameters
+    ----------
+    name : str
+        One of ``BUNDLED``.
+
+    Returns
+    -------
+    dict
+        ``rgb`` (H, W, 3) uint8, ``depth`` (H, W) uint16 mm, ``label`` (H, W) uint8.
+    """
     if name not in BUNDLED:
         raise ValueError(f"name: expected one of {sorted(BUNDLED)}, got {name!r}")
     recipe, seed = BUNDLED[name]
@@ -44,6 +66,20 @@ def regenerate_bundled(out_dir=None, names=None, verbose: bool = False) -> dict:
     ``BUNDLED`` (default all). Returns the manifest (also written as ``scenes.json``),
     with seeds, generator version, object counts and array digests (sha256 of the pixel
     values, so they do not depend on the PNG encoder; the file sizes do).
+
+    Parameters
+    ----------
+    out_dir : path or None
+        Target folder (default: the repository's ``data/``).
+    names : list of str or None
+        Subset of ``BUNDLED`` (default all).
+    verbose : bool
+        Print one line per scene.
+
+    Returns
+    -------
+    dict
+        The manifest written as ``scenes.json``.
     """
     out_dir = Path(out_dir) if out_dir is not None else _default_data_dir()
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -92,6 +128,18 @@ def check_bundled(data_dir=None, names=None) -> list[str]:
     """Regenerate bundled scenes in memory and compare with the PNGs in ``data_dir``.
 
     Returns a list of problems (empty when every array matches bit for bit).
+
+    Parameters
+    ----------
+    data_dir : path or None
+        Folder with the PNGs (default: the repository's ``data/``).
+    names : list of str or None
+        Subset of ``BUNDLED`` (default all).
+
+    Returns
+    -------
+    list of str
+        The problems found (empty when every array matches bit for bit).
     """
     from ..scene import read_depth, read_label, read_rgb
 
@@ -112,6 +160,18 @@ def check_bundled(data_dir=None, names=None) -> list[str]:
 
 
 def main(argv=None) -> int:
+    """Command line of ``python -m zisvfm_lite.scenes.synthetic`` (``--regenerate``, ``--check``, ``--recipe``).
+
+    Parameters
+    ----------
+    argv : list of str or None
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status (0 = success).
+    """
     parser = argparse.ArgumentParser(prog="python -m zisvfm_lite.scenes.synthetic",
                                      description="Render the seeded synthetic RGB-D scenes with exact labels.")
     parser.add_argument("--regenerate", action="store_true", help="rewrite the bundled scenes (default: data/)")

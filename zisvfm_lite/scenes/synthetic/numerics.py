@@ -84,7 +84,22 @@ def _hash_noise(ix, iy, iz, seed: int) -> np.ndarray:
 
 
 def value_noise(x, y, z, cell: float, seed: int) -> np.ndarray:
-    """Smooth 3-D value noise in [0, 1): hashed lattice values, trilinear with smoothstep weights."""
+    """Smooth 3-D value noise in [0, 1): hashed lattice values, trilinear with smoothstep weights.
+
+    Parameters
+    ----------
+    x, y, z : numpy.ndarray
+        Coordinates (mm).
+    cell : float
+        Lattice spacing (mm).
+    seed : int
+        Hash seed.
+
+    Returns
+    -------
+    numpy.ndarray
+        Noise values in [0, 1), shaped like ``x``.
+    """
     gx, gy, gz = x / cell, y / cell, z / cell
     fx0, fy0, fz0 = np.floor(gx), np.floor(gy), np.floor(gz)
     ix, iy, iz = fx0.astype(np.int64), fy0.astype(np.int64), fz0.astype(np.int64)

@@ -34,6 +34,18 @@ class Material:
     reflective_holes: bool = False  # structured-light depth drops out on highlights / patches
 
     def albedo(self, lx, ly, lz) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The surface colour at local coordinates: ``color`` blended towards ``color2`` by the texture.
+
+        Parameters
+        ----------
+        lx, ly, lz : numpy.ndarray
+            Local (texture) coordinates, mm.
+
+        Returns
+        -------
+        tuple of 3 arrays
+            Red, green and blue albedo in [0, 1].
+        """
         c1 = np.asarray(self.color, np.float64)
         c2 = np.asarray(self.color2 if self.color2 is not None else tuple(0.55 * c for c in self.color))
         coords = (lx, ly, lz)
@@ -81,6 +93,20 @@ class Plane(_Primitive):
         self.v = _cross(self.n, self.u)
 
     def intersect(self, o, d):
+        """Closed-form ray-plane intersection.
+
+        Parameters
+        ----------
+        o : tuple of 3 arrays
+            Ray origins (x, y, z), mm.
+        d : tuple of 3 arrays
+            Ray directions (unit vectors).
+
+        Returns
+        -------
+        numpy.ndarray
+            Ray parameter t of the nearest hit in front of the origin, ``inf`` where the ray misses.
+        """
         n, p = self.n, self.point
         denom = n[0] * d[0] + n[1] * d[1] + n[2] * d[2]
         num = n[0] * (p[0] - o[0]) + n[1] * (p[1] - o[1]) + n[2] * (p[2] - o[2])
@@ -89,10 +115,34 @@ class Plane(_Primitive):
         return np.where(np.isfinite(t) & (t > _EPS), t, np.inf)
 
     def normal(self, p):
+        """The plane's normal at every point.
+
+        Parameters
+        ----------
+        p : tuple of 3 arrays
+            Points (x, y, z) on the surface, mm.
+
+        Returns
+        -------
+        tuple of 3 arrays
+            The unit outward normal at every point.
+        """
         shape = np.shape(p[0])
         return tuple(np.full(shape, c) for c in self.n)
 
     def local(self, p):
+        """Coordinates in the plane's (u, v, n) frame.
+
+        Parameters
+        ----------
+        p : tuple of 3 arrays
+            Points (x, y, z) on the surface, mm.
+
+        Returns
+        -------
+        tuple of 3 arrays
+            The points in the primitive's own frame (texture coordinates), mm.
+        """
         w = (p[0] - self.point[0], p[1] - self.point[1], p[2] - self.point[2])
         return (w[0] * self.u[0] + w[1] * self.u[1] + w[2] * self.u[2],
                 w[0] * self.v[0] + w[1] * self.v[1] + w[2] * self.v[2],
@@ -131,6 +181,20 @@ class Box(_YawFrame, _Primitive):
         self.half, self.material = tuple(map(float, half)), material
 
     def intersect(self, o, d):
+        """Slab test of the ray against the box in its local frame.
+
+        Parameters
+        ----------
+        o : tuple of 3 arrays
+            Ray origins (x, y, z), mm.
+        d : tuple of 3 arrays
+            Ray directions (unit vectors).
+
+        Returns
+        -------
+        numpy.ndarray
+            Ray parameter t of the nearest hit in front of the origin, ``inf`` where the ray misses.
+        """
         lo, ld = self.to_local_point(o), self.to_local_dir(d)
         tnear = np.full(np.broadcast(lo[0], ld[0]).shape, -np.inf)
         tfar = np.full_like(tnear, np.inf)
@@ -146,10 +210,29 @@ class Box(_YawFrame, _Primitive):
         return np.where(hit, t, np.inf)
 
     def bound(self):
+        """Bounding sphere of the box.
+
+        Returns
+        -------
+        (center, radius)
+            A sphere that holds the primitive (for the ray caster's culling).
+        """
         h = self.half
         return self.center, math.sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]) * 1.001 + 1.0
 
     def normal(self, p):
+        """The normal of the face each point lies on.
+
+        Parameters
+        ----------
+        p : tuple of 3 arrays
+            Points (x, y, z) on the surface, mm.
+
+        Returns
+        -------
+        tuple of 3 arrays
+            The unit outward normal at every point.
+        """
         lp = self.to_local_point(p)
         ratios = np.stack([np.abs(lp[k]) / self.half[k] for k in range(3)])
         axis = np.argmax(ratios, axis=0)
@@ -174,6 +257,20 @@ class Cylinder(_Primitive):
         return wa, (w[0] - wa * a[0], w[1] - wa * a[1], w[2] - wa * a[2])
 
     def intersect(self, o, d):
+        """Ray against the side and the two caps of the cylinder.
+
+        Parameters
+        ----------
+        o : tuple of 3 arrays
+            Ray origins (x, y, z), mm.
+        d : tuple of 3 arrays
+            Ray directions (unit vectors).
+
+        Returns
+        -------
+        numpy.ndarray
+            Ray parameter t of the nearest hit in front of the origin, ``inf`` where the ray misses.
+        """
         c = self.center
         w = (o[0] - c[0], o[1] - c[1], o[2] - c[2])
         wa, wp = self._split(w)
@@ -196,9 +293,28 @@ class Cylinder(_Primitive):
         return best
 
     def bound(self):
+        """Bounding sphere of the cylinder.
+
+        Returns
+        -------
+        (center, radius)
+            A sphere that holds the primitive (for the ray caster's culling).
+        """
         return self.center, math.sqrt(self.r * self.r + self.hl * self.hl) * 1.001 + 1.0
 
     def normal(self, p):
+        """Radial normal on the side, axial on the caps.
+
+        Parameters
+        ----------
+        p : tuple of 3 arrays
+            Points (x, y, z) on the surface, mm.
+
+        Returns
+        -------
+        tuple of 3 arrays
+            The unit outward normal at every point.
+        """
         c = self.center
         wa, wp = self._split((p[0] - c[0], p[1] - c[1], p[2] - c[2]))
         radial = np.sqrt(wp[0] * wp[0] + wp[1] * wp[1] + wp[2] * wp[2])
@@ -208,6 +324,18 @@ class Cylinder(_Primitive):
         return tuple(np.where(on_cap, sign * self.a[k], wp[k] / safe) for k in range(3))
 
     def local(self, p):
+        """Coordinates in the cylinder's (u, v, axis) frame.
+
+        Parameters
+        ----------
+        p : tuple of 3 arrays
+            Points (x, y, z) on the surface, mm.
+
+        Returns
+        -------
+        tuple of 3 arrays
+            The points in the primitive's own frame (texture coordinates), mm.
+        """
         c = self.center
         w = (p[0] - c[0], p[1] - c[1], p[2] - c[2])
         dot = lambda e: w[0] * e[0] + w[1] * e[1] + w[2] * e[2]  # noqa: E731
@@ -222,6 +350,20 @@ class Ellipsoid(_YawFrame, _Primitive):
         self.radii, self.material = tuple(map(float, radii)), material
 
     def intersect(self, o, d):
+        """Ray against the ellipsoid (a unit sphere after scaling the local axes).
+
+        Parameters
+        ----------
+        o : tuple of 3 arrays
+            Ray origins (x, y, z), mm.
+        d : tuple of 3 arrays
+            Ray directions (unit vectors).
+
+        Returns
+        -------
+        numpy.ndarray
+            Ray parameter t of the nearest hit in front of the origin, ``inf`` where the ray misses.
+        """
         lo, ld = self.to_local_point(o), self.to_local_dir(d)
         so = [lo[k] / self.radii[k] for k in range(3)]
         sd = [ld[k] / self.radii[k] for k in range(3)]
@@ -235,9 +377,28 @@ class Ellipsoid(_YawFrame, _Primitive):
         return np.where((disc >= 0) & (t > _EPS), t, np.inf)
 
     def bound(self):
+        """Bounding sphere of the ellipsoid.
+
+        Returns
+        -------
+        (center, radius)
+            A sphere that holds the primitive (for the ray caster's culling).
+        """
         return self.center, max(self.radii) * 1.001 + 1.0
 
     def normal(self, p):
+        """The gradient normal of the ellipsoid.
+
+        Parameters
+        ----------
+        p : tuple of 3 arrays
+            Points (x, y, z) on the surface, mm.
+
+        Returns
+        -------
+        tuple of 3 arrays
+            The unit outward normal at every point.
+        """
         lp = self.to_local_point(p)
         g = [lp[k] / (self.radii[k] * self.radii[k]) for k in range(3)]
         n = np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
@@ -276,6 +437,7 @@ class SceneSpec:
     sensor: str = "clean"            # clean | structured_light
     max_range_mm: float = 4000.0     # structured light: no depth beyond this range
     rgb_noise: int = 2               # +- integer sensor noise on each RGB channel
+    disparity_window: int = 0        # structured light: block-matching window (px) that blurs disparity, 0 = none
     description: str = ""
     exercises: list[str] = field(default_factory=list)
     width: int = WIDTH

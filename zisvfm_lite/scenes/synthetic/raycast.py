@@ -11,7 +11,20 @@ from .primitives import _SHADOW_OFFSET, SceneSpec
 
 def camera_frame(position, target) -> tuple[tuple, tuple, tuple]:
     """(right, down, forward) unit vectors of a camera at ``position`` looking at ``target``
-    with world z up (OpenCV convention: x right, y down, z forward)."""
+    with world z up (OpenCV convention: x right, y down, z forward).
+
+    Parameters
+    ----------
+    position : tuple of 3 float
+        Camera centre (mm, world frame, z up).
+    target : tuple of 3 float
+        The point it looks at.
+
+    Returns
+    -------
+    (right, down, forward)
+        Three unit vectors (tuples).
+    """
     forward = _normalize(tuple(t - p for t, p in zip(target, position)))
     right = _normalize(_cross(forward, (0.0, 0.0, 1.0)))
     down = _cross(forward, right)
@@ -94,7 +107,18 @@ def _surface_attributes(primitives, index, p, d, n_pixels: int):
 
 def render(spec: SceneSpec) -> dict[str, np.ndarray]:
     """Ray-cast ``spec``: returns rgb (H, W, 3) uint8, depth (H, W) uint16 mm, labels (H, W)
-    int32 (consecutive 1..K, 0 = support) and ``depth_clean`` (float64, before the sensor model)."""
+    int32 (consecutive 1..K, 0 = support) and ``depth_clean`` (float64, before the sensor model).
+
+    Parameters
+    ----------
+    spec : SceneSpec
+        The scene.
+
+    Returns
+    -------
+    dict of numpy.ndarray
+        ``rgb``, ``depth``, ``labels`` and ``depth_clean`` as described above.
+    """
     rng = _Rand(spec.seed * 7919 + 17)
     h, w = spec.height, spec.width
     k = spec.intrinsics
@@ -172,6 +196,9 @@ def _structured_light(spec, rng, primitives, z, hit, origin, right, reflective, 
       grows with z^2 (about 3 mm at 1 m);
     * dropouts: half of the pixels at depth discontinuities, 0.2 % speckle, and highlights /
       patches on reflective materials ("reflections from the surface of a bag", Sec. IV-E);
+    * block matching (``spec.disparity_window`` > 1 px): disparity is the mean over a square
+      window of the valid pixels, as a correlation window sees it, so narrow valleys between
+      touching objects fill in and depth edges are smeared over a few pixels;
     * range: 450 mm to ``spec.max_range_mm`` (4 m by default), and no depth in a thin band at the left, right and bottom
       borders (as in registered Kinect / Xtion frames).
     """
@@ -186,6 +213,8 @@ def _structured_light(spec, rng, primitives, z, hit, origin, right, reflective, 
     valid[sel] &= ~_any_hit(primitives, sub_o, to_proj, t_max=1.0)
 
     disparity = np.where(valid, fx * baseline / np.where(valid, z, 1.0), 0.0)
+    if spec.disparity_window > 1:
+        disparity = _window_mean(disparity.reshape(h, w), valid.reshape(h, w), spec.disparity_window).ravel()
     disparity = disparity + 0.08 * rng.normal(h * w)
     quantised = np.floor(disparity * 8.0 + 0.5) / 8.0
     depth = np.where(valid & (quantised > 0), fx * baseline / np.where(quantised > 0, quantised, 1.0), 0.0)
@@ -213,3 +242,21 @@ def _structured_light(spec, rng, primitives, z, hit, origin, right, reflective, 
     depth[:, w - max(1, border // 2):] = 0.0
     depth[h - max(1, border // 2):, :] = 0.0
     return depth.ravel()
+
+
+def _window_mean(values: np.ndarray, valid: np.ndarray, window: int) -> np.ndarray:
+    """Mean of ``values`` over the valid pixels of a ``window`` x ``window`` square around each
+    valid pixel (invalid pixels stay 0). Sums of shifted copies in a fixed order: exact and the
+    same on every machine (no reductions whose order depends on SIMD kernels)."""
+    h, w = values.shape
+    r0 = (window - 1) // 2
+    pad = ((r0, window - 1 - r0), (r0, window - 1 - r0))
+    pv = np.pad(np.where(valid, values, 0.0), pad)
+    pc = np.pad(valid.astype(np.float64), pad)
+    total = np.zeros((h, w))
+    count = np.zeros((h, w))
+    for dy in range(window):
+        for dx in range(window):
+            total = total + pv[dy:dy + h, dx:dx + w]
+            count = count + pc[dy:dy + h, dx:dx + w]
+    return np.where(valid, total / np.maximum(count, 1.0), 0.0)

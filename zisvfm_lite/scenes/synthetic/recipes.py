@@ -9,7 +9,7 @@ from ..scene import Scene, SceneSource
 from .numerics import _cos_sin_deg, _Rand
 from .primitives import (Box, Cylinder, Ellipsoid, Material, Plane, SceneObject, SceneSpec, Sphere)
 from .raycast import render
-from .stress import recipe_household_clutter
+from .stress import recipe_fruit_on_dark_table, recipe_household_clutter
 
 GENERATOR_VERSION = 1
 
@@ -70,7 +70,18 @@ def _along(base, yaw: float, dx: float, dy: float = 0.0):
 
 
 def recipe_tabletop_stacked(seed: int) -> SceneSpec:
-    """Boxes, cylinders and spheres on a table; one box stacked on another, objects touching."""
+    """Boxes, cylinders and spheres on a table; one box stacked on another, objects touching.
+
+    Parameters
+    ----------
+    seed : int
+        The seed (integer >= 0); every random choice of the recipe comes from it.
+
+    Returns
+    -------
+    SceneSpec
+        The scene description; :func:`render` turns it into images.
+    """
     rng = _Rand(seed)
     mats = _Materials(rng)
     j = lambda s=10.0: rng.uniform(-s, s)  # noqa: E731 - small seeded jitter
@@ -106,7 +117,18 @@ def recipe_tabletop_stacked(seed: int) -> SceneSpec:
 
 
 def recipe_cabinet_two_levels(seed: int) -> SceneSpec:
-    """A cabinet with objects on two shelves and an open drawer (HIOD-like hierarchy)."""
+    """A cabinet with objects on two shelves and an open drawer (HIOD-like hierarchy).
+
+    Parameters
+    ----------
+    seed : int
+        The seed (integer >= 0); every random choice of the recipe comes from it.
+
+    Returns
+    -------
+    SceneSpec
+        The scene description; :func:`render` turns it into images.
+    """
     rng = _Rand(seed)
     mats = _Materials(rng)
     j = lambda s=10.0: rng.uniform(-s, s)  # noqa: E731
@@ -160,7 +182,18 @@ def recipe_cabinet_two_levels(seed: int) -> SceneSpec:
 
 
 def recipe_tabletop_structured_light(seed: int) -> SceneSpec:
-    """A tabletop seen through a simulated structured-light depth camera (noise and holes)."""
+    """A tabletop seen through a simulated structured-light depth camera (noise and holes).
+
+    Parameters
+    ----------
+    seed : int
+        The seed (integer >= 0); every random choice of the recipe comes from it.
+
+    Returns
+    -------
+    SceneSpec
+        The scene description; :func:`render` turns it into images.
+    """
     rng = _Rand(seed)
     mats = _Materials(rng)
     j = lambda s=10.0: rng.uniform(-s, s)  # noqa: E731
@@ -187,7 +220,18 @@ def recipe_tabletop_structured_light(seed: int) -> SceneSpec:
 
 
 def recipe_flat_and_thin(seed: int) -> SceneSpec:
-    """Flat and thin objects: a pen, a card, a book, two cereal boxes stacked flat, a keyboard."""
+    """Flat and thin objects: a pen, a card, a book, two cereal boxes stacked flat, a keyboard.
+
+    Parameters
+    ----------
+    seed : int
+        The seed (integer >= 0); every random choice of the recipe comes from it.
+
+    Returns
+    -------
+    SceneSpec
+        The scene description; :func:`render` turns it into images.
+    """
     rng = _Rand(seed)
     mats = _Materials(rng)
     j = lambda s=8.0: rng.uniform(-s, s)  # noqa: E731
@@ -220,7 +264,20 @@ def recipe_flat_and_thin(seed: int) -> SceneSpec:
 
 
 def recipe_floor_clutter(seed: int, n_objects: int = 12) -> SceneSpec:
-    """Small objects on the floor placed at random from the seed (OCID-like), some touching."""
+    """Small objects on the floor placed at random from the seed (OCID-like), some touching.
+
+    Parameters
+    ----------
+    seed : int
+        The seed (integer >= 0); every random choice of the recipe comes from it.
+    n_objects : int
+        How many objects to scatter on the floor.
+
+    Returns
+    -------
+    SceneSpec
+        The scene description; :func:`render` turns it into images.
+    """
     rng = _Rand(seed)
     mats = _Materials(rng)
     objects = _room(rng, 0.0, 2500.0)
@@ -280,10 +337,12 @@ RECIPES = {
     "flat_and_thin": recipe_flat_and_thin,
     "floor_clutter": recipe_floor_clutter,
     "household_clutter": recipe_household_clutter,
+    "fruit_on_dark_table": recipe_fruit_on_dark_table,
 }
 
 #: The stand-ins' tuning set (not bundled): name -> (recipe, seed); see :mod:`.stress`.
-STRESS = {f"household_clutter_{seed}": ("household_clutter", seed) for seed in range(4)}
+STRESS = {**{f"household_clutter_{seed}": ("household_clutter", seed) for seed in range(4)},
+          **{f"fruit_on_dark_table_{seed}": ("fruit_on_dark_table", seed) for seed in range(3)}}
 
 #: The scenes committed under ``data/``: name -> (recipe, seed).
 BUNDLED = {
@@ -297,7 +356,23 @@ BUNDLED = {
 
 def make_spec(recipe: str, seed: int, size: tuple[int, int] | None = None, **kwargs) -> SceneSpec:
     """The :class:`SceneSpec` of ``recipe`` for ``seed``; ``size`` = (width, height) rescales the
-    camera (intrinsics scale with it, so the view is the same at a lower resolution)."""
+    camera (intrinsics scale with it, so the view is the same at a lower resolution).
+
+    Parameters
+    ----------
+    recipe : str
+        One of ``RECIPES``.
+    seed : int
+        Integer >= 0.
+    size : (width, height) or None
+        Rescaled camera (default 640x480).
+    **kwargs
+        Passed to the recipe.
+
+    Returns
+    -------
+    SceneSpec
+    """
     if recipe not in RECIPES:
         raise ValueError(f"recipe: expected one of {sorted(RECIPES)}, got {recipe!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -318,6 +393,24 @@ def generate_scene(recipe: str, seed: int = 0, size: tuple[int, int] | None = No
     recipe: one of ``RECIPES`` (see the module docstring); seed: integer >= 0; size:
     optional (width, height), default 640x480 (use e.g. (160, 120) for fast tests).
     Extra keyword arguments go to the recipe (``floor_clutter`` takes ``n_objects``).
+
+    Parameters
+    ----------
+    recipe : str
+        One of ``RECIPES``.
+    seed : int
+        Integer >= 0.
+    size : (width, height) or None
+        Image size (default 640x480).
+    name : str or None
+        The scene's name (default: the recipe's).
+    **kwargs
+        Passed to the recipe.
+
+    Returns
+    -------
+    Scene
+        RGB, depth (float32 mm), exact labels and intrinsics.
     """
     spec = make_spec(recipe, seed, size, **kwargs)
     out = render(spec)

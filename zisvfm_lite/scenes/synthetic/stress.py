@@ -2,7 +2,7 @@
 
 They are the *tuning* set of the weight-free stand-ins (``zisvfm_lite.standins``): every
 parameter of the stand-ins is chosen on these seeds, never on a real frame, and then
-checked on real frames. One recipe, ``household_clutter``, draws from the seed:
+checked on real frames. Two recipes; the first, ``household_clutter``, draws from the seed:
 
 * a table seen at a shallow angle, so the far floor and a wall at about 9 m are in view
   (structured-light range extended to 10 m: the far depth is there, with z^2 noise of
@@ -15,7 +15,15 @@ checked on real frames. One recipe, ``household_clutter``, draws from the seed:
 * a tall box standing, whose projector shadow and edge dropouts leave missing depth at
   object edges.
 
-Not bundled: render with ``generate_scene("household_clutter", seed)``.
+The second, ``fruit_on_dark_table`` (:func:`recipe_fruit_on_dark_table`), has what the
+real OCID / HIOD frames show and the first lacks: a pile of touching fruit (two rows, not
+one), balls resting on a low box that stands against a tall one, a dark box and a dark
+binder on a dark grey table, a marker and a 3 mm sheet, the table's front edge with the
+floor below, and a structured-light sensor whose block-matching window
+(``SceneSpec.disparity_window``) smears depth edges and fills narrow valleys.
+
+Not bundled: render with ``generate_scene("household_clutter", seed)`` or
+``generate_scene("fruit_on_dark_table", seed)``; ``STRESS`` lists the seeds of the tuning set.
 """
 from __future__ import annotations
 
@@ -86,7 +94,18 @@ def _thin_things(rng: _Rand, placer: _Placer, mats, first_label: int) -> list[Sc
 
 
 def recipe_household_clutter(seed: int) -> SceneSpec:
-    """A cluttered household table with a far wall (see the module docstring)."""
+    """A cluttered household table with a far wall (see the module docstring).
+
+    Parameters
+    ----------
+    seed : int
+        The seed (integer >= 0); every random choice of the recipe comes from it.
+
+    Returns
+    -------
+    SceneSpec
+        The scene description; :func:`render` turns it into images.
+    """
     from .recipes import _Materials, _table, _wood  # recipes imports this module: import lazily
 
     rng = _Rand(seed)
@@ -148,3 +167,97 @@ def recipe_household_clutter(seed: int) -> SceneSpec:
                      exercises=["touching and stacked objects", "thin and flat objects", "far wall at ~9 m",
                                 "missing depth at edges", "dark and reflective surfaces"])
 
+
+
+def _fruit_pile(rng: _Rand, centre, colours, first_label: int) -> list[SceneObject]:
+    """Five to seven balls packed in two rows, every ball touching one or more neighbours."""
+    n = 5 + rng.integer(0, 3)
+    r = rng.uniform(26.0, 34.0)
+    objects = []
+    for k in range(n):
+        row, col = divmod(k, 4)
+        x = centre[0] + (2.0 * col + row) * r                # hexagonal packing: rows offset by r
+        y = centre[1] + 1.7320508075688772 * row * r
+        mat = Material(colours[k % len(colours)], texture="noise", scale=10.0, amount=0.35,
+                       seed=rng.integer(0, 1 << 30), specular=0.3)
+        # Equal radii resting on the table, centres 2r apart: every neighbour is in contact.
+        objects.append(SceneObject([Sphere((x, y, r), r, mat)], first_label + k, "ball in a touching pile"))
+    return objects
+
+
+def recipe_fruit_on_dark_table(seed: int) -> SceneSpec:
+    """Fruit piles and boxes on a dark grey table whose front edge is in view.
+
+    The cases of real OCID / HIOD frames that ``household_clutter`` lacks: a pile of
+    touching balls (not a row), balls resting on a box, a low box standing against a tall
+    one, dark objects (a dark box, a dark binder 30 mm thick) on a dark support, a marker
+    (radius 8 mm) and a coloured sheet 3 mm thick, and the table's front edge with the
+    floor below it. The depth comes from a structured-light sensor with a 7-pixel
+    block-matching window, which fills the valleys between touching balls in part.
+
+    Parameters
+    ----------
+    seed : int
+        The seed (integer >= 0); every random choice of the recipe comes from it.
+
+    Returns
+    -------
+    SceneSpec
+        The scene description; :func:`render` turns it into images.
+    """
+    from .recipes import _Materials  # recipes imports this module: import lazily
+
+    rng = _Rand(seed)
+    mats = _Materials(rng)
+    grey = 0.26 + 0.08 * rng.random()
+    floor = Plane((0.0, 0.0, -760.0), (0.0, 0.0, 1.0),
+                  Material((0.42, 0.42, 0.45), (0.34, 0.34, 0.37), "noise", 40.0, seed=rng.integer(0, 1 << 30)))
+    wall = Plane((0.0, 1800.0 + rng.uniform(-200.0, 200.0), 0.0), (0.0, -1.0, 0.0),
+                 Material((0.80, 0.80, 0.78), (0.72, 0.72, 0.70), "noise", 120.0, amount=0.5,
+                          seed=rng.integer(0, 1 << 30)))
+    top = Box((0.0, 200.0, -20.0), (650.0, 420.0, 20.0),
+              Material((grey, grey, grey + 0.02), (grey * 0.8, grey * 0.8, grey * 0.82), "noise", 25.0, amount=0.5,
+                       seed=rng.integer(0, 1 << 30)))
+    objects = [SceneObject([floor], 0, "floor"), SceneObject([wall], 0, "wall"),
+               SceneObject([top], 0, "dark table, front edge in view")]
+    fruit = [(0.92, 0.50, 0.10), (0.80, 0.14, 0.12), (0.90, 0.82, 0.22), (0.42, 0.66, 0.20), (0.62, 0.22, 0.28),
+             (0.95, 0.70, 0.35)]
+    label = 1
+    pile = _fruit_pile(rng, (-320.0 + rng.uniform(-30, 30), -60.0 + rng.uniform(-30, 30)), fruit, label)
+    objects += pile
+    label += len(pile)
+    # A tall box with a low box standing against its front face, two balls on the low box.
+    bx, by = 120.0 + rng.uniform(-40, 40), 240.0 + rng.uniform(-30, 30)
+    tall_h, low_h = rng.uniform(100.0, 140.0), rng.uniform(35.0, 50.0)
+    objects.append(SceneObject([Box((bx, by, tall_h), (110.0, 35.0, tall_h), mats.object())], label,
+                               "tall box"))
+    objects.append(SceneObject([Box((bx - 20.0, by - 35.0 - 45.0, low_h), (90.0, 45.0, low_h), mats.object())],
+                               label + 1, "low box against the tall box"))
+    for k, dx in enumerate((-60.0, 5.0)):
+        r = rng.uniform(22.0, 28.0)
+        objects.append(SceneObject([Sphere((bx - 20.0 + dx, by - 80.0, 2.0 * low_h + r), r,
+                                           Material(fruit[(k + 2) % len(fruit)], texture="noise", scale=10.0,
+                                                    amount=0.35, seed=rng.integer(0, 1 << 30)))],
+                                   label + 2 + k, "ball resting on the low box"))
+    label += 4
+    dark = Material((0.07, 0.07, 0.08), specular=0.2)
+    objects.append(SceneObject([Box((380.0 + rng.uniform(-30, 30), 40.0 + rng.uniform(-30, 30), 30.0),
+                                    (45.0, 35.0, 30.0), dark, rng.uniform(-30, 30))], label, "dark box on dark table"))
+    objects.append(SceneObject([Box((-80.0 + rng.uniform(-30, 30), 430.0, 15.0), (130.0, 95.0, 15.0),
+                                    Material((0.16, 0.20, 0.18)), rng.uniform(-20, 20))], label + 1,
+                               "dark binder lying flat (30 mm)"))
+    c, s = _cos_sin_deg(rng.uniform(-60.0, 60.0))
+    objects.append(SceneObject([Cylinder((0.0 + rng.uniform(-40, 40), -120.0, 8.0), 8.0, 65.0,
+                                         Material((0.20, 0.35, 0.85)), axis=(c, s, 0.0))], label + 2,
+                               "marker (radius 8 mm)"))
+    objects.append(SceneObject([Box((330.0, 330.0, 1.5), (110.0, 80.0, 1.5), Material((0.55, 0.30, 0.70)),
+                                    rng.uniform(-20, 20))], label + 3, "coloured sheet (3 mm)"))
+    height = 620.0 + rng.uniform(-40.0, 40.0)
+    return SceneSpec("fruit_on_dark_table", "fruit_on_dark_table", seed, (rng.uniform(-50.0, 50.0), -700.0, height),
+                     (0.0, 170.0 + rng.uniform(-30.0, 30.0), 0.0), objects, sensor="structured_light",
+                     disparity_window=7,
+                     light_direction=(-0.2 + 0.4 * rng.random(), -0.5, 1.0),
+                     description="a pile of touching fruit, balls on a low box against a tall box, dark objects, "
+                     "a marker and a sheet on a dark grey table whose front edge is in view",
+                     exercises=["touching piles and stacked objects", "dark objects on a dark support",
+                                "thin and flat objects", "table front edge"])

@@ -24,7 +24,24 @@ import torch
 
 
 def tiny_sam_official(seed: int = 0, embed_dim: int = 16, depth: int = 1, num_heads: int = 2):
-    """``segment_anything.build_sam._build_sam`` with a tiny encoder (official layout)."""
+    """``segment_anything.build_sam._build_sam`` with a tiny encoder (official layout).
+
+    Parameters
+    ----------
+    seed : int, default 0
+        The torch seed of the random weights.
+    embed_dim : int, default 16
+        The image encoder's width.
+    depth : int, default 1
+        The image encoder's number of blocks.
+    num_heads : int, default 2
+        The image encoder's attention heads.
+
+    Returns
+    -------
+    segment_anything.modeling.Sam
+        The model in eval mode.
+    """
     from segment_anything.build_sam import _build_sam
 
     torch.manual_seed(seed)
@@ -33,7 +50,22 @@ def tiny_sam_official(seed: int = 0, embed_dim: int = 16, depth: int = 1, num_he
 
 
 def tiny_sam(seed: int = 0, embed_dim: int = 16, prompt_dim: int = 32):
-    """SAM from segment-anything's modeling classes, small encoder and small decoder."""
+    """SAM from segment-anything's modeling classes, small encoder and small decoder.
+
+    Parameters
+    ----------
+    seed : int, default 0
+        The torch seed of the random weights.
+    embed_dim : int, default 16
+        The image encoder's width.
+    prompt_dim : int, default 32
+        The width of the encoder's output, the prompt encoder and the mask decoder.
+
+    Returns
+    -------
+    segment_anything.modeling.Sam
+        The model in eval mode.
+    """
     from segment_anything.modeling import ImageEncoderViT, MaskDecoder, PromptEncoder, Sam, TwoWayTransformer
 
     torch.manual_seed(seed)
@@ -54,7 +86,30 @@ def tiny_sam(seed: int = 0, embed_dim: int = 16, prompt_dim: int = 32):
 
 def tiny_dinov2(reg_tokens: int = 4, seed: int = 0, embed_dim: int = 32, depth: int = 2, num_heads: int = 4,
                 img_size: int = 56, qk_gain: float = 8.0):
-    """A timm DINOv2-style ViT (patch 14) with ``reg_tokens`` registers, random weights."""
+    """A timm DINOv2-style ViT (patch 14) with ``reg_tokens`` registers, random weights.
+
+    Parameters
+    ----------
+    reg_tokens : int, default 4
+        The number of register tokens (0: none, the class token then has a position).
+    seed : int, default 0
+        The torch seed of the random weights.
+    embed_dim : int, default 32
+        The width.
+    depth : int, default 2
+        The number of blocks.
+    num_heads : int, default 4
+        The attention heads.
+    img_size : int, default 56
+        The nominal input size (any size works: ``dynamic_img_size``).
+    qk_gain : float, default 8.0
+        The factor the q/k projection weights are scaled by (sharper attention).
+
+    Returns
+    -------
+    timm.models.vision_transformer.VisionTransformer
+        The model in eval mode, without a classifier head.
+    """
     from timm.models.vision_transformer import VisionTransformer
 
     torch.manual_seed(seed)
@@ -78,6 +133,18 @@ def dinov2_official_state_dict(model, seed: int = 1) -> dict:
     ``cls_token``; timm's register models hold ``cls_token + pos_embed[:, 0]`` instead, so a
     random CLS position is split off here. Registers are ``register_tokens`` and the
     iBOT ``mask_token`` (1, D) is present (the loader must drop it).
+
+    Parameters
+    ----------
+    model : timm.models.vision_transformer.VisionTransformer
+        A model as :func:`tiny_dinov2` builds it.
+    seed : int, default 1
+        Seeds the random CLS position and ``mask_token``.
+
+    Returns
+    -------
+    dict of str to torch.Tensor
+        The state dict in the official layout.
     """
     generator = torch.Generator().manual_seed(seed)
     state = {k: v.clone() for k, v in model.state_dict().items()}
@@ -92,7 +159,22 @@ def dinov2_official_state_dict(model, seed: int = 1) -> dict:
 
 
 def blob_image(height: int = 96, width: int = 128, seed: int = 0) -> np.ndarray:
-    """A uint8 RGB test image: two flat rectangles on a noisy background."""
+    """A uint8 RGB test image: two flat rectangles on a noisy background.
+
+    Parameters
+    ----------
+    height : int, default 96
+        The image height.
+    width : int, default 128
+        The image width.
+    seed : int, default 0
+        Seeds the background noise.
+
+    Returns
+    -------
+    numpy.ndarray of uint8, shape (height, width, 3)
+        The image.
+    """
     rng = np.random.default_rng(seed)
     image = rng.integers(0, 40, (height, width, 3)).astype(np.uint8)
     image[height // 6: height // 2, width // 8: width // 2] = (200, 60, 40)

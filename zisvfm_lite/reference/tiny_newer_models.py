@@ -26,7 +26,18 @@ TINY_SAM2_OVERRIDES = [
 
 
 def tiny_sam2(seed: int = 0):
-    """A tiny random SAM 2.1 model built by the official builder (CPU, eval mode)."""
+    """A tiny random SAM 2.1 model built by the official builder (CPU, eval mode).
+
+    Parameters
+    ----------
+    seed : int, default 0
+        The torch seed of the random weights.
+
+    Returns
+    -------
+    sam2.modeling.sam2_base.SAM2Base
+        The model, shrunk by :data:`TINY_SAM2_OVERRIDES`.
+    """
     from zisvfm_lite.models.sam2 import create_sam2_model
 
     torch.manual_seed(seed)
@@ -34,7 +45,18 @@ def tiny_sam2(seed: int = 0):
 
 
 def sam2_official_checkpoint(model) -> dict:
-    """``model``'s weights as the official SAM 2.1 files store them."""
+    """``model``'s weights as the official SAM 2.1 files store them.
+
+    Parameters
+    ----------
+    model : torch.nn.Module
+        A SAM 2.1 model (e.g. :func:`tiny_sam2`).
+
+    Returns
+    -------
+    dict
+        ``{"model": state_dict}`` (cloned tensors).
+    """
     return {"model": {k: v.clone() for k, v in model.state_dict().items()}}
 
 
@@ -42,7 +64,25 @@ def tiny_dinov3(seed: int = 0, embed_dim: int = 32, depth: int = 2, num_heads: i
                 variant: str = "dinov3_vits16"):
     """A tiny timm DINOv3 ViT (patch 16, RoPE, 4 registers), random weights, eval mode.
 
-    variant: ``"dinov3_vits16plus"`` gives the SwiGLU feed-forward of the S+ and H+ models.
+    Parameters
+    ----------
+    seed : int, default 0
+        The torch seed of the random weights.
+    embed_dim : int, default 32
+        The width.
+    depth : int, default 2
+        The number of blocks.
+    num_heads : int, default 4
+        The attention heads.
+    qk_gain : float, default 8.0
+        The factor the q/k projection weights are scaled by (sharper attention).
+    variant : str, default "dinov3_vits16"
+        The architecture; ``"dinov3_vits16plus"`` gives the SwiGLU feed-forward of the S+ and H+ models.
+
+    Returns
+    -------
+    timm.models.eva.Eva
+        The model in eval mode, without a classifier head.
     """
     from zisvfm_lite.models.dinov3 import create_dinov3_model
 
@@ -59,7 +99,20 @@ def tiny_dinov3(seed: int = 0, embed_dim: int = 32, depth: int = 2, num_heads: i
 
 
 def dinov3_official_state_dict(model, seed: int = 1) -> dict:
-    """``model``'s weights in the facebookresearch/dinov3 checkpoint layout."""
+    """``model``'s weights in the facebookresearch/dinov3 checkpoint layout.
+
+    Parameters
+    ----------
+    model : timm.models.eva.Eva
+        A model as :func:`tiny_dinov3` builds it.
+    seed : int, default 1
+        Seeds the random k bias, ``rope_embed.periods`` and ``mask_token``.
+
+    Returns
+    -------
+    dict of str to torch.Tensor
+        The state dict in the official layout.
+    """
     generator = torch.Generator().manual_seed(seed)
     state = {}
     swiglu = any(".mlp.fc1_g." in key for key in model.state_dict())

@@ -1,0 +1,73 @@
+"""Merging the shards of one run (:func:`merge_runs`): every frame exactly once, one summary."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from .records import atomic_write_bytes, atomic_write_json, dumps
+from .shards import expected_indices, load_runs, reopen_dataset
+from .summary import summarize_records, write_outputs
+from .sweep import save_tau_sweep, tau_sweep
+
+
+def _write_merged_log(out: Path, info: dict, records, summary: dict) -> list[dict]:
+    """frames.jsonl (every shard's records by index) and merge.json of a merge folder; returns the records."""
+    out.mkdir(parents=True, exist_ok=True)
+    merged = sorted(records, key=lambda r: r["index"])
+    atomic_write_bytes(out / "frames.jsonl", "".join(dumps(r) + "\n" for r in merged).encode())
+    atomic_write_json(out / "merge.json", {"identity": info["identity"], "dataset_size": info["dataset_size"],
+                                            "limit": info.get("limit"), "backend": info.get("backend"),
+                                            "is_standin": info.get("is_standin"),
+                                            "shards": summary["shards"], "run_dirs": summary["run_dirs"]})
+    return merged
+
+
+def merge_runs(run_dirs, out=None, plots: bool = True, verbose: bool = True, reader=None,
+               taus=None, progress: bool = True) -> dict:
+    """Combine the shards ``run_dirs`` of one run into one summary (written to ``out`` if given).
+
+    Refuses (ValueError naming the problem) when the configurations disagree, a shard is
+    missing or given twice, a frame is recorded twice, or a frame of the dataset (as recorded
+    in run.json: its size and limit) is missing from every shard.
+
+    Parameters
+    ----------
+    run_dirs : iterable of path
+        The shard folders of one run.
+    out : path or None
+        The merge folder (frames.jsonl, merge.json, summary, plots); None: only print the row.
+    plots, verbose, progress : bool
+        The plots; printing; the tau sweep's progress bar.
+    reader : DatasetReader or None
+        The dataset, for the gallery and the sweep (reopened from run.json when omitted).
+    taus : str or sequence of float or None
+        With ``out``: also the Fig. 9 sweep over all shards at these taus.
+
+    Returns
+    -------
+    dict
+        The merged summary.
+    """
+    info, records, runs = load_runs(run_dirs)
+    expected = expected_indices(info)
+    missing = sorted(set(expected) - {r["index"] for r in records})
+    if missing:
+        raise ValueError(f"{len(missing)} of {len(expected)} frames are missing from every shard (indices "
+                         f"{missing[:20]}{' ...' if len(missing) > 20 else ''}); resume the shard(s) that "
+                         "should hold them")
+    summary = summarize_records(records, expected, info)
+    summary["shards"] = sorted(list(i["shard"]) for _, i, _ in runs)
+    summary["run_dirs"] = [str(f) for f, _, _ in runs]
+    if out is None:
+        if verbose:
+            from .tables import format_console, row_from_summary
+
+            print(format_console([row_from_summary(summary)]))
+        return summary
+    out = Path(out)
+    merged = _write_merged_log(out, info, records, summary)
+    if plots and reader is None and summary["n_evaluated"]:
+        reader = reopen_dataset(info)
+    write_outputs(out, summary, merged, plots, reader=reader, run_dirs=[f for f, _, _ in runs], verbose=verbose)
+    if taus is not None:
+        save_tau_sweep(tau_sweep([f for f, _, _ in runs], taus, reader=reader, progress=progress), out)
+    return summary
