@@ -181,7 +181,7 @@ def solution_notebooks(folder: Path = SOLUTIONS_DIR) -> list[Path]:
     list of pathlib.Path
         The ``NN_*.ipynb`` files of ``folder``, sorted by name.
     """
-    return sorted(p for p in Path(folder).glob("[0-9][0-9]_*.ipynb"))
+    return notebook_sequence(folder)
 
 
 def notebook_title(path: Path) -> str:

@@ -364,17 +364,24 @@ class SamPromptedSegmenter:
     is_standin = False
 
     def __init__(self, sam, device=None, batch_size: int = 64, multimask_output="auto"):
-        from segment_anything import SamPredictor
-
         if multimask_output not in ("auto", True, False):
             raise ValueError(f"multimask_output: expected 'auto', True or False, got {multimask_output!r}")
-        self.sam = _prepare(sam, device)
-        self.predictor = SamPredictor(self.sam)
+        self.sam, self.predictor, self.name = self._build(sam, device)
         self.batch_size = check_positive_int(batch_size, "batch_size")
         self.multimask_output = multimask_output
         self.image_shape: tuple[int, int] | None = None
         self.last_scores: np.ndarray | None = None
-        self.name = f"SAM {sam_type_of(self.sam)} predictor (prompts on RGB)"
+
+    @staticmethod
+    def _build(sam, device):
+        """(model on ``device`` in eval mode, its image predictor, the segmenter's name)."""
+        from segment_anything import SamPredictor
+
+        sam = _prepare(sam, device)
+        return sam, SamPredictor(sam), f"SAM {sam_type_of(sam)} predictor (prompts on RGB)"
+
+    def _embed(self, image: np.ndarray) -> None:
+        self.predictor.set_image(image, image_format="RGB")
 
     def set_image(self, rgb: np.ndarray) -> None:
         """Embed the RGB image (H, W, 3) uint8 once; later ``segment`` calls reuse it.
@@ -386,7 +393,7 @@ class SamPromptedSegmenter:
         """
         image = as_rgb_image(rgb, "rgb")
         with torch.inference_mode():
-            self.predictor.set_image(np.ascontiguousarray(image), image_format="RGB")
+            self._embed(np.ascontiguousarray(image))
         self.image_shape = image.shape[:2]
 
     # -- input checks

@@ -22,7 +22,6 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..validation import as_rgb_image, check_positive_int
 from .checkpoints import load_checked_state_dict, checkpoint_spec, load_state_dict_file, resolve_checkpoint, \
     resolve_device
 from .newer_checkpoints import SAM2_MODELS
@@ -313,31 +312,16 @@ class Sam2PromptedSegmenter(SamPromptedSegmenter):
     points), with ``SAM2ImagePredictor.predict`` decoding each batch of prompts in one call.
     """
 
-    def __init__(self, sam, device=None, batch_size: int = 64, multimask_output="auto"):
+    @staticmethod
+    def _build(sam, device):
+        """(model on ``device`` in eval mode, its image predictor, the segmenter's name)."""
         from sam2.sam2_image_predictor import SAM2ImagePredictor
 
-        if multimask_output not in ("auto", True, False):
-            raise ValueError(f"multimask_output: expected 'auto', True or False, got {multimask_output!r}")
-        self.sam = _check_sam2(sam).to(resolve_device(device)).eval()
-        self.predictor = SAM2ImagePredictor(self.sam)
-        self.batch_size = check_positive_int(batch_size, "batch_size")
-        self.multimask_output = multimask_output
-        self.image_shape: tuple[int, int] | None = None
-        self.last_scores: np.ndarray | None = None
-        self.name = f"SAM 2.1 {sam2_type_of(self.sam)} predictor (prompts on RGB)"
+        sam = _check_sam2(sam).to(resolve_device(device)).eval()
+        return sam, SAM2ImagePredictor(sam), f"SAM 2.1 {sam2_type_of(sam)} predictor (prompts on RGB)"
 
-    def set_image(self, rgb: np.ndarray) -> None:
-        """Embed the RGB image (H, W, 3) uint8 once; later ``segment`` calls reuse it.
-
-        Parameters
-        ----------
-        rgb : numpy.ndarray of uint8, shape (H, W, 3)
-            The colour image.
-        """
-        image = as_rgb_image(rgb, "rgb")
-        with torch.inference_mode():
-            self.predictor.set_image(np.ascontiguousarray(image))
-        self.image_shape = image.shape[:2]
+    def _embed(self, image: np.ndarray) -> None:
+        self.predictor.set_image(image)  # SAM2ImagePredictor takes RGB only
 
     def _decode(self, coords: np.ndarray | None, boxes: np.ndarray | None, multimask: bool):
         """Decode prompts (B, n, 2) points or (B, 4) boxes in batches; return masks, scores."""
