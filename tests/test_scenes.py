@@ -404,6 +404,36 @@ def test_disparity_window_mean_is_exact_and_only_over_valid_pixels():
     assert np.allclose(out[:, 5], 40.0 / 3.0) and np.allclose(out[:, 6], 50.0 / 3.0)
 
 
+def test_calibrated_sensor_has_correlated_noise_and_fine_steps():
+    """The tuning set's sensor (noise shared over a 9 px window, 1/32 px disparity), at
+    640x480: on smooth surfaces neighbouring depths differ by 1 mm (median) and rarely by
+    8 mm or more, where the white 1/8 px sensor the bundled structured-light scene keeps
+    differs by 2 mm and jumps three times as often; its runs of equal depth are short
+    (dithered, like the real frames). The defaults leave the bundled sensor as it was."""
+    import dataclasses
+
+    from zisvfm_lite.scenes.synthetic import SceneSpec
+    from zisvfm_lite.standins.geometry import equal_neighbour_run
+
+    spec = make_spec("fruit_on_dark_table", 0)
+    assert (spec.noise_window, spec.subpixel) == (9, 32)
+    white = dataclasses.replace(spec, noise_window=0, subpixel=8)
+
+    def steps(depth):
+        d = depth.astype(np.int64)
+        a, b = d[:, :-1], d[:, 1:]
+        same = (a > 0) & (b > 0) & (np.abs(a - b) < 0.01 * np.maximum(a, b))
+        return np.abs(a - b)[same]
+
+    calibrated = render(spec)["depth"]
+    fine, coarse = steps(calibrated), steps(render(white)["depth"])
+    assert np.median(fine) <= 1 < 2 <= np.median(coarse)
+    assert np.mean(fine >= 8) < 0.5 * np.mean(coarse >= 8)
+    assert equal_neighbour_run(calibrated) < 4.0
+    assert SceneSpec.__dataclass_fields__["noise_window"].default == 0
+    assert SceneSpec.__dataclass_fields__["subpixel"].default == 8
+
+
 def test_synthetic_package_runs_as_a_module_without_warnings():
     import subprocess
     import sys

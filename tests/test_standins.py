@@ -555,6 +555,34 @@ def test_a_frame_without_a_plane_says_so():
         assert gen.generate(None, np.zeros((H, W))) == []
 
 
+def test_equal_neighbour_run_and_the_two_smoothing_regimes():
+    """Hand-counted runs: a staircase of 8-pixel terraces has runs of 8 px (terraced: 3 px
+    smoothing), a ramp that changes every pixel runs of 1 px (dithered: 2 px); jumps over
+    1 % and holes are not pairs of one surface. The generator records the sigma it used,
+    and a fixed sigma is still accepted; anything else is refused by name."""
+    from zisvfm_lite.standins.geometry import equal_neighbour_run, smoothing_for
+
+    cols = np.arange(64)
+    terraces = np.tile(1000.0 + cols // 8, (16, 1))          # 56 equal pairs, 7 steps per row
+    assert equal_neighbour_run(terraces) == pytest.approx(63 / 7)
+    assert smoothing_for(terraces) == 3.0
+    ramp = np.tile(1000.0 + cols, (16, 1))
+    assert equal_neighbour_run(ramp) == 1.0 and smoothing_for(ramp) == 2.0
+    holed = terraces.copy()
+    holed[:, 8::8] = 0.0                                      # every step lands on a hole
+    holed[:, 4] = 1500.0                                      # a jump of 50 %: another surface
+    assert equal_neighbour_run(holed) == float("inf")
+    assert equal_neighbour_run(np.zeros((4, 4))) == 1.0
+    gen = DepthProposalGenerator(points_per_side=8)
+    gen.generate(None, depth_mm=terraces.repeat(4, axis=0))
+    assert gen.last_frame.smoothing_sigma == 3.0
+    fixed = DepthProposalGenerator(points_per_side=8, smoothing_sigma=2.5)
+    fixed.generate(None, depth_mm=terraces.repeat(4, axis=0))
+    assert fixed.last_frame.smoothing_sigma == 2.5
+    with pytest.raises(ValueError, match="smoothing_sigma"):
+        DepthProposalGenerator(smoothing_sigma="smooth")
+
+
 def test_intrinsics_reach_the_proposal_generator():
     from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
     from zisvfm_lite.scenes import Intrinsics

@@ -185,6 +185,67 @@ def smooth_depth(depth_mm: np.ndarray, sigma: float) -> np.ndarray:
     return np.divide(num, den, out=np.zeros_like(num), where=den > 1e-6)
 
 
+#: Smoothing of the normals in the two depth regimes (:func:`smoothing_for`), pixels.
+DITHERED_SIGMA = 2.0
+TERRACED_SIGMA = 3.0
+#: Mean run of equal neighbours (pixels) from which a depth image counts as terraced: 4 px
+#: = 2 sigma of the finer smoothing, beyond which that Gaussian no longer averages a step away.
+TERRACE_RUN_PX = 4.0
+
+
+def equal_neighbour_run(depth_mm: np.ndarray) -> float:
+    """Mean run length (pixels) of equal depth values along the rows of smooth surfaces.
+
+    Among horizontal neighbours that both have depth and differ by less than 1 % (the same
+    surface), p is the share with exactly equal values; the mean run is 1 / (1 - p).
+    Depth quantised in steps larger than its noise (a noise-free or heavily filtered
+    sensor) is a staircase of flat terraces, long runs; a sensor whose noise dithers the
+    quantisation (real OCID / HIOD frames: p ~ 0.6, runs of ~2.5 px) has short runs.
+
+    Parameters
+    ----------
+    depth_mm : (H, W) array
+        Depth in mm, 0 = hole.
+
+    Returns
+    -------
+    float
+        The mean run in pixels (``inf`` when every such pair is equal, 1.0 when no pair
+        qualifies).
+    """
+    d = as_depth_image(depth_mm, "depth_mm")
+    a, b = d[:, :-1], d[:, 1:]
+    same_surface = (a > 0) & (b > 0) & (np.abs(a - b) < 0.01 * np.maximum(a, b))
+    n = int(same_surface.sum())
+    if n == 0:
+        return 1.0
+    equal = int((same_surface & (a == b)).sum())    # integer counts: exact on every machine
+    return float("inf") if equal == n else n / (n - equal)
+
+
+def smoothing_for(depth_mm: np.ndarray) -> float:
+    """The Gaussian sigma (px) of the normals for this depth image: ``"auto"`` smoothing.
+
+    Terraced depth (mean equal run >= :data:`TERRACE_RUN_PX`, :func:`equal_neighbour_run`)
+    gets :data:`TERRACED_SIGMA` = 3 px, enough to turn the terraces back into a slope,
+    so their 1-mm steps make no creases; dithered depth gets :data:`DITHERED_SIGMA` = 2 px,
+    which keeps the narrow valleys between touching objects (fruit ~35 px across) that 3 px
+    fills in. Chosen on the synthetic scenes: the noise-free bundled ones are terraced, the
+    tuning set's calibrated sensor is dithered.
+
+    Parameters
+    ----------
+    depth_mm : (H, W) array
+        Depth in mm, 0 = hole.
+
+    Returns
+    -------
+    float
+        The sigma in pixels.
+    """
+    return TERRACED_SIGMA if equal_neighbour_run(depth_mm) >= TERRACE_RUN_PX else DITHERED_SIGMA
+
+
 def back_project(depth_mm: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
     """3-D points (H, W, 3) in millimetres: X = (u - cx) z / fx, Y = (v - cy) z / fy, Z = z.
 

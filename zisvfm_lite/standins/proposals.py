@@ -84,7 +84,7 @@ from skimage.segmentation import expand_labels
 from ..validation import as_depth_image, check_positive_int, check_probability, to_numpy
 from ..scenes.scene import Intrinsics
 from .geometry import (BoundaryCues, back_project, boundary_cues, depth_from_colorized, fill_enclosed_dropouts,
-                       label_edges, resolve_intrinsics)
+                       label_edges, resolve_intrinsics, smoothing_for)
 from .planes import SupportPlanes, find_planes
 from .regions import HOLE, Snapshot, agglomerate, border_statistics, oversegment
 
@@ -191,7 +191,8 @@ class FrameGeometry:
     depth: (H, W) mm; intrinsics: the camera used; cues: :class:`BoundaryCues` (with the
     plane labels and plane edges); planes: :class:`~.planes.SupportPlanes`;
     superpixels: (H, W) int labels (0 = hole); reference_clear: per-border count of clear
-    pixel pairs at the quality reference granularity; warnings: what the frame lacks.
+    pixel pairs at the quality reference granularity; warnings: what the frame lacks;
+    smoothing_sigma: the sigma the normals were smoothed with (px).
     """
 
     depth: np.ndarray
@@ -201,6 +202,7 @@ class FrameGeometry:
     superpixels: np.ndarray
     reference_clear: np.ndarray
     warnings: list = field(default_factory=list)
+    smoothing_sigma: float = 3.0
 
 
 class StandinWarning(UserWarning):
@@ -217,7 +219,8 @@ class DepthProposalGenerator:
     min_mask_region_area (0 as in ZISVFM).
     Stand-in specific: granularities (:data:`DEFAULT_GRANULARITIES`), intrinsics (the
     camera; ``generate(..., intrinsics=...)`` overrides it; default fx = fy = 570 px at
-    640x480), smoothing_sigma / crease_radius of the normals, superpixel_spacing,
+    640x480), smoothing_sigma (pixels, or ``"auto"``: 3 px on terraced depth, 2 px on dithered
+    depth, :func:`~.geometry.smoothing_for`) / crease_radius of the normals, superpixel_spacing,
     strength_cap (see :func:`~.regions.border_statistics`), quality_margin (a "clear" wall
     is at least this many tolerances strong), hole_px (regions are grown this far into
     holes, whose pixels have no depth), planes (find supporting planes with RANSAC,
@@ -241,7 +244,7 @@ class DepthProposalGenerator:
                  stability_score_thresh: float = SAM_STABILITY_SCORE_THRESH, stability_offset: float = 0.05,
                  box_nms_thresh: float = ZISVFM_BOX_NMS_THRESH, min_mask_region_area: int = 0,
                  granularities: tuple[Granularity, ...] = DEFAULT_GRANULARITIES,
-                 intrinsics=None, smoothing_sigma: float = 3.0, crease_radius: int = 3,
+                 intrinsics=None, smoothing_sigma: float | str = "auto", crease_radius: int = 3,
                  superpixel_spacing: int = 10, strength_cap: float = 3.0, quality_margin: float = 1.3,
                  hole_px: int = 3, quality_reference: str = "object", min_thickness_px: float = 5.0,
                  colormap: str = "viridis", planes: bool = True, plane_wall: float = 2.0, max_planes: int = 3,
@@ -256,7 +259,9 @@ class DepthProposalGenerator:
             raise ValueError("granularities: expected a non-empty sequence of Granularity")
         self.granularities = tuple(granularities)
         self.intrinsics = None if intrinsics is None else resolve_intrinsics(intrinsics, (480, 640))
-        self.smoothing_sigma = float(smoothing_sigma)
+        if smoothing_sigma != "auto" and not (isinstance(smoothing_sigma, (int, float)) and smoothing_sigma >= 0):
+            raise ValueError(f"smoothing_sigma: expected 'auto' or a non-negative number of pixels, got {smoothing_sigma!r}")
+        self.smoothing_sigma = smoothing_sigma if smoothing_sigma == "auto" else float(smoothing_sigma)
         self.crease_radius = check_positive_int(crease_radius, "crease_radius")
         self.superpixel_spacing = check_positive_int(superpixel_spacing, "superpixel_spacing", minimum=2)
         self.strength_cap = float(strength_cap)
@@ -363,9 +368,11 @@ class DepthProposalGenerator:
         depth = self._depth(colorized_depth, depth_mm)
         h, w = depth.shape
         camera = resolve_intrinsics(intrinsics if intrinsics is not None else self.intrinsics, (h, w))
+        # The regime is read on the depth as measured, before dropouts get filled values.
+        sigma = smoothing_for(depth) if self.smoothing_sigma == "auto" else self.smoothing_sigma
         if self.fill_dropouts:
             depth = fill_enclosed_dropouts(depth, camera)
-        cues = boundary_cues(depth, camera, self.smoothing_sigma, self.crease_radius)
+        cues = boundary_cues(depth, camera, sigma, self.crease_radius)
         warnings_: list[str] = []
         if cues.holes.all():
             warnings_.append("no depth measured in this frame: no proposals")
@@ -388,7 +395,7 @@ class DepthProposalGenerator:
             sp = expand_labels(sp, self.hole_px)      # holes at object borders take the nearest region
         ref = boundary_strength(cues, self._granularity(self.quality_reference), self.plane_wall)
         clear = border_statistics(sp, ref, self.strength_cap, self.quality_margin).clear
-        return FrameGeometry(depth, camera, cues, planes, sp, clear, warnings_)
+        return FrameGeometry(depth, camera, cues, planes, sp, clear, warnings_, sigma)
 
     def _level_candidates(self, frame: FrameGeometry, g: Granularity, grid: np.ndarray,
                           details: list) -> tuple[LevelMaps, list]:

@@ -438,6 +438,8 @@ class SceneSpec:
     max_range_mm: float = 4000.0     # structured light: no depth beyond this range
     rgb_noise: int = 2               # +- integer sensor noise on each RGB channel
     disparity_window: int = 0        # structured light: block-matching window (px) that blurs disparity, 0 = none
+    noise_window: int = 0            # structured light: matching noise correlated over this window (px), 0 = white
+    subpixel: int = 8                # structured light: disparity resolution, 1 / subpixel px
     description: str = ""
     exercises: list[str] = field(default_factory=list)
     width: int = WIDTH

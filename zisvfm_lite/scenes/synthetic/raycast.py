@@ -192,8 +192,11 @@ def _structured_light(spec, rng, primitives, z, hit, origin, right, reflective, 
 
     * projector shadow: points the projector (75 mm to the right of the camera) cannot see
       get no depth, which leaves holes beside the right-hand edges of objects;
-    * disparity d = f b / z with Gaussian noise (0.08 px) quantised to 1/8 px, so depth noise
-      grows with z^2 (about 3 mm at 1 m);
+    * disparity d = f b / z with Gaussian noise (0.08 px) quantised to 1/``spec.subpixel`` px
+      (1/8 by default), so depth noise grows with z^2 (about 3 mm at 1 m); the noise is white,
+      or shared by the pixels of a ``spec.noise_window`` block (what a correlation window
+      does: real OCID / HIOD frames show steps of 0-2 mm between neighbours and almost no
+      jumps over 8 mm on smooth surfaces, which white noise of that size does not give);
     * dropouts: half of the pixels at depth discontinuities, 0.2 % speckle, and highlights /
       patches on reflective materials ("reflections from the surface of a bag", Sec. IV-E);
     * block matching (``spec.disparity_window`` > 1 px): disparity is the mean over a square
@@ -215,8 +218,14 @@ def _structured_light(spec, rng, primitives, z, hit, origin, right, reflective, 
     disparity = np.where(valid, fx * baseline / np.where(valid, z, 1.0), 0.0)
     if spec.disparity_window > 1:
         disparity = _window_mean(disparity.reshape(h, w), valid.reshape(h, w), spec.disparity_window).ravel()
-    disparity = disparity + 0.08 * rng.normal(h * w)
-    quantised = np.floor(disparity * 8.0 + 0.5) / 8.0
+    noise = 0.08 * rng.normal(h * w)
+    if spec.noise_window > 1:
+        # A correlation window matches a whole block, so its error is shared by the block's
+        # pixels: the mean of k x k white fields, rescaled (x k) to the same 0.08 px deviation.
+        k = spec.noise_window
+        noise = k * _window_mean(noise.reshape(h, w), np.ones((h, w), bool), k).ravel()
+    disparity = disparity + noise
+    quantised = np.floor(disparity * spec.subpixel + 0.5) / spec.subpixel
     depth = np.where(valid & (quantised > 0), fx * baseline / np.where(quantised > 0, quantised, 1.0), 0.0)
 
     zz = z.reshape(h, w)

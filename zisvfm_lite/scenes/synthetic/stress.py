@@ -22,6 +22,14 @@ binder on a dark grey table, a marker and a 3 mm sheet, the table's front edge w
 floor below, and a structured-light sensor whose block-matching window
 (``SceneSpec.disparity_window``) smears depth edges and fills narrow valleys.
 
+Both use a structured-light sensor calibrated to real Xtion-class frames
+(:data:`CALIBRATED_NOISE_WINDOW`, :data:`CALIBRATED_SUBPIXEL`): on the smooth surfaces of
+the OCID / HIOD samples neighbouring depths differ by 0-2 mm and almost never by 8 mm,
+which white disparity noise quantised to 1/8 px (the bundled structured-light scene's
+sensor) does not reproduce; the matching noise is therefore shared over a correlation
+window and the disparity resolved finer. Only the sensor's statistics were matched, never
+a frame's content or a score.
+
 Not bundled: render with ``generate_scene("household_clutter", seed)`` or
 ``generate_scene("fruit_on_dark_table", seed)``; ``STRESS`` lists the seeds of the tuning set.
 """
@@ -29,6 +37,13 @@ from __future__ import annotations
 
 from .numerics import _cos_sin_deg, _Rand
 from .primitives import Box, Cylinder, Ellipsoid, Material, Plane, SceneObject, SceneSpec, Sphere
+
+#: The tuning set's sensor, calibrated to what real Xtion-class frames (OCID, HIOD) show on
+#: smooth surfaces: matching noise shared over a 9 px correlation window and disparity
+#: resolved to 1/32 px, so neighbouring depths differ by 0-2 mm (white noise quantised to
+#: 1/8 px gave steps of 4-8 mm and a Laplacian 4x that of the real frames).
+CALIBRATED_NOISE_WINDOW = 9
+CALIBRATED_SUBPIXEL = 32
 
 
 class _Placer:
@@ -161,6 +176,7 @@ def recipe_household_clutter(seed: int) -> SceneSpec:
     target_y = 260.0 + rng.uniform(-40.0, 40.0)
     return SceneSpec("household_clutter", "household_clutter", seed, (rng.uniform(-60.0, 60.0), -820.0, height),
                      (0.0, target_y, 0.0), objects, sensor="structured_light", max_range_mm=10000.0,
+                     noise_window=CALIBRATED_NOISE_WINDOW, subpixel=CALIBRATED_SUBPIXEL,
                      light_direction=(-0.2 + 0.4 * rng.random(), -0.5, 1.0),
                      description="household clutter on a table, far floor and a wall at ~9 m: touching balls, a "
                      "ball on a box, a pen, a book, a card, a dark box, a shiny bag, a tall box",
@@ -255,7 +271,7 @@ def recipe_fruit_on_dark_table(seed: int) -> SceneSpec:
     height = 620.0 + rng.uniform(-40.0, 40.0)
     return SceneSpec("fruit_on_dark_table", "fruit_on_dark_table", seed, (rng.uniform(-50.0, 50.0), -700.0, height),
                      (0.0, 170.0 + rng.uniform(-30.0, 30.0), 0.0), objects, sensor="structured_light",
-                     disparity_window=7,
+                     disparity_window=7, noise_window=CALIBRATED_NOISE_WINDOW, subpixel=CALIBRATED_SUBPIXEL,
                      light_direction=(-0.2 + 0.4 * rng.random(), -0.5, 1.0),
                      description="a pile of touching fruit, balls on a low box against a tall box, dark objects, "
                      "a marker and a sheet on a dark grey table whose front edge is in view",
