@@ -246,7 +246,7 @@ class DepthProposalGenerator:
                  granularities: tuple[Granularity, ...] = DEFAULT_GRANULARITIES,
                  intrinsics=None, smoothing_sigma: float | str = "auto", crease_radius: int = 3,
                  superpixel_spacing: int = 10, strength_cap: float = 3.0, quality_margin: float = 1.3,
-                 hole_px: int = 3, quality_reference: str = "object", min_thickness_px: float = 5.0,
+                 hole_px: int = 3, quality_reference: str = "object", min_thickness_px: float = 11.0,
                  colormap: str = "viridis", planes: bool = True, plane_wall: float = 2.0, max_planes: int = 3,
                  plane_tolerance: float = 3.0, fill_dropouts: bool = True):
         self.points_per_side = check_positive_int(points_per_side, "points_per_side")
@@ -446,7 +446,10 @@ class DepthProposalGenerator:
         ys, xs = objects[region - 1]
         mask = np.zeros(maps.labels.shape, bool)
         mask[ys, xs] = maps.labels[ys, xs] == region
-        # Thin slivers along an edge are what SAM's quality head scores lowest.
+        # Thin slivers along an edge are what SAM's quality head scores lowest. The thickness
+        # is the region's inradius; 11 px (regions under ~22 px across score lower, and under
+        # ~15 px fail the 0.7 threshold) was chosen on the synthetic tuning set, where it
+        # removes the strips along table edges and depth shadows (5 px kept them).
         thickness = float(ndimage.distance_transform_edt(np.pad(mask[ys, xs], 1)).max())
         if thickness < self.min_thickness_px:
             d.quality *= thickness / self.min_thickness_px
