@@ -73,6 +73,7 @@ colorized image except to recover a relative depth when ``depth_mm`` is not give
 """
 from __future__ import annotations
 
+import numbers
 import warnings
 from dataclasses import dataclass, field
 
@@ -259,8 +260,10 @@ class DepthProposalGenerator:
             raise ValueError("granularities: expected a non-empty sequence of Granularity")
         self.granularities = tuple(granularities)
         self.intrinsics = None if intrinsics is None else resolve_intrinsics(intrinsics, (480, 640))
-        if smoothing_sigma != "auto" and not (isinstance(smoothing_sigma, (int, float)) and smoothing_sigma >= 0):
-            raise ValueError(f"smoothing_sigma: expected 'auto' or a non-negative number of pixels, got {smoothing_sigma!r}")
+        numeric = isinstance(smoothing_sigma, numbers.Real) and not isinstance(smoothing_sigma, bool)
+        if smoothing_sigma != "auto" and not (numeric and np.isfinite(smoothing_sigma) and smoothing_sigma >= 0):
+            raise ValueError("smoothing_sigma: expected 'auto' or a non-negative number of pixels, "
+                             f"got {smoothing_sigma!r}")
         self.smoothing_sigma = smoothing_sigma if smoothing_sigma == "auto" else float(smoothing_sigma)
         self.crease_radius = check_positive_int(crease_radius, "crease_radius")
         self.superpixel_spacing = check_positive_int(superpixel_spacing, "superpixel_spacing", minimum=2)
