@@ -580,8 +580,9 @@ def test_equal_neighbour_run_and_the_two_smoothing_regimes():
     fixed = DepthProposalGenerator(points_per_side=8, smoothing_sigma=2.5)
     fixed.generate(None, depth_mm=terraces.repeat(4, axis=0))
     assert fixed.last_frame.smoothing_sigma == 2.5
-    with pytest.raises(ValueError, match="smoothing_sigma"):
-        DepthProposalGenerator(smoothing_sigma="smooth")
+    for bad in ("smooth", True, -1.0, float("nan")):
+        with pytest.raises((TypeError, ValueError), match="smoothing_sigma"):
+            DepthProposalGenerator(smoothing_sigma=bad)
 
 
 def test_intrinsics_reach_the_proposal_generator():

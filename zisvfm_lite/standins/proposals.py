@@ -73,7 +73,6 @@ colorized image except to recover a relative depth when ``depth_mm`` is not give
 """
 from __future__ import annotations
 
-import numbers
 import warnings
 from dataclasses import dataclass, field
 
@@ -82,7 +81,7 @@ import numpy as np
 from scipy import ndimage
 from skimage.segmentation import expand_labels
 
-from ..validation import as_depth_image, check_positive_int, check_probability, to_numpy
+from ..validation import as_depth_image, check_number, check_positive_int, check_probability, to_numpy
 from ..scenes.scene import Intrinsics
 from .geometry import (BoundaryCues, back_project, boundary_cues, depth_from_colorized, fill_enclosed_dropouts,
                        label_edges, resolve_intrinsics, smoothing_for)
@@ -260,11 +259,9 @@ class DepthProposalGenerator:
             raise ValueError("granularities: expected a non-empty sequence of Granularity")
         self.granularities = tuple(granularities)
         self.intrinsics = None if intrinsics is None else resolve_intrinsics(intrinsics, (480, 640))
-        numeric = isinstance(smoothing_sigma, numbers.Real) and not isinstance(smoothing_sigma, bool)
-        if smoothing_sigma != "auto" and not (numeric and np.isfinite(smoothing_sigma) and smoothing_sigma >= 0):
-            raise ValueError("smoothing_sigma: expected 'auto' or a non-negative number of pixels, "
-                             f"got {smoothing_sigma!r}")
-        self.smoothing_sigma = smoothing_sigma if smoothing_sigma == "auto" else float(smoothing_sigma)
+        auto = isinstance(smoothing_sigma, str) and smoothing_sigma == "auto"
+        self.smoothing_sigma = "auto" if auto else check_number(smoothing_sigma, "smoothing_sigma", low=0.0,
+                                                                hint=" of pixels, or 'auto'")
         self.crease_radius = check_positive_int(crease_radius, "crease_radius")
         self.superpixel_spacing = check_positive_int(superpixel_spacing, "superpixel_spacing", minimum=2)
         self.strength_cap = float(strength_cap)
