@@ -343,6 +343,12 @@ def _delete_run_json_and_reshard(out):
     (out / "run.json").unlink()
 
 
+def _stored_by_other_code(out):
+    info = json.loads((out / "run.json").read_text())
+    info["code_digest"] = "0" * 16          # as if the frames were made before a `git pull`
+    (out / "run.json").write_text(json.dumps(info))
+
+
 RUN_ERROR_CASES = [
     ("last line {}", _append_line("{}"), {}, ValueError,
      r"line 6 is damaged \('\{\}' lacks frame_id, index, identity_hash.*delete that line"),
@@ -353,6 +359,9 @@ RUN_ERROR_CASES = [
      r"covers the first 5 frames \(no --limit\) and --limit 3 would shrink it to 3; repeat no --limit"),
     ("run.json deleted, another shard asked", _delete_run_json_and_reshard, {"shard": (1, 2)}, RunMismatchError,
      r"run.json is missing \(deleted\?\).*outside shard 1/2.*restore run.json"),
+    ("rerun after a code change", _stored_by_other_code, {}, RunMismatchError,
+     r"made by other software; continuing would mix[\s\S]*code_digest\): 0{16} \(stored\) vs [0-9a-f]{16} "
+     r"\(now\)[\s\S]*--allow-software-change"),
 ]
 
 

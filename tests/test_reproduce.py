@@ -292,6 +292,91 @@ def test_unparseable_middle_line_is_an_error(scenes_root, tmp_path):
         run(scenes_root, out, limit=3)
 
 
+def test_code_digest_follows_the_source_and_is_recorded(scenes_root, tmp_path, monkeypatch):
+    from zisvfm_lite import paths
+    from zisvfm_lite.reproduce.run_checks import code_digest
+
+    digest = code_digest()
+    assert len(digest) == 16 and int(digest, 16) >= 0
+    # On a copy of a package: one changed byte, a renamed file or a new module change the digest;
+    # files that are not Python source do not.
+    package = tmp_path / "pkg"
+    (package / "sub").mkdir(parents=True)
+    (package / "a.py").write_text("x = 1\n")
+    (package / "sub" / "b.py").write_text("y = 2\n")
+    monkeypatch.setattr(paths, "PACKAGE_DIR", package)
+    fresh = code_digest.__wrapped__                      # bypass the per-process cache
+    seen = [fresh()]
+    (package / "notes.txt").write_text("not code")
+    assert fresh() == seen[0]
+    (package / "a.py").write_text("x = 2\n")
+    seen.append(fresh())
+    (package / "sub" / "b.py").rename(package / "sub" / "c.py")
+    seen.append(fresh())
+    (package / "d.py").write_text("")
+    seen.append(fresh())
+    assert len(set(seen)) == 4
+    monkeypatch.undo()
+    run(scenes_root, tmp_path / "run", limit=2)
+    info = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert info["code_digest"] == digest
+    assert info["sessions"][-1]["code_digest"] == digest
+    assert info["sessions"][-1]["versions"] == info["versions"]
+
+
+@pytest.mark.parametrize("change", ["code", "numpy"])
+def test_resuming_with_other_software_is_refused_unless_allowed(scenes_root, tmp_path, monkeypatch, change):
+    from zisvfm_lite.reproduce import runner
+
+    out = tmp_path / "run"
+    run(scenes_root, out, limit=2)
+    stored = json.loads((out / "run.json").read_text())
+    if change == "code":
+        monkeypatch.setattr(runner, "code_digest", lambda: "0123456789abcdef")
+        expected = rf"code_digest\): {stored['code_digest']} \(stored\) vs 0123456789abcdef \(now\)"
+    else:
+        real = runner.package_versions
+        monkeypatch.setattr(runner, "package_versions", lambda: {**real(), "numpy": "0.0.1"})
+        expected = rf"numpy: '{stored['versions']['numpy']}' \(stored\) vs '0.0.1' \(now\)"
+    with pytest.raises(RunMismatchError, match=expected):
+        run(scenes_root, out, limit=3)
+    assert len(lines(out / "frames.jsonl")) == 2            # nothing was added
+    assert json.loads((out / "run.json").read_text()) == stored  # nor rewritten
+
+    with pytest.warns(UserWarning, match="continuing with other software"):
+        summary = run(scenes_root, out, limit=3, allow_software_change=True)
+    assert summary["n_evaluated"] == 3
+    info = json.loads((out / "run.json").read_text())
+    assert len(info["sessions"]) == 2
+    assert "software_changes" not in info["sessions"][0]
+    assert any(change in line for line in info["sessions"][1]["software_changes"])
+    # A later session compares with the latest software; the machine may change (not compared).
+    now = runner.package_versions
+    monkeypatch.setattr(runner, "package_versions", lambda: {**now(), "platform": "another-machine"})
+    assert run(scenes_root, out, limit=4)["n_evaluated"] == 4
+
+
+def test_cli_refuses_other_software_and_names_the_flag(scenes_root, tmp_path, monkeypatch, capsys):
+    from zisvfm_lite.reproduce import runner
+
+    out = tmp_path / "run"
+    run(scenes_root, out, limit=2)
+    monkeypatch.setattr(runner, "code_digest", lambda: "fedcba9876543210")
+    argv = ["--dataset", "folder", "--root", str(scenes_root), "--method", "zisvfm-", "--out", str(out),
+            "--limit", "3", "--no-progress", "--no-plots", "--backends-factory", "test_reproduce:fake_backends"]
+    assert reproduce_main(argv) == 2
+    err = capsys.readouterr().err
+    assert "made by other software" in err and "--allow-software-change" in err
+    with pytest.warns(UserWarning, match="continuing with other software"):
+        assert reproduce_main(argv + ["--allow-software-change"]) == 0
+    assert len(lines(out / "frames.jsonl")) == 3
+
+
+def test_allow_software_change_must_be_a_bool(scenes_root, tmp_path):
+    with pytest.raises(TypeError, match="allow_software_change: expected True or False"):
+        run(scenes_root, tmp_path / "run", allow_software_change="yes")
+
+
 def test_changed_configuration_is_refused(scenes_root, tmp_path, capsys):
     out = tmp_path / "run"
     run(scenes_root, out, limit=2)
@@ -386,6 +471,21 @@ def test_merge_detects_missing_shard_frame_and_duplicates(shards, capsys):
     log1.write_text(original + lines(shards[0] / "frames.jsonl")[0] + "\n")
     with pytest.raises(ValueError, match="recorded more than once"):
         merge_runs(shards, verbose=False)
+
+
+def test_merge_warns_when_shards_were_made_by_other_software(scenes_root, tmp_path, shards):
+    merged = merge_runs(shards, out=tmp_path / "same", plots=False, verbose=False)
+    assert merged["software_notes"] == []
+    info_path = shards[1] / "run.json"
+    info = json.loads(info_path.read_text())
+    info["code_digest"] = "0" * 16
+    info["versions"] = {**info["versions"], "torch": "0.0.1", "platform": "another-node"}
+    info_path.write_text(json.dumps(info))
+    with pytest.warns(UserWarning, match="not all made by the same software"):
+        merged = merge_runs(shards, out=tmp_path / "mixed", plots=False, verbose=False)
+    notes = merged["software_notes"]
+    assert len(notes) == 2 and any("torch: " in n for n in notes) and any("code_digest" in n for n in notes)
+    assert json.loads((tmp_path / "mixed" / "merge.json").read_text())["software_notes"] == notes
 
 
 def test_merge_refuses_disagreeing_configurations(scenes_root, tmp_path):

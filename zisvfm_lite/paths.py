@@ -21,8 +21,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+#: The ``zisvfm_lite`` package itself (its source files are fingerprinted by reproduction runs).
+PACKAGE_DIR = Path(__file__).resolve().parent
 #: The folder holding the ``zisvfm_lite`` package: the repository root of a source checkout.
-CHECKOUT_DIR = Path(__file__).resolve().parent.parent
+CHECKOUT_DIR = PACKAGE_DIR.parent
 #: The environment variable naming the bundled-scenes folder.
 DATA_DIR_ENV = "ZISVFM_DATA_DIR"
 #: The environment variable naming the shared real samples folder.

@@ -151,6 +151,9 @@ def reproduce_parser() -> argparse.ArgumentParser:
     p.add_argument("--on-error", choices=ON_ERROR, default="stop",
                    help="a frame that raises: stop the run (default), or skip it, recording it as failed with "
                         "the reason (counted in the summary, left out of the means)")
+    p.add_argument("--allow-software-change", action="store_true",
+                   help="continue a run whose stored frames were made with other package versions or another "
+                        "version of the zisvfm_lite code (refused by default; run.json records the change)")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-progress", action="store_true")
     add_launcher_arguments(p)  # --launcher {local,slurm} and the SLURM job array's options
@@ -217,7 +220,8 @@ def reproduce_main(argv=None) -> int:
         summary = run_reproduction(args.dataset, args.root, args.method, args.out, config=config,
                                    limit=args.limit, shard=args.shard, backends_factory=factory,
                                    progress=not args.no_progress, plots=not args.no_plots, verbose=True,
-                                   taus=args.tau_sweep, on_error=args.on_error)
+                                   taus=args.tau_sweep, on_error=args.on_error,
+                                   allow_software_change=args.allow_software_change)
     except (RunMismatchError, ValueError, TypeError, FileNotFoundError, RuntimeError) as exc:
         return _fail(exc)
     failed = f", {summary['n_failed']} of them failed" if summary.get("n_failed") else ""

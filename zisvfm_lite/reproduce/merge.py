@@ -1,10 +1,11 @@
 """Merging the shards of one run (:func:`merge_runs`): every frame exactly once, one summary."""
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 from .records import atomic_write_bytes, atomic_write_json, dumps
-from .shards import expected_indices, load_runs, reopen_dataset
+from .shards import expected_indices, load_runs, reopen_dataset, software_notes
 from .summary import summarize_records, write_outputs
 from .sweep import save_tau_sweep, tau_sweep
 
@@ -17,7 +18,8 @@ def _write_merged_log(out: Path, info: dict, records, summary: dict) -> list[dic
     atomic_write_json(out / "merge.json", {"identity": info["identity"], "dataset_size": info["dataset_size"],
                                             "limit": info.get("limit"), "backend": info.get("backend"),
                                             "is_standin": info.get("is_standin"),
-                                            "shards": summary["shards"], "run_dirs": summary["run_dirs"]})
+                                            "shards": summary["shards"], "run_dirs": summary["run_dirs"],
+                                            "software_notes": summary["software_notes"]})
     return merged
 
 
@@ -27,7 +29,9 @@ def merge_runs(run_dirs, out=None, plots: bool = True, verbose: bool = True, rea
 
     Refuses (ValueError naming the problem) when the configurations disagree, a shard is
     missing or given twice, a frame is recorded twice, or a frame of the dataset (as recorded
-    in run.json: its size and limit) is missing from every shard.
+    in run.json: its size and limit) is missing from every shard. Shards made by different
+    package versions or code (:func:`.shards.software_notes`) are merged with a warning, and
+    the notes are kept in the summary and merge.json.
 
     Parameters
     ----------
@@ -57,6 +61,10 @@ def merge_runs(run_dirs, out=None, plots: bool = True, verbose: bool = True, rea
     summary = summarize_records(records, expected, info)
     summary["shards"] = sorted(list(i["shard"]) for _, i, _ in runs)
     summary["run_dirs"] = [str(f) for f, _, _ in runs]
+    summary["software_notes"] = software_notes(runs)
+    if summary["software_notes"]:
+        warnings.warn("the merged shards were not all made by the same software:\n  "
+                      + "\n  ".join(summary["software_notes"]), UserWarning, stacklevel=2)
     if out is None:
         if verbose:
             from .tables import format_console, row_from_summary

@@ -3,7 +3,8 @@
 Layout of a run folder::
 
     run.json        identity (method, pipeline configuration, dataset, root), shard, dataset
-                    size, package versions; written (atomically) before the first frame
+                    size, package versions and the code digest (also per session); written
+                    (atomically) before the first frame
     frames.jsonl    one JSON record per finished frame, appended, flushed and fsync'ed
     pred/           predicted label maps, one PNG per frame (0 = not an object)
     proposals/      ZISVFM only: the independent proposals of Algorithm 1 as a label map

@@ -3,12 +3,15 @@
 :mod:`.records` stores a run (``run.json``, the per-frame log, the label PNGs); this module
 decides whether a command may continue the run a folder holds: the same identity and shard
 (:func:`check_run_json`, :func:`identity_differences`), records that belong to it
-(:func:`check_records`), a ``limit`` that does not shrink (:func:`check_limit`), a lost
+(:func:`check_records`), the same package versions and code (:func:`check_same_software`),
+a ``limit`` that does not shrink (:func:`check_limit`), a lost
 ``run.json`` recreated only when the records fit (:func:`check_stored`), and records whose
 PNGs were deleted moved aside so that their frames are redone (:func:`drop_records_without_files`).
 """
 from __future__ import annotations
 
+import functools
+import hashlib
 import json
 import time
 from pathlib import Path
@@ -114,6 +117,93 @@ def identity_differences(stored: dict, current: dict) -> list[str]:
             diffs.append(f"config.{key}: {old.get(key, '<absent>')!r} (stored) vs {new.get(key, '<absent>')!r} (now)")
     if not diffs and stored.get("config_hash") != current.get("config_hash"):
         diffs.append(f"config_hash: {stored.get('config_hash')} (stored) vs {current.get('config_hash')} (now)")
+    return diffs
+
+
+@functools.lru_cache(maxsize=1)
+def code_digest() -> str:
+    """A fingerprint of the installed ``zisvfm_lite`` source: SHA-256 of every ``.py`` file's
+    path (relative, POSIX) and bytes, in sorted order, first 16 hex digits.
+
+    The package version does not change between commits of a checkout, but the stand-ins'
+    numbers do; a resumed run compares this digest so that frames made by two versions of
+    the code are not mixed silently (:func:`software_differences`).
+
+    Returns
+    -------
+    str
+        16 hexadecimal digits.
+    """
+    from ..paths import PACKAGE_DIR
+
+    package = PACKAGE_DIR
+    digest = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode() + b"\0")
+        digest.update(path.read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
+
+
+#: run.json entries that may differ between the sessions of one run: the machine may change
+#: (results must not depend on it), the package versions and the code may not.
+MACHINE_KEYS = ("platform",)
+
+
+def software_differences(stored: dict, versions: dict, digest: str) -> list[str]:
+    """What differs between the software that made a run's stored frames and this command's.
+
+    Compares run.json's ``versions`` (package versions, Python; not the platform,
+    :data:`MACHINE_KEYS`) and ``code_digest`` (:func:`code_digest`; absent in
+    runs stored before it existed, then not compared).
+
+    Parameters
+    ----------
+    stored : dict
+        The content of run.json.
+    versions : dict
+        This command's :func:`~.records.package_versions`.
+    digest : str or None
+        This command's code digest (None: not compared).
+
+    Returns
+    -------
+    list of str
+        One line per differing entry; empty when they agree.
+    """
+    old = stored.get("versions") or {}
+    diffs = [f"{key}: {old.get(key)!r} (stored) vs {versions.get(key)!r} (now)"
+             for key in sorted(set(old) | set(versions))
+             if key not in MACHINE_KEYS and old.get(key) != versions.get(key)]
+    if None not in (stored.get("code_digest"), digest) and stored["code_digest"] != digest:
+        diffs.append(f"zisvfm_lite source (code_digest): {stored['code_digest']} (stored) vs {digest} (now)")
+    return diffs
+
+
+def check_same_software(stored: dict | None, versions: dict, digest: str, out: Path, allow_change: bool) -> list[str]:
+    """RunMismatchError when a run would be continued by other software, unless ``allow_change``.
+
+    Parameters
+    ----------
+    stored : dict or None
+        The content of run.json (None: a new run, nothing to compare).
+    versions, digest
+        This command's package versions and code digest.
+    out : pathlib.Path
+        The run folder (named in the error).
+    allow_change : bool
+        Continue anyway (the differences are returned, to be recorded in the session).
+
+    Returns
+    -------
+    list of str
+        The differences (empty when the software is the same).
+    """
+    diffs = [] if stored is None else software_differences(stored, versions, digest)
+    if diffs and not allow_change:
+        raise RunMismatchError(f"{out}: the stored frames were made by other software; continuing would mix "
+                               "frames of two versions in one run. Differences:\n  " + "\n  ".join(diffs)
+                               + "\nUse another --out for a new run, or pass --allow-software-change to add "
+                               "frames anyway (run.json then records the change in this session's entry).")
     return diffs
 
 

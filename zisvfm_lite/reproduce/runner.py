@@ -14,7 +14,9 @@ ZISVFM's segments ("both methods") unless ``PipelineConfig.comparison_area_rule`
 
 Everything a frame produces is stored as it is produced (:mod:`.records`); re-running the
 same command resumes, and a run whose identity (method + pipeline configuration + dataset +
-root) differs from the one in the folder is refused. :func:`.merge.merge_runs` combines the
+root) differs from the one in the folder is refused, and so is adding frames with other package
+versions or another version of the code (run.json's ``versions`` and ``code_digest``; pass
+``allow_software_change`` to continue anyway, which run.json records). :func:`.merge.merge_runs` combines the
 shards of a run and checks that every frame is there exactly once.
 
 A run is a few named steps with their state passed explicitly: :class:`RunRequest` (the
@@ -29,6 +31,7 @@ from __future__ import annotations
 import hashlib
 import time
 import uuid
+import warnings
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,8 +43,8 @@ from .methods import STAGE2_METHODS, method_config, predict_frame
 from .records import (FRAMES_FILE, PRED_DIR, PROPOSALS_DIR, RUN_FILE, FrameLog, RunWriteError, atomic_write_json,
                       dumps, package_versions, proposals_to_label_map, run_lock, safe_name, write_errors,
                       write_label_png)
-from .run_checks import (RunMismatchError, check_records, check_stored, drop_records_without_files, failed_record,
-                         load_log)
+from .run_checks import (RunMismatchError, check_records, check_same_software, check_stored, code_digest,
+                         drop_records_without_files, failed_record, load_log)
 from .shards import frame_indices
 from .summary import summarize_records, write_outputs
 from .sweep import save_tau_sweep, tau_sweep
@@ -180,16 +183,18 @@ class RunRequest:
     verbose: bool = True
     taus: object = None
     on_error: str = "stop"
+    allow_software_change: bool = False
 
     @classmethod
     def checked(cls, dataset, root, method: str, out, config=None, limit=None, shard=(0, 1), reader=None,
                 progress: bool = True, plots: bool = True, verbose: bool | None = None, taus=None,
-                on_error: str = "stop") -> "RunRequest":
+                on_error: str = "stop", allow_software_change: bool = False) -> "RunRequest":
         """A request with the method's configuration, the parsed shard and every argument checked.
 
         Parameters
         ----------
-        dataset, root, method, out, config, limit, shard, reader, progress, plots, verbose, taus, on_error
+        dataset, root, method, out, config, limit, shard, reader, progress, plots, verbose, taus, on_error,
+        allow_software_change
             As for :func:`run_reproduction` (``verbose`` None: as ``progress``).
 
         Returns
@@ -203,8 +208,10 @@ class RunRequest:
         if taus is not None and method != "zisvfm-":
             raise ValueError(f"taus: the Fig. 9 sweep recomputes stage 2 only, which is the final output of "
                              f"'zisvfm-' alone, not of {method!r}")
+        if not isinstance(allow_software_change, bool):
+            raise TypeError(f"allow_software_change: expected True or False, got {allow_software_change!r}")
         return cls(dataset, root, method, Path(out), config, limit, parse_shard(shard), reader, progress, plots,
-                   progress if verbose is None else verbose, taus, on_error)
+                   progress if verbose is None else verbose, taus, on_error, allow_software_change)
 
 
 @dataclass(frozen=True)
@@ -266,14 +273,19 @@ def plan_run(request: RunRequest) -> RunPlan:
     return RunPlan(reader, size, indices, frame_ids, identity)
 
 
-def _run_info(identity, shard, size, limit, model, stored, recreated: bool) -> dict:
-    """What run.json holds for this session (the earlier sessions' entries kept)."""
+def _run_info(identity, shard, size, limit, model, stored, recreated: bool, software_changes=()) -> dict:
+    """What run.json holds for this session (the earlier sessions' entries kept; the top-level
+    ``versions`` and ``code_digest`` are the latest session's, each session keeps its own)."""
     now = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    versions, digest = package_versions(), code_digest()
+    session = {"session": uuid.uuid4().hex[:12], "started": now, "limit": limit, "versions": versions,
+               "code_digest": digest}
+    if software_changes:
+        session["software_changes"] = list(software_changes)
     info = {"format": RUN_FORMAT, "identity": identity, "shard": list(shard), "dataset_size": size,
             "limit": limit, "backend": model.backends.describe(), "is_standin": bool(model.is_standin),
-            "created": stored["created"] if stored else now, "versions": package_versions(),
-            "sessions": (stored.get("sessions", []) if stored else [])
-            + [{"session": uuid.uuid4().hex[:12], "started": now, "limit": limit}]}
+            "created": stored["created"] if stored else now, "versions": versions, "code_digest": digest,
+            "sessions": (stored.get("sessions", []) if stored else []) + [session]}
     if recreated:
         info["recreated"] = now
     return info
@@ -314,12 +326,17 @@ def open_session(request: RunRequest, plan: RunPlan, backends=None, backends_fac
     records = load_log(log, request.verbose)
     stored = check_stored(out, records, plan.identity, request.shard, plan.size, request.limit, plan.indices)
     check_records(records, plan.identity, plan.frame_ids, log.path, out)
+    changes = check_same_software(stored if records else None, package_versions(), code_digest(), out,
+                                  request.allow_software_change)
+    if changes:
+        warnings.warn(f"{out}: continuing with other software (allow_software_change); recorded in {RUN_FILE}:"
+                      "\n  " + "\n  ".join(changes), UserWarning, stacklevel=3)
     if backends is None and backends_factory is not None:
         backends = backends_factory(request.config)
     model = ZISVFM(request.config, backends=backends, verbose=request.verbose)
     _check_models_match(out, stored, records, model)
     info = _run_info(plan.identity, request.shard, plan.size, request.limit, model, stored,
-                     recreated=stored is None and bool(records))
+                     recreated=stored is None and bool(records), software_changes=changes)
     atomic_write_json(out / RUN_FILE, info)
     return RunSession(model, info, log, drop_records_without_files(records, log, out))
 
@@ -442,7 +459,7 @@ def finish_run(request: RunRequest, plan: RunPlan, session: RunSession) -> dict:
 def run_reproduction(dataset, root, method: str, out, config: PipelineConfig | None = None,
                      limit: int | None = None, shard=(0, 1), backends=None, backends_factory=None,
                      progress: bool = True, plots: bool = True, reader=None, verbose: bool | None = None,
-                     taus=None, on_error: str = "stop") -> dict:
+                     taus=None, on_error: str = "stop", allow_software_change: bool = False) -> dict:
     """Run ``method`` over a dataset into the folder ``out``; resumable.
 
     Frames already recorded in ``out/frames.jsonl`` are skipped; records whose PNGs were
@@ -479,6 +496,10 @@ def run_reproduction(dataset, root, method: str, out, config: PipelineConfig | N
     on_error : str
         "stop" (a frame that raises stops the run) or "skip" (it is recorded as failed, with
         the reason, counted in the summary's ``n_failed`` and left out of the means).
+    allow_software_change : bool
+        Continue a run whose stored frames were made by other package versions or another
+        version of the ``zisvfm_lite`` code (refused by default; the change is recorded in
+        run.json's session entry).
 
     Returns
     -------
@@ -488,12 +509,13 @@ def run_reproduction(dataset, root, method: str, out, config: PipelineConfig | N
     Raises
     ------
     RunMismatchError
-        When ``out`` holds a run of another identity.
+        When ``out`` holds a run of another identity, or frames made by other software
+        (without ``allow_software_change``).
     RunWriteError
         When the disk is full.
     """
     request = RunRequest.checked(dataset, root, method, out, config, limit, shard, reader, progress, plots,
-                                 verbose, taus, on_error)
+                                 verbose, taus, on_error, allow_software_change)
     plan = plan_run(request)
     with run_lock(request.out):
         session = open_session(request, plan, backends, backends_factory)

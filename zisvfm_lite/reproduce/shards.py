@@ -9,7 +9,7 @@ from collections import Counter
 from pathlib import Path
 
 from .records import FRAMES_FILE, RUN_FILE, FrameLog, missing_files, read_json, unique_records
-from .run_checks import RunMismatchError, identity_differences
+from .run_checks import RunMismatchError, identity_differences, software_differences
 
 
 def frame_indices(size: int, limit: int | None, shard: tuple[int, int]) -> list[int]:
@@ -86,6 +86,35 @@ def _check_runs_agree(runs) -> int:
     if problems:
         raise RunMismatchError("cannot merge, the runs disagree:\n  " + "\n  ".join(problems))
     return counts.pop()
+
+
+def software_notes(runs) -> list[str]:
+    """Where the shards of a run were made by different software (package versions, code), and
+    the sessions that continued a shard with other software (``--allow-software-change``).
+
+    Shards run on different machines of a cluster may differ in platform (not compared); a
+    merge with notes goes on, prints them as a warning and keeps them in merge.json.
+
+    Parameters
+    ----------
+    runs : list of (folder, run.json, records)
+        As :func:`load_runs` reads them.
+
+    Returns
+    -------
+    list of str
+        One line per difference; empty when every shard had the same software.
+    """
+    first_dir, first, _ = runs[0]
+    notes = []
+    for folder, info, _ in runs[1:]:
+        notes += [f"{folder} vs {first_dir}: " + d.replace("(stored)", "(first)").replace("(now)", "(this)")
+                  for d in software_differences(first, info.get("versions") or {}, info.get("code_digest"))]
+    for folder, info, _ in runs:
+        for session in info.get("sessions", []):
+            notes += [f"{folder}: session {session.get('session')} continued with other software: {d}"
+                      for d in session.get("software_changes", [])]
+    return notes
 
 
 def _check_shard_set(runs, n: int) -> None:
