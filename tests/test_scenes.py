@@ -434,6 +434,32 @@ def test_calibrated_sensor_has_correlated_noise_and_fine_steps():
     assert SceneSpec.__dataclass_fields__["subpixel"].default == 8
 
 
+def test_calibrated_colour_sensor_adds_4_2_0_chroma_noise_and_keeps_luma():
+    """The tuning set's colour camera: Cb / Cr noise drawn per 2 x 2 block (YCbCr 4:2:0), so the
+    offset it adds is the same on the 4 pixels of a block (where nothing clips), leaves the
+    BT.601 luma unchanged up to the rounding to 8 bits, has the deviation asked for in R
+    (1.402 sigma), and comes from its own random stream (the depth does not change)."""
+    import dataclasses
+
+    from zisvfm_lite.scenes.synthetic import SceneSpec
+    from zisvfm_lite.scenes.synthetic.stress import CALIBRATED_CHROMA_NOISE
+
+    spec = make_spec("fruit_on_dark_table", 0, (160, 120))
+    assert spec.chroma_noise == CALIBRATED_CHROMA_NOISE == 1.5
+    noisy, clean = render(spec), render(dataclasses.replace(spec, chroma_noise=0.0))
+    assert np.array_equal(noisy["depth"], clean["depth"])
+    offset = noisy["rgb"].astype(np.int64) - clean["rgb"].astype(np.int64)
+    unclipped = np.all((clean["rgb"] > 8) & (clean["rgb"] < 247), axis=2)
+    blocks = offset.reshape(60, 2, 80, 2, 3).transpose(0, 2, 1, 3, 4).reshape(60, 80, 4, 3)
+    whole = unclipped.reshape(60, 2, 80, 2).transpose(0, 2, 1, 3).reshape(60, 80, 4).all(axis=2)
+    assert whole.mean() > 0.9
+    assert np.all(blocks[whole] == blocks[whole][:, :1])               # one offset per 2 x 2 block
+    luma = offset[unclipped] @ np.array([0.299, 0.587, 0.114])
+    assert np.abs(luma).max() <= 0.5 + 1e-9
+    assert 1.7 < offset[unclipped][:, 0].std() < 2.5                   # 1.402 x 1.5 = 2.1
+    assert SceneSpec.__dataclass_fields__["chroma_noise"].default == 0.0
+
+
 def test_synthetic_package_runs_as_a_module_without_warnings():
     import subprocess
     import sys

@@ -271,6 +271,47 @@ def test_robust_z_core_share_measures_the_dominant_surface():
         HandcraftedPatchDescriptor(core_share=1.0)
 
 
+def test_robust_trend_recovers_the_surface_under_the_objects():
+    """A planar field a + b row + c column with a third of its patches lifted far off it (the
+    objects) is recovered to rounding error (the biweight gives the outliers no weight); a
+    constant feature has a constant trend; the option refuses what is not a bool."""
+    from zisvfm_lite.standins.descriptor import robust_trend
+
+    h, w = 10, 12
+    rows, cols = np.divmod(np.arange(h * w), w)
+    plane = 3.0 + 2.0 * (rows / (h - 1) - 0.5) - 5.0 * (cols / (w - 1) - 0.5)
+    features = np.stack([plane, np.full(h * w, 7.0)], axis=1)
+    lifted = features.copy()
+    lifted[:40, 0] += 40.0
+    assert np.abs(robust_trend(lifted, (h, w)) - features).max() < 1e-9
+    with pytest.raises(TypeError, match="detrend: expected True or False"):
+        HandcraftedPatchDescriptor(detrend=1)
+
+
+def test_detrend_separates_a_darker_binder_from_a_table_lit_from_one_side():
+    """A grey table whose light falls off from left to right (to 40 %), a binder 15 % darker than
+    the table around it in the middle. Against the image median its lightness is no more unusual
+    than the table's own (the shading spans the whole range); with the planar trend removed it
+    is many deviations off, and the table patches stay within about one."""
+    from zisvfm_lite.standins.descriptor import patch_cues, robust_trend, robust_z
+
+    rng = np.random.default_rng(4)
+    h, w = 280, 420
+    shade = np.linspace(1.0, 0.4, w)[None, :, None]
+    rgb = shade * np.array([190.0, 190.0, 186.0]) + rng.normal(0, 2.0, (h, w, 3))
+    binder = np.zeros((h, w), bool)
+    binder[98:182, 168:266] = True
+    rgb[binder] = (0.85 * shade * np.array([190.0, 196.0, 180.0]) + rng.normal(0, 2.0, (h, w, 3)))[binder]
+    colour = patch_cues(np.clip(rgb, 0, 255).astype(np.uint8), 14)["colour"]
+    grid, f = colour.shape[:2], colour.reshape(-1, 3)
+    inside = patch_coverage(binder[None], grid)[0].ravel() == 1
+    plain, detrended = robust_z(f, core_share=0.3), robust_z(f - robust_trend(f, grid), core_share=0.3)
+    lightness = 0
+    assert np.median(np.abs(plain[inside, lightness])) < 1.0           # measured 0.3
+    assert np.median(np.abs(detrended[inside, lightness])) > 8.0       # measured 17.8
+    assert np.all(np.median(np.abs(detrended[~inside]), axis=0) < 1.0)  # measured ~0.6
+
+
 def test_far_rarity_counts_only_look_alikes_away_from_a_patch():
     """far_pairs is the exact distance test; with it, a compact block of one appearance is
     no longer 'common' (its look-alikes are all near), a stripe spanning the frame still is."""

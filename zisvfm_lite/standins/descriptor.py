@@ -25,7 +25,11 @@ head                   patch descriptor (its "key")
                        how the room light falls there (diffuse, see below)
 =====================  ==========================================================
 
-Keys: each feature is turned into a robust z-score against the whole image (minus the
+Keys: each feature first loses its planar trend over the frame (:func:`robust_trend`, a
+robust fit of a + b row + c column): a room light falls off across a table, and a camera's
+white balance drifts towards the corners, so that one table patch differs from another at
+the far end by more than a dark binder differs from the table around it. Then each feature
+is turned into a robust z-score against the whole image (minus the
 image median, divided by the robust spread of the ``core_share`` = 30 % of the patches
 nearest to the median, :func:`robust_z`; with 50 % this would be 1.4826 x the median
 absolute deviation, which a frame of table, wall and floor inflates, so that a dark box
@@ -201,6 +205,51 @@ def layout_cue(lightness: np.ndarray, patch_size: int) -> np.ndarray:
     return np.stack([rows / max(h - 1, 1), cols / max(w - 1, 1), _blocks(shading, k).mean(-1)], -1)
 
 
+def robust_trend(features: np.ndarray, grid_shape: tuple[int, int], iterations: int = 8,
+                 cutoff: float = 4.685) -> np.ndarray:
+    """The planar trend a + b row + c column of every feature over the patch grid, fitted robustly.
+
+    Iteratively reweighted least squares with Tukey's biweight (weight (1 - u^2)^2 for
+    |u| < 1, 0 beyond; u = residual / (``cutoff`` x 1.4826 MAD), the standard 95 %-efficient
+    constant), started from the median. The biweight redescends: patches beyond the cutoff
+    (the objects, which may cover a third of a tabletop frame) get no weight at all, so the
+    fit follows the support surfaces. Hand-written because SciPy's robust losses
+    (``scipy.optimize.least_squares``: Huber, soft-L1, Cauchy) never give a patch zero weight,
+    and scikit-image's RANSAC would need a residual threshold per feature.
+
+    Parameters
+    ----------
+    features : (N_p, D) float64
+        One feature vector per patch, row-major over the grid.
+    grid_shape : (h, w)
+        The patch grid, h * w = N_p.
+    iterations : int
+        Reweighting steps.
+    cutoff : float
+        Tukey's c, in robust deviations of the residuals.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N_p, D) the fitted trend; ``features - trend`` is what the z-scores see.
+    """
+    h, w = grid_shape
+    rows, cols = np.divmod(np.arange(h * w), w)
+    design = np.stack([np.ones(h * w), rows / max(h - 1, 1) - 0.5, cols / max(w - 1, 1) - 0.5], axis=1)
+    trend = np.empty_like(features)
+    for j in range(features.shape[1]):
+        y = features[:, j]
+        fit = np.full_like(y, np.median(y))
+        for _ in range(iterations):
+            residual = y - fit
+            u = residual / (cutoff * 1.4826 * np.median(np.abs(residual)) + 1e-12)
+            root_weight = np.where(np.abs(u) < 1.0, 1.0 - u * u, 0.0)   # sqrt of the biweight
+            coef = np.linalg.lstsq(design * root_weight[:, None], y * root_weight, rcond=None)[0]
+            fit = design @ coef
+        trend[:, j] = fit
+    return trend
+
+
 def robust_z(features: np.ndarray, floor: float = 1e-3, core_share: float = 0.5) -> np.ndarray:
     """(N_p, D) -> robust z-scores: (f - median) / scale, the scale the robust deviation of the
     patches nearest to the median, floored at ``floor`` x the feature's overall scale so a
@@ -315,7 +364,8 @@ class HandcraftedPatchDescriptor:
     0.5 = the MAD). rarity_radius: look-alikes nearer than this many patches do not make
     an appearance common (None: all count, as before issue 13).
     common_share / bandwidth: the rarity gain (module docstring); ``common_share=None``
-    turns it off.
+    turns it off. detrend: remove each appearance feature's planar trend over the frame
+    before the z-scores (:func:`robust_trend`; False: as before issue 13's fourth round).
     Output: :class:`~zisvfm_lite.models.interfaces.PatchFeatures` with 6 heads
     (:data:`HEAD_NAMES`), keys of dimension 1 + 8 (shorter cue vectors are zero-padded,
     which does not change any cosine), ``attention_mass`` all ones.
@@ -327,7 +377,7 @@ class HandcraftedPatchDescriptor:
     def __init__(self, patch_size: int = 14, temperature: float = 0.25, spread: float = 2.0,
                  common_share: float | None = 0.04, bandwidth: float = 0.5,
                  layout_temperature: float = 2.0, layout_gain: float = 2.4, rarity_radius: float | None = 5.0,
-                 core_share: float = 0.3):
+                 core_share: float = 0.3, detrend: bool = True):
         self.patch_size = check_positive_int(patch_size, "patch_size", minimum=2)
         for value, label in ((temperature, "temperature"), (layout_temperature, "layout_temperature")):
             if not (value > 0 and np.isfinite(value)):
@@ -352,6 +402,9 @@ class HandcraftedPatchDescriptor:
         if not (0.0 < core_share < 1.0):
             raise ValueError(f"core_share: expected a share in (0, 1), got {core_share}")
         self.core_share = float(core_share)
+        if not isinstance(detrend, (bool, np.bool_)):
+            raise TypeError(f"detrend: expected True or False, got {detrend!r}")
+        self.detrend = bool(detrend)
         self.head_names = list(HEAD_NAMES)
 
     def describe(self, rgb: np.ndarray) -> PatchFeatures:
@@ -378,9 +431,11 @@ class HandcraftedPatchDescriptor:
         far = None if self.rarity_radius is None else far_pairs(grid, self.rarity_radius)
         for i, head in enumerate(HEAD_NAMES):
             f = cues[head].reshape(n_p, -1).astype(np.float64)
+            layout = head == LAYOUT_HEAD
+            if self.detrend and not layout:   # the layout head *is* the large-scale field
+                f = f - robust_trend(f, grid)
             z = robust_z(f, core_share=self.core_share)
             dim = f.shape[1]
-            layout = head == LAYOUT_HEAD
             if self.common_share is not None and not layout:
                 z = z * rarity_gain(z / np.sqrt(dim), self.bandwidth, self.common_share, far)[:, None]
             keys[i, :, 0] = 1.0

@@ -440,6 +440,7 @@ class SceneSpec:
     disparity_window: int = 0        # structured light: block-matching window (px) that blurs disparity, 0 = none
     noise_window: int = 0            # structured light: matching noise correlated over this window (px), 0 = white
     subpixel: int = 8                # structured light: disparity resolution, 1 / subpixel px
+    chroma_noise: float = 0.0        # colour camera: deviation of Cb / Cr noise per 2 x 2 block (4:2:0), 0 = none
     description: str = ""
     exercises: list[str] = field(default_factory=list)
     width: int = WIDTH

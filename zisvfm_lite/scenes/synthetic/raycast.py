@@ -169,11 +169,7 @@ def render(spec: SceneSpec) -> dict[str, np.ndarray]:
         linear = albedo[i] * albedo[i] * shade + specular * highlight * lit
         rgb[:, i] = np.sqrt(np.clip(linear, 0.0, 1.0))
     rgb[~hit] = 0.0
-    rgb8 = np.floor(rgb * 255.0 + 0.5)
-    if spec.rgb_noise:
-        jitter = np.floor(rng.random((h * w, 3)) * (2 * spec.rgb_noise + 1)) - spec.rgb_noise
-        rgb8 = rgb8 + jitter
-    rgb8 = np.clip(rgb8, 0, 255).astype(np.uint8).reshape(h, w, 3)
+    rgb8 = _colour_sensor(spec, rng, rgb, h, w)
 
     z = np.where(hit, t, 0.0)
     depth = z.copy()
@@ -185,6 +181,35 @@ def render(spec: SceneSpec) -> dict[str, np.ndarray]:
     depth16 = np.clip(np.floor(depth + 0.5), 0, 65535).astype(np.uint16).reshape(h, w)
     labels = relabel_consecutive(labels.reshape(h, w))
     return {"rgb": rgb8, "depth": depth16, "labels": labels, "depth_clean": z.reshape(h, w)}
+
+
+def _colour_sensor(spec: SceneSpec, rng: _Rand, rgb: np.ndarray, h: int, w: int) -> np.ndarray:
+    """(h * w, 3) float colours in [0, 1] -> (h, w, 3) uint8: 8-bit rounding, the +-``rgb_noise``
+    integer jitter of every channel and, when ``chroma_noise`` > 0, the 4:2:0 chroma noise."""
+    rgb8 = np.floor(rgb * 255.0 + 0.5)
+    if spec.rgb_noise:
+        jitter = np.floor(rng.random((h * w, 3)) * (2 * spec.rgb_noise + 1)) - spec.rgb_noise
+        rgb8 = rgb8 + jitter
+    if spec.chroma_noise > 0:
+        rgb8 = rgb8 + _chroma_noise(h, w, spec.chroma_noise, _Rand(spec.seed * 7919 + 23))
+    return np.clip(np.floor(rgb8 + 0.5), 0, 255).astype(np.uint8).reshape(h, w, 3)
+
+
+def _chroma_noise(h: int, w: int, sigma: float, rng: _Rand) -> np.ndarray:
+    """(h * w, 3) colour noise of a consumer RGB-D camera's colour stream: the camera sends
+    YCbCr 4:2:0, one Cb / Cr sample per 2 x 2 pixels, so its chroma noise is shared by each
+    2 x 2 block and is stronger than the luma noise (Bayer demosaicing interpolates colour
+    from a quarter of the photosites). Cb / Cr noise of deviation ``sigma`` (8-bit units) is
+    drawn per block and turned into R, G, B offsets that leave the BT.601 luma unchanged
+    (own random stream, so the depth noise of a scene does not change with it)."""
+    bh, bw = (h + 1) // 2, (w + 1) // 2
+    cb = sigma * rng.normal((bh, bw))
+    cr = sigma * rng.normal((bh, bw))
+    cb = np.repeat(np.repeat(cb, 2, axis=0), 2, axis=1)[:h, :w].ravel()
+    cr = np.repeat(np.repeat(cr, 2, axis=0), 2, axis=1)[:h, :w].ravel()
+    dr, db = 1.402 * cr, 1.772 * cb
+    dg = -(0.299 * dr + 0.114 * db) / 0.587
+    return np.stack([dr, dg, db], axis=1)
 
 
 def _structured_light(spec, rng, primitives, z, hit, origin, right, reflective, highlight, p, index):

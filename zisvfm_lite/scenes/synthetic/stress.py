@@ -27,8 +27,14 @@ Both use a structured-light sensor calibrated to real Xtion-class frames
 the OCID / HIOD samples neighbouring depths differ by 0-2 mm and almost never by 8 mm,
 which white disparity noise quantised to 1/8 px (the bundled structured-light scene's
 sensor) does not reproduce; the matching noise is therefore shared over a correlation
-window and the disparity resolved finer. Only the sensor's statistics were matched, never
-a frame's content or a score.
+window and the disparity resolved finer. Their colour camera is calibrated the same way
+(:data:`CALIBRATED_CHROMA_NOISE`): the real frames' colour noise on smooth surfaces is
+stronger in a*, b* than in L* (pixel deviations 1.2-2.0 and 1.7-2.5 against 0.6-1.4) and
+spatially correlated (what a 3 x 3 mean keeps of it: 0.55-0.68, white noise keeps 0.33),
+the mark of YCbCr 4:2:0 streams and Bayer demosaicing; the generator's white +-2 jitter alone
+gave 1.1-1.2 and 0.3. Cb / Cr noise of 1.5 (8-bit units) per 2 x 2 block gives about 2.0,
+0.5 and, per patch, a chroma-gradient energy of 27 (real 23-35, before 11-13). Only the
+sensors' statistics were matched, never a frame's content or a score.
 
 Not bundled: render with ``generate_scene("household_clutter", seed)`` or
 ``generate_scene("fruit_on_dark_table", seed)``; ``STRESS`` lists the seeds of the tuning set.
@@ -44,6 +50,9 @@ from .primitives import Box, Cylinder, Ellipsoid, Material, Plane, SceneObject, 
 #: 1/8 px gave steps of 4-8 mm and a Laplacian 4x that of the real frames).
 CALIBRATED_NOISE_WINDOW = 9
 CALIBRATED_SUBPIXEL = 32
+#: The tuning set's colour camera: Cb / Cr noise of this deviation (8-bit units) shared by each
+#: 2 x 2 block (``SceneSpec.chroma_noise``), matched to the real frames' colour noise.
+CALIBRATED_CHROMA_NOISE = 1.5
 
 
 class _Placer:
@@ -177,6 +186,7 @@ def recipe_household_clutter(seed: int) -> SceneSpec:
     return SceneSpec("household_clutter", "household_clutter", seed, (rng.uniform(-60.0, 60.0), -820.0, height),
                      (0.0, target_y, 0.0), objects, sensor="structured_light", max_range_mm=10000.0,
                      noise_window=CALIBRATED_NOISE_WINDOW, subpixel=CALIBRATED_SUBPIXEL,
+                     chroma_noise=CALIBRATED_CHROMA_NOISE,
                      light_direction=(-0.2 + 0.4 * rng.random(), -0.5, 1.0),
                      description="household clutter on a table, far floor and a wall at ~9 m: touching balls, a "
                      "ball on a box, a pen, a book, a card, a dark box, a shiny bag, a tall box",
@@ -272,6 +282,7 @@ def recipe_fruit_on_dark_table(seed: int) -> SceneSpec:
     return SceneSpec("fruit_on_dark_table", "fruit_on_dark_table", seed, (rng.uniform(-50.0, 50.0), -700.0, height),
                      (0.0, 170.0 + rng.uniform(-30.0, 30.0), 0.0), objects, sensor="structured_light",
                      disparity_window=7, noise_window=CALIBRATED_NOISE_WINDOW, subpixel=CALIBRATED_SUBPIXEL,
+                     chroma_noise=CALIBRATED_CHROMA_NOISE,
                      light_direction=(-0.2 + 0.4 * rng.random(), -0.5, 1.0),
                      description="a pile of touching fruit, balls on a low box against a tall box, dark objects, "
                      "a marker and a sheet on a dark grey table whose front edge is in view",
