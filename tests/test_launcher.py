@@ -84,6 +84,23 @@ def test_shard_job_runs_pickles_and_checkpoints_itself(scenes_root, tmp_path):
     assert job.checkpoint().function is job  # requeued at the time limit with the same shard
 
 
+def test_a_requeued_shard_after_a_code_change_is_refused_unless_allowed(scenes_root, tmp_path, monkeypatch):
+    """A shard task that resumes after the code changed (a requeue after a `git pull`) stops with the
+    runner's refusal; launched with allow_software_change it continues and records the change."""
+    from zisvfm_lite.reproduce import runner
+    from zisvfm_lite.reproduce.run_checks import RunMismatchError
+
+    fields = dict(dataset="folder", root=str(scenes_root), method="zisvfm-", out=str(tmp_path / "s"),
+                  config=PipelineConfig(backend="standin").to_dict(), shard=(0, 1))
+    ShardJob(limit=1, **fields)()
+    monkeypatch.setattr(runner, "code_digest", lambda: "f" * 16)
+    with pytest.raises(RunMismatchError, match="made by other software"):
+        ShardJob(limit=2, **fields)()
+    with pytest.warns(UserWarning, match="continuing with other software"):
+        assert ShardJob(limit=2, allow_software_change=True, **fields)()["n_recorded"] == 2
+    assert read_json(tmp_path / "s" / "run.json")["sessions"][-1]["software_changes"]
+
+
 def _wait_for_first_frame(folder: Path, jobs, timeout_s: float = 120.0) -> None:
     log = folder / "frames.jsonl"
     deadline = time.monotonic() + timeout_s

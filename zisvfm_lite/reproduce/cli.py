@@ -113,7 +113,8 @@ def launch_main(args, config: PipelineConfig, cluster: str = "slurm") -> int:
         result = launch_shards(args.dataset, args.root, args.method, args.out, n, config=config, limit=args.limit,
                                backends_factory=args.backends_factory, cluster=cluster, options=options,
                                wait=args.wait, plots=not args.no_plots, tau_sweep=args.tau_sweep,
-                               on_error=getattr(args, "on_error", "stop"))
+                               on_error=getattr(args, "on_error", "stop"),
+                               allow_software_change=getattr(args, "allow_software_change", False))
     except (RunMismatchError, ValueError, FileNotFoundError, RuntimeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

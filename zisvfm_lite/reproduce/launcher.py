@@ -173,10 +173,13 @@ class ShardJob:
     backends_factory: str | None = None
     workers_dir: str | None = None
     on_error: str = "stop"
+    allow_software_change: bool = False
 
     def __call__(self) -> dict:
         self._record_worker()
         extra = {} if self.on_error == "stop" else {"on_error": self.on_error}  # the runner's default
+        if self.allow_software_change:
+            extra["allow_software_change"] = True
         summary = run_reproduction(self.dataset, self.root, self.method, self.out,
                                    config=PipelineConfig.from_dict(self.config), limit=self.limit,
                                    shard=tuple(self.shard),
@@ -419,7 +422,8 @@ def _wait_for(jobs, shards, n: int, poll_s: float) -> None:
 def launch_shards(dataset, root, method: str, out, n_shards: int, config: PipelineConfig | None = None,
                   limit: int | None = None, backends_factory: str | None = None, cluster: str = "slurm",
                   options: ClusterOptions | None = None, wait: bool = False, plots: bool = True, tau_sweep=None,
-                  poll_s: float = 2.0, executor=None, on_error: str = "stop") -> dict:
+                  poll_s: float = 2.0, executor=None, on_error: str = "stop",
+                  allow_software_change: bool = False) -> dict:
     """Submit the shards of a run that still need work as one job array; wait and merge, or return.
 
     Parameters
@@ -445,6 +449,8 @@ def launch_shards(dataset, root, method: str, out, n_shards: int, config: Pipeli
         Use this one instead of :func:`make_executor`'s.
     on_error : str
         The runner's ``on_error`` for each shard ("stop": a failing frame stops its shard).
+    allow_software_change : bool
+        Let shards resume frames made by other package versions or code (the runner's option).
 
     Returns
     -------
@@ -474,7 +480,8 @@ def launch_shards(dataset, root, method: str, out, n_shards: int, config: Pipeli
         if todo:
             calls = [ShardJob(dataset=dataset, root=root_text, method=method, out=str(shard_folder(out, i, n)),
                               config=config.to_dict(), limit=limit, shard=(i, n), backends_factory=backends_factory,
-                              workers_dir=str(out / WORKERS_DIR), on_error=on_error) for i in todo]
+                              workers_dir=str(out / WORKERS_DIR), on_error=on_error,
+                              allow_software_change=allow_software_change) for i in todo]
             jobs = _submit(out, info, calls, executor or make_executor(out / SUBMITIT_DIR, cluster, options), cluster,
                            options)
     if wait and jobs:
