@@ -273,11 +273,12 @@ def plan_run(request: RunRequest) -> RunPlan:
     return RunPlan(reader, size, indices, frame_ids, identity)
 
 
-def _run_info(identity, shard, size, limit, model, stored, recreated: bool, software_changes=()) -> dict:
+def _run_info(identity, shard, size, limit, model, stored, recreated: bool, software, software_changes=()) -> dict:
     """What run.json holds for this session (the earlier sessions' entries kept; the top-level
-    ``versions`` and ``code_digest`` are the latest session's, each session keeps its own)."""
+    ``versions`` and ``code_digest`` are the latest session's, each session keeps its own).
+    ``software`` is this command's (package versions, code digest)."""
     now = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-    versions, digest = package_versions(), code_digest()
+    versions, digest = software
     session = {"session": uuid.uuid4().hex[:12], "started": now, "limit": limit, "versions": versions,
                "code_digest": digest}
     if software_changes:
@@ -326,8 +327,8 @@ def open_session(request: RunRequest, plan: RunPlan, backends=None, backends_fac
     records = load_log(log, request.verbose)
     stored = check_stored(out, records, plan.identity, request.shard, plan.size, request.limit, plan.indices)
     check_records(records, plan.identity, plan.frame_ids, log.path, out)
-    changes = check_same_software(stored if records else None, package_versions(), code_digest(), out,
-                                  request.allow_software_change)
+    software = (package_versions(), code_digest())
+    changes = check_same_software(stored if records else None, *software, out, request.allow_software_change)
     if changes:
         warnings.warn(f"{out}: continuing with other software (allow_software_change); recorded in {RUN_FILE}:"
                       "\n  " + "\n  ".join(changes), UserWarning, stacklevel=3)
@@ -336,7 +337,7 @@ def open_session(request: RunRequest, plan: RunPlan, backends=None, backends_fac
     model = ZISVFM(request.config, backends=backends, verbose=request.verbose)
     _check_models_match(out, stored, records, model)
     info = _run_info(plan.identity, request.shard, plan.size, request.limit, model, stored,
-                     recreated=stored is None and bool(records), software_changes=changes)
+                     recreated=stored is None and bool(records), software=software, software_changes=changes)
     atomic_write_json(out / RUN_FILE, info)
     return RunSession(model, info, log, drop_records_without_files(records, log, out))
 
