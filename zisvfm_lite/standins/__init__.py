@@ -2,8 +2,9 @@
 
 * :class:`DepthProposalGenerator` - for SAM's automatic mask generator on colorized depth
   (stage 1): supporting planes found with RANSAC on the back-projected depth
-  (:mod:`.planes`), then multi-granularity region merging over plane edges, depth jumps and
-  concave creases, on SAM's point grid, with SAM's stability score and box NMS.
+  (:mod:`.planes`), then multi-granularity region merging over plane edges, depth jumps,
+  concave creases and the contacts of touching objects (saddles of the height above the
+  support, :mod:`.saddles`), on SAM's point grid, with SAM's stability score and box NMS.
 * :class:`HandcraftedPatchDescriptor` - for DINOv2's last-layer attention and keys
   (stage 2): six interpretable colour / texture cues as "heads".
 * :class:`GrabCutPromptedSegmenter` - for SAM's prompted predictor on RGB (stage 3).

@@ -304,6 +304,8 @@ class BoundaryCues:
     depth: the hole-filled depth in mm; normals: (H, W, 3); points: (H, W, 3) mm.
     support: (H, W) int plane label (0 = on no plane, see :mod:`~.planes`) and
     plane_edge: bool, pixels where the plane label changes; both None until planes are found.
+    saddle: contact walls between touching objects, mm of saddle dynamics
+    (:func:`~.saddles.contact_walls`); None until computed (it needs the planes).
     """
 
     jump: np.ndarray
@@ -315,6 +317,7 @@ class BoundaryCues:
     points: np.ndarray
     support: np.ndarray | None = None
     plane_edge: np.ndarray | None = None
+    saddle: np.ndarray | None = None
 
 
 def label_edges(labels: np.ndarray, holes: np.ndarray) -> np.ndarray:

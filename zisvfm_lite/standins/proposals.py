@@ -36,6 +36,13 @@ jump and the crease angle of its surface normals; at three tolerance sets (the t
            A frame without any plane gets a :class:`StandinWarning` ("no supporting plane
            found"), and depth jumps and creases must do alone.
 
+``contact`` (part and object granularities) where two touching objects meet: the height
+           above the support has a summit on each and a saddle between them, found by a
+           watershed of the height (:mod:`~zisvfm_lite.standins.saddles`); a saddle line
+           that is also a valley is a wall of strength dynamics / ``saddle_mm`` (1 cm at
+           the object level), so two fruits side by side are two objects, and their
+           union is left to the union level.
+
 Dropouts (holes) *inside* one surface, such as the reflections on a shiny bag, would cut
 an object in two; before anything else they are filled with the plane their ring of
 measured pixels lies on (:func:`~zisvfm_lite.standins.geometry.fill_enclosed_dropouts`),
@@ -64,7 +71,12 @@ that is a *clear* wall of the ``object`` granularity (strength at least
 ``quality_margin`` = 1.3 tolerances) or a hole, times the granularity's ``prior``
 (SAM's IoU head prefers whole objects to sub-parts and unions), and scaled down for
 slivers thinner than ``min_thickness_px``. Its scale is not SAM's, so
-``pred_iou_thresh`` defaults to :data:`DEFAULT_PRED_IOU_THRESH` (SAM: 0.88).
+``pred_iou_thresh`` defaults to :data:`DEFAULT_PRED_IOU_THRESH` (SAM: 0.88). A mask of
+another granularity that *contains* walls of the reference granularity (the border
+between two objects inside a union) has its score scaled by outer / (outer + inner)
+border pixel pairs before box NMS (``internal_wall_penalty``): SAM's IoU head scores a
+mask of two objects below either object, so NMS keeps the objects where a union's box
+overlaps theirs, and the union where it does not (for Algorithm 1 to remove).
 
 Inputs: the stand-in reads ``depth_mm`` (the metric depth) because the cues it needs
 (relative jumps, normals) are geometric; it does not look at the colours of the
@@ -81,11 +93,14 @@ import numpy as np
 from scipy import ndimage
 from skimage.segmentation import expand_labels
 
-from ..validation import as_depth_image, check_number, check_positive_int, check_probability, to_numpy
+from ..validation import as_depth_image, check_bool, check_number, check_positive_int, check_probability, to_numpy
 from ..scenes.scene import Intrinsics
 from .geometry import (BoundaryCues, back_project, boundary_cues, depth_from_colorized, fill_enclosed_dropouts,
                        label_edges, resolve_intrinsics, smoothing_for)
+from .mask_records import drop_small_regions, nms_records, penalise_internal_walls
 from .planes import SupportPlanes, find_planes
+from .saddles import (DEFAULT_HEIGHT_SIGMA, DEFAULT_MIN_PROMINENCE_MM, DEFAULT_VALLEY_DEG, contact_walls,
+                      height_above_support, saddle_dynamics)
 from .regions import HOLE, Snapshot, agglomerate, border_statistics, oversegment
 
 #: SAM's parameters at ZISVFM's values (Sec. IV-A): stability 0.95, box NMS 0.5.
@@ -106,6 +121,8 @@ class Granularity:
     prior: factor on the predicted quality of this level's masks (SAM's IoU head, trained
         on single objects, scores whole objects above sub-parts and unions); it decides
         which mask survives box NMS when a part, an object and a union overlap.
+    saddle_mm: saddle dynamics (mm, :mod:`~.saddles`) that makes a contact wall between
+        touching objects; ``None`` = contacts are no walls (touching objects merge).
     """
 
     name: str
@@ -113,12 +130,13 @@ class Granularity:
     crease_deg: float | None
     concave_only: bool
     prior: float = 1.0
+    saddle_mm: float | None = None
 
 
 #: The three granularities, finest first (SAM's multimask order: sub-part, part, whole).
 DEFAULT_GRANULARITIES = (
-    Granularity("part", jump=0.008, crease_deg=35.0, concave_only=False, prior=0.9),
-    Granularity("object", jump=0.012, crease_deg=35.0, concave_only=True, prior=1.0),
+    Granularity("part", jump=0.008, crease_deg=35.0, concave_only=False, prior=0.9, saddle_mm=6.0),
+    Granularity("object", jump=0.012, crease_deg=35.0, concave_only=True, prior=1.0, saddle_mm=10.0),
     Granularity("union", jump=0.035, crease_deg=70.0, concave_only=True, prior=0.9),
 )
 
@@ -127,9 +145,10 @@ def boundary_strength(cues: BoundaryCues, granularity: Granularity, plane_wall: 
     """b(p) in units of the tolerance: a pixel is a wall at tolerance t when b(p) >= t.
 
     b = max(jump / jump_tol, crease / crease_tol [valleys only if concave_only],
-    plane_wall on the edges of supporting planes); holes are walls at every tolerance
-    (b = inf). The plane edge is a wall at *every* granularity: what stands on a table
-    is never part of the table, however small the depth step at its foot.
+    plane_wall on the edges of supporting planes, saddle / saddle_mm on the contacts of
+    touching objects); holes are walls at every tolerance (b = inf). The plane edge is a
+    wall at *every* granularity: what stands on a table is never part of the table,
+    however small the depth step at its foot.
 
     Parameters
     ----------
@@ -153,6 +172,8 @@ def boundary_strength(cues: BoundaryCues, granularity: Granularity, plane_wall: 
         b = np.maximum(b, crease)
     if cues.plane_edge is not None and plane_wall > 0:
         b = np.maximum(b, np.where(cues.plane_edge, plane_wall, 0.0))
+    if cues.saddle is not None and granularity.saddle_mm is not None:
+        b = np.maximum(b, cues.saddle / granularity.saddle_mm)
     return np.where(cues.holes, np.inf, b)
 
 
@@ -227,7 +248,12 @@ class DepthProposalGenerator:
     :mod:`~.planes`), plane_wall (the strength, in tolerances, of a plane's edge at every
     granularity), max_planes, plane_tolerance (inlier distance in noise deviations,
     :func:`~.planes.depth_noise_mm`), fill_dropouts (fill the holes inside one surface,
-    :func:`~.geometry.fill_enclosed_dropouts`).
+    :func:`~.geometry.fill_enclosed_dropouts`), contacts (cut touching objects at the
+    saddles of their height above the support, :mod:`~.saddles`; needs a plane) with
+    contact_prominence_mm (smallest summit), contact_sigma (smoothing of the height, px)
+    and contact_valley_deg (a saddle line is a wall only on a valley this sharp),
+    internal_wall_penalty (scale the score of a mask that contains reference walls by
+    outer / (outer + inner) border, see the module docstring).
 
     After :meth:`generate`, ``last_frame`` (:class:`FrameGeometry`), ``last_point_grid``
     ((N, 2) pixel x, y), ``last_point_details`` (one :class:`PointDetail` per point and
@@ -248,7 +274,10 @@ class DepthProposalGenerator:
                  superpixel_spacing: int = 10, strength_cap: float = 3.0, quality_margin: float = 1.3,
                  hole_px: int = 3, quality_reference: str = "object", min_thickness_px: float = 11.0,
                  colormap: str = "viridis", planes: bool = True, plane_wall: float = 2.0, max_planes: int = 3,
-                 plane_tolerance: float = 3.0, fill_dropouts: bool = True):
+                 plane_tolerance: float = 3.0, fill_dropouts: bool = True, contacts: bool = True,
+                 contact_prominence_mm: float = DEFAULT_MIN_PROMINENCE_MM,
+                 contact_sigma: float = DEFAULT_HEIGHT_SIGMA, contact_valley_deg: float = DEFAULT_VALLEY_DEG,
+                 internal_wall_penalty: bool = True):
         self.points_per_side = check_positive_int(points_per_side, "points_per_side")
         self.pred_iou_thresh = check_probability(pred_iou_thresh, "pred_iou_thresh")
         self.stability_score_thresh = check_probability(stability_score_thresh, "stability_score_thresh")
@@ -279,6 +308,13 @@ class DepthProposalGenerator:
             raise ValueError(f"plane_tolerance: expected a positive number of noise deviations, got {plane_tolerance}")
         self.plane_tolerance = float(plane_tolerance)
         self.fill_dropouts = bool(fill_dropouts)
+        self.contacts = check_bool(contacts, "contacts")
+        self.contact_prominence_mm = check_number(contact_prominence_mm, "contact_prominence_mm", low=0.0,
+                                                  hint=" of millimetres")
+        self.contact_sigma = check_number(contact_sigma, "contact_sigma", low=0.0, hint=" of pixels")
+        self.contact_valley_deg = check_number(contact_valley_deg, "contact_valley_deg", low=0.0, high=180.0,
+                                               hint=" of degrees")
+        self.internal_wall_penalty = check_bool(internal_wall_penalty, "internal_wall_penalty")
         self.last_frame: FrameGeometry | None = None
         self.last_point_grid: np.ndarray | None = None
         self.last_point_details: list[PointDetail] = []
@@ -388,6 +424,8 @@ class DepthProposalGenerator:
                                  "jumps and creases only (is the depth in millimetres, are the intrinsics right?)")
             cues.support = planes.labels
             cues.plane_edge = label_edges(planes.labels, cues.holes)
+            if self.contacts and planes.count:
+                cues.saddle = self._contacts(fine, cues, planes)
         # Superpixels follow the ridges of the finest cue set, so every level's borders exist.
         finest = np.maximum.reduce([boundary_strength(cues, g, self.plane_wall) for g in self.granularities])
         sp = oversegment(finest, cues.holes, self.superpixel_spacing)
@@ -396,6 +434,14 @@ class DepthProposalGenerator:
         ref = boundary_strength(cues, self._granularity(self.quality_reference), self.plane_wall)
         clear = border_statistics(sp, ref, self.strength_cap, self.quality_margin).clear
         return FrameGeometry(depth, camera, cues, planes, sp, clear, warnings_, sigma)
+
+    def _contacts(self, points: np.ndarray, cues: BoundaryCues, planes: SupportPlanes) -> np.ndarray:
+        """Contact walls, mm of saddle dynamics (:mod:`~.saddles`), on the median-filtered
+        ``points`` the planes were found on (a recess gets no rim of smoothed heights)."""
+        height = height_above_support(points, planes)
+        dynamics = saddle_dynamics(height, ~cues.holes & (planes.labels == 0), self.contact_prominence_mm,
+                                   self.contact_sigma)
+        return contact_walls(dynamics, cues.crease_deg, cues.concave, self.contact_valley_deg)
 
     def _level_candidates(self, frame: FrameGeometry, g: Granularity, grid: np.ndarray,
                           details: list) -> tuple[LevelMaps, list]:
@@ -457,7 +503,7 @@ class DepthProposalGenerator:
                 d.status = "low quality"
                 return None
         if self.min_mask_region_area > 0:
-            mask = _remove_small_regions(mask, self.min_mask_region_area)
+            mask = drop_small_regions(mask, self.min_mask_region_area)
             if not mask.any():
                 d.status = "small"
                 return None
@@ -545,46 +591,10 @@ class DepthProposalGenerator:
             maps, found = self._level_candidates(frame, g, grid, details)
             self.last_levels[g.name] = maps
             candidates.extend(found)
+        if self.internal_wall_penalty:
+            # After every level is built: the reference level need not come first.
+            reference = self.last_levels[self.quality_reference].labels
+            candidates = [c if c[4].granularity == self.quality_reference else penalise_internal_walls(c, reference)
+                          for c in candidates]
         self.last_point_details = details
-        return _nms_records(candidates, self.box_nms_thresh, (h, w))
-
-
-def _nms_records(candidates: list, box_nms_thresh: float, shape: tuple[int, int]) -> list[dict]:
-    """SAM's AMG last step: box NMS over all masks of the crop, scored by predicted IoU,
-    and the survivors as SAM records (``granularity`` added)."""
-    import torch
-    from torchvision.ops import batched_nms
-
-    if not candidates:
-        return []
-    h, w = shape
-    boxes = torch.tensor([c[1] for c in candidates], dtype=torch.float32)
-    scores = torch.tensor([c[2] for c in candidates], dtype=torch.float32)
-    keep = batched_nms(boxes, scores, torch.zeros(len(candidates), dtype=torch.int64), box_nms_thresh).tolist()
-    for c in candidates:
-        c[4].status = "nms"
-    records = []
-    for i in keep:
-        mask, box, quality, stability, d = candidates[i]
-        d.status = "kept"
-        x0, y0, x1, y1 = box
-        records.append({
-            "segmentation": mask,
-            "area": int(mask.sum()),
-            "bbox": [int(x0), int(y0), int(x1 - x0), int(y1 - y0)],     # XYWH as SAM: w = x1 - x0
-            "predicted_iou": float(quality),
-            "point_coords": [[float(d.point[0]), float(d.point[1])]],
-            "stability_score": float(stability),
-            "crop_box": [0, 0, w, h],
-            "granularity": d.granularity,
-        })
-    return records
-
-
-def _remove_small_regions(mask: np.ndarray, area: int) -> np.ndarray:
-    """SAM's min_mask_region_area post-processing (``segment_anything.utils.amg.remove_small_regions``)."""
-    from segment_anything.utils.amg import remove_small_regions
-
-    mask, _ = remove_small_regions(mask, area, mode="holes")
-    mask, _ = remove_small_regions(mask, area, mode="islands")
-    return mask
+        return nms_records(candidates, self.box_nms_thresh, (h, w))
