@@ -640,9 +640,7 @@ def _two_touching_cones(slope=0.6):
     b = (points - points[H // 2, W // 2]) @ along
     first, second = 60.0 - slope * np.hypot(a + 40.0, b), 55.0 - slope * np.hypot(a - 40.0, b)
     height = np.maximum(np.maximum(first, second), 0.0)
-    v, u = np.mgrid[0:H, 0:W].astype(np.float64)
-    rays = np.stack([(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, np.ones_like(u)], -1)
-    depth = (offset + height) / (rays @ normal)          # the surface n . X = offset + height
+    depth = _plane_depth((H, W), normal, offset + height, camera)      # the surface n . X = offset + height
     one = (first > 12.0) & (first >= second)
     two = (second > 12.0) & (second > first)
     return depth, camera, one, two
