@@ -267,7 +267,7 @@ def test_bad_inputs_name_the_argument():
 def test_released_config_sets_every_stage2_and_colouring_difference():
     paper, released = PipelineConfig(), PipelineConfig.released()
     assert (paper.patch_assignment, paper.unweighted_scope, paper.dinov2_interpolation) == \
-        ("majority", "eq3_eq4", "official")
+        ("majority", "eq3_eq4", "released")
     assert (paper.depth_percentiles, paper.depth_holes_in_range, paper.comparison_area_rule) == \
         ((1.0, 99.0), False, True)
     assert (released.colormap, released.inverse_depth, released.depth_percentiles, released.depth_holes_in_range) == \
@@ -277,7 +277,7 @@ def test_released_config_sets_every_stage2_and_colouring_difference():
     assert PipelineConfig.released(unweighted_scope="eq3_eq4").unweighted_scope == "eq3_eq4"
 
 
-@pytest.mark.parametrize("field, value", [("unweighted_scope", "eq4"), ("dinov2_interpolation", "bicubic"),
+@pytest.mark.parametrize("field, value", [("unweighted_scope", "eq4"), ("dinov2_interpolation", "bicubic"), ("dinov2_interpolation", "timm"),
                                           ("patch_assignment", "vote"), ("depth_percentiles", (99, 1)),
                                           ("depth_percentiles", (0, 101)), ("depth_percentiles", 5)])
 def test_new_options_are_validated(field, value):

@@ -230,8 +230,7 @@ def test_official_checkpoint_gives_the_official_models_attention_and_keys(varian
     assert state["pos_embed"].shape[1] == 1 + 37 * 37 and "mask_token" in state
     assert ("register_tokens" in state) == variant.endswith("_reg")
     model = _official_model(variant, state)
-    desc = DinoV2Descriptor(model)
-    assert desc.pos_embed_interpolation == "official"
+    desc = DinoV2Descriptor(model, pos_embed_interpolation="official")
     hub = HUB_INTERPOLATION[variant.endswith("_reg")]
     for height, width in IMAGE_SIZES:
         rgb = _photo(height, width, seed=height)
@@ -239,16 +238,15 @@ def test_official_checkpoint_gives_the_official_models_attention_and_keys(varian
         raw, keys = _reference(state, desc, rgb, variant, hub)
         assert raw.shape == (tiny_config(variant)["num_heads"], -(-height // 14) * -(-width // 14))
         _assert_matches(feats, raw, keys)
-        if (height, width) == (480, 640):  # the test tells the resamplings apart: the other is far off
-            other = "timm" if not variant.endswith("_reg") else "released"
-            wrong = DinoV2Descriptor(model, pos_embed_interpolation=other).describe(rgb)
-            assert _relative_gap(wrong.keys, keys) > 1e-2
+        if (height, width) == (480, 640) and variant.endswith("_reg"):  # the two rules differ far off the tolerance
+            released = DinoV2Descriptor(model).describe(rgb)
+            assert _relative_gap(released.keys, keys) > 1e-2
 
 
 @pytest.mark.parametrize("variant", ["vitb14_reg", "vitl14"])
 def test_other_sizes_give_the_official_models_attention_and_keys(variant):
     state = official_state_dict(variant, seed=5)
-    desc = DinoV2Descriptor(_official_model(variant, state))
+    desc = DinoV2Descriptor(_official_model(variant, state), pos_embed_interpolation="official")
     for height, width in [(518, 518), (300, 200)]:
         rgb = _photo(height, width, seed=width)
         _assert_matches(desc.describe(rgb), *_reference(state, desc, rgb, variant,
@@ -259,39 +257,56 @@ def test_other_sizes_give_the_official_models_attention_and_keys(variant):
 def test_released_interpolation_is_the_authors_model(variant):
     # Yinmlmaoliang/zisvfm model/dinov2.py resamples every variant with offset 0.1, no antialias
     state = official_state_dict(variant, seed=4)
-    desc = DinoV2Descriptor(_official_model(variant, state), pos_embed_interpolation="released")
+    desc = DinoV2Descriptor(_official_model(variant, state))
+    assert desc.pos_embed_interpolation == "released"  # the default: the paper is silent, the released code decides
     rgb = _photo(480, 640, seed=5)
     _assert_matches(desc.describe(rgb), *_reference(state, desc, rgb, variant, RELEASED_INTERPOLATION))
 
 
-def test_timm_interpolation_is_timms_own_forward():
-    state = official_state_dict("vits14", seed=6)
-    model = _official_model("vits14", state)
-    rgb = _photo(100, 150, seed=7)
-    seen = []
-    handle = model.blocks[-1].register_forward_pre_hook(lambda m, args: seen.append(args[0].clone()))
-    try:
-        for mode in ("timm", "official"):
-            DinoV2Descriptor(model, pos_embed_interpolation=mode).describe(rgb)
-        with torch.no_grad():
-            model.forward_features(DinoV2Descriptor(model).preprocess(rgb))
-    finally:
-        handle.remove()
-    timm_mode, official, timm_itself = seen
-    assert timm_mode.shape == (1, 1 + 8 * 11, 24)
-    assert torch.equal(timm_mode, timm_itself)
-    assert not torch.allclose(official, timm_itself, rtol=1e-3)
+def _released_background_patch(raw):
+    """Eq. (1)-(3) as the released code computes them on its own model's raw CLS attention (heads, patches)."""
+    p = raw / raw.sum(axis=1, keepdims=True)
+    entropy = -((p + 1e-10) * np.log2(p + 1e-10)).sum(axis=1)
+    weights = np.log(entropy.sum() / entropy)
+    return int(np.argmin(weights @ raw))
+
+
+@pytest.mark.parametrize("variant", ["vits14_reg", "vitb14_reg"])
+def test_default_pipeline_gives_the_released_codes_keys_and_background_patch(variant):
+    """Issue 25: PipelineConfig() on official-format weights is the released code at 480 x 640."""
+    from zisvfm_lite import background_patch_index, cls_softmax_attention, entropy_weights
+    from zisvfm_lite.pipeline import ZISVFM, PipelineConfig
+    from zisvfm_lite.reference.tiny_models import tiny_sam
+
+    state = official_state_dict(variant, seed=11)
+    model = _official_model(variant, state)
+    desc = ZISVFM(PipelineConfig(backend="foundation", device="cpu"), sam=tiny_sam(), dinov2=model,
+                  verbose=False).backends.descriptor
+    official = DinoV2Descriptor(model, pos_embed_interpolation="official")
+    same_patch = 0
+    for seed in range(8):
+        rgb = _photo(480, 640, seed=100 + seed)
+        feats = desc.describe(rgb)
+        raw, keys = _reference(state, desc, rgb, variant, RELEASED_INTERPOLATION)
+        assert _relative_gap(feats.keys, keys) <= 1e-3
+        a = cls_softmax_attention(feats.attention, feats.attention_mass)
+        patch = background_patch_index(a, entropy_weights(feats.attention))
+        same_patch += patch == _released_background_patch(raw)
+        if seed == 0:  # the hub's rule is far off the released keys: the test can tell the two apart
+            assert _relative_gap(official.describe(rgb).keys, keys) > 1e-2
+    assert same_patch == 8
 
 
 def test_interpolation_choice_is_validated():
     model = tiny_dinov2(reg_tokens=4)
-    assert POS_EMBED_INTERPOLATIONS == ("official", "released", "timm")
-    with pytest.raises(ValueError, match="pos_embed_interpolation"):
-        DinoV2Descriptor(model, pos_embed_interpolation="antialias")
+    assert POS_EMBED_INTERPOLATIONS == ("released", "official")
+    for retired in ("antialias", "timm"):
+        with pytest.raises(ValueError, match="pos_embed_interpolation"):
+            DinoV2Descriptor(model, pos_embed_interpolation=retired)
     desc = DinoV2Descriptor(model)
-    assert desc.interpolation_settings() == (True, 0.0)
-    desc.pos_embed_interpolation = "released"
     assert desc.interpolation_settings() == (False, 0.1)
+    desc.pos_embed_interpolation = "official"
+    assert desc.interpolation_settings() == (True, 0.0)
     with pytest.raises(ValueError, match="pos_embed_interpolation"):
         desc.pos_embed_interpolation = None
     assert DinoV2Descriptor(tiny_dinov2(reg_tokens=0)).interpolation_settings() == (False, 0.1)
@@ -316,11 +331,14 @@ def test_pipeline_config_chooses_the_descriptors_interpolation():
 
     assert DINOV2_INTERPOLATIONS == POS_EMBED_INTERPOLATIONS
     sam, dinov2 = tiny_sam(), tiny_dinov2(reg_tokens=4)
-    paper = ZISVFM(PipelineConfig(backend="foundation", device="cpu"), sam=sam, dinov2=dinov2, verbose=False)
-    assert paper.backends.descriptor.pos_embed_interpolation == "official"
+    default = ZISVFM(PipelineConfig(backend="foundation", device="cpu"), sam=sam, dinov2=dinov2, verbose=False)
+    assert default.backends.descriptor.interpolation_settings() == RELEASED_INTERPOLATION
     released = ZISVFM(PipelineConfig.released(backend="foundation", device="cpu"), sam=sam, dinov2=dinov2,
                       verbose=False)
     assert released.backends.descriptor.interpolation_settings() == RELEASED_INTERPOLATION
+    hub = ZISVFM(PipelineConfig(backend="foundation", device="cpu", dinov2_interpolation="official"), sam=sam,
+                 dinov2=dinov2, verbose=False)
+    assert hub.backends.descriptor.interpolation_settings() == HUB_INTERPOLATION[True]
 
 
 @pytest.mark.parametrize("reg_tokens, no_embed_class", [(4, True), (0, False), (4, False)])
@@ -334,14 +352,16 @@ def test_at_the_tables_own_grid_every_mode_is_timms_forward(reg_tokens, no_embed
     with torch.no_grad():
         model.pos_embed.normal_(0, 1)
     rgb = blob_image(56, 56, seed=1)  # a 4 x 4 grid, the table's own: nothing is resampled
-    expected = _last_block_input(model, rgb)  # the default ("official") path
     seen = []
     handle = model.blocks[-1].register_forward_pre_hook(lambda m, args: seen.append(args[0][0].double()))
     try:
-        for mode in ("released", "timm"):
+        with torch.no_grad():
+            model.forward_features(DinoV2Descriptor(model).preprocess(rgb))  # timm's own forward
+        for mode in POS_EMBED_INTERPOLATIONS:
             DinoV2Descriptor(model, pos_embed_interpolation=mode).describe(rgb)
     finally:
         handle.remove()
-    assert expected.shape == (1 + reg_tokens + 16, 16)
+    expected = seen.pop(0)
+    assert len(seen) == 2 and expected.shape == (1 + reg_tokens + 16, 16)
     for tokens in seen:
         torch.testing.assert_close(tokens, expected, rtol=1e-6, atol=1e-6)

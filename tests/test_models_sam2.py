@@ -238,14 +238,14 @@ def test_a_mixed_pair_keeps_the_dinov2_interpolation_setting(model):
     from zisvfm_lite.models.dinov2 import DinoV2Descriptor
     from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
 
-    config = PipelineConfig(backend="foundation", device="cpu", dinov2_interpolation="released")
+    config = PipelineConfig(backend="foundation", device="cpu", dinov2_interpolation="official")
     zisvfm = ZISVFM(config, sam=model, dinov2=tiny_dinov2(), verbose=False)
     assert isinstance(zisvfm.backends.proposals, s2.Sam2ProposalGenerator)
     assert isinstance(zisvfm.backends.descriptor, DinoV2Descriptor)
-    assert zisvfm.backends.descriptor.pos_embed_interpolation == "released"
+    assert zisvfm.backends.descriptor.pos_embed_interpolation == "official"
     default = ZISVFM(PipelineConfig(backend="foundation", device="cpu"), sam=model, dinov2=tiny_dinov2(),
                      verbose=False)
-    assert default.backends.descriptor.pos_embed_interpolation == "official"
+    assert default.backends.descriptor.pos_embed_interpolation == "released"
 
 
 def test_full_size_benchmark_plan_and_per_frame_total(capsys):

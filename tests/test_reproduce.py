@@ -403,7 +403,8 @@ def test_a_run_stored_with_a_retired_setting_resumes(scenes_root, tmp_path):
     continues (same identity, same hash), and ``from_dict`` reads its stored configuration."""
     from zisvfm_lite.pipeline import RETIRED_SETTINGS
 
-    assert PipelineConfig().hash() == "f7e89afc6d3fde8f"  # the hash of the paper's defaults before the removal
+    # the hash of the defaults before the removal (their DINOv2 resampling was then the hub's, issue 25)
+    assert PipelineConfig(dinov2_interpolation="official").hash() == "f7e89afc6d3fde8f"
     out = tmp_path / "run"
     run(scenes_root, out, limit=2)
     stored = json.loads((out / "run.json").read_text())

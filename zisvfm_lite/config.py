@@ -21,7 +21,7 @@ BACKENDS = ("auto", "foundation", "standin")
 PROMPT_TYPES = ("kmedoids", "random", "box")
 AMG_IMPLS = ("fast", "official")  # as zisvfm_lite.models.sam.AMG_IMPLS (not imported: keeps torch out)
 #: as zisvfm_lite.models.dinov2.POS_EMBED_INTERPOLATIONS (not imported: keeps torch out)
-DINOV2_INTERPOLATIONS = ("official", "released", "timm")
+DINOV2_INTERPOLATIONS = ("released", "official")
 #: What Table IV's "w/o" (entropy_weighting=False) drops: the weights of Eq. (3) and Eq. (4),
 #: or those of Eq. (3) only (the released code's ``use_entropy_weights`` flag).
 UNWEIGHTED_SCOPES = ("eq3_eq4", "eq3")
@@ -80,11 +80,11 @@ class PipelineConfig:
     depth_holes_in_range : bool, default False
         Count holes as depth 0 inside the colormap's range (the released code: True); see
         depth_percentiles.
-    dinov2_interpolation : {"official", "released", "timm"}, default "official"
-        How DINOv2's 37 x 37 position table is resampled to the frame's
-        patch grid: "official" (default: as the official hub model of the variant does;
-        the paper ran DINOv2), "released" (the authors' own ViT in the released code: no
-        anti-aliasing, offset 0.1, for every variant) or "timm" (timm's own resampling).
+    dinov2_interpolation : {"released", "official"}, default "released"
+        How DINOv2's 37 x 37 position table is resampled to the frame's patch grid (the
+        paper does not say): "released" (default: the authors' own ViT in the released code,
+        no anti-aliasing, offset 0.1, for every variant) or "official" (as the official hub
+        model of the variant does: anti-aliased to the grid size for the ``*_reg`` models).
     iou_threshold : float, default 0.8
         theta = 0.8 of Algorithm 1.
     max_combination : int, default 3
@@ -153,7 +153,7 @@ class PipelineConfig:
     inverse_depth: bool = False
     depth_percentiles: tuple[float, float] | None = (1.0, 99.0)
     depth_holes_in_range: bool = False
-    dinov2_interpolation: str = "official"
+    dinov2_interpolation: str = "released"
     iou_threshold: float = ALGORITHM1_THETA
     max_combination: int = ALGORITHM1_K_MAX
     tau: float = PAPER_TAU
@@ -189,7 +189,7 @@ class PipelineConfig:
         """The authors' released code's behaviour instead of the paper's text.
 
         Yinmlmaoliang/zisvfm: inferno on 1 / (d + 1e-6) with the plain min-max over all
-        pixels (holes as 0), its own ViT's position resampling, Table IV's flag on Eq. (3)
+        pixels (holes as 0), Table IV's flag on Eq. (3)
         only, the per-patch mask scores, the largest component and the 200 mm noise filter.
 
         Parameters
@@ -203,7 +203,7 @@ class PipelineConfig:
             The configuration; the fields not overridden and not listed above keep their defaults.
         """
         settings = dict(colormap="inferno", inverse_depth=True, depth_percentiles=None, depth_holes_in_range=True,
-                        dinov2_interpolation="released", unweighted_scope="eq3", patch_assignment="majority",
+                        unweighted_scope="eq3", patch_assignment="majority",
                         largest_component=True, noise_filter_mm=RELEASED_NOISE_FILTER_MM)
         settings.update(overrides)
         return cls(**settings)

@@ -13,17 +13,17 @@ materialises the attention matrix.
 Position embeddings: the checkpoints hold a 37 x 37 table (518 px). For any other patch
 grid the descriptor resamples it itself, as ``interpolate_pos_encoding`` of
 facebookresearch/dinov2 (``dinov2/models/vision_transformer.py``) does, instead of timm's
-own resampling (:data:`POS_EMBED_INTERPOLATIONS`):
+own resampling (:data:`POS_EMBED_INTERPOLATIONS`). The paper does not say how, so the
+authors' released code decides the default:
 
-* ``"official"`` (default): the official hub model of the variant. The hub builds the
-  models without registers with ``interpolate_antialias=False, interpolate_offset=0.1``
-  (bicubic with ``scale_factor = (grid + 0.1) / 37``) and the ``*_reg`` models with
-  ``interpolate_antialias=True, interpolate_offset=0.0`` (bicubic, anti-aliased, to the
-  grid size) (``dinov2/hub/backbones.py``).
-* ``"released"``: the authors' own ViT (Yinmlmaoliang/zisvfm ``model/dinov2.py``), which
-  resamples every variant, registers or not, the original way: no anti-aliasing, offset 0.1.
-* ``"timm"``: timm's ``resample_abs_pos_embed`` (anti-aliased, to the grid size), which
-  equals ``"official"`` for the register variants only.
+* ``"released"`` (default): the authors' own ViT (Yinmlmaoliang/zisvfm ``model/dinov2.py``),
+  which resamples every variant, registers or not, the original way: bicubic without
+  anti-aliasing, ``scale_factor = (grid + 0.1) / 37``.
+* ``"official"``: the official hub model of the variant. The hub builds the models without
+  registers as above (``interpolate_antialias=False, interpolate_offset=0.1``) and the
+  ``*_reg`` models with ``interpolate_antialias=True, interpolate_offset=0.0`` (bicubic,
+  anti-aliased, to the grid size) (``dinov2/hub/backbones.py``). For ViT-B/14 with registers
+  (the paper's model) the two differ: about 3 % in the last block's keys at 480 x 640.
 """
 from __future__ import annotations
 
@@ -47,7 +47,7 @@ _WIDTHS = {384: "vits14", 768: "vitb14", 1024: "vitl14", 1536: "vitg14"}
 
 #: How :class:`DinoV2Descriptor` resamples the position table to the image's patch grid
 #: (see the module docstring); ``PipelineConfig.dinov2_interpolation`` picks one.
-POS_EMBED_INTERPOLATIONS = ("official", "released", "timm")
+POS_EMBED_INTERPOLATIONS = ("released", "official")
 
 #: (antialias, interpolate_offset) of ``interpolate_pos_encoding`` in the official hub models,
 #: keyed by "the variant has registers" (facebookresearch/dinov2 ``dinov2/hub/backbones.py``).
@@ -344,13 +344,14 @@ class DinoV2Descriptor(PaddedViTInput):
     :func:`load_dinov2` are built with ``dynamic_img_size=True``.
 
     pos_embed_interpolation: how the position table is resampled to the image's patch grid,
-    one of :data:`POS_EMBED_INTERPOLATIONS` (module docstring); ``"official"`` gives the
-    official DINOv2 model's tokens. A model built for one fixed size is never resampled.
+    one of :data:`POS_EMBED_INTERPOLATIONS` (module docstring); ``"released"`` (default) gives
+    the authors' released model's tokens, ``"official"`` the official hub model's. A model built
+    for one fixed size is never resampled.
     """
 
     is_standin = False
 
-    def __init__(self, model, device=None, name: str | None = None, pos_embed_interpolation: str = "official"):
+    def __init__(self, model, device=None, name: str | None = None, pos_embed_interpolation: str = "released"):
         from timm.models.vision_transformer import VisionTransformer
 
         if not isinstance(model, VisionTransformer):
@@ -381,16 +382,14 @@ class DinoV2Descriptor(PaddedViTInput):
             raise ValueError(f"pos_embed_interpolation: expected one of {POS_EMBED_INTERPOLATIONS}, got {value!r}")
         self._interpolation = value
 
-    def interpolation_settings(self) -> tuple[bool, float] | None:
-        """(antialias, offset) of the chosen resampling; None for timm's own.
+    def interpolation_settings(self) -> tuple[bool, float]:
+        """(antialias, offset) of the chosen resampling.
 
         Returns
         -------
-        tuple of (bool, float) or None
+        tuple of (bool, float)
             What :func:`interpolate_pos_embed` is called with.
         """
-        if self._interpolation == "timm":
-            return None
         if self._interpolation == "released":
             return RELEASED_INTERPOLATION
         return OFFICIAL_INTERPOLATION[getattr(self.model, "num_reg_tokens", 0) > 0]
@@ -418,7 +417,7 @@ class DinoV2Descriptor(PaddedViTInput):
     def _run_blocks(self, x: torch.Tensor) -> None:
         """The forward pass up to the last block (its qkv is captured by the hook)."""
         m = self.model
-        if self._interpolation == "timm" or not m.dynamic_img_size:
+        if not m.dynamic_img_size:
             m.forward_features(x)
             return
         m.blocks(m.norm_pre(m.patch_drop(self._embed(x))))

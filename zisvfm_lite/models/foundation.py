@@ -103,7 +103,7 @@ def build_foundation_backends(sam_type: str = "vit_h", dinov2_variant: str = "vi
                               sam_checkpoint=None, dinov2_checkpoint=None, device=None,
                               amg_settings: dict | None = None, sam=None, dinov2=None,
                               cache_dir=None, segmenter_options: dict | None = None,
-                              amg_impl: str = "fast", dinov2_interpolation: str = "official") -> Backends:
+                              amg_impl: str = "fast", dinov2_interpolation: str = "released") -> Backends:
     """SAM + ViT backends (the paper: SAM ViT-H, DINOv2 ViT-B/14 with registers).
 
     Parameters
@@ -131,7 +131,7 @@ def build_foundation_backends(sam_type: str = "vit_h", dinov2_variant: str = "vi
     amg_impl : {"fast", "official"}, default "fast"
         SAM v1's stage-1 generator: the kit's exact rewrite or ``SamAutomaticMaskGenerator``;
         both return the same records. SAM 2.1 always uses sam2's own generator.
-    dinov2_interpolation : str, default "official"
+    dinov2_interpolation : {"released", "official"}, default "released"
         How DINOv2's position table is resampled to the frame
         (``PipelineConfig.dinov2_interpolation``); DINOv3 has rotary positions and no table.
 
