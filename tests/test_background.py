@@ -277,8 +277,9 @@ def test_released_config_sets_every_stage2_and_colouring_difference():
     assert PipelineConfig.released(unweighted_scope="eq3_eq4").unweighted_scope == "eq3_eq4"
 
 
-@pytest.mark.parametrize("field, value", [("unweighted_scope", "eq4"), ("dinov2_interpolation", "bicubic"), ("dinov2_interpolation", "timm"),
-                                          ("patch_assignment", "vote"), ("depth_percentiles", (99, 1)),
+@pytest.mark.parametrize("field, value", [("unweighted_scope", "eq4"), ("dinov2_interpolation", "bicubic"),
+                                          ("dinov2_interpolation", "timm"), ("patch_assignment", "vote"),
+                                          ("depth_percentiles", (99, 1)),
                                           ("depth_percentiles", (0, 101)), ("depth_percentiles", 5)])
 def test_new_options_are_validated(field, value):
     with pytest.raises(ValueError, match=field):
