@@ -5,7 +5,10 @@ The notebook sequence itself is tested in ``tests/test_notebooks.py``.
 import re
 import subprocess
 import sys
-import tomllib
+try:
+    import tomllib
+except ImportError:  # Python 3.10 (requires-python >= 3.10): the same parser, as a package
+    import tomli as tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,14 +24,26 @@ def _lock() -> dict[str, str]:
     return pins
 
 
-def test_lock_pins_every_direct_requirement():
+def test_lock_pins_every_direct_requirement_within_its_bounds():
+    """pyproject.toml's requirements (the base and every extra) are bounds that the lock's versions meet."""
+    from packaging.requirements import Requirement
+
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    direct = project["dependencies"] + project["optional-dependencies"]["test"]
+    extras = project["optional-dependencies"]
+    direct = project["dependencies"] + [r for extra in extras.values() for r in extra]
+    assert set(extras) == {"lessons", "sam2", "cluster", "test"}
     pins = _lock()
-    for requirement in direct:
-        name = re.sub(r"[-_.]+", "-", re.split(r"[=<>\[ ;]", requirement)[0]).lower()
+    for text in direct:
+        requirement = Requirement(text)
+        if requirement.marker and not requirement.marker.evaluate():
+            continue  # e.g. tomli, for Python 3.10 only
+        name = re.sub(r"[-_.]+", "-", requirement.name).lower()
         assert name in pins, f"{name} is a direct requirement but not pinned in environment.lock"
+        assert requirement.specifier.contains(pins[name], prereleases=True), f"{text}: the lock has {pins[name]}"
+        assert not any(spec.operator == "==" for spec in requirement.specifier), f"{text}: pins belong in the lock"
     assert pins["torch"] == "2.14.1" and pins["torchvision"] == "0.29.1"
+    kit = (ROOT / "kit").read_text()
+    assert 'TORCH_PINS="torch==2.14.1 torchvision==0.29.1"' in kit and f'ALL_EXTRAS="{",".join(extras)}"' in kit
 
 
 def test_lock_matches_installed_environment():

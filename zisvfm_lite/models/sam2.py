@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from .._lazy import MissingExtraError
 from .checkpoints import load_checked_state_dict, checkpoint_spec, load_state_dict_file, resolve_checkpoint, \
     resolve_device
 from .newer_checkpoints import SAM2_MODELS
@@ -51,9 +52,10 @@ SAM2_TRUNKS: dict[str, tuple[int, int]] = {"sam2.1_hiera_tiny": (96, 12), "sam2.
                                            "sam2.1_hiera_base_plus": (112, 24), "sam2.1_hiera_large": (144, 48)}
 
 
-#: How to install the official package (pure Python without its optional CUDA extension).
-SAM2_INSTALL = ("SAM2_BUILD_CUDA=0 pip install --no-deps sam2==1.1.0 && pip install hydra-core==1.3.2 "
-                "iopath==0.1.10 omegaconf==2.3.1 antlr4-python3-runtime==4.9.3 portalocker==4.4.2")
+#: How to add the kit's [sam2] extra: the official package, built against the torch already installed
+#: (no build isolation, which would fetch another torch) and without its optional CUDA extension.
+SAM2_INSTALL = ("SAM2_BUILD_CUDA=0 pip install --no-build-isolation 'zisvfm-lite[sam2]' "
+                "(in a clone: SAM2_BUILD_CUDA=0 pip install --no-build-isolation -e '.[sam2]')")
 
 
 def require_sam2():
@@ -66,14 +68,14 @@ def require_sam2():
 
     Raises
     ------
-    ImportError
-        If ``sam2`` is not installed (the message gives :data:`SAM2_INSTALL`).
+    MissingExtraError
+        If ``sam2`` is not installed (the message names the [sam2] extra and gives :data:`SAM2_INSTALL`).
     """
     try:
         import sam2
     except ImportError as exc:
-        raise ImportError(f"SAM 2.1 needs the official 'sam2' package ({exc}); install it with: {SAM2_INSTALL}") \
-            from exc
+        raise MissingExtraError(f"SAM 2.1 needs the official 'sam2' package, the kit's [sam2] extra ({exc}); "
+                                f"add it with: {SAM2_INSTALL}") from exc
     return sam2
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._lazy import import_extra
 from ..constants import ALGORITHM1_K_MAX, ALGORITHM1_THETA, PAPER_TAU
 from ..validation import as_mask_stack
 
@@ -17,7 +18,7 @@ from ..validation import as_mask_stack
 def _explorer(controls, summary: str, redraw):
     """A VBox of ``controls``, a one-line HTML status and an Output for the figure; ``redraw(out,
     status)`` runs on every slider change (not at creation). Its ``repr`` is ``summary``."""
-    import ipywidgets as widgets
+    widgets = import_extra("ipywidgets", "lessons")
 
     class Explorer(widgets.VBox):
         def __repr__(self) -> str:
@@ -74,7 +75,7 @@ def tau_slider(rgb, masks, scores, tau: float = PAPER_TAU, source=None):
     ValueError
         If ``scores`` does not hold one score per mask.
     """
-    import ipywidgets as widgets
+    widgets = import_extra("ipywidgets", "lessons")
 
     from .stage2 import show_kept_removed
 
@@ -117,7 +118,7 @@ def algorithm1_slider(image, masks, theta: float = ALGORITHM1_THETA, k_max: int 
     ipywidgets.VBox
         The widget.
     """
-    import ipywidgets as widgets
+    widgets = import_extra("ipywidgets", "lessons")
 
     from .stage1 import show_union_masks, union_report
 
