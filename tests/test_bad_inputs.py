@@ -26,7 +26,7 @@ from zisvfm_lite.models.interfaces import Backends
 from zisvfm_lite.pipeline import BACKENDS
 from zisvfm_lite.reproduce import RunMismatchError, merge_runs, run_reproduction
 from zisvfm_lite.reproduce import records as rec
-from zisvfm_lite.reproduce.cli import reproduce_main
+from zisvfm_lite.reproduce.cli import merge_main, reproduce_main
 from zisvfm_lite.reproduce.records import FrameLog, RunWriteError
 from zisvfm_lite.scenes.scene import Scene, read_depth, read_rgb, save_scene
 
@@ -469,3 +469,427 @@ def test_on_error_skip_records_the_failed_frame(root, tmp_path, capsys):
     assert reproduce_main(argv) == 0
     printed = capsys.readouterr().out
     assert "5 of 5 frames recorded, 1 of them failed" in printed and "1 of 5 frames failed" in printed
+
+
+# ------------------------------------------------------------------------------------------------
+# Issue 27: runs, merges and exports refuse what would crash, lose or mislead
+# ------------------------------------------------------------------------------------------------
+
+def _cli_args(root, out, *extra):
+    return ["--dataset", "folder", "--root", str(root), "--method", "zisvfm-", "--out", str(out), "--no-progress",
+            "--no-plots", "--backends-factory", "test_reproduce:fake_backends", *extra]
+
+
+def _edit_record(line: int, **changes):
+    def damage(out):
+        lines = (out / "frames.jsonl").read_text().splitlines()
+        lines[line - 1] = json.dumps(dict(json.loads(lines[line - 1]), **changes))
+        (out / "frames.jsonl").write_text("\n".join(lines) + "\n")
+    return damage
+
+
+def _foreign_record(out):
+    """A record of a frame that is not in the dataset (copied in from a larger run)."""
+    first = json.loads((out / "frames.jsonl").read_text().splitlines()[0])
+    _append_line(json.dumps(dict(first, index=7, frame_id="frame07", name="frame07")))(out)
+
+
+def _write_run_json(text):
+    def damage(out):
+        (out / "run.json").write_text(text)
+    return damage
+
+
+RECORD_CASES = [
+    ("index as text", _edit_record(2, index="1"), ValueError,
+     r"line 2 is damaged .*has a field of the wrong type, index: expected a whole number >= 0, got str '1'.*"
+     "delete that line"),
+    ("index negative", _edit_record(2, index=-1), ValueError, "index: expected a whole number >= 0, got -1"),
+    ("index a bool", _edit_record(1, index=True), ValueError, "index: expected a whole number >= 0, got bool"),
+    ("metrics not a dict", _edit_record(3, metrics=[0.5]), ValueError, "metrics: expected dict or null, got list"),
+    ("frame id a number", _edit_record(3, frame_id=3), ValueError, "frame_id: expected str, got int"),
+    ("a frame not in the dataset", _foreign_record, RunMismatchError,
+     r"1 record\(s\) \(e.g. frame 'frame07', index 7\) are not among the 5 frames this run covers.*delete their "
+     "lines"),
+    ("run.json without its keys", _write_run_json('{"format": 1}'), ValueError,
+     r"run.json: identity, shard, dataset_size missing or of the wrong type \(damaged\?\); restore it from a "
+     "backup, or delete it and run the same command again"),
+    ("run.json without identity keys", _write_run_json('{"identity": {}, "shard": [0, 1], "dataset_size": 5}'),
+     ValueError, "identity.method, identity.config, .* missing or of the wrong type"),
+    ("run.json not JSON", _write_run_json('{"identity": '), ValueError,
+     r"run.json: not valid JSON .*; restore it from a backup, or delete it and run the same command again"),
+]
+
+
+@pytest.mark.parametrize("case, damage, error, text", RECORD_CASES, ids=[c[0] for c in RECORD_CASES])
+def test_records_and_run_json_are_checked_when_read(root, tmp_path, capsys, case, damage, error, text):
+    out = tmp_path / "run"
+    _run(root, out)
+    damage(out)
+    before = (out / "frames.jsonl").read_bytes()
+    with pytest.raises(error, match=text):
+        _run(root, out)
+    assert (out / "frames.jsonl").read_bytes() == before
+    capsys.readouterr()
+    assert reproduce_main(_cli_args(root, out)) == 2  # the same sentence, no traceback
+    assert "Traceback" not in capsys.readouterr().err
+    if "run.json" in case:  # the fix the message gives works
+        (out / "run.json").unlink()
+        assert _run(root, out)["n_recorded"] == N_FRAMES
+
+
+def test_merge_refuses_records_of_frames_outside_the_run(root, tmp_path, capsys):
+    out = tmp_path / "run"
+    _run(root, out)
+    _foreign_record(out)
+    with pytest.raises(ValueError, match=r"\(e.g. frame 'frame07', index 7\) are not frames of shard 0/1 of this "
+                                         r"run \(5 frames, no --limit\); delete their lines"):
+        merge_runs([out], verbose=False)
+    assert merge_main([str(out), "--out", str(tmp_path / "merged"), "--no-plots"]) == 2
+    assert "none missing or twice" not in capsys.readouterr().out and not (tmp_path / "merged").exists()
+
+
+def test_merge_refuses_an_output_folder_that_is_or_is_inside_an_input(root, tmp_path, capsys):
+    shards = [tmp_path / "shard0", tmp_path / "shard1"]
+    for i, folder in enumerate(shards):
+        _run(root, folder, shard=(i, 2))
+    before = [(f / "frames.jsonl").read_bytes() for f in shards]
+    with pytest.raises(ValueError, match=r"--out .*shard1: is the input run folder .*shard1; merging there would "
+                                         "overwrite that shard's frames.jsonl"):
+        merge_runs(shards, out=shards[1], verbose=False)
+    assert merge_main([str(s) for s in shards] + ["--out", str(shards[0] / "merged"), "--no-plots"]) == 2
+    assert "is inside the input run folder" in capsys.readouterr().err
+    assert [(f / "frames.jsonl").read_bytes() for f in shards] == before
+    assert merge_main([str(s) for s in shards] + ["--out", str(tmp_path / "merged"), "--no-plots"]) == 0
+    assert merge_runs(shards, verbose=False)["n_recorded"] == N_FRAMES  # the shards still merge
+
+
+def test_a_bundled_run_is_pinned_to_its_data_root(root, tmp_path, monkeypatch):
+    """ZISVFM_DATA_DIR pointed at other scene files with the same names: resuming is refused by name."""
+    from zisvfm_lite.scenes import datasets
+
+    other = tmp_path / "other-data"
+    other.mkdir()
+    for i in range(N_FRAMES):
+        save_scene(make_scene(N_FRAMES - 1 - i), other, name=f"frame{i:02d}")  # same names, other pixels
+    out = tmp_path / "run"
+    monkeypatch.setattr(datasets, "BUNDLED_DIR", root)
+    run_reproduction("bundled", None, "zisvfm-", out, config=PipelineConfig(), backends_factory=fake_backends,
+                     progress=False, plots=False, limit=3)
+    identity = json.loads((out / "run.json").read_text())["identity"]
+    assert identity["root"] is None and identity["data_root"] == str(root.resolve())
+    monkeypatch.setattr(datasets, "BUNDLED_DIR", other)
+    with pytest.raises(RunMismatchError, match=rf"data_root: '{root.resolve()}' \(stored\) vs '{other.resolve()}'"):
+        run_reproduction("bundled", None, "zisvfm-", out, config=PipelineConfig(), backends_factory=fake_backends,
+                         progress=False, plots=False)
+
+
+def test_a_run_is_pinned_to_its_frame_list(root, tmp_path):
+    """A frame renamed beyond the recorded ones (same count): the frame-list digest differs."""
+    data = tmp_path / "data"
+    data.mkdir()
+    for path in root.iterdir():
+        (data / path.name.replace("frame04", "frame09")).write_bytes(path.read_bytes())
+    out = tmp_path / "run"
+    _run(data, out, limit=2)
+    (data / "frame09_rgb.png").rename(data / "frame08_rgb.png")
+    for kind in ("depth", "label"):
+        (data / f"frame09_{kind}.png").rename(data / f"frame08_{kind}.png")
+    with pytest.raises(RunMismatchError, match=r"frames_digest: '[0-9a-f]{16}' \(stored\) vs '[0-9a-f]{16}' \(now\)"):
+        _run(data, out, limit=2)
+
+
+def test_grasp_export_refuses_a_principal_point_outside_the_image(root, capsys):
+    from zisvfm_lite.robot.cli import export_main
+
+    base = ["--rgb", str(root / "frame00_rgb.png"), "--depth", str(root / "frame00_depth.png"), "--backend",
+            "standin", "--out", str(root.parent / "grasp.npy")]
+    assert export_main(base + ["--K", "570,570,5000,240"]) == 2
+    err = capsys.readouterr().err
+    assert "principal point (cx, cy) = (5000, 240) lies outside the 128x96 image" in err
+    assert not (root.parent / "grasp.npy").exists()
+    # --K starting with a negative number reaches the intrinsics check, not argparse's "expected one argument"
+    assert export_main(base + ["--K", "-570,570,64,48"]) == 2
+    err = capsys.readouterr().err
+    assert "--K: intrinsics.fx: expected a focal length > 0 in pixels, got -570.0" in err and "expected one" not in err
+
+
+def test_k_read_from_a_file_is_checked_for_shape(tmp_path):
+    from zisvfm_lite.robot.camera import parse_intrinsics
+
+    np.save(tmp_path / "k.npy", np.array([[570.0, 570.0], [320.0, 240.0]]))
+    with pytest.raises(ValueError, match=r"--K file .*k.npy: expected 4 numbers fx,fy,cx,cy, the 9 numbers of K or "
+                                         r"a 3x3 K, got 4 number\(s\) of shape \(2, 2\)"):
+        parse_intrinsics(str(tmp_path / "k.npy"))
+    np.save(tmp_path / "k4.npy", np.array([570.0, 570.0, 320.0, 240.0]))
+    assert parse_intrinsics(str(tmp_path / "k4.npy")).cx == 320.0
+
+
+def _read_only(monkeypatch, folder: Path):
+    """Make writes under ``folder`` fail as on a read-only file system (root ignores chmod)."""
+    real_mkdir, real_open = Path.mkdir, open
+
+    def mkdir(self, *args, **kwargs):
+        if str(self).startswith(str(folder)) and not self.is_dir():
+            raise OSError(errno.EROFS, "Read-only file system", str(self))
+        return real_mkdir(self, *args, **kwargs)
+
+    def opener(path, mode="r", *args, **kwargs):
+        if str(path).startswith(str(folder)) and any(m in mode for m in "wax+"):
+            raise OSError(errno.EROFS, "Read-only file system", str(path))
+        return real_open(path, mode, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "mkdir", mkdir)
+    monkeypatch.setattr(rec, "open", opener, raising=False)
+
+
+@pytest.mark.parametrize("finished", [False, True], ids=["new run", "rerun of a finished run"])
+def test_out_on_a_read_only_file_system(root, tmp_path, monkeypatch, capsys, finished):
+    out = tmp_path / "ro" / "run"
+    if finished:
+        _run(root, out)
+    _read_only(monkeypatch, tmp_path / "ro")
+    assert reproduce_main(_cli_args(root, out)) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "Traceback" not in err
+    assert "could not be written (Read-only file system); check that the folder is writable" in err
+
+
+def test_out_naming_a_file_or_a_records_folder(root, tmp_path, capsys):
+    target = tmp_path / "notes.txt"
+    target.write_text("my notes")
+    assert reproduce_main(_cli_args(root, target)) == 2
+    assert "--out " + str(target) + ": is a file, not a folder" in capsys.readouterr().err
+    assert target.read_text() == "my notes"
+    out = tmp_path / "run"
+    _run(root, out)
+    assert merge_main([str(out), "--out", str(target), "--no-plots"]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err and target.read_text() == "my notes"
+    folder_log = tmp_path / "odd"
+    (folder_log / "frames.jsonl").mkdir(parents=True)
+    with pytest.raises(ValueError, match=r"frames.jsonl: is a folder, not a file; move it out of the way"):
+        _run(root, folder_log)
+    assert reproduce_main(_cli_args(root, folder_log)) == 2 and "Traceback" not in capsys.readouterr().err
+
+
+_INTERRUPT = {"calls": 0}
+
+
+def interrupting_backends(config=None):
+    """The fake roles, with Ctrl-C arriving during the third frame."""
+    backends = fake_backends(config)
+    generate = backends.proposals.generate
+
+    def generate_or_interrupt(*args, **kwargs):
+        _INTERRUPT["calls"] += 1
+        if _INTERRUPT["calls"] == 3:
+            raise KeyboardInterrupt
+        return generate(*args, **kwargs)
+
+    backends.proposals.generate = generate_or_interrupt
+    return backends
+
+
+def test_ctrl_c_gives_a_resume_hint_and_the_rerun_resumes(root, tmp_path, capsys, reference):
+    out = tmp_path / "run"
+    argv = _cli_args(root, out)
+    argv[argv.index("test_reproduce:fake_backends")] = "test_bad_inputs:interrupting_backends"
+    _INTERRUPT["calls"] = 0
+    try:
+        status = reproduce_main(argv)
+    except KeyboardInterrupt:
+        pytest.fail("Ctrl-C left reproduce_main as a KeyboardInterrupt traceback")
+    assert status == 130
+    err = capsys.readouterr().err
+    assert f"interrupted: the frames recorded so far in {out} are kept; run the same command again to resume" in err
+    assert "Traceback" not in err and len(FrameLog(out / "frames.jsonl").load()[0]) == 2
+    assert reproduce_main(argv) == 0
+    assert "2 of 5 frames already recorded" in capsys.readouterr().out
+    assert _run(root, out)["metrics"] == reference["metrics"]
+
+
+def test_cluster_options_are_refused_for_a_local_run(root, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert reproduce_main(_cli_args(root, out, "--shards", "4")) == 2
+    assert "--shards: only with --launcher slurm" in capsys.readouterr().err and not (out / "frames.jsonl").exists()
+    assert reproduce_main(_cli_args(root, out, "--wait")) == 2
+    assert "--wait: only with --launcher slurm" in capsys.readouterr().err
+
+
+def test_a_failed_slurm_submission_leaves_no_launch_behind(root, tmp_path, monkeypatch, capsys):
+    import sys
+
+    pytest.importorskip("submitit")
+    out = tmp_path / "run"
+    monkeypatch.setenv("PATH", str(Path(sys.executable).parent))  # no sbatch / srun
+    assert reproduce_main(_cli_args(root, out, "--launcher", "slurm", "--shards", "2")) == 2
+    assert "use --launcher local" in capsys.readouterr().err
+    assert not (out / "launch.json").exists()
+    assert reproduce_main(_cli_args(root, out)) == 0  # the local run the message advises
+
+
+SET_CASES = [
+    ("backend", ["--set", "backend=standin"], "--set backend=standin: backend is set by --backend; use that option"),
+    ("tau", ["--set", "tau=0.3"], "tau is set by --tau"),
+    ("point prompts", ["--set", "point_prompts=false"], r"point_prompts is set by --method \(zisvfm: with point"),
+    ("entropy weighting", ["--set", "entropy_weighting=false"], "is set by --no-entropy-weighting"),
+    ("patch size", ["--set", "patch_size=16"],
+     r"--set patch_size=16: patch_size: this setting was removed \(it was always 14\); drop it"),
+    ("not JSON", ["--set", "amg_settings={points_per_side: 16}"],
+     r"amg_settings: expected a dict.*VALUE is read as JSON and this is not valid JSON \(e.g. --set "
+     r"'amg_settings=\{\"points_per_side\": 16\}'"),
+]
+
+
+@pytest.mark.parametrize("case, extra, text", SET_CASES, ids=[c[0] for c in SET_CASES])
+def test_set_refuses_what_the_command_line_owns_and_says_why(root, tmp_path, capsys, case, extra, text):
+    import re
+
+    from zisvfm_lite.reproduce.cli import config_from_args, reproduce_parser
+
+    with pytest.raises(ValueError, match=text):
+        config_from_args(reproduce_parser().parse_args(_cli_args(root, tmp_path / "run", *extra)))
+    assert reproduce_main(_cli_args(root, tmp_path / "run", *extra)) == 2
+    assert re.search(text, capsys.readouterr().err) and not (tmp_path / "run").exists()  # before the first frame
+
+
+def test_set_of_the_retired_patch_size_at_its_value_and_of_text_values():
+    from zisvfm_lite.reproduce.cli import config_from_args, reproduce_parser
+
+    def config(*extra):
+        return config_from_args(reproduce_parser().parse_args(_cli_args("r", "o", *extra)))
+
+    assert config("--set", "patch_size=14") == config()  # the one value it always had: dropped, as in run.json
+    assert config("--set", "colormap=inferno").colormap == "inferno"  # text needs no JSON quotes
+
+
+def test_a_bad_tau_sweep_is_refused_before_the_first_frame(root, tmp_path, capsys):
+    out = tmp_path / "run"
+    with pytest.raises(ValueError, match=r"taus: expected 'START:STOP:STEP' \(STEP > 0\) or 'a,b,c', got '1:0:0.1'"):
+        _run(root, out, taus="1:0:0.1")
+    assert not (out / "frames.jsonl").exists()
+    assert reproduce_main(_cli_args(root, out, "--tau-sweep", "0:1:0")) == 2 and not (out / "frames.jsonl").exists()
+    _run(root, out)
+    assert merge_main([str(out), "--out", str(tmp_path / "m"), "--tau-sweep", "x:y", "--no-plots"]) == 2
+    assert "taus: expected" in capsys.readouterr().err and not (tmp_path / "m").exists()
+
+
+def test_every_frame_failing_under_skip_exits_non_zero(root, tmp_path, capsys):
+    broken = tmp_path / "scenes"
+    broken.mkdir()
+    for path in root.iterdir():
+        (broken / path.name).write_bytes(b"not a png" if path.name.endswith("_rgb.png") else path.read_bytes())
+    out = tmp_path / "run"
+    assert reproduce_main(_cli_args(broken, out, "--on-error", "skip")) == 1
+    captured = capsys.readouterr()
+    assert "error: all 5 recorded frames of" in captured.err and "no table was written" in captured.err
+    assert "summary.csv" not in captured.out and not (out / "summary.csv").exists()
+    assert merge_main([str(out), "--out", str(tmp_path / "merged"), "--no-plots"]) == 1  # a merge of it: the same
+    assert "error: all 5 frames of the shards failed" in capsys.readouterr().err
+
+
+def test_grasp_export_from_a_run_with_a_damaged_run_json(root, tmp_path, capsys):
+    from zisvfm_lite.robot.cli import export_main
+
+    out = tmp_path / "run"
+    _run(root, out)
+    (out / "run.json").write_text('{"format": 1}')
+    argv = ["--run", str(out), "--frame", "0", "--K", "100,100,64,48", "--out", str(tmp_path / "g.npy")]
+    assert export_main(argv) == 2
+    assert "run.json: identity, shard, dataset_size missing or of the wrong type (damaged?)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kind", ["ocid", "osd", "hiod", "folder"])
+def test_root_naming_a_file_says_so(tmp_path, kind):
+    from zisvfm_lite.scenes.datasets import open_dataset
+
+    (tmp_path / "archive.zip").write_bytes(b"PK")
+    with pytest.raises(FileNotFoundError, match=rf"{kind} dataset: expected a folder at .*archive.zip .*but it is a "
+                                                r"file; give the dataset's folder \(--root\)"):
+        open_dataset(kind, tmp_path / "archive.zip")
+
+
+def test_a_checkpoint_name_taken_by_a_folder(tmp_path, capsys):
+    spec = ck.SAM_CHECKPOINTS["vit_b"]
+    (tmp_path / spec.filename).mkdir()
+    assert fetch.fetch_main(["--list", "--cache-dir", str(tmp_path)]) == 1
+    line = next(x for x in capsys.readouterr().out.splitlines() if "--sam vit_b" in x)
+    assert "BLOCKED" in line and "is a folder, not a checkpoint file" in line and "missing" not in line
+    with pytest.raises(ck.CheckpointDownloadError, match="is a folder, not a checkpoint file, so nothing can be "
+                                                         "downloaded under that name; move it away"):
+        fetch.download_checkpoint(spec, cache_dir=tmp_path, progress=False)
+
+
+def test_environment_variables_naming_a_file_are_named(tmp_path, monkeypatch, capsys):
+    from zisvfm_lite.scenes import datasets
+
+    not_a_folder = tmp_path / "file"
+    not_a_folder.write_text("x")
+    monkeypatch.setenv(ck.ENV_VAR, str(not_a_folder))
+    with pytest.raises(ValueError, match=rf"\$ZISVFM_CHECKPOINTS = {not_a_folder}: is a file, not a folder of "
+                                         "checkpoints; point \\$ZISVFM_CHECKPOINTS at a folder"):
+        ck.checkpoint_dirs()
+    assert fetch.fetch_main(["--list"]) == 1
+    assert "$ZISVFM_CHECKPOINTS" in capsys.readouterr().err
+    monkeypatch.setenv("ZISVFM_DATA_DIR", str(not_a_folder))
+    monkeypatch.setattr(datasets, "BUNDLED_DIR", not_a_folder)
+    with pytest.raises(FileNotFoundError, match=r"\(named by \$ZISVFM_DATA_DIR\), which is a file; point "
+                                                r"\$ZISVFM_DATA_DIR at the folder of the bundled scenes"):
+        datasets.BundledDataset()
+
+
+def test_run_notebooks_checks_parameters_before_the_first_notebook(tmp_path, capsys):
+    pytest.importorskip("papermill")
+    from zisvfm_lite.notebook_runner import NOTEBOOK_DIR, check_parameters, main
+
+    lesson = sorted(NOTEBOOK_DIR.glob("02_*.ipynb"))
+    with pytest.raises(SystemExit) as stop:
+        main(["--out", str(tmp_path / "nb"), "--only", "02_", "-p", "tau=abc"])
+    assert stop.value.code == 2 and not (tmp_path / "nb").exists()
+    err = capsys.readouterr().err
+    assert "-p tau='abc': 02_stage2_background_removal.ipynb expects float, got str" in err and "Traceback" not in err
+    with pytest.raises(ValueError, match=r"-p tau=7: tau: expected a number in \[-2, 2\]"):
+        check_parameters({"tau": 7}, lesson)
+    with pytest.raises(ValueError, match="-p taus: no notebook to run has this parameter"):
+        check_parameters({"taus": 0.5}, lesson)
+    check_parameters({"tau": 0.3, "backend": "standin", "device": None}, lesson)
+
+
+def _osd_root(folder: Path, n: int) -> Path:
+    for sub in ("image_color", "disparity", "annotation"):
+        (folder / sub).mkdir(parents=True)
+    for i in range(n):
+        scene = make_scene(i)
+        cv2.imwrite(str(folder / "image_color" / f"learn{i}.png"), cv2.cvtColor(scene.rgb, cv2.COLOR_RGB2BGR))
+        cv2.imwrite(str(folder / "disparity" / f"learn{i}.png"), scene.depth.astype(np.uint16))
+        cv2.imwrite(str(folder / "annotation" / f"learn{i}.png"), scene.labels.astype(np.uint8))
+    return folder
+
+
+def test_an_incomplete_dataset_is_found_and_marked_beside_the_published_numbers(tmp_path, capsys):
+    from zisvfm_lite.cli import main
+    from zisvfm_lite.scenes.cli import check_dataset_root
+
+    osd = _osd_root(tmp_path / "OSD", 3)
+    ok, report = check_dataset_root(osd)
+    assert not ok and "osd dataset at" in report and "3 frames in the reader's layout, the paper used 111: " \
+        "INCOMPLETE (108 frames missing" in report
+    assert main(["scenes", "--check", str(osd)]) == 1 and "INCOMPLETE" in capsys.readouterr().err
+    assert main(["scenes", "--check", str(tmp_path / "nothing")]) == 1
+    assert "not a dataset root the kit can read" in capsys.readouterr().err
+    summary = run_reproduction("osd", osd, "zisvfm-", tmp_path / "run", config=PipelineConfig(),
+                               backends_factory=fake_backends, progress=False, plots=False, verbose=True)
+    assert summary["paper_coverage"] == "3 of the 111 osd frames the paper used (incomplete dataset root)"
+    assert "NOT COMPARABLE with the published numbers: this run covers 3 of the 111" in capsys.readouterr().out
+    for ext in ("csv", "md", "tex"):
+        text = (tmp_path / "run" / f"summary.{ext}").read_text()
+        assert "(paper)" in text or "paper" in text
+        assert "NOT COMPARABLE" in text and "3 of the 111 osd frames the paper used" in text, ext
+
+
+def test_a_complete_dataset_and_other_datasets_carry_no_mark(root, reference):
+    from zisvfm_lite.scenes.datasets import paper_coverage
+
+    assert paper_coverage("ocid", 2390) is None and paper_coverage("folder", 3) is None
+    assert paper_coverage("hiod", 74, 10) == "10 of the 74 hiod frames the paper used (--limit)"
+    assert reference["paper_coverage"] is None

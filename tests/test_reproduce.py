@@ -468,8 +468,13 @@ def test_merge_detects_missing_shard_frame_and_duplicates(shards, capsys):
         merge_runs(shards, verbose=False)
     assert merge_main([str(d) for d in shards]) == 2
     assert "missing" in capsys.readouterr().err
-    # A frame counted twice (a record of shard 0 copied into shard 1).
+    # A frame counted twice (a record of shard 0 copied into shard 1): not a frame of shard 1 (issue 27),
+    # and with its index moved into shard 1, still one frame recorded twice.
     log1.write_text(original + lines(shards[0] / "frames.jsonl")[0] + "\n")
+    with pytest.raises(ValueError, match=r"\(e.g. frame 'frame00', index 0\) are not frames of shard 1/2"):
+        merge_runs(shards, verbose=False)
+    copied = dict(json.loads(lines(shards[0] / "frames.jsonl")[0]), index=1)
+    log1.write_text(original.replace(lines(shards[1] / "frames.jsonl")[0] + "\n", "") + json.dumps(copied) + "\n")
     with pytest.raises(ValueError, match="recorded more than once"):
         merge_runs(shards, verbose=False)
 

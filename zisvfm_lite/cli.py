@@ -16,6 +16,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ._lazy import MissingExtraError
+
 
 def _run_notebooks(argv):
     from .notebook_runner import main as run
@@ -34,9 +36,22 @@ def _scenes(argv):
 
     parser = argparse.ArgumentParser(prog="python -m zisvfm_lite scenes")
     parser.add_argument("folders", nargs="*", help="extra folders of *_rgb.png / *_depth.png / *_label.png")
+    parser.add_argument("--check", metavar="ROOT", default=None,
+                        help="compare a dataset root with its reader's layout and the paper's frame counts "
+                             "(OCID 2,390, OSD 111, HIOD 74); exit 1 when frames are missing")
+    parser.add_argument("--dataset", choices=("ocid", "osd", "hiod", "folder"), default=None,
+                        help="with --check: the dataset's reader (default: the first whose layout fits)")
     args = parser.parse_args(argv)
-    print(list_scenes_report(args.folders))
-    return 0
+    if args.check is None:
+        if args.dataset is not None:
+            parser.error("--dataset: only with --check ROOT")
+        print(list_scenes_report(args.folders))
+        return 0
+    from .scenes.cli import check_dataset_root
+
+    ok, report = check_dataset_root(args.check, args.dataset)
+    print(report if ok else f"error: {report}", file=sys.stdout if ok else sys.stderr)
+    return 0 if ok else 1
 
 
 def _fetch_models(argv):
@@ -100,10 +115,15 @@ def main(argv=None) -> int:
     Returns
     -------
     int
-        The command's exit status; 0 for ``--help``, 2 for a missing or unknown command.
+        The command's exit status; 0 for ``--help``, 2 for a missing or unknown command or a
+        missing optional extra (the message names it and the pip line that adds it).
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
         print(__doc__.strip())
         return 0 if argv and argv[0] in ("-h", "--help") else 2
-    return int(COMMANDS[argv[0]](argv[1:]) or 0)
+    try:
+        return int(COMMANDS[argv[0]](argv[1:]) or 0)
+    except MissingExtraError as missing:
+        print(f"error: {missing}", file=sys.stderr)
+        return 2

@@ -52,3 +52,8 @@ DEFAULT_FX = 570.0
 DEFAULT_FY = 570.0
 DEFAULT_CX = 319.5
 DEFAULT_CY = 239.5
+
+# ---- The datasets (Sec. IV-B) -------------------------------------------------------------------
+#: The number of frames the paper evaluates on each dataset (OCID 2,390, OSD 111, HIOD 74); a
+#: dataset root with fewer frames gives figures that are not comparable with the published ones.
+PAPER_FRAME_COUNTS = {"ocid": 2390, "osd": 111, "hiod": 74}

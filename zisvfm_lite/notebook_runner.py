@@ -20,6 +20,7 @@ import time
 from datetime import datetime
 from pathlib import Path
 
+from ._lazy import import_extra
 from .paths import checkout_dir
 
 #: The checkout whose notebooks run (:mod:`zisvfm_lite.paths`, the one place the kit's folders are found).
@@ -61,7 +62,7 @@ def kernel_config():
     traitlets.config.Config
         Pass as ``config=`` to ``papermill.execute_notebook``.
     """
-    from jupyter_core.paths import jupyter_runtime_dir
+    jupyter_runtime_dir = import_extra("jupyter_core.paths", "lessons").jupyter_runtime_dir
     from traitlets.config import Config
 
     config = Config()
@@ -82,6 +83,77 @@ def _parse_parameter(text: str) -> tuple[str, object]:
         return name, ast.literal_eval(value)
     except (ValueError, SyntaxError):
         return name, value
+
+
+#: How a parameters cell's annotation reads a value (``Optional[...]`` also takes None).
+_ANNOTATION_TYPES = {"float": (int, float), "int": (int,), "str": (str,), "bool": (bool,), "list": (list,),
+                     "dict": (dict,)}
+
+
+def notebook_parameters(path: Path) -> dict:
+    """The parameters a notebook declares in its ``parameters`` cell, with their annotations.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The notebook.
+
+    Returns
+    -------
+    dict of str to str
+        Parameter name -> its annotation as written (``"float"``, ``"Optional[int]"``; ``""`` when unannotated).
+    """
+    import nbformat
+
+    found = {}
+    for cell in nbformat.read(str(path), as_version=4).cells:
+        if cell.cell_type == "code" and "parameters" in cell.get("metadata", {}).get("tags", []):
+            for node in ast.parse(cell.source).body:
+                if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+                    found[node.target.id] = ast.unparse(node.annotation)
+                elif isinstance(node, ast.Assign):
+                    found.update({t.id: "" for t in node.targets if isinstance(t, ast.Name)})
+    return found
+
+
+def check_parameters(parameters: dict, notebooks) -> None:
+    """ValueError (one sentence naming the ``-p`` parameter and the fix) before any notebook runs.
+
+    A parameter must be declared by one of ``notebooks``, its value must fit the annotation
+    there, and a :class:`~zisvfm_lite.config.PipelineConfig` field (``tau``, ``seed``,
+    ``backend``...) must pass that field's own check.
+
+    Parameters
+    ----------
+    parameters : dict
+        The ``-p NAME=VALUE`` items, parsed.
+    notebooks : list of pathlib.Path
+        The notebooks that will run.
+    """
+    import dataclasses
+
+    from .config import PipelineConfig
+
+    declared = {}
+    for path in notebooks:
+        for name, annotation in notebook_parameters(path).items():
+            declared.setdefault(name, (annotation, path.name))
+    fields = {f.name for f in dataclasses.fields(PipelineConfig)}
+    for name, value in parameters.items():
+        if name not in declared:
+            raise ValueError(f"-p {name}: no notebook to run has this parameter; they take {sorted(declared)}")
+        annotation, where = declared[name]
+        optional = annotation.startswith("Optional[")
+        types = _ANNOTATION_TYPES.get(annotation.removeprefix("Optional[").removesuffix("]"))
+        if types and not (value is None and optional) and (
+                not isinstance(value, types) or (isinstance(value, bool) and bool not in types)):
+            raise ValueError(f"-p {name}={value!r}: {where} expects {annotation}, got {type(value).__name__}; "
+                             f"give a value of that type (text is read as a Python literal, e.g. -p {name}=0.5)")
+        if name in fields and value is not None:
+            try:
+                PipelineConfig(**{name: value})
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"-p {name}={value!r}: {exc}") from None
 
 
 @contextlib.contextmanager
@@ -128,8 +200,9 @@ def main(argv=None) -> int:
     Returns
     -------
     int
-        0, or 1 when no notebook matched (argparse exits with 2 on bad options or an ``--out``
-        that already holds files).
+        0, or 1 when no notebook matched or a notebook stopped with an error (argparse exits
+        with 2 on bad options, a ``-p`` parameter that no notebook has or whose value does not
+        fit, or an ``--out`` that already holds files).
     """
     parser = argparse.ArgumentParser(prog="./kit run", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=None,
@@ -139,7 +212,7 @@ def main(argv=None) -> int:
                         help="NAME=VALUE passed to every notebook's parameters cell (e.g. backend=standin)")
     args = parser.parse_args(argv)
 
-    import papermill
+    papermill = import_extra("papermill", "lessons")
 
     out = args.out or REPO_ROOT / "runs" / f"notebooks-{datetime.now():%Y%m%d-%H%M%S}"
     if out.exists() and any(out.iterdir()):
@@ -150,6 +223,10 @@ def main(argv=None) -> int:
     if not notebooks:
         print(f"no notebooks to run in {NOTEBOOK_DIR}")
         return 1
+    try:
+        check_parameters(dict(args.parameter), notebooks)  # before the first notebook, not inside it
+    except ValueError as exc:
+        parser.error(str(exc))
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     for number, path in enumerate(notebooks, 1):
@@ -158,10 +235,15 @@ def main(argv=None) -> int:
         parameters = {"output_dir": str(figures), **dict(args.parameter)}
         t = time.perf_counter()
         print(f"[{number}/{len(notebooks)}] {path.name} ...", flush=True)
-        with stderr_to(out / "kernel.log"):
-            papermill.execute_notebook(str(path), str(out / path.name), parameters=parameters,
-                                       cwd=str(path.parent), kernel_name=HEADLESS_KERNEL, progress_bar=False,
-                                       config=kernel_config())
+        try:
+            with stderr_to(out / "kernel.log"):
+                papermill.execute_notebook(str(path), str(out / path.name), parameters=parameters,
+                                           cwd=str(path.parent), kernel_name=HEADLESS_KERNEL, progress_bar=False,
+                                           config=kernel_config())
+        except papermill.PapermillExecutionError as exc:
+            print(f"error: {path.name} stopped at cell {exc.exec_count} with {exc.ename}: {exc.evalue}; the executed "
+                  f"notebook with the whole traceback is {out / path.name}", file=sys.stderr)
+            return 1
         print(f"[{number}/{len(notebooks)}] {path.name} done in {time.perf_counter() - t:.1f} s", flush=True)
     print(f"executed {len(notebooks)} notebooks in {time.perf_counter() - start:.1f} s")
     print(f"results: {out} (executed notebooks), {out / 'figures'} (figures), {out / 'kernel.log'} (kernel log)")
@@ -251,7 +333,7 @@ def build_site(out: Path, lessons=None, solutions=None) -> list[Path]:
     """
     import html
 
-    from nbconvert import HTMLExporter
+    HTMLExporter = import_extra("nbconvert", "lessons").HTMLExporter
 
     out = Path(out)
     if out.exists() and any(out.iterdir()):

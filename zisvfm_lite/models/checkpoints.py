@@ -265,13 +265,22 @@ def checkpoint_dirs(cache_dir: str | os.PathLike | None = None) -> list[Path]:
         ``torch.hub.get_dir()/checkpoints``.
     """
     if cache_dir is not None:
-        return [Path(cache_dir).expanduser()]
+        return [_cache_folder(cache_dir, "cache_dir (--cache-dir)")]
     dirs = []
     env = os.environ.get(ENV_VAR)
     if env:
-        dirs.append(Path(env).expanduser())
+        dirs.append(_cache_folder(env, f"${ENV_VAR}"))
     dirs.append(default_cache_dir())
     return dirs
+
+
+def _cache_folder(path, name: str) -> Path:
+    """``path`` as a folder of checkpoints; ValueError naming ``name`` (the variable or option) when it is a file."""
+    folder = Path(path).expanduser()
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{name} = {path}: is a file, not a folder of checkpoints; point {name.split()[0]} at a "
+                         "folder (the downloads go there)" + (f", or unset {ENV_VAR}" if ENV_VAR in name else ""))
+    return folder
 
 
 def find_checkpoint(spec: CheckpointSpec, path: str | os.PathLike | None = None,

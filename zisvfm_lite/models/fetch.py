@@ -109,6 +109,8 @@ def download_checkpoint(spec: CheckpointSpec, cache_dir: str | os.PathLike | Non
     dst = folder / spec.filename
     if dst.is_file() and not force:
         return dst
+    if dst.is_dir():
+        raise CheckpointDownloadError(_folder_in_the_way(dst))
     folder.mkdir(parents=True, exist_ok=True)
     tmp = folder / (spec.filename + ".download")
     try:
@@ -188,6 +190,12 @@ def fetch_models(sam: str | None = DEFAULT_SAM_TYPE, dinov2: str | None = DEFAUL
     return paths
 
 
+def _folder_in_the_way(path: Path) -> str:
+    """The sentence for a folder that sits under a checkpoint's file name."""
+    return (f"{path}: is a folder, not a checkpoint file, so nothing can be downloaded under that name; move it "
+            "away (or delete it if it is empty), then run the command again")
+
+
 def _list_registry(cache_dir, verify: bool) -> int:
     """``fetch-models --list``: every registry file, marked present, DAMAGED (with the fix) or missing."""
     damaged = 0
@@ -196,7 +204,11 @@ def _list_registry(cache_dir, verify: bool) -> int:
     for spec in [*SAM_CHECKPOINTS.values(), *DINOV2_CHECKPOINTS.values(), *newer_specs().values()]:
         here = find_checkpoint(spec, cache_dir=cache_dir)
         problem = None if here is None else checkpoint_problem(spec, here, full=verify)
-        if here is None:
+        blocking = next((d / spec.filename for d in checkpoint_dirs(cache_dir) if (d / spec.filename).is_dir()), None)
+        if here is None and blocking is not None:
+            damaged += 1
+            state = f"BLOCKED: {_folder_in_the_way(blocking)}"
+        elif here is None:
             state = "missing"
         elif problem is None:
             state = f"present: {here}"
@@ -237,17 +249,17 @@ def fetch_main(argv: list[str] | None = None) -> int:
     parser.add_argument("--verify", action="store_true",
                         help="check the full SHA-256 (or archive CRCs) of files already present, not only their size")
     args = parser.parse_args(argv)
-    if args.list:
-        return _list_registry(args.cache_dir, args.verify)
     if args.sam is None and args.dinov2 is None:
         sam, dinov2 = DEFAULT_SAM_TYPE, DEFAULT_DINOV2_VARIANT
     else:
         sam = None if args.sam in (None, "none") else args.sam
         dinov2 = None if args.dinov2 in (None, "none") else args.dinov2
     try:
+        if args.list:
+            return _list_registry(args.cache_dir, args.verify)
         fetch_models(sam, dinov2, cache_dir=args.cache_dir, progress=not args.no_progress, force=args.force,
                      verify=args.verify)
-    except (CheckpointDownloadError, OSError) as exc:
+    except (CheckpointDownloadError, OSError, ValueError) as exc:  # ValueError: $ZISVFM_CHECKPOINTS is a file
         print(f"error: {exc}", file=sys.stderr)
         return 1
     return 0

@@ -18,20 +18,52 @@ from .runner import ON_ERROR, run_reproduction
 
 DATASET_KINDS = ("ocid", "osd", "hiod", "folder", "bundled")
 
+#: Errors of a command's input, printed as one sentence (``error: ...``, exit 2) instead of a traceback:
+#: ValueError (RunMismatchError too), TypeError, OSError (FileNotFoundError...), RuntimeError (RunWriteError).
+USER_ERRORS = (ValueError, TypeError, OSError, RuntimeError)
+
+
+#: PipelineConfig fields that an option of ``reproduce`` sets: ``--set`` refuses them, naming the option.
+CLI_OWNED = {"backend": "--backend", "tau": "--tau", "entropy_weighting": "--no-entropy-weighting",
+             "prompt_type": "--prompt", "seed": "--seed",
+             "point_prompts": "--method (zisvfm: with point prompts, zisvfm-: without)"}
+
 
 def _parse_set(items) -> dict:
+    """``--set KEY=VALUE`` items -> PipelineConfig overrides (VALUE read as JSON, else taken as text)."""
+    from ..config import RETIRED_SETTINGS
+
     overrides = {}
     fields = {f.name for f in dataclasses.fields(PipelineConfig)}
     for item in items or []:
         key, sep, value = item.partition("=")
+        if sep and key in RETIRED_SETTINGS:  # as in a stored run: the one value it always had is dropped
+            try:
+                PipelineConfig.from_dict({key: _json_or_text(value)[0]})
+            except ValueError as exc:  # "patch_size: this setting was removed (it was always 14); drop it"
+                raise ValueError(f"--set {item}: {exc}") from None
+            continue
+        if sep and key in CLI_OWNED:
+            raise ValueError(f"--set {item}: {key} is set by {CLI_OWNED[key]}; use that option instead of --set")
         if not sep or key not in fields:
             raise ValueError(f"--set: expected KEY=VALUE with KEY a PipelineConfig field ({sorted(fields)}), "
                              f"got {item!r}")
-        try:
-            overrides[key] = json.loads(value)
-        except json.JSONDecodeError:
-            overrides[key] = value
+        overrides[key], is_json = _json_or_text(value)
+        if not is_json:
+            try:
+                PipelineConfig(**{key: overrides[key]})
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"--set {item}: {exc}; VALUE is read as JSON and this is not valid JSON (e.g. "
+                                 "--set 'amg_settings={\"points_per_side\": 16}', strings in double quotes "
+                                 "inside)") from None
     return overrides
+
+
+def _json_or_text(value: str) -> tuple[object, bool]:
+    try:
+        return json.loads(value), True
+    except json.JSONDecodeError:
+        return value, False
 
 
 # ----------------------------------------------------------------------------------------------
@@ -115,7 +147,7 @@ def launch_main(args, config: PipelineConfig, cluster: str = "slurm") -> int:
                                wait=args.wait, plots=not args.no_plots, tau_sweep=args.tau_sweep,
                                on_error=getattr(args, "on_error", "stop"),
                                allow_software_change=getattr(args, "allow_software_change", False))
-    except (RunMismatchError, ValueError, FileNotFoundError, RuntimeError) as exc:
+    except USER_ERRORS as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     return 0 if result["complete"] or (result["jobs"] and not args.wait) else 1
@@ -209,26 +241,49 @@ def reproduce_main(argv=None) -> int:
     Returns
     -------
     int
-        The exit status: 0 when every frame is recorded, 1 when the run is incomplete, 2 on
-        bad input (the error is printed to stderr); with ``--launcher slurm``, the launcher's.
+        The exit status: 0 when every frame is recorded, 1 when the run is incomplete or every
+        frame failed, 2 on bad input (the error is printed to stderr), 130 when interrupted
+        (Ctrl-C: the recorded frames are kept); with ``--launcher slurm``, the launcher's.
     """
-    args = reproduce_parser().parse_args(argv)
+    parser = reproduce_parser()
+    args = parser.parse_args(argv)
     try:
         config = config_from_args(args)
         if args.launcher == "slurm" or is_launch_folder(args.out):
             return launch_main(args, config)  # the shards as a SLURM job array (launcher.py)
+        _refuse_cluster_options(parser, args)
         factory = load_factory(args.backends_factory)
         summary = run_reproduction(args.dataset, args.root, args.method, args.out, config=config,
                                    limit=args.limit, shard=args.shard, backends_factory=factory,
                                    progress=not args.no_progress, plots=not args.no_plots, verbose=True,
                                    taus=args.tau_sweep, on_error=args.on_error,
                                    allow_software_change=args.allow_software_change)
-    except (RunMismatchError, ValueError, TypeError, FileNotFoundError, RuntimeError) as exc:
+    except USER_ERRORS as exc:
         return _fail(exc)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: the frames recorded so far in {args.out} are kept; run the same command again to "
+              "resume", file=sys.stderr)
+        return 130
     failed = f", {summary['n_failed']} of them failed" if summary.get("n_failed") else ""
-    print(f"{summary['n_recorded']} of {summary['n_expected']} frames recorded{failed} in {args.out} "
-          f"(summary.json, summary.csv/.md/.tex)")
+    if summary["n_recorded"] and summary["n_failed"] == summary["n_recorded"]:
+        print(f"error: all {summary['n_recorded']} recorded frames of {args.out} failed (first: index "
+              f"{summary['failed'][0]['index']}, {summary['failed'][0]['error']}); no table was written: fix the "
+              "cause, then run again with a new --out (failed frames stay recorded as failed)", file=sys.stderr)
+        return 1
+    written = "summary.json, summary.csv/.md/.tex" if summary["n_evaluated"] else "summary.json; no frame has labels"
+    print(f"{summary['n_recorded']} of {summary['n_expected']} frames recorded{failed} in {args.out} ({written})")
     return 0 if summary["complete"] else 1
+
+
+def _refuse_cluster_options(parser, args) -> None:
+    """ValueError when an option of ``--launcher slurm`` is given to a local run (it would be ignored)."""
+    given = [f"--{a.replace('_', '-')}" for a in ("shards", "partition", "gpus_per_task", "cpus_per_task", "mem_gb",
+                                                  "time_limit", "array_parallelism", "slurm_param", "slurm_setup",
+                                                  "wait")
+             if getattr(args, a) != parser.get_default(a)]
+    if given:
+        raise ValueError(f"{given[0]}: only with --launcher slurm (a local run is one process); add --launcher "
+                         "slurm, or split a local run with --shard I/N, one command per shard")
 
 
 def merge_parser() -> argparse.ArgumentParser:
@@ -261,7 +316,8 @@ def merge_main(argv=None) -> int:
     Returns
     -------
     int
-        The exit status: 0 when merged, 2 on bad input (the error is printed to stderr).
+        The exit status: 0 when merged, 1 when every frame failed, 2 on bad input (the error is
+        printed to stderr).
     """
     args = merge_parser().parse_args(argv)
     try:
@@ -270,8 +326,13 @@ def merge_main(argv=None) -> int:
         runs, out = expand_launch_folders(args.runs, args.out)  # a launch folder: its shards, merged into it
         summary = merge_runs(runs, out=out, plots=not args.no_plots, taus=args.tau_sweep,
                              progress=not args.no_progress)
-    except (RunMismatchError, ValueError, FileNotFoundError) as exc:
+    except USER_ERRORS as exc:
         return _fail(exc)
+    if summary["n_recorded"] and summary["n_failed"] == summary["n_recorded"]:
+        print(f"error: all {summary['n_recorded']} frames of the shards failed (reasons under 'failed' in "
+              "summary.json); nothing to tabulate: fix the cause and run the shards again with new --out folders",
+              file=sys.stderr)
+        return 1
     print(f"merged {len(summary['run_dirs'])} shard(s): {summary['n_recorded']} frames, none missing or twice"
           + (f"; written to {out}" if out else ""))
     return 0
@@ -298,7 +359,7 @@ def table_main(argv=None) -> int:
     args = p.parse_args(argv)
     try:
         rows = table_for_runs(args.runs, args.out)
-    except (ValueError, FileNotFoundError) as exc:
+    except USER_ERRORS as exc:
         return _fail(exc)
     print(format_console(rows))
     return 0
@@ -329,7 +390,7 @@ def sweep_main(argv=None) -> int:
     args = p.parse_args(argv)
     try:
         sweep = tau_sweep(args.runs, args.taus, progress=not args.no_progress)
-    except (RunMismatchError, ValueError, FileNotFoundError) as exc:
+    except USER_ERRORS as exc:
         return _fail(exc)
     paths = save_tau_sweep(sweep, args.out)
     best = max(range(len(sweep["taus"])), key=lambda i: sweep["metrics"]["overlap_f"][i])

@@ -30,6 +30,7 @@ import socket
 import time
 from pathlib import Path
 
+from .._lazy import import_extra
 from ..config import PipelineConfig
 from .records import FRAMES_FILE, RUN_FILE, FrameLog, atomic_write_json, read_json, run_lock
 from .merge import merge_runs
@@ -241,10 +242,7 @@ def make_executor(folder, cluster: str = "slurm", options: ClusterOptions | None
     """
     if cluster not in CLUSTERS:
         raise ValueError(f"cluster: expected one of {CLUSTERS}, got {cluster!r}")
-    try:
-        import submitit
-    except ImportError:
-        raise RuntimeError("cluster runs need submitit: .venv/bin/python -m pip install submitit") from None
+    submitit = import_extra("submitit", "cluster")
     options = options or ClusterOptions()
     if cluster == "slurm" and (shutil.which("sbatch") is None or shutil.which("srun") is None):
         raise RuntimeError("--launcher slurm: SLURM's sbatch / srun are not on PATH; run this on the cluster's login "
@@ -463,15 +461,16 @@ def launch_shards(dataset, root, method: str, out, n_shards: int, config: Pipeli
     n = int(n_shards)
     config = PipelineConfig() if config is None else config
     from ..scenes.datasets import open_dataset
+    from .sweep import parse_taus
 
+    tau_sweep = None if tau_sweep is None else parse_taus(tau_sweep)  # a bad sweep fails now, not after the array
     size = len(open_dataset(dataset, root))  # fail here, not in N tasks, when the dataset is not there
     root_text = None if root is None else str(Path(root).expanduser().resolve())
     identity = run_identity(method, method_config(method, config), dataset, root_text)
     out = Path(out)
     with run_lock(out):
         info = _launch_info(out, identity, n, size, limit, backends_factory, config)
-        atomic_write_json(out / LAUNCH_FILE, info)
-        statuses = shard_statuses(out, info)
+        statuses = shard_statuses(out, info)  # launch.json is written once a submission succeeds (_submit)
         todo = [s["shard"] for s in statuses if s["state"] in ("stopped", "not started")]
         print(f"{out}: {n} shard(s) of {method} on {dataset}; {n - len(todo)} complete or queued/running, "
               f"{len(todo)} to submit")

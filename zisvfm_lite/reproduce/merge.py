@@ -4,15 +4,14 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
-from .records import atomic_write_bytes, atomic_write_json, dumps
+from .records import atomic_write_bytes, atomic_write_json, dumps, run_lock
 from .shards import expected_indices, load_runs, reopen_dataset, software_notes
 from .summary import summarize_records, write_outputs
-from .sweep import save_tau_sweep, tau_sweep
+from .sweep import parse_taus, save_tau_sweep, tau_sweep
 
 
 def _write_merged_log(out: Path, info: dict, records, summary: dict) -> list[dict]:
     """frames.jsonl (every shard's records by index) and merge.json of a merge folder; returns the records."""
-    out.mkdir(parents=True, exist_ok=True)
     merged = sorted(records, key=lambda r: r["index"])
     atomic_write_bytes(out / "frames.jsonl", "".join(dumps(r) + "\n" for r in merged).encode())
     atomic_write_json(out / "merge.json", {"identity": info["identity"], "dataset_size": info["dataset_size"],
@@ -51,6 +50,10 @@ def merge_runs(run_dirs, out=None, plots: bool = True, verbose: bool = True, rea
     dict
         The merged summary.
     """
+    run_dirs = [Path(d) for d in run_dirs]
+    taus = None if taus is None else parse_taus(taus)  # a bad sweep fails before anything is merged
+    if out is not None:
+        _check_outside_inputs(Path(out), run_dirs)
     info, records, runs = load_runs(run_dirs)
     expected = expected_indices(info)
     missing = sorted(set(expected) - {r["index"] for r in records})
@@ -72,10 +75,22 @@ def merge_runs(run_dirs, out=None, plots: bool = True, verbose: bool = True, rea
             print(format_console([row_from_summary(summary)]))
         return summary
     out = Path(out)
-    merged = _write_merged_log(out, info, records, summary)
-    if plots and reader is None and summary["n_evaluated"]:
-        reader = reopen_dataset(info)
-    write_outputs(out, summary, merged, plots, reader=reader, run_dirs=[f for f, _, _ in runs], verbose=verbose)
-    if taus is not None:
-        save_tau_sweep(tau_sweep([f for f, _, _ in runs], taus, reader=reader, progress=progress), out)
+    with run_lock(out):  # made here (a file or a read-only folder refused in one sentence), one merge at a time
+        merged = _write_merged_log(out, info, records, summary)
+        if plots and reader is None and summary["n_evaluated"]:
+            reader = reopen_dataset(info)
+        write_outputs(out, summary, merged, plots, reader=reader, run_dirs=[f for f, _, _ in runs], verbose=verbose)
+        if taus is not None:
+            save_tau_sweep(tau_sweep([f for f, _, _ in runs], taus, reader=reader, progress=progress), out)
     return summary
+
+
+def _check_outside_inputs(out: Path, run_dirs) -> None:
+    """Refuse a merge folder that is one of the input run folders or lies inside one (it would overwrite its log)."""
+    target = out.expanduser().resolve()
+    for folder in run_dirs:
+        source = folder.expanduser().resolve()
+        if target == source or source in target.parents:
+            raise ValueError(f"--out {out}: is {'' if target == source else 'inside '}the input run folder {folder}; "
+                             "merging there would overwrite that shard's frames.jsonl and summary, so choose a "
+                             f"folder outside the inputs (e.g. {source.parent / 'merged'})")

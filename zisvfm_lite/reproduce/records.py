@@ -2,7 +2,8 @@
 
 Layout of a run folder::
 
-    run.json        identity (method, pipeline configuration, dataset, root), shard, dataset
+    run.json        identity (method, pipeline configuration, dataset, root, data_root and
+                    frames_digest: the reader's folder and its frame list), shard, dataset
                     size, package versions and the code digest (also per session); written
                     (atomically) before the first frame
     frames.jsonl    one JSON record per finished frame, appended, flushed and fsync'ed
@@ -18,13 +19,13 @@ torn last line; :meth:`FrameLog.load` detects it and truncates it before anythin
 appended again.
 
 What no kill can produce is refused or repaired with a message, never taken silently: a
-damaged line (unparseable before the end, or a JSON object without the fields of a record,
-such as ``{}``) is an error naming the line; a line repeated verbatim is kept once; two
-different records of one frame are an error; a record whose PNG was deleted is moved to
-``frames.dropped.jsonl`` and its frame redone; a missing ``run.json`` is recreated only when
-the records fit the command; a shrinking ``limit`` is refused; a full disk raises
-:class:`RunWriteError` (one sentence: make room, run the same command again). The checks
-before a run is continued are :mod:`.run_checks`.
+damaged line (unparseable before the end, a JSON object without the fields of a record, such
+as ``{}``, or with one of the wrong type, :data:`RECORD_TYPES`) is an error naming the line;
+a line repeated verbatim is kept once; two different records of one frame are an error; a
+record whose PNG was deleted is moved to ``frames.dropped.jsonl`` and its frame redone; a
+missing ``run.json`` is recreated only when the records fit the command; a shrinking
+``limit`` is refused; a full disk raises :class:`RunWriteError` (one sentence: make room,
+run the same command again). The checks before a run is continued are :mod:`.run_checks`.
 """
 from __future__ import annotations
 
@@ -33,9 +34,7 @@ import errno
 import json
 import math
 import os
-import platform
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -46,35 +45,6 @@ SUMMARY_FILE = "summary.json"
 LOCK_FILE = ".lock"
 PRED_DIR = "pred"
 PROPOSALS_DIR = "proposals"
-
-#: Distributions whose versions go into run.json.
-VERSIONED_PACKAGES = ("zisvfm-lite", "numpy", "scipy", "scikit-image", "opencv-python-headless", "torch",
-                      "torchvision", "timm", "segment-anything", "matplotlib", "tqdm")
-
-
-def package_versions() -> dict:
-    """Python, platform and the versions of the packages that can change a result.
-
-    Returns
-    -------
-    dict of str to str or None
-        ``python``, ``platform`` and one entry per :data:`VERSIONED_PACKAGES` (None when not
-        installed; zisvfm-lite from a checkout is marked "(not installed)").
-    """
-    from importlib import metadata
-
-    versions = {"python": sys.version.split()[0], "platform": platform.platform()}
-    for name in VERSIONED_PACKAGES:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            versions[name] = None
-    if versions["zisvfm-lite"] is None:  # running from a checkout that is not installed
-        from .. import __version__
-
-        versions["zisvfm-lite"] = f"{__version__} (not installed)"
-    return versions
-
 
 # ----------------------------------------------------------------------------------------------
 # JSON without NaN (strict JSON: NaN is written as null)
@@ -253,11 +223,19 @@ def read_json(path) -> dict:
     dict
         The parsed content (ValueError naming the file when it is not valid JSON).
     """
-    path = Path(path)
+    path = Path(_not_a_folder(path))
     try:
         return json.loads(path.read_text())
     except json.JSONDecodeError as exc:
         raise ValueError(f"{path}: not valid JSON ({exc})") from exc
+
+
+def _not_a_folder(path):
+    """``path``, or ValueError when a folder sits where a run file belongs."""
+    if Path(path).is_dir():
+        raise ValueError(f"{path}: is a folder, not a file; move it out of the way (the kit writes this file "
+                         "itself), then run the same command again")
+    return path
 
 
 def write_label_png(path, labels) -> Path:
@@ -407,7 +385,7 @@ class FrameLog:
         torn : bool
             Whether the last line was torn.
         """
-        if not self.path.exists():
+        if not _not_a_folder(self.path).exists():
             return [], False
         data = self.path.read_bytes()
         records, good_end, torn = [], 0, False
@@ -475,15 +453,30 @@ class FrameLog:
 
 #: Fields every frame record has; a JSON object without them is damaged, not a record.
 RECORD_FIELDS = ("frame_id", "index", "identity_hash")
+#: The types of a record's fields, as the runner and the merge read them (``index``: a whole number >= 0).
+RECORD_TYPES = {"frame_id": (str,), "identity_hash": (str,), "prediction": (str, type(None)),
+                "metrics": (dict, type(None)), "failed": (bool,), "scores": (list,)}
 
 
 def _check_record(record: dict, path: Path, line_no: int, text: str) -> None:
-    """ValueError (naming the line) unless ``record`` has the fields of a frame record."""
+    """ValueError naming the line and the fix when ``record`` lacks a field of a frame record, or has one mistyped."""
+    from ..validation import check_int
+
     absent = [k for k in RECORD_FIELDS if k not in record]
-    if absent:
+    problem = f"lacks {', '.join(absent)}, so it is not a frame record" if absent else None
+    wrong = [k for k, types in RECORD_TYPES.items() if k in record and not isinstance(record[k], types)]
+    try:
+        if not absent:
+            check_int(record["index"], "index")
+    except (TypeError, ValueError) as exc:
+        problem = f"has a field of the wrong type, {exc}"
+    if wrong and not problem:
+        wanted = " or ".join(t.__name__ for t in RECORD_TYPES[wrong[0]]).replace("NoneType", "null")
+        problem = f"has a field of the wrong type, {wrong[0]}: expected {wanted}, got {type(record[wrong[0]]).__name__}"
+    if problem:
         shown = text if len(text) <= 60 else text[:57] + "..."
-        raise ValueError(f"{path}: line {line_no} is damaged ({shown!r} lacks {', '.join(absent)}, so it is not a "
-                         "frame record); delete that line and run the same command again (its frame is redone)")
+        raise ValueError(f"{path}: line {line_no} is damaged ({shown!r} {problem}); correct or delete that line "
+                         "and run the same command again (its frame is redone)")
 
 
 def unique_records(records: list[dict], path) -> tuple[list[dict], int]:
@@ -559,11 +552,15 @@ def run_lock(folder):
     Raises
     ------
     RuntimeError
-        If another process holds the lock.
+        If another process holds the lock (:class:`RunWriteError`, also a RuntimeError, when the
+        folder cannot be made or written; ValueError when it is a file).
     """
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    handle = open(folder / LOCK_FILE, "a+")
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"--out {folder}: is a file, not a folder; give a folder path (a new one for a new run)")
+    with write_errors(folder / LOCK_FILE):  # a read-only file system or no permission: one sentence
+        folder.mkdir(parents=True, exist_ok=True)
+        handle = open(folder / LOCK_FILE, "a+")
     try:
         try:
             import fcntl

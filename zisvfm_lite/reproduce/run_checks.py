@@ -13,6 +13,8 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import platform
+import sys
 import time
 from pathlib import Path
 
@@ -83,10 +85,21 @@ def check_records(records: list[dict], identity: dict, frame_ids: dict, log_path
     if foreign:
         raise RunMismatchError(f"{log_path}: {len(foreign)} records belong to another run "
                                f"(identity {foreign[0].get('identity_hash')})")
-    moved = [r["frame_id"] for r in records if r["index"] in frame_ids and frame_ids[r["index"]] != r["frame_id"]]
+    outside = [r for r in records if r["index"] not in frame_ids]
+    if outside:
+        raise RunMismatchError(f"{log_path}: {len(outside)} record(s) (e.g. frame {outside[0]['frame_id']!r}, index "
+                               f"{outside[0]['index']}) are not among the {len(frame_ids)} frames this run covers "
+                               "(copied in from another run or dataset?); delete their lines, then run the same "
+                               "command again")
+    moved = [r["frame_id"] for r in records if frame_ids[r["index"]] != r["frame_id"]]
     if moved:
         raise RunMismatchError(f"{out}: frame ids no longer match their indices (e.g. {moved[0]!r}); the "
                                "dataset changed, start a new run")
+
+
+#: What pins a run to its data: the dataset root the reader opened and a digest of its frame list
+#: (compared only when both identities hold them: runs stored before they existed resume).
+DATA_KEYS = ("data_root", "frames_digest")
 
 
 def identity_differences(stored: dict, current: dict) -> list[str]:
@@ -102,11 +115,13 @@ def identity_differences(stored: dict, current: dict) -> list[str]:
     Returns
     -------
     list of str
-        One line per differing ``method`` / ``dataset`` / ``root`` / ``config`` entry (or the
+        One line per differing ``method`` / ``dataset`` / ``root`` / :data:`DATA_KEYS` / ``config`` entry (or the
         ``config_hash`` alone when nothing else differs); empty when they agree.
     """
     diffs = []
-    for key in ("method", "dataset", "root"):
+    for key in ("method", "dataset", "root", *DATA_KEYS):
+        if key in DATA_KEYS and not (key in stored and key in current):  # runs stored before they existed
+            continue
         if stored.get(key) != current.get(key):
             diffs.append(f"{key}: {stored.get(key)!r} (stored) vs {current.get(key)!r} (now)")
     from ..config import RETIRED_SETTINGS
@@ -118,6 +133,35 @@ def identity_differences(stored: dict, current: dict) -> list[str]:
     if not diffs and stored.get("config_hash") != current.get("config_hash"):
         diffs.append(f"config_hash: {stored.get('config_hash')} (stored) vs {current.get('config_hash')} (now)")
     return diffs
+
+
+#: Distributions whose versions go into run.json.
+VERSIONED_PACKAGES = ("zisvfm-lite", "numpy", "scipy", "scikit-image", "opencv-python-headless", "torch",
+                      "torchvision", "timm", "segment-anything", "matplotlib", "tqdm")
+
+
+def package_versions() -> dict:
+    """Python, platform and the versions of the packages that can change a result.
+
+    Returns
+    -------
+    dict of str to str or None
+        ``python``, ``platform`` and one entry per :data:`VERSIONED_PACKAGES` (None when not
+        installed; zisvfm-lite from a checkout is marked "(not installed)").
+    """
+    from importlib import metadata
+
+    versions = {"python": sys.version.split()[0], "platform": platform.platform()}
+    for name in VERSIONED_PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    if versions["zisvfm-lite"] is None:  # running from a checkout that is not installed
+        from .. import __version__
+
+        versions["zisvfm-lite"] = f"{__version__} (not installed)"
+    return versions
 
 
 @functools.lru_cache(maxsize=1)
@@ -161,7 +205,7 @@ def software_differences(stored: dict, versions: dict, digest: str) -> list[str]
     stored : dict
         The content of run.json.
     versions : dict
-        This command's :func:`~.records.package_versions`.
+        This command's :func:`package_versions`.
     digest : str or None
         This command's code digest (None: not compared).
 
@@ -231,6 +275,46 @@ def check_run_json(stored: dict, identity: dict, shard, out: Path) -> None:
                                f"not {shard[0]}/{shard[1]}; give each shard its own folder")
 
 
+#: What run.json must hold to be continued or merged (``identity`` with the entries listed).
+RUN_JSON_KEYS = {"identity": dict, "shard": list, "dataset_size": int}
+IDENTITY_KEYS = ("method", "config", "config_hash", "dataset", "root", "identity_hash")
+
+
+def read_run_json(path) -> dict:
+    """A run folder's run.json, checked: JSON with the entries the runner and the merge read.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The run.json file.
+
+    Returns
+    -------
+    dict
+        Its content.
+
+    Raises
+    ------
+    ValueError
+        One sentence naming the file, what is wrong and the fix (restore it, or delete it so
+        that the same command recreates it from the recorded frames).
+    """
+    path = Path(path)
+    fix = (f"restore it from a backup, or delete it and run the same command again (it is then recreated from "
+           f"the command, once the frames in {FRAMES_FILE} are checked to fit)")
+    try:
+        stored = read_json(path)
+    except ValueError as exc:
+        raise ValueError(f"{exc}; {fix}" if path.is_file() else str(exc)) from None
+    wrong = [k for k, t in RUN_JSON_KEYS.items() if not isinstance(stored, dict) or not isinstance(stored.get(k), t)]
+    if not wrong:
+        wrong = [f"identity.{k}" for k in IDENTITY_KEYS if k not in stored["identity"]]
+        wrong += [] if len(stored["shard"]) == 2 and all(type(i) is int for i in stored["shard"]) else ["shard"]
+    if wrong:
+        raise ValueError(f"{path}: {', '.join(wrong)} missing or of the wrong type (damaged?); {fix}")
+    return stored
+
+
 def check_stored(out: Path, records, identity, shard, size, limit, indices):
     """run.json against this command; a lost run.json is recreated only when the records fit this run.
 
@@ -263,7 +347,7 @@ def check_stored(out: Path, records, identity, shard, size, limit, indices):
     """
     run_path = out / RUN_FILE
     if run_path.exists():
-        stored = read_json(run_path)
+        stored = read_run_json(run_path)
         check_run_json(stored, identity, shard, out)
         if int(stored["dataset_size"]) != size:
             raise RunMismatchError(f"{out}: the dataset had {stored['dataset_size']} frames when this run "

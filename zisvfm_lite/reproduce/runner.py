@@ -14,7 +14,8 @@ ZISVFM's segments ("both methods") unless ``PipelineConfig.comparison_area_rule`
 
 Everything a frame produces is stored as it is produced (:mod:`.records`); re-running the
 same command resumes, and a run whose identity (method + pipeline configuration + dataset +
-root) differs from the one in the folder is refused, and so is adding frames with other package
+root, and the folder the reader opened with a digest of its frame list) differs from the one
+in the folder is refused, and so is adding frames with other package
 versions or another version of the code (run.json's ``versions`` and ``code_digest``; pass
 ``allow_software_change`` to continue anyway, which run.json records). :func:`.merge.merge_runs` combines the
 shards of a run and checks that every frame is there exactly once.
@@ -41,13 +42,13 @@ from ..config import PipelineConfig
 from ..pipeline import ZISVFM
 from .methods import STAGE2_METHODS, method_config, predict_frame
 from .records import (FRAMES_FILE, PRED_DIR, PROPOSALS_DIR, RUN_FILE, FrameLog, RunWriteError, atomic_write_json,
-                      dumps, package_versions, proposals_to_label_map, run_lock, safe_name, write_errors,
+                      dumps, proposals_to_label_map, run_lock, safe_name, write_errors,
                       write_label_png)
 from .run_checks import (RunMismatchError, check_records, check_same_software, check_stored, code_digest,
-                         drop_records_without_files, failed_record, load_log)
+                         drop_records_without_files, failed_record, load_log, package_versions)
 from .shards import frame_indices
 from .summary import summarize_records, write_outputs
-from .sweep import save_tau_sweep, tau_sweep
+from .sweep import parse_taus, save_tau_sweep, tau_sweep
 
 RUN_FORMAT = 1
 #: What a frame that raises does: stop the run, or be recorded as failed (with the reason).
@@ -98,7 +99,7 @@ def _root_string(reader, root) -> str | None:
     return None if root is None else str(Path(root).expanduser().resolve())
 
 
-def run_identity(method: str, config: PipelineConfig, dataset: str, root) -> dict:
+def run_identity(method: str, config: PipelineConfig, dataset: str, root, reader=None) -> dict:
     """What must agree between a run folder and a command that continues it.
 
     Parameters
@@ -111,17 +112,28 @@ def run_identity(method: str, config: PipelineConfig, dataset: str, root) -> dic
         The dataset's name.
     root : str or None
         The resolved dataset root.
+    reader : DatasetReader, optional
+        The opened dataset: its folder (``data_root``, also for the bundled scenes, whose
+        ``root`` is None) and a digest of its frame list (``frames_digest``) pin the run to
+        these files.
 
     Returns
     -------
     dict
-        ``method``, ``config``, ``config_hash``, ``dataset``, ``root`` and ``identity_hash``.
+        ``method``, ``config``, ``config_hash``, ``dataset``, ``root``, ``identity_hash`` (and,
+        with ``reader``, ``data_root`` and ``frames_digest``).
     """
     settings = config.to_dict()
     for name in ("device", "amg_impl"):  # neither changes results (PipelineConfig.hash agrees)
         settings.pop(name, None)
     identity = {"method": method, "config": settings, "config_hash": config.hash(), "dataset": str(dataset),
                 "root": root}
+    if reader is not None:
+        ids = reader.frame_ids() if hasattr(reader, "frame_ids") else [
+            str(reader.frame_id(i)) if hasattr(reader, "frame_id") else str(i) for i in range(len(reader))]
+        identity["frames_digest"] = hashlib.sha256("\n".join(map(str, ids)).encode()).hexdigest()[:16]
+        if getattr(reader, "root", None) is not None:
+            identity["data_root"] = str(Path(reader.root).expanduser().resolve())
     identity["identity_hash"] = identity_hash(identity)
     return identity
 
@@ -208,6 +220,7 @@ class RunRequest:
         if taus is not None and method != "zisvfm-":
             raise ValueError(f"taus: the Fig. 9 sweep recomputes stage 2 only, which is the final output of "
                              f"'zisvfm-' alone, not of {method!r}")
+        taus = None if taus is None else parse_taus(taus)  # a bad sweep fails now, not after the last frame
         if not isinstance(allow_software_change, bool):
             raise TypeError(f"allow_software_change: expected True or False, got {allow_software_change!r}")
         return cls(dataset, root, method, Path(out), config, limit, parse_shard(shard), reader, progress, plots,
@@ -265,7 +278,7 @@ def plan_run(request: RunRequest) -> RunPlan:
     size = len(reader)
     indices = frame_indices(size, request.limit, request.shard)
     identity = run_identity(request.method, request.config, request.dataset,
-                            _root_string(request.reader, request.root))
+                            _root_string(request.reader, request.root), reader)
     frame_ids = {i: str(reader.frame_id(i)) if hasattr(reader, "frame_id") else str(i) for i in indices}
     repeated = [f for f, c in Counter(frame_ids.values()).items() if c > 1]
     if repeated:

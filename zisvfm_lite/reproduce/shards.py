@@ -8,8 +8,8 @@ from __future__ import annotations
 from collections import Counter
 from pathlib import Path
 
-from .records import FRAMES_FILE, RUN_FILE, FrameLog, missing_files, read_json, unique_records
-from .run_checks import RunMismatchError, identity_differences, software_differences
+from .records import FRAMES_FILE, RUN_FILE, FrameLog, missing_files, unique_records
+from .run_checks import RunMismatchError, identity_differences, limit_text, read_run_json, software_differences
 
 
 def frame_indices(size: int, limit: int | None, shard: tuple[int, int]) -> list[int]:
@@ -56,8 +56,16 @@ def _read_run_folder(folder: Path) -> tuple[Path, dict, list]:
     """(folder, run.json, its records, each frame once), warning about torn or repeated lines."""
     if not (folder / RUN_FILE).exists():
         raise FileNotFoundError(f"{folder}: no {RUN_FILE}; not a run folder")
-    info = read_json(folder / RUN_FILE)
+    info = read_run_json(folder / RUN_FILE)
     records, torn = FrameLog(folder / FRAMES_FILE).load(repair=False)
+    shard = tuple(info["shard"])
+    covered = set(frame_indices(int(info["dataset_size"]), info.get("limit"), shard))
+    outside = [r for r in records if r["index"] not in covered]
+    if outside:
+        raise ValueError(f"{folder / FRAMES_FILE}: {len(outside)} record(s) (e.g. frame {outside[0]['frame_id']!r}, "
+                         f"index {outside[0]['index']}) are not frames of shard {shard[0]}/{shard[1]} of this run "
+                         f"({info['dataset_size']} frames, {limit_text(info.get('limit'))}); delete their lines, "
+                         "then merge again")
     if torn:
         print(f"warning: {folder / FRAMES_FILE} ends with a torn line (an interrupted run); that frame "
               "counts as missing until the run is resumed")

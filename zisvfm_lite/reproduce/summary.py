@@ -54,6 +54,11 @@ def summarize_records(records, indices, run_info: dict) -> dict:
         "n_extra_recorded": len(records) - len(chosen), "complete": not missing, "n_missing": len(missing),
         "missing_indices": missing[:50], "metrics": {k: None for k in METRIC_KEYS},
     }
+    from ..scenes.datasets import paper_coverage
+
+    # fewer frames than the paper used (a half-extracted archive, --limit): every table beside it says so
+    summary["paper_coverage"] = paper_coverage(identity["dataset"], int(run_info.get("dataset_size") or 0),
+                                               len(expected))
     if evaluated:
         means = summarize([dict(r["metrics"], n_pred=r["n_pred"], n_gt=r["n_gt"]) for r in evaluated])
         summary["metrics"] = {k: means[k] for k in METRIC_KEYS}
@@ -110,6 +115,8 @@ def write_outputs(out: Path, summary: dict, records, plots: bool, reader=None, r
             print(f"{summary['n_failed']} of {summary['n_expected']} frames failed and are left out of the means "
                   f"(reasons under 'failed' in {SUMMARY_FILE}; first: index {summary['failed'][0]['index']}, "
                   f"{summary['failed'][0]['error']})")
+        if summary.get("paper_coverage"):
+            print(f"NOT COMPARABLE with the published numbers: this run covers {summary['paper_coverage']}")
         if not summary["complete"]:
             print(f"{summary['n_missing']} of {summary['n_expected']} frames are not recorded yet "
                   f"(first missing indices: {summary['missing_indices'][:10]})")

@@ -23,7 +23,7 @@ DEFAULTS_TEXT = ((f"fx = fy = {DEFAULT_FX:g}" if DEFAULT_FX == DEFAULT_FY
                   else f"fx = {DEFAULT_FX:g}, fy = {DEFAULT_FY:g}") + f", cx = {DEFAULT_CX:g}, cy = {DEFAULT_CY:g}")
 
 
-def intrinsics_problem(intrinsics, allow_default: bool = False) -> str | None:
+def intrinsics_problem(intrinsics, allow_default: bool = False, image_shape=None) -> str | None:
     """Why ``intrinsics`` must not be used for a robot, or None when they may.
 
     Parameters
@@ -32,6 +32,8 @@ def intrinsics_problem(intrinsics, allow_default: bool = False) -> str | None:
         The frame's camera (``Scene.intrinsics``).
     allow_default : bool
         Accept intrinsics marked ``defaulted`` (the caller vouches for them).
+    image_shape : tuple of int, optional
+        The frame's (H, W): the principal point of intrinsics not ``defaulted`` must lie in the image.
 
     Returns
     -------
@@ -48,10 +50,16 @@ def intrinsics_problem(intrinsics, allow_default: bool = False) -> str | None:
                 "camera's; grasp poses in a wrong camera frame are dangerous. Give the real K (--K fx,fy,cx,cy "
                 "or a file), or pass --assume-default-intrinsics (allow_default_intrinsics=True) if you know "
                 "the defaults fit")
+    if image_shape is not None and not intrinsics.defaulted:  # the defaults are vouched for (allow_default)
+        h, w = image_shape[:2]
+        if not (0 <= intrinsics.cx <= w and 0 <= intrinsics.cy <= h):
+            return (f"intrinsics: the principal point (cx, cy) = ({intrinsics.cx:g}, {intrinsics.cy:g}) lies outside "
+                    f"the {w}x{h} image; give K in pixels of this image, in the order fx,fy,cx,cy (--K), or the "
+                    "intrinsics of the resolution the frame was taken at")
     return None
 
 
-def require_intrinsics(intrinsics, allow_default: bool = False) -> Intrinsics:
+def require_intrinsics(intrinsics, allow_default: bool = False, image_shape=None) -> Intrinsics:
     """Return ``intrinsics`` if :func:`intrinsics_problem` finds none; raise ValueError otherwise.
 
     Parameters
@@ -60,13 +68,15 @@ def require_intrinsics(intrinsics, allow_default: bool = False) -> Intrinsics:
         The frame's camera.
     allow_default : bool
         Accept intrinsics marked ``defaulted``.
+    image_shape : tuple of int, optional
+        The frame's (H, W), for the principal point.
 
     Returns
     -------
     Intrinsics
         The same object.
     """
-    problem = intrinsics_problem(intrinsics, allow_default)
+    problem = intrinsics_problem(intrinsics, allow_default, image_shape)
     if problem is not None:
         raise ValueError(problem)
     return intrinsics
@@ -96,12 +106,19 @@ def intrinsics_from_matrix(K, defaulted: bool = False) -> Intrinsics:
 
 
 def _from_numbers(values, where: str) -> Intrinsics:
-    values = np.asarray(values, dtype=float).ravel()
-    if values.size == 4:
-        return Intrinsics(*(float(v) for v in values))
-    if values.size == 9:
+    try:
+        values = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}: expected numbers fx,fy,cx,cy or a 3x3 K, got {values!r}") from None
+    if values.shape not in ((4,), (9,), (3, 3)):
+        raise ValueError(f"{where}: expected 4 numbers fx,fy,cx,cy, the 9 numbers of K or a 3x3 K, got "
+                         f"{values.size} number(s) of shape {values.shape}")
+    try:
+        if values.size == 4:
+            return Intrinsics(*(float(v) for v in values))
         return intrinsics_from_matrix(values.reshape(3, 3))
-    raise ValueError(f"{where}: expected 4 numbers fx,fy,cx,cy or the 9 numbers of a 3x3 K, got {values.size}")
+    except ValueError as exc:  # a focal length <= 0, skew, ...: name where the numbers came from
+        raise ValueError(f"{where}: {exc}") from None
 
 
 def _from_json(data, where: str) -> Intrinsics:

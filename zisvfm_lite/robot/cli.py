@@ -69,6 +69,7 @@ def _named_scene(name: str):
 def _stored_frame(run_dir, frame):
     """(scene, stored label map, record, run info) of one frame of a reproduction run."""
     from ..reproduce.records import FRAMES_FILE, RUN_FILE, FrameLog, read_json, read_label_png
+    from ..reproduce.run_checks import read_run_json
     from ..scenes.datasets import open_dataset
 
     run_dir = Path(run_dir)
@@ -76,7 +77,7 @@ def _stored_frame(run_dir, frame):
     if info_path is None:
         raise FileNotFoundError(f"--run {run_dir}: no {RUN_FILE} or merge.json; expected a run folder, or a cluster "
                                 "launch folder after `python -m zisvfm_lite merge`")
-    info = read_json(info_path)
+    info = read_run_json(info_path) if info_path.name == RUN_FILE else read_json(info_path)
     records, _ = FrameLog(run_dir / FRAMES_FILE).load(repair=False)
     if frame is None:
         raise ValueError(f"--frame: which frame? e.g. {[r['frame_id'] for r in records[:5]]}")
@@ -148,6 +149,11 @@ def export_main(argv=None) -> int:
     from .pointcloud import clouds_table, object_clouds
     from .ply import write_ply
 
+    argv = list(sys.argv[1:] if argv is None else argv)
+    for i, arg in enumerate(argv[:-1]):  # --K -570,...: argparse would take the value for an option
+        if arg == "--K" and argv[i + 1].startswith("-"):
+            argv[i: i + 2] = [f"--K={argv[i + 1]}"]
+            break
     args = export_parser().parse_args(argv)
     try:
         if args.run is None and args.frame is not None:
@@ -156,7 +162,7 @@ def export_main(argv=None) -> int:
             raise ValueError("--depth: only with --rgb (your own frame)")
         scene, labels, provenance = _load_frame(args)
         intrinsics = parse_intrinsics(args.K) if args.K else scene.intrinsics
-        require_intrinsics(intrinsics, args.assume_default_intrinsics)  # before the (slow) segmentation
+        require_intrinsics(intrinsics, args.assume_default_intrinsics, scene.rgb.shape)  # before the segmentation
         if labels is None:
             labels, masks, standin = _masks(args, scene)
             provenance.update(masks=masks, is_standin=bool(standin))

@@ -98,10 +98,10 @@ def contact_graspnet_input(rgb, depth_mm, intrinsics, labels, rgb_order: str = "
         ``rgb`` (H, W, 3) uint8, ``depth`` (H, W) float32 metres, ``K`` (3, 3) float64,
         ``segmap`` (H, W) int32.
     """
-    require_intrinsics(intrinsics, allow_default_intrinsics)
     if rgb_order not in RGB_ORDERS:
         raise ValueError(f"rgb_order: expected one of {RGB_ORDERS}, got {rgb_order!r}")
     rgb = as_rgb_image(rgb, "rgb")
+    require_intrinsics(intrinsics, allow_default_intrinsics, rgb.shape)  # the principal point in the image
     depth = depth_mm_to_m(depth_mm)
     segmap = consecutive_segmap(labels)
     if depth.shape != rgb.shape[:2] or segmap.shape != rgb.shape[:2]:

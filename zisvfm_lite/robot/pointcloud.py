@@ -190,8 +190,8 @@ def object_clouds(labels, depth_mm, intrinsics, rgb=None, allow_default_intrinsi
     list of ObjectCloud
         In increasing label order; an object whose pixels are all holes has 0 points.
     """
-    require_intrinsics(intrinsics, allow_default_intrinsics)
     depth = as_depth_image(depth_mm, "depth_mm")
+    require_intrinsics(intrinsics, allow_default_intrinsics, depth.shape)
     labels = as_label_map(labels, "labels", depth.shape)
     if rgb is not None:
         rgb = as_rgb_image(rgb, "rgb")

@@ -5,7 +5,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .datasets import BUNDLED_DIR, SHARED_SAMPLES_DIR, BundledDataset, FolderDataset
+from ..constants import PAPER_FRAME_COUNTS
+from .datasets import (BUNDLED_DIR, SHARED_SAMPLES_DIR, BundledDataset, FolderDataset, open_dataset,
+                       paper_coverage)
 from .scene import read_label
 
 
@@ -72,3 +74,44 @@ def list_scenes_report(folders=()) -> str:
     lines.append(f"(bundled folder: {BUNDLED_DIR}; regenerate with `python -m zisvfm_lite.scenes.synthetic "
                  "--regenerate`)")
     return "\n".join(lines)
+
+
+def check_dataset_root(root, kind: str | None = None) -> tuple[bool, str]:
+    """``scenes --check ROOT``: does a dataset root hold what its reader expects and every frame the paper used?
+
+    Parameters
+    ----------
+    root : str or pathlib.Path
+        The dataset folder.
+    kind : str, optional
+        "ocid", "osd" or "hiod" (another reader's name is checked for its layout only); None
+        tries each of the paper's datasets and takes the first whose layout the root has.
+
+    Returns
+    -------
+    ok : bool
+        True when the layout is the reader's and no frame the paper used is missing.
+    report : str
+        One line: the reader, the frame count against the paper's, frames without labels.
+    """
+    readers, problems = [], []
+    for name in [kind] if kind else list(PAPER_FRAME_COUNTS):
+        try:
+            readers.append(open_dataset(name, root))
+        except (FileNotFoundError, ValueError) as exc:
+            problems.append(str(exc))
+    if not readers:
+        return False, f"{root}: not a dataset root the kit can read: " + " / ".join(problems)
+    reader = readers[0]
+    unlabelled = sum(reader.frame_files(i).label is None for i in range(len(reader)))
+    paper = PAPER_FRAME_COUNTS.get(reader.kind)
+    shortfall = paper_coverage(reader.kind, len(reader))
+    text = (f"{reader.kind} dataset at {root}: {len(reader):,} frames in the reader's layout"
+            + (f", the paper used {paper:,}" if paper else " (no published frame count to compare)")
+            + (f", {unlabelled:,} of them without a label image" if unlabelled else ""))
+    if shortfall:
+        return False, (f"{text}: INCOMPLETE ({paper - len(reader):,} frames missing, e.g. a half-extracted archive); "
+                       "extract the whole archive again: runs on this root are marked not comparable with the paper")
+    if unlabelled:
+        return False, f"{text}: those frames cannot be evaluated; add their label images (<name>_label.png)"
+    return True, text + ("; every frame is there" if paper else "")

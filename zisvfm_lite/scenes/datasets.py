@@ -42,7 +42,8 @@ from typing import Callable, Iterator
 
 import numpy as np
 
-from ..paths import data_dir, shared_samples_dir
+from ..constants import PAPER_FRAME_COUNTS
+from ..paths import DATA_DIR_ENV, data_dir, shared_samples_dir
 from .scene import Intrinsics, Scene, _as_intrinsics, load_scene
 
 #: The repository's ``data/`` folder (bundled synthetic scenes): ``$ZISVFM_DATA_DIR``, see :mod:`zisvfm_lite.paths`.
@@ -242,6 +243,9 @@ class DatasetReader:
 
     # helpers ----------------------------------------------------------------------------
     def _require_dir(self, path: Path, expected: str) -> Path:
+        if path.exists() and not path.is_dir():
+            raise FileNotFoundError(f"{self.kind} dataset: expected a folder at {path} ({expected}), but it is a "
+                                    f"file; give the dataset's folder{' (--root)' if path == self.root else ''}")
         if not path.is_dir():
             raise FileNotFoundError(f"{self.kind} dataset: expected a folder at {path} ({expected}), "
                                     "but it does not exist")
@@ -397,10 +401,14 @@ class BundledDataset(FolderDataset):
     kind = "bundled"
 
     def __init__(self, root=None, intrinsics=None):
+        from_env = f" (named by ${DATA_DIR_ENV})" if root is None and os.environ.get(DATA_DIR_ENV, "").strip() else ""
         root = Path(root) if root is not None else BUNDLED_DIR
         if not root.is_dir():
-            raise FileNotFoundError(f"bundled scenes: expected the folder {root}; recreate it with "
-                                    "`python -m zisvfm_lite.scenes.synthetic --regenerate`")
+            raise FileNotFoundError(f"bundled scenes: expected the folder {root}{from_env}"
+                                    f"{', which is a file' if root.exists() else ''}; "
+                                    + (f"point ${DATA_DIR_ENV} at the folder of the bundled scenes, or unset it"
+                                       if from_env else "recreate it with `python -m zisvfm_lite.scenes.synthetic "
+                                       "--regenerate`"))
         super().__init__(root, intrinsics if intrinsics is not None else _bundled_intrinsics(root),
                          require_labels=True)
 
@@ -470,3 +478,31 @@ def shared_sample_scenes(root=None) -> list[Scene]:
     if not root.is_dir() or not any(root.glob("*_rgb.png")):
         return []
     return list(FolderDataset(root, kind="samples"))
+
+
+def paper_coverage(kind: str, n_dataset: int, n_run: int | None = None) -> str | None:
+    """How far a dataset root (or a run on it) falls short of the frames the paper evaluated, or None.
+
+    Parameters
+    ----------
+    kind : str
+        The dataset's name; only those of :data:`~zisvfm_lite.constants.PAPER_FRAME_COUNTS` are compared.
+    n_dataset : int
+        The frames the root holds.
+    n_run : int, optional
+        The frames the run covers (fewer with ``--limit``).
+
+    Returns
+    -------
+    str or None
+        E.g. "1,200 of the 2,390 ocid frames the paper used (incomplete dataset root)"; None
+        when the run covers every frame the paper used (or the dataset has no published count).
+    """
+    paper = PAPER_FRAME_COUNTS.get(str(kind).lower())
+    if paper is None:
+        return None
+    if n_dataset < paper:
+        return f"{n_dataset:,} of the {paper:,} {kind} frames the paper used (incomplete dataset root)"
+    if n_run is not None and n_run < paper:
+        return f"{n_run:,} of the {paper:,} {kind} frames the paper used (--limit)"
+    return None
