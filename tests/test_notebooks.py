@@ -18,14 +18,18 @@ from zisvfm_lite.notebook_runner import KERNEL_NAME, NOTEBOOK_DIR, notebook_sequ
 
 REPO = Path(__file__).resolve().parents[1]
 NOTEBOOKS = notebook_sequence(NOTEBOOK_DIR)
-#: The lessons this brief's tests hold to the course-material rules (07 is another engineer's).
-LESSONS = [p for p in NOTEBOOKS if int(p.name[:2]) <= 6]
+#: The lessons held to the course-material rules: all of them (07 too, since issue 28).
+LESSONS = list(NOTEBOOKS)
 SOLUTIONS = solution_notebooks()
 PAPER = Path("/work/shared/paper/zisvfm_paper.tex")
 if not PAPER.is_file():
     PAPER = REPO.parent / "shared" / "paper" / "zisvfm_paper.tex"
 #: Most non-blank, non-comment lines a code cell may have (the parameters cell excepted).
 MAX_LINES = 6
+#: Cells where the learner writes the method (tagged "build", or "exercise" for a coding
+#: exercise's stub) may define functions and loops, in at most this many lines (issue 28).
+BUILD_TAGS = {"build", "exercise"}
+BUILD_MAX_LINES = 25
 #: Every notebook's parameters cell defines at least these.
 REQUIRED_PARAMETERS = {"backend", "seed", "device", "output_dir"}
 
@@ -109,6 +113,9 @@ def test_first_code_cell_is_a_tagged_parameters_cell(path):
 def test_code_cells_are_thin(path):
     for cell in _code_cells(_read(path))[1:]:
         lines = _logic_lines(cell.source)
+        if BUILD_TAGS & set(cell.metadata.get("tags", [])):
+            assert len(lines) <= BUILD_MAX_LINES, f"{path.name}: a build cell has {len(lines)} lines:\n{cell.source}"
+            continue
         assert len(lines) <= MAX_LINES, f"{path.name}: a cell has {len(lines)} lines of code:\n{cell.source}"
         assert not re.search(r"^\s*(def|class|for|while|with)\b", cell.source, re.M), \
             f"{path.name}: define functions and loops in zisvfm_lite.viz, not in a cell:\n{cell.source}"
