@@ -95,7 +95,7 @@ def test_the_solution_passes_its_check(exercise_id):
 @pytest.mark.parametrize("exercise_id", sorted(NAMES))
 def test_the_untouched_stub_fails_its_check_and_check_does_not_raise(exercise_id, capsys):
     stub = exercise_cells(LESSONS[exercise_id[:2]])[exercise_id]
-    assert not check(exercise_id, _answer(stub, exercise_id))
+    assert check(exercise_id, _answer(stub, exercise_id)) is None   # prints, never raises
     assert capsys.readouterr().out.startswith(f"{exercise_id}: not yet - ")
 
 

@@ -11,13 +11,13 @@ import torch
 pytest.importorskip("sam2")
 
 from zisvfm_lite.reference.tiny_models import blob_image, tiny_dinov2, tiny_sam_official  # noqa: E402
-from zisvfm_lite.reference.tiny_newer_models import TINY_SAM2_OVERRIDES, sam2_official_checkpoint, tiny_sam2  # noqa: E402
+from zisvfm_lite.reference.tiny_sam2_dinov3 import TINY_SAM2_OVERRIDES, sam2_official_checkpoint, tiny_sam2  # noqa: E402
 
 from zisvfm_lite.models import checkpoints as ck  # noqa: E402
 from zisvfm_lite.models import fetch  # noqa: E402
 from zisvfm_lite.models import sam2 as s2  # noqa: E402
 from zisvfm_lite.models.interfaces import PromptedSegmenter, ProposalGenerator  # noqa: E402
-from zisvfm_lite.models.newer_checkpoints import SAM2_CHECKPOINTS, SAM2_URL  # noqa: E402
+from zisvfm_lite.models.registry import SAM2_CHECKPOINTS, SAM2_URL  # noqa: E402
 from zisvfm_lite.models.sam import PAPER_AMG_SETTINGS  # noqa: E402
 
 # No quality thresholds and a coarse grid, so the random model yields records quickly.
@@ -215,14 +215,15 @@ def test_pipeline_config_selects_sam2_and_loads_it(tmp_path, model, monkeypatch)
 
 
 def test_foundation_backends_pair_sam2_with_dinov3_objects(model):
-    from zisvfm_lite.reference.tiny_newer_models import tiny_dinov3
+    from zisvfm_lite.reference.tiny_sam2_dinov3 import tiny_dinov3
 
     from zisvfm_lite.models.dinov3 import DinoV3Descriptor
     from zisvfm_lite.models.foundation import build_foundation_backends
-    from zisvfm_lite.models.foundation import uses_newer_models
+    from zisvfm_lite.models.foundation import uses_sam2_or_dinov3
 
-    assert uses_newer_models("sam2.1_hiera_large", "vitb14_reg") and uses_newer_models("vit_h", "dinov3_vits16")
-    assert not uses_newer_models("vit_h", "vitb14_reg") and not uses_newer_models("vit_h", "vitb14_reg", sam="vit_h")
+    assert uses_sam2_or_dinov3("sam2.1_hiera_large", "vitb14_reg") and uses_sam2_or_dinov3("vit_h", "dinov3_vits16")
+    assert not uses_sam2_or_dinov3("vit_h", "vitb14_reg")
+    assert not uses_sam2_or_dinov3("vit_h", "vitb14_reg", sam="vit_h")
     backends = build_foundation_backends(sam=model, dinov2=tiny_dinov3(), device="cpu",
                                          amg_settings={"points_per_side": 2, "use_m2m": True})
     assert isinstance(backends.proposals, s2.Sam2ProposalGenerator)

@@ -135,7 +135,8 @@ def test_the_papers_numbers_are_written_once_in_the_package():
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Constant) and type(node.value) in (int, float) \
-                    and node.value in (0.47, 570, 319.5, 239.5) and not path.match("scenes/synthetic/recipes.py"):
+                    and node.value in (0.47, 570, 319.5, 239.5) and path.parent.name != "synthetic":
+                # (the scene generator's colours and sizes may happen to equal them)
                 found.append(f"{path.relative_to(ROOT)}:{node.lineno}: {node.value}")
     assert not found, found
 
@@ -177,22 +178,6 @@ def _package_modules() -> dict[str, Path]:
     return modules
 
 
-def _module_level_imports(name: str, path: Path, modules) -> set[str]:
-    """The package modules that ``name`` imports when it is itself imported (not inside functions)."""
-    import ast
-
-    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-    found = set()
-    for node in ast.parse(path.read_text()).body:
-        if isinstance(node, ast.ImportFrom) and node.level:
-            base = package.split(".")
-            base = base[:len(base) - node.level + 1]
-            target = ".".join(base + ([node.module] if node.module else []))
-            candidates = [target] + [f"{target}.{a.name}" for a in node.names]
-            found.update(c for c in candidates if c in modules and c != name)
-    return found
-
-
 def test_no_module_over_600_lines_and_no_function_over_80():
     import ast
 
@@ -207,29 +192,19 @@ def test_no_module_over_600_lines_and_no_function_over_80():
     assert not long_modules and not long_functions, (long_modules, long_functions)
 
 
-def test_the_package_has_no_import_cycle():
-    """Module-level imports only: an import inside a function runs after both modules exist."""
-    modules = _package_modules()
-    graph = {name: _module_level_imports(name, path, modules) for name, path in modules.items()}
-    assert "zisvfm_lite.reproduce.sweep" in graph["zisvfm_lite.reproduce.runner"]  # the graph is really read
+def test_the_package_has_no_import_cycle_counting_imports_inside_functions(tmp_path):
+    """An import inside a function closes a circle as surely as one at the top (issue 26)."""
+    from package_figures import figures
+
+    planted = tmp_path / "pkg"
+    planted.mkdir()
+    (planted / "__init__.py").write_text("")
+    (planted / "a.py").write_text("from .b import g\n")
+    (planted / "b.py").write_text("def g():\n    from . import a\n    return a\n")
+    assert figures(planted)["import circles"] == [["pkg.a", "pkg.b"]]   # the planted circle is seen
+    assert figures(ROOT / "zisvfm_lite")["import circles"] == []
     sweep = (ROOT / "zisvfm_lite" / "reproduce" / "sweep.py").read_text()
     assert not re.search(r"from \.runner import|import runner", sweep)  # issue 18's cycle, not even in a function
-    done, active = set(), []
-
-    def visit(module):
-        assert module not in active, f"import cycle: {' -> '.join(active[active.index(module):] + [module])}"
-        if module in done:
-            return
-        active.append(module)
-        for other in sorted(graph[module]):
-            # a package imports its own submodules: that is how it is assembled, not a cycle
-            if not other.startswith(module + "."):
-                visit(other)
-        active.pop()
-        done.add(module)
-
-    for module in sorted(graph):
-        visit(module)
 
 
 def test_the_package_does_not_reach_into_the_checkout():

@@ -149,9 +149,7 @@ def test_stability_score_is_sams_on_the_tolerance_margin_logits():
     for cy, cx, r, dz in ((80, 90, 35, 60), (150, 220, 40, 15), (170, 80, 30, 12)):
         blob = (yy - cy) ** 2 + (xx - cx) ** 2 < r ** 2
         depth[blob] -= dz
-    # Without planes: the plane edges would cut every blob cleanly from the ground (all
-    # stable); the oracle needs regions that are about to leak.
-    gen = DepthProposalGenerator(points_per_side=6, stability_score_thresh=0.0, planes=False)
+    gen = DepthProposalGenerator(points_per_side=6, stability_score_thresh=0.0)
     gen.generate(None, depth)
     details = [d for d in gen.last_point_details if d.status != "hole"]
     assert min(d.stability for d in details) < 0.95          # not all trivially stable
@@ -473,7 +471,7 @@ def test_standin_pipeline_on_the_bundled_scenes():
 
     results = _evaluate(bundled_scenes())
     f = [r["+ prompts"]["overlap_f"] for r in results.values()]
-    assert np.mean(f) >= 0.88           # measured 0.908 (issue 13: keep >= 0.88)
+    assert np.mean(f) >= 0.88           # measured 0.906 (issues 13 and 26: keep >= 0.88)
     _assert_stages_earn_their_place(results)
 
 
@@ -484,20 +482,20 @@ def test_standin_pipeline_on_the_real_samples():
     results = _evaluate(shared_sample_scenes(SAMPLES))
     if not results:
         pytest.skip("no sample scenes in ../shared/samples")
-    measured = {"hiod_cabinet": 0.884, "ocid_a": 0.812, "ocid_b": 0.869}
+    measured = {"hiod_cabinet": 0.884, "ocid_a": 0.754, "ocid_b": 0.789}
     for name, r in results.items():
         if name in measured:
             assert r["+ prompts"]["overlap_f"] >= measured[name] - 0.06, name
-    # Issue 13's target; measured 0.855 (0.838 before the contact walls). The pipeline is
-    # deterministic on every CPU (tests/test_portable_outputs.py), so this is no coin toss.
-    assert np.mean([r["+ prompts"]["overlap_f"] for r in results.values()]) >= 0.85
-    # On the real frames the plane edges already put the proposals' borders where the
-    # objects end, and GrabCut on their soft colours moves them off by ~2 boundary-F points
-    # (measured 0.784 -> 0.762; stage 3 helps on every synthetic set instead).
+    # Issue 26's floor; measured 0.809 with the stand-ins kept to what earns its place on the
+    # synthetic scenes. The pipeline is deterministic on every CPU (tests/test_portable_outputs.py),
+    # so this is no coin toss.
+    assert np.mean([r["+ prompts"]["overlap_f"] for r in results.values()]) >= 0.80
+    # GrabCut on the real frames' soft colours moves the depth proposals' borders by a few
+    # boundary-F points (stage 3 helps on every synthetic set instead).
     _assert_stages_earn_their_place(results, stage3_slack=0.05)
 
 
-# ------------------------------------------------------------------ planes and intrinsics
+# ------------------------------------------------------------------ smoothing and intrinsics
 def _plane_depth(shape, normal, offset, camera):
     """Depth (mm) of the plane n . X = offset seen through ``camera`` (exact ray casting)."""
     h, w = shape
@@ -525,184 +523,10 @@ def _table_with_objects(shape=(H, W)):
     return depth, camera, normal, book, box
 
 
-def test_plane_model_exact_through_three_points():
-    """Hand-computed: the plane z = 1000 mm faces the camera (n = (0, 0, -1), d = -1000); a
-    point 10 mm in front of it has distance +10 and residual 10 / (1.5 + 1.5e-6 * 990^2)."""
-    from zisvfm_lite.standins.planes import PlaneModel, depth_noise_mm
-
-    model = PlaneModel.from_estimate(np.array([[0.0, 0.0, 1000.0], [100.0, 0.0, 1000.0], [0.0, 100.0, 1000.0]]))
-    assert np.allclose(model.normal, [0.0, 0.0, -1.0]) and model.offset == pytest.approx(-1000.0)
-    assert model.distance(np.array([0.0, 50.0, 990.0])) == pytest.approx(10.0)
-    assert model.residuals(np.array([[0.0, 50.0, 990.0]]))[0] == pytest.approx(10.0 / (1.5 + 1.5e-6 * 990.0 ** 2))
-    assert depth_noise_mm(1000.0) == pytest.approx(3.0)
-    assert not PlaneModel.from_estimate(np.array([[0.0, 0.0, 1.0], [1.0, 1.0, 1.0], [2.0, 2.0, 1.0]]))  # collinear
-
-
-def test_dropouts_inside_a_surface_are_filled_and_shadows_between_surfaces_are_not():
-    """fill_enclosed_dropouts: a 6x6 hole inside the tilted table gets the table's exact depth
-    back; a hole at the foot of the box (ring on the table and on the box top, 60 mm apart)
-    and a hole touching the image border stay holes, and so does a 2-pixel speck."""
-    from zisvfm_lite.standins.geometry import fill_enclosed_dropouts
-
-    depth, camera, _, book, box = _table_with_objects()
-    truth = depth.copy()
-    holed = depth.copy()
-    holed[20:26, 200:206] = 0.0                       # inside the table
-    holed[125:135, 220:230] = 0.0                     # straddles the box's top edge (y = 130)
-    holed[0:5, 100:110] = 0.0                         # touches the border
-    holed[150, 100:102] = 0.0                         # speck
-    out = fill_enclosed_dropouts(holed, camera)
-    assert np.allclose(out[20:26, 200:206], truth[20:26, 200:206], rtol=0, atol=1e-6)
-    assert np.all(out[125:135, 220:230] == 0.0)
-    assert np.all(out[0:5, 100:110] == 0.0) and np.all(out[150, 100:102] == 0.0)
-    untouched = holed > 0
-    assert np.array_equal(out[untouched], holed[untouched])
-    gen = DepthProposalGenerator()
-    assert gen.fill_dropouts and not DepthProposalGenerator(fill_dropouts=False).fill_dropouts
-
-
-def test_find_planes_recovers_the_table_and_leaves_the_objects_off_it():
-    from zisvfm_lite.standins.geometry import back_project
-    from zisvfm_lite.standins.planes import find_planes
-
-    depth, camera, normal, book, box = _table_with_objects()
-    depth = depth + np.random.default_rng(0).normal(0.0, 1.0, depth.shape)
-    planes = find_planes(back_project(depth, camera), None, np.ones(depth.shape, bool))
-    assert planes.count == 1
-    assert np.degrees(np.arccos(abs(planes.models[0].normal @ normal))) < 1.0
-    on = planes.labels == 1
-    assert not (on & box).any() and (on & book).sum() < 0.05 * book.sum()
-    assert on[~(book | box)].mean() > 0.97
-
-
-def test_plane_edges_cut_a_flat_book_from_the_table():
-    """A 16 mm book on a table 1 m away: its relative depth step (~1 %) is below the
-    object jump tolerance, so depth jumps alone merge it with the table; the plane edge
-    is a wall at every granularity and the book becomes its own proposal."""
-    depth, camera, *_, book, box = _table_with_objects()
-    with_planes = DepthProposalGenerator(points_per_side=16).generate(None, depth, intrinsics=camera)
-    without = DepthProposalGenerator(points_per_side=16, planes=False).generate(None, depth, intrinsics=camera)
-    assert best_iou(with_planes, book) > 0.85 and best_iou(with_planes, box) > 0.85
-    assert best_iou(without, book) < best_iou(with_planes, book) - 0.2
-
-
-def test_saddle_dynamics_of_two_cones_is_the_lower_summit_above_the_pass():
-    """Hand-computed: cones of height 50 and 40 with unit slope, 60 px apart. Along the line
-    of centres they meet where 50 - d = 40 - (60 - d), d = 35, at height 15: the pass, so
-    the line between them has dynamics 40 - 15 = 25 (a pixel grid puts the line within a
-    pixel, 1 mm of height, of the exact crossing). One cone with 2 mm ripples has no line."""
-    from zisvfm_lite.standins.saddles import saddle_dynamics
-
-    yy, xx = np.mgrid[0:120, 0:160].astype(np.float64)
-    cone_a, cone_b = 50.0 - np.hypot(xx - 50, yy - 60), 40.0 - np.hypot(xx - 110, yy - 60)
-    height = np.maximum(np.maximum(cone_a, cone_b), 0.0)
-    dynamics = saddle_dynamics(height, height > 0, min_prominence_mm=4.0, sigma=0.0)
-    line = dynamics > 0
-    assert line.any() and np.ptp(dynamics[line]) == 0.0          # one pair of basins, one value
-    assert dynamics[line][0] == pytest.approx(25.0, abs=1.0)
-    assert not line[:, 90:].any() and not line[:, :80].any()     # it runs where the cones meet (x ~ 85)
-    rippled = np.maximum(cone_a + 1.0 * np.sin(xx / 2.0) * np.sin(yy / 2.0), 0.0)
-    assert not saddle_dynamics(rippled, rippled > 0, min_prominence_mm=4.0, sigma=0.0).any()
-
-
-def test_contact_walls_only_on_valleys_and_the_support_faces_up():
-    from zisvfm_lite.standins.planes import PlaneModel, SupportPlanes
-    from zisvfm_lite.standins.saddles import contact_walls, height_above_support
-
-    dynamics = np.full((5, 7), 12.0)
-    crease = np.zeros((5, 7))
-    crease[:, 3] = 30.0
-    concave = np.ones((5, 7), bool)
-    walls = contact_walls(dynamics, crease, concave, valley_deg=25.0)
-    assert (walls[:, 2:5] == 12.0).all() and not walls[:, [0, 1, 5, 6]].any()   # the valley, grown by 1 px
-    assert not contact_walls(dynamics, crease, ~concave, valley_deg=25.0).any()  # a ridge is no contact
-    # The wall facing the camera is larger, but the table (normal up the image) is the support.
-    wall, table = PlaneModel([0.0, 0.0, -1.0], -2000.0), PlaneModel([0.0, -0.8, -0.6], -600.0)
-    points = np.array([[[0.0, -100.0, 1000.0]]])
-    height = height_above_support(points, SupportPlanes(np.zeros((1, 1), np.int32), [wall, table]))
-    assert height[0, 0] == pytest.approx(0.8 * 100.0 - 0.6 * 1000.0 + 600.0)
-    assert height_above_support(points, SupportPlanes(np.zeros((1, 1), np.int32), [])) is None
-
-
-def _two_touching_cones(slope=0.6):
-    """Cones 60 and 55 mm high (side slope 0.6) on the tilted table of _table_with_objects,
-    80 mm apart: they meet along a valley that smoothing flattens below the object level's
-    35 degrees (measured ~46 at its sharpest, less along most of it), with no depth jump.
-    Ground truth: the pixels more than 12 mm above the table (the plane tolerance is ~10)."""
-    from zisvfm_lite.standins.geometry import back_project, resolve_intrinsics
-
-    camera = resolve_intrinsics(None, (H, W))
-    c, s = np.cos(np.radians(35.0)), np.sin(np.radians(35.0))
-    normal, offset = np.array([0.0, -c, -s]), -1000.0 * s
-    points = back_project(_plane_depth((H, W), normal, offset, camera), camera)
-    along = np.cross(normal, [1.0, 0.0, 0.0])
-    a = (points - points[H // 2, W // 2]) @ np.array([1.0, 0.0, 0.0])
-    b = (points - points[H // 2, W // 2]) @ along
-    first, second = 60.0 - slope * np.hypot(a + 40.0, b), 55.0 - slope * np.hypot(a - 40.0, b)
-    height = np.maximum(np.maximum(first, second), 0.0)
-    depth = _plane_depth((H, W), normal, offset + height, camera)      # the surface n . X = offset + height
-    one = (first > 12.0) & (first >= second)
-    two = (second > 12.0) & (second > first)
-    return depth, camera, one, two
-
-
-def test_touching_objects_are_cut_at_their_saddle_and_their_union_stays_a_union():
-    """Two touching cones: without the contact walls the object level merges them (only the
-    union of both is found); with them each cone is its own object-level region and record,
-    and the union level still holds their union (what Algorithm 1 removes)."""
-    depth, camera, one, two = _two_touching_cones()
-
-    def level_iou(gen, level, target):
-        labels = gen.last_levels[level].labels
-        return max(iou(labels == v, target) for v in np.unique(labels[target]))
-
-    with_contacts = DepthProposalGenerator(points_per_side=16)
-    records = with_contacts.generate(None, depth, intrinsics=camera)
-    assert level_iou(with_contacts, "object", one) > 0.8 and level_iou(with_contacts, "object", two) > 0.8
-    assert level_iou(with_contacts, "union", one | two) > 0.85
-    assert best_iou(records, one) > 0.8 and best_iou(records, two) > 0.8
-    assert with_contacts.last_frame.cues.saddle.max() > 10.0       # the pass is > 1 cm below the lower top
-
-    without = DepthProposalGenerator(points_per_side=16, contacts=False)
-    without.generate(None, depth, intrinsics=camera)
-    assert without.last_frame.cues.saddle is None
-    assert level_iou(without, "object", one | two) > 0.85
-    assert level_iou(without, "object", one) < 0.6 and level_iou(without, "object", two) < 0.6
-
-
-def test_a_mask_spanning_two_reference_regions_scores_lower_by_its_inner_border():
-    """Hand-computed: a 10 x 20 mask away from the image border has 2 * (10 + 20) = 60
-    outer pixel pairs; split into two reference regions it has 10 inner ones, so its score
-    is scaled by 60 / 70. A mask inside one region keeps its score."""
-    from zisvfm_lite.standins.mask_records import penalise_internal_walls
-    from zisvfm_lite.standins.proposals import PointDetail
-
-    reference = np.ones((30, 40), np.int32)
-    reference[:, 20:] = 2
-    mask = np.zeros((30, 40), bool)
-    mask[10:20, 10:30] = True
-    detail = PointDetail((15.0, 15.0), "union", 1, quality=0.9)
-    out = penalise_internal_walls((mask, [10, 10, 29, 19], 0.9, 1.0, detail), reference)
-    assert out[2] == pytest.approx(0.9 * 60 / 70) and detail.quality == out[2]
-    inside = np.zeros((30, 40), bool)
-    inside[10:20, 2:12] = True
-    kept = (inside, [2, 10, 11, 19], 0.9, 1.0, PointDetail((5.0, 15.0), "union", 1, quality=0.9))
-    assert penalise_internal_walls(kept, reference)[2] == 0.9
-    with pytest.raises(TypeError, match="internal_wall_penalty"):
-        DepthProposalGenerator(internal_wall_penalty=1)
-    with pytest.raises(ValueError, match="contact_valley_deg"):
-        DepthProposalGenerator(contact_valley_deg=-5.0)
-
-
-def test_a_frame_without_a_plane_says_so():
+def test_a_frame_without_depth_says_so():
     from zisvfm_lite.standins.proposals import StandinWarning
 
-    yy, xx = np.mgrid[0:H, 0:W]
-    bumps = 900.0 + 80.0 * np.sin(xx / 9.0) * np.cos(yy / 7.0)      # no planar surface anywhere
     gen = DepthProposalGenerator(points_per_side=8)
-    with pytest.warns(StandinWarning, match="no supporting plane found"):
-        gen.generate(None, bumps)
-    assert gen.last_frame.planes.count == 0 and any("no supporting plane" in w for w in gen.last_warnings)
     with pytest.warns(StandinWarning, match="no depth"):
         assert gen.generate(None, np.zeros((H, W))) == []
 

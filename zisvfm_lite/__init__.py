@@ -20,6 +20,7 @@ from .algorithms.label_maps import masks_to_labels
 from .algorithms.prompts import box_prompt, kmedoids, sample_point_prompts
 from .evaluation.metrics import METRIC_KEYS, evaluate_dataset, evaluate_frame, summarize
 from .config import PipelineConfig
+from .constants import KIT_VERSION
 from .pipeline import SegmentationResult, ZISVFM
 from .standins import (DepthProposalGenerator, GrabCutPromptedSegmenter, HandcraftedPatchDescriptor,
                        build_standin_backends)
@@ -27,7 +28,7 @@ from .reproduce import merge_runs, run_reproduction, tau_sweep
 from .scenes import (BUNDLED_DIR, Intrinsics, Scene, bundled_scenes, generate_scene, list_scenes_report, load_scene,
                      open_dataset, scene_gallery, shared_sample_scenes)
 
-__version__ = "0.1.0"
+__version__ = KIT_VERSION
 
 __all__ = [
     "colorize_depth", "RELEASED_COLORIZATION", "make_masks_independent", "find_union_masks", "UnionMaskReport",

@@ -284,10 +284,10 @@ def _check_config_values(c: PipelineConfig) -> None:
     """Types and ranges of every PipelineConfig field not checked in ``__post_init__`` itself."""
     from .models.checkpoints import DINOV2_VARIANTS, SAM_CHECKPOINTS
 
-    from .models.newer_checkpoints import is_sam2_type, newer_specs  # SAM 2.1 / DINOv3 (issue 15)
+    from .models.registry import is_sam2_type, sam2_dinov3_specs  # SAM 2.1 / DINOv3 (issue 15)
 
-    check_choice(c.sam_model_type, "sam_model_type", (*SAM_CHECKPOINTS, *newer_specs("sam")))
-    check_choice(c.dinov2_variant, "dinov2_variant", (*DINOV2_VARIANTS, *newer_specs("dinov2")))
+    check_choice(c.sam_model_type, "sam_model_type", (*SAM_CHECKPOINTS, *sam2_dinov3_specs("sam")))
+    check_choice(c.dinov2_variant, "dinov2_variant", (*DINOV2_VARIANTS, *sam2_dinov3_specs("dinov2")))
     for name in ("sam_checkpoint", "dinov2_checkpoint"):
         if getattr(c, name) is not None and not isinstance(getattr(c, name), (str, os.PathLike)):
             raise TypeError(f"{name}: expected a file path or None, got {type(getattr(c, name)).__name__}")

@@ -14,6 +14,9 @@ PAPER_DINOV2_VARIANT = "vitb14_reg"
 #: The pair the published tables come from.
 PAPER_PAIR = (PAPER_SAM_MODEL, PAPER_DINOV2_VARIANT)
 
+#: The kit's version (pyproject.toml's), also ``zisvfm_lite.__version__``; runs record it.
+KIT_VERSION = "0.1.0"
+
 # ---- Stage 1: Algorithm 1 (Sec. III-C) ----------------------------------------------------------
 #: theta of Algorithm 1: the IoU above which a mask counts as a union of others (Sec. IV-A).
 ALGORITHM1_THETA = 0.8

@@ -14,8 +14,8 @@ thread and prints
 * the time of every stage per scene (the first frame is run once beforehand, so imports
   and first-call setup are not counted) and the CPU time of the whole frame (``cpu``:
   ``time.process_time``, which a loaded machine does not inflate as it does wall time),
-  the supporting planes found, and any warning the stand-ins raised on the frame (e.g.
-  "no supporting plane found");
+  and any warning the stand-ins raised on the frame (e.g.
+  "no depth measured in this frame");
 * overlap and boundary P / R / F and F@.75 per scene and averaged per scene group;
 * the ablation that shows what each stage earns, from the same run: the independent
   proposals of stage 1 + Algorithm 1 ("raw"), after stage 2's background removal
@@ -78,7 +78,7 @@ def evaluate_scene(model, scene) -> tuple[dict, dict]:
     Returns
     -------
     (metrics, timings)
-        {stage: metrics, "counts", "planes", "warnings"} and the pipeline's per-stage wall
+        {stage: metrics, "counts", "warnings"} and the pipeline's per-stage wall
         times plus ``cpu``, the CPU time of the whole frame (s).
     """
     with warnings.catch_warnings(record=True) as caught:
@@ -93,8 +93,6 @@ def evaluate_scene(model, scene) -> tuple[dict, dict]:
         "+ prompts": evaluate_frame(result.labels, gt),
     }
     metrics["counts"] = result.counts()
-    frame = getattr(model.backends.proposals, "last_frame", None)
-    metrics["planes"] = frame.planes.count if frame is not None else None
     metrics["warnings"] = sorted({str(w.message) for w in caught})
     return metrics, {**result.timings, "cpu": cpu}
 
@@ -156,7 +154,7 @@ def run(print_fn=print, groups=None) -> dict:
             per_scene[scene.name] = metrics
             timings_all.append(timings["cpu"])
             print_fn(f"  {scene.name:26s}" + "  ".join(f"{timings.get(k, float('nan')):17.2f}" for k in TIMING_KEYS)
-                     + f"   {metrics['counts']}, planes {metrics['planes']}")
+                     + f"   {metrics['counts']}")
             for message in metrics["warnings"]:
                 print_fn(f"    warning on {scene.name}: {message}")
         results[title] = per_scene

@@ -67,7 +67,7 @@ def verdict(exercise_id: str, answer) -> tuple[bool, str]:
     return True, f"{exercise_id}: passed {what}"
 
 
-def check(exercise_id: str, answer) -> bool:
+def check(exercise_id: str, answer) -> None:
     """Check a learner's answer to a lesson exercise and print one line: "passed ..." or a hint.
 
     Parameters
@@ -77,11 +77,9 @@ def check(exercise_id: str, answer) -> bool:
     answer : object
         What the exercise asks for, usually the learner's function.
 
-    Returns
-    -------
-    bool
-        Whether the answer passed. Never raises: a failing answer prints its hint instead.
+    Notes
+    -----
+    Returns nothing, so a check cell shows only its line; it never raises: a failing answer prints
+    its hint instead. :func:`verdict` gives the result without printing.
     """
-    passed, line = verdict(exercise_id, answer)
-    print(line)
-    return passed
+    print(verdict(exercise_id, answer)[1])

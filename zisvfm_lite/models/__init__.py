@@ -24,8 +24,8 @@ _LAZY = {
     "DinoV2Descriptor": "dinov2", "load_dinov2": "dinov2", "load_dinov2_state_dict": "dinov2",
     "create_dinov2_model": "dinov2", "cls_patch_attention": "dinov2",
     # SAM 2.1 and DINOv3 (issue 15)
-    "SAM2_CHECKPOINTS": "newer_checkpoints", "DINOV3_CHECKPOINTS": "newer_checkpoints",
-    "DINOV3_VARIANTS": "newer_checkpoints", "SAM2_PAPER_AMG_SETTINGS": "sam2", "SAM2_DIFFERENCES": "sam2",
+    "SAM2_CHECKPOINTS": "registry", "DINOV3_CHECKPOINTS": "registry",
+    "DINOV3_VARIANTS": "registry", "SAM2_PAPER_AMG_SETTINGS": "sam2", "SAM2_DIFFERENCES": "sam2",
     "Sam2ProposalGenerator": "sam2", "Sam2PromptedSegmenter": "sam2", "load_sam2": "sam2",
     "create_sam2_model": "sam2", "DinoV3Descriptor": "dinov3", "load_dinov3": "dinov3",
     "create_dinov3_model": "dinov3",

@@ -1,4 +1,4 @@
-"""Official checkpoints of SAM and DINOv2: where they come from, where they live, how they load.
+"""Official checkpoints: where they live and how they load (the files themselves: :mod:`.registry`).
 
 The registry names the *official* files (Meta's ``dl.fbaipublicfiles.com`` URLs, the same
 ones that ``segment-anything``'s README and ``timm``'s pretrained configs point at).
@@ -11,13 +11,7 @@ into a cache folder:
 
 A local file passed explicitly (``checkpoint=...``) always wins over the cache.
 
-About the hashes: the suffix in SAM's file names (``sam_vit_h_4b8939.pth``) is the start of
-the file's **MD5**, while ``torch.hub``'s ``hash_prefix`` check is on the **SHA-256**; passing
-``"4b8939"`` as ``hash_prefix`` would therefore reject the genuine file. The registry pins the
-full SHA-256 of each official SAM file (checked by ``download_url_to_file``) and keeps the
-MD5 prefix for reference. Meta publishes no digest for the DINOv2 files, so those are
-checked after download by reading the zip archive that ``torch.save`` writes and testing
-every member's CRC-32 (a truncated or damaged download fails that test).
+How each file is checked (SHA-256, or the zip archive's CRC-32s) is in :mod:`.registry`.
 
 Downloading is :mod:`.fetch`; its command line (wired by the package as
 ``python -m zisvfm_lite fetch-models``)::
@@ -33,130 +27,15 @@ import logging
 import os
 import pickle
 import zipfile
-from dataclasses import dataclass
 from pathlib import Path
+
+from .registry import (DEFAULT_DINOV2_VARIANT, DEFAULT_SAM_TYPE, DINOV2_CHECKPOINTS, DINOV2_VARIANTS,  # noqa: F401
+                       FETCH_COMMAND, SAM_CHECKPOINTS, CheckpointDownloadError, CheckpointSpec, checkpoint_spec)
 
 logger = logging.getLogger(__name__)
 
 #: Environment variable naming a folder of checkpoints; it overrides the default cache.
 ENV_VAR = "ZISVFM_CHECKPOINTS"
-
-#: The command that the package's ``__main__`` maps to :func:`fetch_main`.
-FETCH_COMMAND = "python -m zisvfm_lite fetch-models"
-
-_SAM_URL = "https://dl.fbaipublicfiles.com/segment_anything/"
-_DINOV2_URL = "https://dl.fbaipublicfiles.com/dinov2/"
-
-
-@dataclass(frozen=True)
-class CheckpointSpec:
-    """One official checkpoint file.
-
-    Parameters
-    ----------
-    family : {"sam", "dinov2"}
-        ``"sam"`` or ``"dinov2"``.
-    model_type : str
-        The registry key (``"vit_h"``, ``"vitb14_reg"``...).
-    filename : str
-        The official file name, looked for in the cache folders.
-    url : str
-        Where the file comes from.
-    sha256 : str, optional
-        Full SHA-256 of the file, or None when the publisher gives none.
-    md5_prefix : str, optional
-        The MD5 start that SAM's file names carry (reference only).
-    description : str, default ""
-        What the model is, for ``fetch-models --list``.
-    size : int, optional
-        The file's size in bytes when known (checked for every file already present).
-    """
-
-    family: str
-    model_type: str
-    filename: str
-    url: str
-    sha256: str | None = None
-    md5_prefix: str | None = None
-    description: str = ""
-    size: int | None = None
-
-    @property
-    def label(self) -> str:
-        return f"{'SAM' if self.family == 'sam' else 'DINOv2'} {self.model_type}"
-
-    def fetch_command(self, cache_dir: str | os.PathLike | None = None) -> str:
-        """The exact command that downloads this file.
-
-        Parameters
-        ----------
-        cache_dir : str or os.PathLike, optional
-            A folder to name in the command (``--cache-dir``); None: the default folders.
-
-        Returns
-        -------
-        str
-            E.g. ``"python -m zisvfm_lite fetch-models --sam vit_h"``.
-        """
-        command = f"{FETCH_COMMAND} --{self.family} {self.model_type}"
-        if cache_dir is not None:
-            command += f" --cache-dir {cache_dir}"
-        return command
-
-
-def _sam_spec(model_type: str, filename: str, sha256: str, size: int, description: str) -> CheckpointSpec:
-    return CheckpointSpec("sam", model_type, filename, _SAM_URL + filename, sha256=sha256,
-                          md5_prefix=filename.rsplit("_", 1)[1].split(".")[0], description=description, size=size)
-
-
-#: Official SAM checkpoints (segment-anything README), keyed by ``sam_model_registry`` type.
-SAM_CHECKPOINTS: dict[str, CheckpointSpec] = {
-    "vit_h": _sam_spec("vit_h", "sam_vit_h_4b8939.pth",
-                       "a7bf3b02f3ebf1267aba913ff637d9a2d5c33d3173bb679e46d9f338c26f262e", 2564550879,
-                       "SAM ViT-H/16, 636M parameters, 2.4 GiB (the paper's model)"),
-    "vit_l": _sam_spec("vit_l", "sam_vit_l_0b3195.pth",
-                       "3adcc4315b642a4d2101128f611684e8734c41232a17c648ed1693702a49a622", 1249524607,
-                       "SAM ViT-L/16, 308M parameters, 1.2 GiB"),
-    "vit_b": _sam_spec("vit_b", "sam_vit_b_01ec64.pth",
-                       "ec2df62732614e57411cdcf32a23ffdf28910380d03139ee0f4fcbe91eb8c912", 375042383,
-                       "SAM ViT-B/16, 91M parameters, 358 MiB"),
-}
-
-#: DINOv2 variants: registry name -> timm architecture name.
-DINOV2_VARIANTS: dict[str, str] = {
-    "vits14": "vit_small_patch14_dinov2",
-    "vits14_reg": "vit_small_patch14_reg4_dinov2",
-    "vitb14": "vit_base_patch14_dinov2",
-    "vitb14_reg": "vit_base_patch14_reg4_dinov2",
-    "vitl14": "vit_large_patch14_dinov2",
-    "vitl14_reg": "vit_large_patch14_reg4_dinov2",
-    "vitg14": "vit_giant_patch14_dinov2",
-    "vitg14_reg": "vit_giant_patch14_reg4_dinov2",
-}
-
-_DINOV2_SIZES = {"vits14": "ViT-S/14, 21M", "vitb14": "ViT-B/14, 86M", "vitl14": "ViT-L/14, 300M",
-                 "vitg14": "ViT-g/14, 1.1B"}
-
-
-def _dinov2_spec(variant: str) -> CheckpointSpec:
-    arch = variant.split("_")[0]
-    filename = f"dinov2_{arch}{'_reg4' if variant.endswith('_reg') else ''}_pretrain.pth"
-    extra = " with 4 registers" if variant.endswith("_reg") else ""
-    paper = " (the paper's model)" if variant == "vitb14_reg" else ""
-    return CheckpointSpec("dinov2", variant, filename, f"{_DINOV2_URL}dinov2_{arch}/{filename}",
-                          description=f"DINOv2 {_DINOV2_SIZES[arch]} parameters{extra}{paper}")
-
-
-#: Official DINOv2 hub checkpoints (facebookresearch/dinov2 ``hubconf``), keyed like DINOV2_VARIANTS.
-DINOV2_CHECKPOINTS: dict[str, CheckpointSpec] = {v: _dinov2_spec(v) for v in DINOV2_VARIANTS}
-
-DEFAULT_SAM_TYPE = "vit_h"
-DEFAULT_DINOV2_VARIANT = "vitb14_reg"
-
-
-class CheckpointDownloadError(RuntimeError):
-    """A download failed, was cut short or did not match its checksum; nothing was kept."""
-
 
 # ----------------------------------------------------------------------------- devices
 
@@ -202,40 +81,6 @@ def resolve_device(device=None):
 
 
 # ----------------------------------------------------------------------------- registry look-ups
-
-def checkpoint_spec(family: str, model_type: str) -> CheckpointSpec:
-    """The registry entry of ``family`` (``"sam"``/``"dinov2"``) and ``model_type``.
-
-    Parameters
-    ----------
-    family : {"sam", "dinov2"}
-        The role: SAM (stages 1 and 3; SAM v1 or SAM 2.1) or the stage-2 descriptor (DINOv2
-        or DINOv3).
-    model_type : str
-        A key of :data:`SAM_CHECKPOINTS` / :data:`DINOV2_CHECKPOINTS` or of the SAM 2.1 /
-        DINOv3 registries (:mod:`.newer_checkpoints`).
-
-    Returns
-    -------
-    CheckpointSpec
-        The registry entry.
-
-    Raises
-    ------
-    ValueError
-        If ``family`` or ``model_type`` is not in the registry.
-    """
-    table = {"sam": SAM_CHECKPOINTS, "dinov2": DINOV2_CHECKPOINTS}.get(family)
-    if table is None:
-        raise ValueError(f"family: expected 'sam' or 'dinov2', got {family!r}")
-    from .newer_checkpoints import newer_specs  # SAM 2.1 and DINOv3 entries (issue 15)
-
-    table = {**table, **newer_specs(family)}
-    if model_type not in table:
-        raise ValueError(f"{'sam_type' if family == 'sam' else 'dinov2_variant'}: expected one of "
-                         f"{sorted(table)}, got {model_type!r}")
-    return table[model_type]
-
 
 def default_cache_dir() -> Path:
     """``torch.hub.get_dir()/checkpoints``, the folder torch.hub caches weights in.

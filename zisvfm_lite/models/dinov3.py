@@ -31,7 +31,7 @@ from .checkpoints import load_checked_state_dict, checkpoint_spec, load_state_di
     resolve_device
 from .dinov2 import PaddedViTInput
 from .interfaces import PatchFeatures
-from .newer_checkpoints import DINOV3_VARIANTS
+from .registry import DINOV3_VARIANTS
 
 #: Embedding width -> DINOv3 variant (the official S, S+, B, L, H+ models).
 _WIDTHS = {384: "dinov3_vits16 or dinov3_vits16plus", 768: "dinov3_vitb16", 1024: "dinov3_vitl16",
@@ -124,7 +124,7 @@ def load_dinov3(variant: str = "dinov3_vitb16", checkpoint=None, device=None, ca
         A DINOv3 registry key (``"dinov3_vits16"``...).
     checkpoint : str or os.PathLike, optional
         A file (or a folder holding the official file name); default: the cache. The
-        official files are gated (see :mod:`.newer_checkpoints`): download them yourself.
+        official files are gated (see :mod:`.registry`): download them yourself.
     device : str or torch.device, optional
         Where the model goes (CUDA when present).
     cache_dir : str or os.PathLike, optional

@@ -102,7 +102,7 @@ def download_checkpoint(spec: CheckpointSpec, cache_dir: str | os.PathLike | Non
     """
     import torch
 
-    from .newer_checkpoints import refuse_gated_download  # DINOv3: gated, no public URL (issue 15)
+    from .registry import refuse_gated_download  # DINOv3: gated, no public URL (issue 15)
 
     refuse_gated_download(spec)
     folder = checkpoint_dirs(cache_dir)[0]
@@ -199,9 +199,9 @@ def _folder_in_the_way(path: Path) -> str:
 def _list_registry(cache_dir, verify: bool) -> int:
     """``fetch-models --list``: every registry file, marked present, DAMAGED (with the fix) or missing."""
     damaged = 0
-    from .newer_checkpoints import newer_specs  # SAM 2.1 and DINOv3 (issue 15)
+    from .registry import sam2_dinov3_specs  # SAM 2.1 and DINOv3 (issue 15)
 
-    for spec in [*SAM_CHECKPOINTS.values(), *DINOV2_CHECKPOINTS.values(), *newer_specs().values()]:
+    for spec in [*SAM_CHECKPOINTS.values(), *DINOV2_CHECKPOINTS.values(), *sam2_dinov3_specs().values()]:
         here = find_checkpoint(spec, cache_dir=cache_dir)
         problem = None if here is None else checkpoint_problem(spec, here, full=verify)
         blocking = next((d / spec.filename for d in checkpoint_dirs(cache_dir) if (d / spec.filename).is_dir()), None)
@@ -235,11 +235,11 @@ def fetch_main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog=FETCH_COMMAND, description="Download the official SAM / DINOv2 checkpoints. With neither "
         "--sam nor --dinov2, fetch the paper's pair (SAM vit_h, DINOv2 vitb14_reg); with one of them, only that one.")
-    from .newer_checkpoints import newer_specs  # SAM 2.1 types and DINOv3 variants (issue 15)
+    from .registry import sam2_dinov3_specs  # SAM 2.1 types and DINOv3 variants (issue 15)
 
-    parser.add_argument("--sam", choices=[*SAM_CHECKPOINTS, *newer_specs("sam"), "none"], default=None,
+    parser.add_argument("--sam", choices=[*SAM_CHECKPOINTS, *sam2_dinov3_specs("sam"), "none"], default=None,
                         help="SAM model type (SAM v1 or SAM 2.1)")
-    parser.add_argument("--dinov2", choices=[*DINOV2_CHECKPOINTS, *newer_specs("dinov2"), "none"], default=None,
+    parser.add_argument("--dinov2", choices=[*DINOV2_CHECKPOINTS, *sam2_dinov3_specs("dinov2"), "none"], default=None,
                         help="stage-2 variant (DINOv2, or DINOv3: gated, local file only)")
     parser.add_argument("--cache-dir", default=None,
                         help=f"folder to store them in (default: ${ENV_VAR}, else torch.hub.get_dir()/checkpoints)")

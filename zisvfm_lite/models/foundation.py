@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from .checkpoints import resolve_checkpoint, resolve_device
 from .interfaces import Backends
-from .newer_checkpoints import is_dinov3_variant, is_sam2_type
+from .registry import is_dinov3_variant, is_sam2_type
 
 
 def _is_sam2_model(model) -> bool:
@@ -21,7 +21,7 @@ def _is_dinov3_model(model) -> bool:
     return model is not None and type(model).__module__ == "timm.models.eva"
 
 
-def uses_newer_models(sam_type=None, dinov2_variant=None, sam=None, dinov2=None) -> bool:
+def uses_sam2_or_dinov3(sam_type=None, dinov2_variant=None, sam=None, dinov2=None) -> bool:
     """Whether a SAM 2.1 or DINOv3 model is asked for.
 
     Parameters

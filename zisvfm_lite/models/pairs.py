@@ -42,7 +42,7 @@ def descriptor_patch_size(dinov2_variant: str) -> int:
     int
         16 for a DINOv3 variant, else 14.
     """
-    from .newer_checkpoints import is_dinov3_variant
+    from .registry import is_dinov3_variant
 
     return 16 if is_dinov3_variant(dinov2_variant) else 14
 
@@ -70,7 +70,7 @@ def model_pair_facts(sam_model_type: str, dinov2_variant: str, image_shape=(480,
         are cached, and whether it is the paper's pair.
     """
     from .checkpoints import checkpoint_spec, find_checkpoint
-    from .newer_checkpoints import model_pair_label
+    from .registry import model_pair_label
 
     specs = [checkpoint_spec("sam", sam_model_type), checkpoint_spec("dinov2", dinov2_variant)]
     k = descriptor_patch_size(dinov2_variant)

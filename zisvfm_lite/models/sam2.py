@@ -25,7 +25,7 @@ import torch
 from .._lazy import MissingExtraError
 from .checkpoints import load_checked_state_dict, checkpoint_spec, load_state_dict_file, resolve_checkpoint, \
     resolve_device
-from .newer_checkpoints import SAM2_MODELS
+from .registry import SAM2_MODELS
 from .sam import PAPER_AMG_SETTINGS, SamPromptedSegmenter, changed_amg_settings, generate_records
 
 #: The paper's generator settings in SAM 2's names: SAM v1's (identical names and values) plus

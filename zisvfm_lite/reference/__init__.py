@@ -7,7 +7,7 @@ and the tiny random models of the real architectures that stand for the foundati
 tests and benchmarks (no weights, CPU, seconds):
 
   tiny_models        SAM (official builder, real decoder; or a 32-wide decoder) and timm DINOv2
-  tiny_newer_models  SAM 2.1 (official config, shrunk) and timm DINOv3
+  tiny_sam2_dinov3  SAM 2.1 (official config, shrunk) and timm DINOv3
 
 The tests compare the package's implementations with the oracles, and the benchmarks
 (``python -m zisvfm_lite bench algorithm1 evaluation models``) time them; they are part of the package,

@@ -406,15 +406,9 @@ def run_methods(dataset: str, root, methods, folder, config, limit=None, taus=No
     runs = {}
     for method in methods:
         out = Path(folder) / method
-        with warnings.catch_warnings():
-            if method == "sam-rgb":
-                # The RGB baseline gets no depth by design, so a stand-in generator that looks for the
-                # supporting plane in depth says it found none on every frame; that is the baseline's
-                # premise, not a problem of the run (notebook 06 explains what the stand-in rows mean).
-                warnings.filterwarnings("ignore", message="no supporting plane found", category=UserWarning)
-            run_reproduction(dataset, root, method, out, config=config, limit=limit, backends=backends,
-                             progress=False, plots=True, reader=reader, verbose=False,
-                             taus=taus if method == "zisvfm-" else None)
+        run_reproduction(dataset, root, method, out, config=config, limit=limit, backends=backends,
+                         progress=False, plots=True, reader=reader, verbose=False,
+                         taus=taus if method == "zisvfm-" else None)
         runs[method] = out
     return runs
 

@@ -18,6 +18,7 @@ import sys
 import time
 from pathlib import Path
 
+from ..constants import KIT_VERSION
 from . import records as record_store
 from .records import (FRAMES_FILE, RUN_FILE, FrameLog, dumps, missing_files, read_json, unique_records,
                       write_errors)
@@ -158,9 +159,7 @@ def package_versions() -> dict:
         except metadata.PackageNotFoundError:
             versions[name] = None
     if versions["zisvfm-lite"] is None:  # running from a checkout that is not installed
-        from .. import __version__
-
-        versions["zisvfm-lite"] = f"{__version__} (not installed)"
+        versions["zisvfm-lite"] = f"{KIT_VERSION} (not installed)"
     return versions
 
 

@@ -122,7 +122,7 @@ def run_model_pair(summary: dict) -> str:
     str
         E.g. "SAM vit_h + DINOv2 vitb14_reg".
     """
-    from ..models.newer_checkpoints import model_pair_label
+    from ..models.registry import model_pair_label
 
     config = summary["config"]
     pair = model_pair_label(config.get("sam_model_type", PAPER_PAIR[0]), config.get("dinov2_variant", PAPER_PAIR[1]))

@@ -42,7 +42,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
-from ..constants import PAPER_FRAME_COUNTS
+from ..constants import DEFAULT_CX, DEFAULT_CY, DEFAULT_FX, DEFAULT_FY, PAPER_FRAME_COUNTS
 from ..paths import DATA_DIR_ENV, data_dir, shared_samples_dir
 from .scene import Intrinsics, Scene, _as_intrinsics, load_scene
 
@@ -390,9 +390,7 @@ def _bundled_intrinsics(root: Path) -> Intrinsics:
         camera = json.loads(manifest.read_text()).get("camera", {})
         if {"fx", "fy", "cx", "cy"} <= set(camera):
             return Intrinsics(camera["fx"], camera["fy"], camera["cx"], camera["cy"], defaulted=False)
-    from .synthetic import CX, CY, FX, FY
-
-    return Intrinsics(FX, FY, CX, CY)
+    return Intrinsics(DEFAULT_FX, DEFAULT_FY, DEFAULT_CX, DEFAULT_CY)  # the synthetic camera's
 
 
 class BundledDataset(FolderDataset):

@@ -1,10 +1,8 @@
 """Weight-free classical STAND-INS for the paper's models (teaching and testing only).
 
 * :class:`DepthProposalGenerator` - for SAM's automatic mask generator on colorized depth
-  (stage 1): supporting planes found with RANSAC on the back-projected depth
-  (:mod:`.planes`), then multi-granularity region merging over plane edges, depth jumps,
-  concave creases and the contacts of touching objects (saddles of the height above the
-  support, :mod:`.saddles`), on SAM's point grid, with SAM's stability score and box NMS.
+  (stage 1): multi-granularity region merging over depth jumps and (concave) creases of the
+  back-projected depth, on SAM's point grid, with SAM's stability score and box NMS.
 * :class:`HandcraftedPatchDescriptor` - for DINOv2's last-layer attention and keys
   (stage 2): six interpretable colour / texture cues as "heads".
 * :class:`GrabCutPromptedSegmenter` - for SAM's prompted predictor on RGB (stage 3).
@@ -18,11 +16,10 @@ from .backends import build_standin_backends
 from .descriptor import HEAD_NAMES, HandcraftedPatchDescriptor
 from ..scenes.scene import Intrinsics
 from .geometry import boundary_cues, resolve_intrinsics
-from .planes import PlaneModel, SupportPlanes, find_planes
 from .proposals import DEFAULT_GRANULARITIES, DepthProposalGenerator, FrameGeometry, Granularity, StandinWarning
 from .segmenter import GrabCutPromptedSegmenter
 
 __all__ = ["DepthProposalGenerator", "HandcraftedPatchDescriptor", "GrabCutPromptedSegmenter",
            "build_standin_backends", "Granularity", "DEFAULT_GRANULARITIES", "HEAD_NAMES", "Intrinsics",
-           "boundary_cues", "resolve_intrinsics", "PlaneModel", "SupportPlanes", "find_planes", "FrameGeometry",
+           "boundary_cues", "resolve_intrinsics", "FrameGeometry",
            "StandinWarning"]

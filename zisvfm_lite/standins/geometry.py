@@ -79,88 +79,6 @@ def fill_holes_nearest(depth_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return d[iy, ix], holes
 
 
-def fill_enclosed_dropouts(depth_mm: np.ndarray, intrinsics: Intrinsics, max_residual: float = 4.0,
-                           max_share: float = 0.005, min_area: int = 20, min_facing: float = 0.25) -> np.ndarray:
-    """Fill the dropouts that lie inside one surface with that surface's depth.
-
-    A structured-light sensor loses the depth on highlights and reflective patches *inside*
-    an object (a shiny bag, a glossy box); left as holes they cut the object in two. A
-    projector shadow or an occlusion edge also leaves a hole, but one *between* two
-    surfaces. The two are told apart by the ring of measured pixels around the hole (2 px
-    wide): when a plane fits every one of the ring's back-projected points to within
-    ``max_residual`` noise deviations (:func:`~.planes.depth_noise_mm`), the hole is a dropout and its
-    pixels get the depth of that plane along their rays; otherwise it stays a hole. Holes
-    touching the image border, smaller than ``min_area`` pixels (speckle and the dropouts
-    along depth edges, which the regions grow over anyway), larger than ``max_share`` of
-    the frame, with fewer than 8 ring pixels, or whose plane is seen more obliquely than
-    ``min_facing`` (the cosine between its normal and the line of sight; a plane fitted
-    across a depth step is nearly parallel to the rays) stay holes too.
-
-    Parameters
-    ----------
-    depth_mm : (H, W) array
-        Depth in mm, 0 = hole.
-    intrinsics : Intrinsics
-        The camera.
-    max_residual : float
-        Largest distance of a ring point to the ring's plane, in noise deviations.
-    max_share : float
-        Largest hole that is filled, as a share of the frame.
-    min_area : int
-        Smallest hole that is filled, pixels.
-    min_facing : float
-        Smallest cosine between the ring plane's normal and the line of sight.
-
-    Returns
-    -------
-    numpy.ndarray
-        (H, W) float64 depth with the enclosed dropouts filled.
-    """
-    from .planes import PlaneModel, depth_noise_mm
-
-    d = as_depth_image(depth_mm, "depth_mm").copy()
-    holes = d <= 0
-    if not holes.any() or holes.all():
-        return d
-    h, w = d.shape
-    labels, n = ndimage.label(holes)
-    border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
-    limit = max_share * h * w
-    for k, sl in enumerate(ndimage.find_objects(labels), start=1):
-        if sl is None or k in border:
-            continue
-        ys = slice(max(sl[0].start - 2, 0), min(sl[0].stop + 2, h))
-        xs = slice(max(sl[1].start - 2, 0), min(sl[1].stop + 2, w))
-        comp = labels[ys, xs] == k
-        if not min_area <= comp.sum() <= limit:
-            continue
-        ring = ndimage.binary_dilation(comp, np.ones((3, 3), bool), iterations=2) & ~holes[ys, xs]
-        if ring.sum() < 8:
-            continue
-        v, u = np.nonzero(ring)
-        z = d[ys, xs][ring]
-        pts = np.stack([(u + xs.start - intrinsics.cx) * z / intrinsics.fx,
-                        (v + ys.start - intrinsics.cy) * z / intrinsics.fy, z], axis=1)
-        plane = PlaneModel.from_estimate(pts)
-        if not plane:
-            continue
-        worst = float(np.max(np.abs(plane.distance(pts)) / depth_noise_mm(z)))
-        centre = pts.mean(axis=0)
-        facing = abs(float(centre @ plane.normal)) / float(np.sqrt(centre @ centre))
-        # A step between two surfaces fits a plane nearly parallel to the rays (a steep ramp
-        # across the hole); a surface seen that obliquely has no depth worth filling anyway.
-        if worst > max_residual or facing < min_facing:
-            continue
-        hv, hu = np.nonzero(comp)
-        rays = np.stack([(hu + xs.start - intrinsics.cx) / intrinsics.fx,
-                         (hv + ys.start - intrinsics.cy) / intrinsics.fy, np.ones(hu.size)], axis=1)
-        along = rays @ plane.normal
-        fill = np.divide(plane.offset, along, out=np.zeros_like(along), where=np.abs(along) > 1e-9)
-        ok = fill > 0
-        d[hv[ok] + ys.start, hu[ok] + xs.start] = fill[ok]
-    return d
-
-
 def smooth_depth(depth_mm: np.ndarray, sigma: float) -> np.ndarray:
     """Gaussian-smoothed depth that ignores holes (normalised convolution).
 
@@ -302,10 +220,6 @@ class BoundaryCues:
     concave: bool, the crease of largest angle at p is a valley (not a ridge).
     holes: bool, no depth measured.
     depth: the hole-filled depth in mm; normals: (H, W, 3); points: (H, W, 3) mm.
-    support: (H, W) int plane label (0 = on no plane, see :mod:`~.planes`) and
-    plane_edge: bool, pixels where the plane label changes; both None until planes are found.
-    saddle: contact walls between touching objects, mm of saddle dynamics
-    (:func:`~.saddles.contact_walls`); None until computed (it needs the planes).
     """
 
     jump: np.ndarray
@@ -315,34 +229,6 @@ class BoundaryCues:
     depth: np.ndarray
     normals: np.ndarray
     points: np.ndarray
-    support: np.ndarray | None = None
-    plane_edge: np.ndarray | None = None
-    saddle: np.ndarray | None = None
-
-
-def label_edges(labels: np.ndarray, holes: np.ndarray) -> np.ndarray:
-    """Pixels with a 4-neighbour of another label (both sides marked; hole pixels excluded).
-
-    Parameters
-    ----------
-    labels : (H, W) int
-        Any label map.
-    holes : (H, W) bool
-        Pixels without depth.
-
-    Returns
-    -------
-    numpy.ndarray
-        (H, W) bool edge map.
-    """
-    edge = np.zeros(labels.shape, bool)
-    dv = (labels[1:, :] != labels[:-1, :]) & ~holes[1:, :] & ~holes[:-1, :]
-    dh = (labels[:, 1:] != labels[:, :-1]) & ~holes[:, 1:] & ~holes[:, :-1]
-    edge[1:, :] |= dv
-    edge[:-1, :] |= dv
-    edge[:, 1:] |= dh
-    edge[:, :-1] |= dh
-    return edge
 
 
 def depth_jumps(depth_filled: np.ndarray) -> np.ndarray:

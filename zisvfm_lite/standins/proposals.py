@@ -26,28 +26,6 @@ jump and the crease angle of its surface normals; at three tolerance sets (the t
 ``union``  walls only at large jumps and sharp valleys: touching objects merge, objects
            merge with what they lean on: the "unions" ZISVFM's Algorithm 1 removes.
 
-``plane``  (every granularity) the edge of a *supporting plane*: the stand-in first
-           back-projects the depth with the camera intrinsics and finds the large planes
-           of the frame (table, floor, shelves, cabinet sides, walls) with RANSAC
-           (:mod:`~zisvfm_lite.standins.planes`); where a plane's pixels end, something
-           stands on it or protrudes from it, so that edge is a wall of strength
-           ``plane_wall`` (2 tolerances) at every granularity. This cuts a book or a
-           binder lying flat from the table, where the relative depth step is under 1 %.
-           A frame without any plane gets a :class:`StandinWarning` ("no supporting plane
-           found"), and depth jumps and creases must do alone.
-
-``contact`` (part and object granularities) where two touching objects meet: the height
-           above the support has a summit on each and a saddle between them, found by a
-           watershed of the height (:mod:`~zisvfm_lite.standins.saddles`); a saddle line
-           that is also a valley is a wall of strength dynamics / ``saddle_mm`` (1 cm at
-           the object level), so two fruits side by side are two objects, and their
-           union is left to the union level.
-
-Dropouts (holes) *inside* one surface, such as the reflections on a shiny bag, would cut
-an object in two; before anything else they are filled with the plane their ring of
-measured pixels lies on (:func:`~zisvfm_lite.standins.geometry.fill_enclosed_dropouts`),
-while the holes between two surfaces (projector shadows, occlusion edges) stay holes.
-
 Growing pixel by pixel (flood fill) leaks through the first one-pixel gap in an edge, so
 the region grows over superpixels instead (:mod:`~zisvfm_lite.standins.regions`): the
 image is cut into ~10 px superpixels along the strength ridges, and adjacent regions are
@@ -71,12 +49,7 @@ that is a *clear* wall of the ``object`` granularity (strength at least
 ``quality_margin`` = 1.3 tolerances) or a hole, times the granularity's ``prior``
 (SAM's IoU head prefers whole objects to sub-parts and unions), and scaled down for
 slivers thinner than ``min_thickness_px``. Its scale is not SAM's, so
-``pred_iou_thresh`` defaults to :data:`DEFAULT_PRED_IOU_THRESH` (SAM: 0.88). A mask of
-another granularity that *contains* walls of the reference granularity (the border
-between two objects inside a union) has its score scaled by outer / (outer + inner)
-border pixel pairs before box NMS (``internal_wall_penalty``): SAM's IoU head scores a
-mask of two objects below either object, so NMS keeps the objects where a union's box
-overlaps theirs, and the union where it does not (for Algorithm 1 to remove).
+``pred_iou_thresh`` defaults to :data:`DEFAULT_PRED_IOU_THRESH` (SAM: 0.88).
 
 Inputs: the stand-in reads ``depth_mm`` (the metric depth) because the cues it needs
 (relative jumps, normals) are geometric; it does not look at the colours of the
@@ -88,19 +61,13 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 from scipy import ndimage
 from skimage.segmentation import expand_labels
 
-from ..validation import as_depth_image, check_bool, check_number, check_positive_int, check_probability, to_numpy
+from ..validation import as_depth_image, check_number, check_positive_int, check_probability, to_numpy
 from ..scenes.scene import Intrinsics
-from .geometry import (BoundaryCues, back_project, boundary_cues, depth_from_colorized, fill_enclosed_dropouts,
-                       label_edges, resolve_intrinsics, smoothing_for)
-from .mask_records import drop_small_regions, nms_records, penalise_internal_walls
-from .planes import SupportPlanes, find_planes
-from .saddles import (DEFAULT_HEIGHT_SIGMA, DEFAULT_MIN_PROMINENCE_MM, DEFAULT_VALLEY_DEG, contact_walls,
-                      height_above_support, saddle_dynamics)
+from .geometry import BoundaryCues, boundary_cues, depth_from_colorized, resolve_intrinsics, smoothing_for
 from .regions import HOLE, Snapshot, agglomerate, border_statistics, oversegment
 
 #: SAM's parameters at ZISVFM's values (Sec. IV-A): stability 0.95, box NMS 0.5.
@@ -121,8 +88,6 @@ class Granularity:
     prior: factor on the predicted quality of this level's masks (SAM's IoU head, trained
         on single objects, scores whole objects above sub-parts and unions); it decides
         which mask survives box NMS when a part, an object and a union overlap.
-    saddle_mm: saddle dynamics (mm, :mod:`~.saddles`) that makes a contact wall between
-        touching objects; ``None`` = contacts are no walls (touching objects merge).
     """
 
     name: str
@@ -130,25 +95,21 @@ class Granularity:
     crease_deg: float | None
     concave_only: bool
     prior: float = 1.0
-    saddle_mm: float | None = None
 
 
 #: The three granularities, finest first (SAM's multimask order: sub-part, part, whole).
 DEFAULT_GRANULARITIES = (
-    Granularity("part", jump=0.008, crease_deg=35.0, concave_only=False, prior=0.9, saddle_mm=6.0),
-    Granularity("object", jump=0.012, crease_deg=35.0, concave_only=True, prior=1.0, saddle_mm=10.0),
+    Granularity("part", jump=0.008, crease_deg=35.0, concave_only=False, prior=0.9),
+    Granularity("object", jump=0.012, crease_deg=35.0, concave_only=True, prior=1.0),
     Granularity("union", jump=0.035, crease_deg=70.0, concave_only=True, prior=0.9),
 )
 
 
-def boundary_strength(cues: BoundaryCues, granularity: Granularity, plane_wall: float = 2.0) -> np.ndarray:
+def boundary_strength(cues: BoundaryCues, granularity: Granularity) -> np.ndarray:
     """b(p) in units of the tolerance: a pixel is a wall at tolerance t when b(p) >= t.
 
-    b = max(jump / jump_tol, crease / crease_tol [valleys only if concave_only],
-    plane_wall on the edges of supporting planes, saddle / saddle_mm on the contacts of
-    touching objects); holes are walls at every tolerance (b = inf). The plane edge is a
-    wall at *every* granularity: what stands on a table is never part of the table,
-    however small the depth step at its foot.
+    b = max(jump / jump_tol, crease / crease_tol [valleys only if concave_only]); holes are
+    walls at every tolerance (b = inf).
 
     Parameters
     ----------
@@ -156,8 +117,6 @@ def boundary_strength(cues: BoundaryCues, granularity: Granularity, plane_wall: 
         The frame's cues.
     granularity : Granularity
         The tolerance set.
-    plane_wall : float
-        Strength of a plane's edge, in tolerances (0: no plane walls).
 
     Returns
     -------
@@ -170,10 +129,6 @@ def boundary_strength(cues: BoundaryCues, granularity: Granularity, plane_wall: 
         if granularity.concave_only:
             crease = np.where(cues.concave, crease, 0.0)
         b = np.maximum(b, crease)
-    if cues.plane_edge is not None and plane_wall > 0:
-        b = np.maximum(b, np.where(cues.plane_edge, plane_wall, 0.0))
-    if cues.saddle is not None and granularity.saddle_mm is not None:
-        b = np.maximum(b, cues.saddle / granularity.saddle_mm)
     return np.where(cues.holes, np.inf, b)
 
 
@@ -209,8 +164,7 @@ class FrameGeometry:
     """What :meth:`DepthProposalGenerator.analyse` computes once per frame; every
     granularity reads it (passed explicitly, never kept as hidden state).
 
-    depth: (H, W) mm; intrinsics: the camera used; cues: :class:`BoundaryCues` (with the
-    plane labels and plane edges); planes: :class:`~.planes.SupportPlanes`;
+    depth: (H, W) mm; intrinsics: the camera used; cues: :class:`BoundaryCues`;
     superpixels: (H, W) int labels (0 = hole); reference_clear: per-border count of clear
     pixel pairs at the quality reference granularity; warnings: what the frame lacks;
     smoothing_sigma: the sigma the normals were smoothed with (px).
@@ -219,7 +173,6 @@ class FrameGeometry:
     depth: np.ndarray
     intrinsics: Intrinsics
     cues: BoundaryCues
-    planes: SupportPlanes
     superpixels: np.ndarray
     reference_clear: np.ndarray
     warnings: list = field(default_factory=list)
@@ -227,7 +180,7 @@ class FrameGeometry:
 
 
 class StandinWarning(UserWarning):
-    """A frame the stand-in cannot handle well (e.g. no supporting plane found)."""
+    """A frame the stand-in cannot handle well (e.g. no depth measured at all)."""
 
 
 class DepthProposalGenerator:
@@ -244,16 +197,8 @@ class DepthProposalGenerator:
     depth, :func:`~.geometry.smoothing_for`) / crease_radius of the normals, superpixel_spacing,
     strength_cap (see :func:`~.regions.border_statistics`), quality_margin (a "clear" wall
     is at least this many tolerances strong), hole_px (regions are grown this far into
-    holes, whose pixels have no depth), planes (find supporting planes with RANSAC,
-    :mod:`~.planes`), plane_wall (the strength, in tolerances, of a plane's edge at every
-    granularity), max_planes, plane_tolerance (inlier distance in noise deviations,
-    :func:`~.planes.depth_noise_mm`), fill_dropouts (fill the holes inside one surface,
-    :func:`~.geometry.fill_enclosed_dropouts`), contacts (cut touching objects at the
-    saddles of their height above the support, :mod:`~.saddles`; needs a plane) with
-    contact_prominence_mm (smallest summit), contact_sigma (smoothing of the height, px)
-    and contact_valley_deg (a saddle line is a wall only on a valley this sharp),
-    internal_wall_penalty (scale the score of a mask that contains reference walls by
-    outer / (outer + inner) border, see the module docstring).
+    holes, whose pixels have no depth), min_thickness_px (slivers thinner than this score
+    lower), colormap (to recover depth from a colorized image when ``depth_mm`` is None).
 
     After :meth:`generate`, ``last_frame`` (:class:`FrameGeometry`), ``last_point_grid``
     ((N, 2) pixel x, y), ``last_point_details`` (one :class:`PointDetail` per point and
@@ -262,7 +207,7 @@ class DepthProposalGenerator:
     the computation itself passes them explicitly.
     """
 
-    name = "stand-in: depth planes (RANSAC) + multi-granularity region merging, not SAM"
+    name = "stand-in: multi-granularity region merging on depth jumps and creases, not SAM"
     is_standin = True
     accepts_intrinsics = True
 
@@ -273,11 +218,7 @@ class DepthProposalGenerator:
                  intrinsics=None, smoothing_sigma: float | str = "auto", crease_radius: int = 3,
                  superpixel_spacing: int = 10, strength_cap: float = 3.0, quality_margin: float = 1.3,
                  hole_px: int = 3, quality_reference: str = "object", min_thickness_px: float = 11.0,
-                 colormap: str = "viridis", planes: bool = True, plane_wall: float = 2.0, max_planes: int = 3,
-                 plane_tolerance: float = 3.0, fill_dropouts: bool = True, contacts: bool = True,
-                 contact_prominence_mm: float = DEFAULT_MIN_PROMINENCE_MM,
-                 contact_sigma: float = DEFAULT_HEIGHT_SIGMA, contact_valley_deg: float = DEFAULT_VALLEY_DEG,
-                 internal_wall_penalty: bool = True):
+                 colormap: str = "viridis"):
         self.points_per_side = check_positive_int(points_per_side, "points_per_side")
         self.pred_iou_thresh = check_probability(pred_iou_thresh, "pred_iou_thresh")
         self.stability_score_thresh = check_probability(stability_score_thresh, "stability_score_thresh")
@@ -299,22 +240,6 @@ class DepthProposalGenerator:
         self.quality_reference = self._granularity(quality_reference).name
         self.min_thickness_px = float(min_thickness_px)
         self.colormap = colormap
-        self.planes = bool(planes)
-        if not (plane_wall >= 0 and np.isfinite(plane_wall)):
-            raise ValueError(f"plane_wall: expected a non-negative number, got {plane_wall}")
-        self.plane_wall = float(plane_wall)
-        self.max_planes = check_positive_int(max_planes, "max_planes", minimum=0)
-        if not (plane_tolerance > 0 and np.isfinite(plane_tolerance)):
-            raise ValueError(f"plane_tolerance: expected a positive number of noise deviations, got {plane_tolerance}")
-        self.plane_tolerance = float(plane_tolerance)
-        self.fill_dropouts = bool(fill_dropouts)
-        self.contacts = check_bool(contacts, "contacts")
-        self.contact_prominence_mm = check_number(contact_prominence_mm, "contact_prominence_mm", low=0.0,
-                                                  hint=" of millimetres")
-        self.contact_sigma = check_number(contact_sigma, "contact_sigma", low=0.0, hint=" of pixels")
-        self.contact_valley_deg = check_number(contact_valley_deg, "contact_valley_deg", low=0.0, high=180.0,
-                                               hint=" of degrees")
-        self.internal_wall_penalty = check_bool(internal_wall_penalty, "internal_wall_penalty")
         self.last_frame: FrameGeometry | None = None
         self.last_point_grid: np.ndarray | None = None
         self.last_point_details: list[PointDetail] = []
@@ -366,7 +291,7 @@ class DepthProposalGenerator:
         raise ValueError(f"granularity: expected one of {[g.name for g in self.granularities]}, got {granularity!r}")
 
     def _strength(self, frame: FrameGeometry, g: Granularity) -> np.ndarray:
-        return boundary_strength(frame.cues, g, self.plane_wall)
+        return boundary_strength(frame.cues, g)
 
     def _merge(self, frame: FrameGeometry, strength: np.ndarray, tolerances) -> list[Snapshot]:
         sp = frame.superpixels
@@ -388,7 +313,7 @@ class DepthProposalGenerator:
 
     # ----------------------------------------------------------------- per frame
     def analyse(self, colorized_depth, depth_mm=None, intrinsics=None) -> FrameGeometry:
-        """Cues, supporting planes and superpixels of one frame (see the module docstring).
+        """Cues and superpixels of one frame (see the module docstring).
 
         Parameters
         ----------
@@ -404,44 +329,19 @@ class DepthProposalGenerator:
         depth = self._depth(colorized_depth, depth_mm)
         h, w = depth.shape
         camera = resolve_intrinsics(intrinsics if intrinsics is not None else self.intrinsics, (h, w))
-        # The regime is read on the depth as measured, before dropouts get filled values.
         sigma = smoothing_for(depth) if self.smoothing_sigma == "auto" else self.smoothing_sigma
-        if self.fill_dropouts:
-            depth = fill_enclosed_dropouts(depth, camera)
         cues = boundary_cues(depth, camera, sigma, self.crease_radius)
         warnings_: list[str] = []
         if cues.holes.all():
             warnings_.append("no depth measured in this frame: no proposals")
-        planes = SupportPlanes(np.zeros((h, w), np.int32), [])
-        if self.planes and self.max_planes and not cues.holes.all():
-            # Membership is tested on the median-filtered depth, not the smoothed one the normals
-            # come from, so a plane ends at an object's foot, not a smoothing radius before it.
-            fine = back_project(cv2.medianBlur(cues.depth.astype(np.float32), 5).astype(np.float64), camera)
-            planes = find_planes(fine, None, ~cues.holes, max_planes=self.max_planes,
-                                 tolerance=self.plane_tolerance)
-            if planes.count == 0:
-                warnings_.append("no supporting plane found: objects are cut from their support by depth "
-                                 "jumps and creases only (is the depth in millimetres, are the intrinsics right?)")
-            cues.support = planes.labels
-            cues.plane_edge = label_edges(planes.labels, cues.holes)
-            if self.contacts and planes.count:
-                cues.saddle = self._contacts(fine, cues, planes)
         # Superpixels follow the ridges of the finest cue set, so every level's borders exist.
-        finest = np.maximum.reduce([boundary_strength(cues, g, self.plane_wall) for g in self.granularities])
+        finest = np.maximum.reduce([boundary_strength(cues, g) for g in self.granularities])
         sp = oversegment(finest, cues.holes, self.superpixel_spacing)
         if self.hole_px:
             sp = expand_labels(sp, self.hole_px)      # holes at object borders take the nearest region
-        ref = boundary_strength(cues, self._granularity(self.quality_reference), self.plane_wall)
+        ref = boundary_strength(cues, self._granularity(self.quality_reference))
         clear = border_statistics(sp, ref, self.strength_cap, self.quality_margin).clear
-        return FrameGeometry(depth, camera, cues, planes, sp, clear, warnings_, sigma)
-
-    def _contacts(self, points: np.ndarray, cues: BoundaryCues, planes: SupportPlanes) -> np.ndarray:
-        """Contact walls, mm of saddle dynamics (:mod:`~.saddles`), on the median-filtered
-        ``points`` the planes were found on (a recess gets no rim of smoothed heights)."""
-        height = height_above_support(points, planes)
-        dynamics = saddle_dynamics(height, ~cues.holes & (planes.labels == 0), self.contact_prominence_mm,
-                                   self.contact_sigma)
-        return contact_walls(dynamics, cues.crease_deg, cues.concave, self.contact_valley_deg)
+        return FrameGeometry(depth, camera, cues, sp, clear, warnings_, sigma)
 
     def _level_candidates(self, frame: FrameGeometry, g: Granularity, grid: np.ndarray,
                           details: list) -> tuple[LevelMaps, list]:
@@ -591,10 +491,77 @@ class DepthProposalGenerator:
             maps, found = self._level_candidates(frame, g, grid, details)
             self.last_levels[g.name] = maps
             candidates.extend(found)
-        if self.internal_wall_penalty:
-            # After every level is built: the reference level need not come first.
-            reference = self.last_levels[self.quality_reference].labels
-            candidates = [c if c[4].granularity == self.quality_reference else penalise_internal_walls(c, reference)
-                          for c in candidates]
         self.last_point_details = details
         return nms_records(candidates, self.box_nms_thresh, (h, w))
+
+
+# ----------------------------------------------------------------- SAM's last steps, on the candidates
+# A candidate is (mask, box_xyxy, quality, stability, detail), detail its PointDetail.
+
+def nms_records(candidates: list, box_nms_thresh: float, shape: tuple[int, int]) -> list[dict]:
+    """SAM's AMG last step: box NMS over all masks of the crop, scored by predicted IoU,
+    and the survivors as SAM records (``granularity`` added).
+
+    Parameters
+    ----------
+    candidates : list of (mask, box_xyxy, quality, stability, detail)
+        The masks that passed the per-mask filters.
+    box_nms_thresh : float
+        Box IoU above which the lower-scored mask is dropped.
+    shape : (H, W)
+        Image size (SAM's ``crop_box``).
+
+    Returns
+    -------
+    list of dict
+        SAM's record keys plus ``granularity``, in NMS order.
+    """
+    import torch
+    from torchvision.ops import batched_nms
+
+    if not candidates:
+        return []
+    h, w = shape
+    boxes = torch.tensor([c[1] for c in candidates], dtype=torch.float32)
+    scores = torch.tensor([c[2] for c in candidates], dtype=torch.float32)
+    keep = batched_nms(boxes, scores, torch.zeros(len(candidates), dtype=torch.int64), box_nms_thresh).tolist()
+    for c in candidates:
+        c[4].status = "nms"
+    records = []
+    for i in keep:
+        mask, box, quality, stability, d = candidates[i]
+        d.status = "kept"
+        x0, y0, x1, y1 = box
+        records.append({
+            "segmentation": mask,
+            "area": int(mask.sum()),
+            "bbox": [int(x0), int(y0), int(x1 - x0), int(y1 - y0)],     # XYWH as SAM: w = x1 - x0
+            "predicted_iou": float(quality),
+            "point_coords": [[float(d.point[0]), float(d.point[1])]],
+            "stability_score": float(stability),
+            "crop_box": [0, 0, w, h],
+            "granularity": d.granularity,
+        })
+    return records
+
+
+def drop_small_regions(mask: np.ndarray, area: int) -> np.ndarray:
+    """SAM's min_mask_region_area post-processing (``segment_anything.utils.amg.remove_small_regions``).
+
+    Parameters
+    ----------
+    mask : (H, W) bool
+        One mask.
+    area : int
+        Holes and islands smaller than this (pixels) are removed.
+
+    Returns
+    -------
+    numpy.ndarray
+        (H, W) bool.
+    """
+    from segment_anything.utils.amg import remove_small_regions
+
+    mask, _ = remove_small_regions(mask, area, mode="holes")
+    mask, _ = remove_small_regions(mask, area, mode="islands")
+    return mask

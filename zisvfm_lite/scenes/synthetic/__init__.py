@@ -49,10 +49,10 @@ and colours to uint8 before writing.
 """
 from .bundled import array_digest, bundled_arrays, check_bundled, main, regenerate_bundled
 from .numerics import _cos_sin_deg, value_noise
-from .primitives import (CX, CY, FX, FY, HEIGHT, WIDTH, Box, Cylinder, Ellipsoid, Material, Plane, SceneObject,
-                         SceneSpec, Sphere)
+from .primitives import (CX, CY, FX, FY, HEIGHT, PALETTE, TEXTURES, WIDTH, Box, Cylinder, Ellipsoid, Material, Plane,
+                         SceneObject, SceneSpec, Sphere)
 from .raycast import camera_frame, render
-from .recipes import BUNDLED, GENERATOR_VERSION, PALETTE, RECIPES, STRESS, TEXTURES, generate_scene, make_spec
+from .recipes import BUNDLED, GENERATOR_VERSION, RECIPES, STRESS, generate_scene, make_spec
 
 __all__ = ["BUNDLED", "RECIPES", "STRESS", "GENERATOR_VERSION", "WIDTH", "HEIGHT", "FX", "FY", "CX", "CY", "PALETTE",
            "TEXTURES", "Material", "Plane", "Box", "Cylinder", "Ellipsoid", "Sphere", "SceneObject", "SceneSpec",

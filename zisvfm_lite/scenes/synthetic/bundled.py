@@ -9,16 +9,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..scene import Scene, save_scene
+from ...paths import data_dir
+from ..scene import Scene, read_depth, read_label, read_rgb, save_scene
 from .primitives import CX, CY, FX, FY, HEIGHT, WIDTH
 from .raycast import render
 from .recipes import BUNDLED, GENERATOR_VERSION, RECIPES, generate_scene, make_spec
 
 
 def _default_data_dir() -> Path:
-    from ..datasets import BUNDLED_DIR      # the one setting that says where data/ is
-
-    return Path(BUNDLED_DIR)
+    return data_dir()                       # the one setting that says where data/ is (zisvfm_lite.paths)
 
 
 def array_digest(array: np.ndarray) -> str:
@@ -141,8 +140,6 @@ def check_bundled(data_dir=None, names=None) -> list[str]:
     list of str
         The problems found (empty when every array matches bit for bit).
     """
-    from ..scene import read_depth, read_label, read_rgb
-
     data_dir = Path(data_dir) if data_dir is not None else _default_data_dir()
     problems = []
     for name in (list(BUNDLED) if names is None else names):

@@ -9,7 +9,7 @@ import numpy as np
 
 from ...constants import DEFAULT_CX, DEFAULT_CY, DEFAULT_FX, DEFAULT_FY
 from ..scene import Intrinsics
-from .numerics import _cos_sin_deg, _cross, _normalize, value_noise
+from .numerics import _cos_sin_deg, _cross, _normalize, _Rand, value_noise
 
 
 WIDTH, HEIGHT = 640, 480
@@ -454,3 +454,45 @@ class SceneSpec:
     @property
     def designed_objects(self) -> int:
         return len({o.label for o in self.objects if o.label > 0})
+
+
+# --------------------------------------------------------------- materials and supports the recipes share
+
+PALETTE = [
+    (0.82, 0.16, 0.13), (0.12, 0.36, 0.78), (0.96, 0.78, 0.12), (0.16, 0.62, 0.27),
+    (0.93, 0.47, 0.10), (0.56, 0.22, 0.68), (0.10, 0.66, 0.72), (0.90, 0.90, 0.86),
+    (0.28, 0.28, 0.32), (0.80, 0.36, 0.58), (0.50, 0.34, 0.22), (0.62, 0.78, 0.20),
+    (0.95, 0.60, 0.60), (0.40, 0.55, 0.90),
+]
+TEXTURES = ("plain", "stripes", "checker", "noise")
+
+
+class _Materials:
+    """Distinct object materials drawn from the palette in a seeded order."""
+
+    def __init__(self, rng: _Rand):
+        self.rng = rng
+        self.order = rng.permutation(len(PALETTE))
+        self.next = 0
+
+    def object(self, texture: str | None = None, **overrides) -> Material:
+        base = PALETTE[self.order[self.next % len(PALETTE)]]
+        self.next += 1
+        jitter = self.rng.uniform(0.9, 1.05)
+        color = tuple(min(1.0, c * jitter) for c in base)
+        texture = texture or TEXTURES[self.rng.integer(0, len(TEXTURES))]
+        second = PALETTE[self.order[(self.next + 5) % len(PALETTE)]]
+        params = dict(color=color, texture=texture, color2=second if texture in ("stripes", "checker") else None,
+                      scale=self.rng.uniform(8.0, 22.0), axis=self.rng.integer(0, 3),
+                      amount=1.0 if texture in ("stripes", "checker") else 0.8, seed=self.rng.integer(0, 1 << 30))
+        params.update(overrides)
+        return Material(**params)
+
+
+def _wood(seed: int, color=(0.62, 0.45, 0.30), color2=(0.45, 0.30, 0.19)) -> Material:
+    return Material(color=color, color2=color2, texture="wood", scale=18.0, axis=0, amount=1.0, seed=seed)
+
+
+def _table(rng: _Rand, center=(0.0, 100.0), half=(650.0, 450.0)) -> SceneObject:
+    top = Box((center[0], center[1], -20.0), (half[0], half[1], 20.0), _wood(rng.integer(0, 1 << 30)))
+    return SceneObject([top], 0, "table")

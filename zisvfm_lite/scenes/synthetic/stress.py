@@ -42,7 +42,8 @@ Not bundled: render with ``generate_scene("household_clutter", seed)`` or
 from __future__ import annotations
 
 from .numerics import _cos_sin_deg, _Rand
-from .primitives import Box, Cylinder, Ellipsoid, Material, Plane, SceneObject, SceneSpec, Sphere
+from .primitives import (Box, Cylinder, Ellipsoid, Material, Plane, SceneObject, SceneSpec, Sphere, _Materials, _table,
+                         _wood)
 
 #: The tuning set's sensor, calibrated to what real Xtion-class frames (OCID, HIOD) show on
 #: smooth surfaces: matching noise shared over a 9 px correlation window and disparity
@@ -130,8 +131,6 @@ def recipe_household_clutter(seed: int) -> SceneSpec:
     SceneSpec
         The scene description; :func:`render` turns it into images.
     """
-    from .recipes import _Materials, _table, _wood  # recipes imports this module: import lazily
-
     rng = _Rand(seed)
     mats = _Materials(rng)
     floor = Plane((0.0, 0.0, -760.0), (0.0, 0.0, 1.0),
@@ -231,8 +230,6 @@ def recipe_fruit_on_dark_table(seed: int) -> SceneSpec:
     SceneSpec
         The scene description; :func:`render` turns it into images.
     """
-    from .recipes import _Materials  # recipes imports this module: import lazily
-
     rng = _Rand(seed)
     mats = _Materials(rng)
     grey = 0.26 + 0.08 * rng.random()
