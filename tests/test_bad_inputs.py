@@ -51,7 +51,9 @@ CONFIG_CASES = [
     ("SAM type not a string", dict(sam_model_type=3), ValueError, "sam_model_type: expected one of"),
     ("unknown DINOv2 variant", dict(dinov2_variant="vitb14_regx"), ValueError, "dinov2_variant: expected one of"),
     ("switch as text", dict(entropy_weighting="no"), TypeError, "entropy_weighting: expected True or False"),
-    ("threshold as text", dict(iou_threshold="0.8"), ValueError, r"iou_threshold: expected a number in \[0.0, 1.0\]"),
+    ("threshold as text", dict(iou_threshold="0.8"), ValueError, r"iou_threshold: expected a number in \(0, 1\]"),
+    # refused when the configuration is made, as Algorithm 1 itself would refuse it (issue 26)
+    ("theta of zero", dict(iou_threshold=0), ValueError, r"iou_threshold: expected a number in \(0, 1\], got 0"),
     ("max_side too small", dict(max_side=8), ValueError, "max_side: expected a whole number >= 32"),
     ("amg settings not a dict", dict(amg_settings=[("points_per_side", 8)]), TypeError,
      "amg_settings: expected a dict"),

@@ -12,6 +12,7 @@ import os
 from dataclasses import dataclass, field
 
 from .algorithms.background import PATCH_ASSIGNMENTS
+from .algorithms.independent_masks import check_iou_threshold
 from .constants import (ALGORITHM1_K_MAX, ALGORITHM1_THETA, COVERAGE_THRESHOLD, N_POINTS, PAPER_DINOV2_VARIANT,
                         PAPER_PROMPT, PAPER_SAM_MODEL, PAPER_TAU, PATCH_SIZE, RELEASED_NOISE_FILTER_MM)
 from .validation import (MIN_IMAGE_SIDE, check_amg_settings, check_bool, check_choice, check_int, check_number,
@@ -178,7 +179,7 @@ class PipelineConfig:
         check_choice(self.amg_impl, "amg_impl", AMG_IMPLS)
         if self.patch_assignment not in PATCH_ASSIGNMENTS:
             raise ValueError(f"patch_assignment: expected one of {PATCH_ASSIGNMENTS}, got {self.patch_assignment!r}")
-        check_probability(self.iou_threshold, "iou_threshold")
+        check_iou_threshold(self.iou_threshold)
         check_probability(self.coverage_threshold, "coverage_threshold")
         check_positive_int(self.max_combination, "max_combination")
         check_positive_int(self.n_points, "n_points")

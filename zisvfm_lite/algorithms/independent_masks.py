@@ -60,19 +60,33 @@ __all__ = [
 
 # --------------------------------------------------------------------------- inputs
 
-def _check_iou_threshold(value) -> float:
-    try:
-        theta = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"iou_threshold: expected a number in (0, 1], got {value!r}") from None
-    if not (0.0 < theta <= 1.0):  # also rejects nan
+def check_iou_threshold(value) -> float:
+    """Check Algorithm 1's theta: a number in (0, 1] (``PipelineConfig`` and the algorithm use this one check).
+
+    Parameters
+    ----------
+    value : float
+        What was given.
+
+    Returns
+    -------
+    float
+        ``value`` as a float.
+
+    Raises
+    ------
+    ValueError
+        If ``value`` is not a number (bools included), is NaN, or lies outside (0, 1].
+    """
+    number = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+    if not number or not 0.0 < float(value) <= 1.0:  # 0 would make any mask a union of others; NaN fails too
         raise ValueError(f"iou_threshold: expected a number in (0, 1], got {value!r}")
-    return theta
+    return float(value)
 
 
 def _validate(masks, iou_threshold, max_combination):
     stack = as_mask_stack(masks, "masks")
-    theta = _check_iou_threshold(iou_threshold)
+    theta = check_iou_threshold(iou_threshold)
     k_max = check_positive_int(max_combination, "max_combination", minimum=1)
     return stack, theta, k_max
 
