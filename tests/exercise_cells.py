@@ -33,3 +33,16 @@ def run_cell(source: str, namespace: dict | None = None) -> dict:
     namespace = {} if namespace is None else namespace
     exec(compile(source, "<exercise cell>", "exec"), namespace)
     return namespace
+
+
+def solution_cell(exercise_id: str) -> str:
+    """The filled-in cell of ``exercise_id`` ("NN.k") in ``solutions/NN_solutions.ipynb``."""
+    return exercise_cells(f"solutions/{exercise_id[:2]}_solutions.ipynb")[exercise_id]
+
+
+def plant(source: str, edits) -> str:
+    """``source`` with each (old, new) text edit made: a common mistake planted into a solution."""
+    for old, new in edits:
+        assert old in source, f"the solution no longer holds {old!r}"
+        source = source.replace(old, new)
+    return source

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from exercise_cells import exercise_cells, run_cell
+from exercise_cells import exercise_cells, plant, run_cell, solution_cell
 from zisvfm_lite.lessons import check, verdict
 
 LESSONS = {"04": "04_evaluation.ipynb", "05": "05_ablations.ipynb", "06": "06_reproduce_the_paper.ipynb",
@@ -69,10 +69,6 @@ def _answer(source: str, exercise_id: str):
     return run_cell(source, _namespace())[NAMES[exercise_id]]
 
 
-def _solution(exercise_id: str) -> str:
-    return exercise_cells(f"solutions/{exercise_id[:2]}_solutions.ipynb")[exercise_id]
-
-
 def test_every_lesson_has_its_exercises_in_its_solutions_and_a_checker_for_each():
     for number, lesson in LESSONS.items():
         stubs = exercise_cells(lesson)
@@ -82,12 +78,13 @@ def test_every_lesson_has_its_exercises_in_its_solutions_and_a_checker_for_each(
         for exercise_id, source in stubs.items():
             first = source.splitlines()[0]
             assert f"# exercise {exercise_id}" in first and f"def {NAMES[exercise_id]}(" in first, first
-            assert _solution(exercise_id).splitlines()[0] == first, f"{exercise_id}: the solution's first line differs"
+            solution_first = solution_cell(exercise_id).splitlines()[0]
+            assert solution_first == first, f"{exercise_id}: the solution's first line differs"
 
 
 @pytest.mark.parametrize("exercise_id", sorted(NAMES))
 def test_the_solution_passes_its_check(exercise_id):
-    passed, line = verdict(exercise_id, _answer(_solution(exercise_id), exercise_id))
+    passed, line = verdict(exercise_id, _answer(solution_cell(exercise_id), exercise_id))
     assert passed, line
     assert line.startswith(f"{exercise_id}: passed on ") and "random ones" in line and len(line) <= 100, line
 
@@ -102,10 +99,7 @@ def test_the_untouched_stub_fails_its_check_and_check_does_not_raise(exercise_id
 @pytest.mark.parametrize("exercise_id, edits, hint", MISTAKES,
                          ids=[f"{m[0]}-{m[2].split()[0]}-{k}" for k, m in enumerate(MISTAKES)])
 def test_a_planted_mistake_gets_its_own_hint(exercise_id, edits, hint):
-    source = _solution(exercise_id)
-    for old, new in edits:
-        assert old in source, f"{exercise_id}: the solution no longer contains {old!r}"
-        source = source.replace(old, new)
+    source = plant(solution_cell(exercise_id), edits)
     passed, line = verdict(exercise_id, _answer(source, exercise_id))
     assert not passed and hint in line, line
     others = [h for e, _, h in MISTAKES if e == exercise_id and h != hint]

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.spatial.distance import cdist
 
-from exercise_cells import NOTEBOOKS, exercise_cells, run_cell
+from exercise_cells import NOTEBOOKS, exercise_cells, plant, run_cell, solution_cell
 from zisvfm_lite.lessons import verdict
 
 LESSONS = {"00": "00_overview_and_data.ipynb", "01": "01_stage1_proposals.ipynb",
@@ -109,10 +109,6 @@ def _answer(source: str, exercise_id: str):
     return run_cell(source, _namespace())[ANSWERS[exercise_id]]
 
 
-def _solution(exercise_id: str) -> str:
-    return exercise_cells(f"solutions/{exercise_id[:2]}_solutions.ipynb")[exercise_id]
-
-
 @pytest.mark.parametrize("lesson", sorted(LESSONS))
 def test_each_lesson_has_two_checked_stubs_and_its_solutions_fill_them(lesson):
     for path in (NOTEBOOKS / LESSONS[lesson], NOTEBOOKS / "solutions" / f"{lesson}_solutions.ipynb"):
@@ -130,7 +126,7 @@ def test_each_lesson_has_two_checked_stubs_and_its_solutions_fill_them(lesson):
 
 @pytest.mark.parametrize("exercise_id", sorted(ANSWERS))
 def test_the_solution_passes_its_check(exercise_id):
-    passed, line = verdict(exercise_id, _answer(_solution(exercise_id), exercise_id))
+    passed, line = verdict(exercise_id, _answer(solution_cell(exercise_id), exercise_id))
     assert passed and line.startswith(f"{exercise_id}: passed on the lesson's data"), line
 
 
@@ -146,10 +142,7 @@ def test_the_untouched_stub_fails_its_check_without_raising(exercise_id):
                          [(k, hint, edits) for k, planted in sorted(MISTAKES.items()) for hint, edits in planted],
                          ids=lambda v: v if isinstance(v, str) and len(v) < 40 else "")
 def test_a_planted_mistake_gets_its_own_hint(exercise_id, hint, edits):
-    source = _solution(exercise_id)
-    for old, new in edits:
-        assert old in source, f"the solution of {exercise_id} no longer holds {old!r}"
-        source = source.replace(old, new)
+    source = plant(solution_cell(exercise_id), edits)
     passed, line = verdict(exercise_id, _answer(source, exercise_id))
     assert not passed and hint in line, line
     others = [h for h, _ in MISTAKES[exercise_id] if h != hint]
