@@ -1,4 +1,4 @@
-"""How far the DINOv2 resampling rules are from the released code (issue 25): ``python tests/dinov2_resampling.py``.
+"""How far the DINOv2 resampling rules are from the released code (issue 25): ``python -m tests.dinov2_resampling``.
 
 On random official-format weights of the register variants at 480 x 640, prints the largest relative
 gap of the last block's keys from the released forward (``official_dinov2_reference.py``) and in how
@@ -7,7 +7,7 @@ many of 8 frames Eq. (3)'s background patch agrees with the released code, for t
 """
 import sys
 
-import test_models_dinov2 as t  # run as a script, its folder (tests/) is on sys.path
+from tests import test_models_dinov2 as t
 from zisvfm_lite import background_patch_index, cls_softmax_attention, entropy_weights
 
 

@@ -1,4 +1,4 @@
-"""The size and layering figures of the package (issue 26): ``python tests/package_figures.py [PACKAGE]``.
+"""The size and layering figures of the package (issue 26): ``python -m tests.package_figures [PACKAGE]``.
 
 Prints code lines (without docstrings, comments and blank lines), statements, modules, functions
 over 60 lines, imports of the package's own modules made inside functions, and the import circles

@@ -1,17 +1,34 @@
-"""What each part of the stand-ins earns: ``python tests/standin_ablation.py [NAME=JSON ...]``.
+"""What each part of the stand-ins earns: ``python -m tests.standin_ablation [NAME=JSON ...]``.
 
 Runs the stand-in pipeline on the bundled scenes, the synthetic tuning set and (when present) the
 real samples, once with the default options and once per ``NAME={"proposals_...": value}`` (keyword
 arguments of ``PipelineConfig(standin_options=...)``), and prints the mean overlap F per group and
 over the synthetic frames. Parts whose removal costs less than 1 point there were removed (issue 26);
 with no arguments it ablates the parts that stayed. Every figure is stand-in output.
+
+Last measured for issue 26 (moved here from the README), overlap F in %, "synthetic" = the 5
+bundled and the 7 tuning frames together. The parts removed then: RANSAC support planes (removing
+them gained 0.7), contact walls (-0.1), the internal-wall penalty of unions (-0.4), the filling
+of dropouts (-0.8)::
+
+    switched off                                      bundled  tuning  real  synthetic
+    nothing (default)                                    90.6    88.6  80.9       89.4
+    default with SAM's stability on soft masks (#29)     90.6    88.9  81.3       89.6
+    descriptor_detrend=False                             90.6    80.3  80.9       84.5
+    proposals_min_thickness_px=0 (no sliver rule)        88.0    84.2  79.4       85.8
+    proposals_smoothing_sigma=2.0 (no terrace rule)      87.6    88.6  80.9       88.2
+    descriptor_common_share=None                         60.9    88.6  58.2       77.1
+    descriptor_rarity_radius=None                        90.6    83.9  80.9       86.7
+
+The real frames are only checked, never tuned on.
 """
 import json
 import sys
 
 import numpy as np
 
-from zisvfm_lite.benchmarks.standins import _one_thread, _scene_groups, evaluate_scene
+from tests.benchmarks import one_thread
+from tests.benchmarks.standins import scene_groups, evaluate_scene
 from zisvfm_lite.pipeline import ZISVFM, PipelineConfig
 
 #: The parts that stayed, each switched off (what issue 26 measured them to earn).
@@ -27,13 +44,13 @@ def main(argv=None) -> int:
     variants = {"default": {}}
     variants.update({name: json.loads(text) for name, _, text in (a.partition("=") for a in args)} if args
                     else KEPT_PARTS)
-    _one_thread()
-    groups = _scene_groups()
+    groups = scene_groups()
     for name, options in variants.items():
         model = ZISVFM(PipelineConfig(backend="standin", standin_options=options), verbose=False)
         row, synthetic = [], []
         for title, scenes in groups:
-            f = [evaluate_scene(model, s)[0]["+ prompts"]["overlap_f"] for s in scenes]
+            with one_thread():
+                f = [evaluate_scene(model, s)[0]["+ prompts"]["overlap_f"] for s in scenes]
             row.append(f"{title.split()[0]} {100 * np.mean(f):.1f}")
             if not title.startswith("real"):
                 synthetic += f

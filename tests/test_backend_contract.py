@@ -1,13 +1,13 @@
 """The foundation backends, built on tiny random models, pass the same role contract as the
-stand-ins (tests/backend_contract.py; the stand-ins run it in test_standins.py)."""
+stand-ins (tests/support/backend_contract.py; the stand-ins run it in test_standins.py)."""
 import numpy as np
 import pytest
 
 pytest.importorskip("segment_anything")
 pytest.importorskip("timm")
 
-from backend_contract import check_patch_descriptor, check_prompted_segmenter, check_proposal_generator  # noqa: E402
-from zisvfm_lite.reference.tiny_models import blob_image, tiny_dinov2, tiny_sam  # noqa: E402
+from tests.support.backend_contract import check_patch_descriptor, check_prompted_segmenter, check_proposal_generator  # noqa: E402
+from tests.support.tiny_models import blob_image, tiny_dinov2, tiny_sam  # noqa: E402
 
 from zisvfm_lite import box_prompt, colorize_depth, sample_point_prompts  # noqa: E402
 from zisvfm_lite.models import build_foundation_backends  # noqa: E402
@@ -15,7 +15,7 @@ from zisvfm_lite.models import build_foundation_backends  # noqa: E402
 
 @pytest.fixture(scope="module")
 def backends():
-    return build_foundation_backends(sam=tiny_sam(seed=0), dinov2=tiny_dinov2(reg_tokens=4), device="cpu",
+    return build_foundation_backends(sam=tiny_sam(seed=0), vit=tiny_dinov2(reg_tokens=4), device="cpu",
                                      amg_settings={"points_per_side": 4, "pred_iou_thresh": 0.0,
                                                    "stability_score_thresh": 0.0})
 

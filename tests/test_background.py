@@ -279,13 +279,14 @@ def test_released_config_sets_every_stage2_and_colouring_difference():
 
 @pytest.mark.parametrize("field, value", [("unweighted_scope", "eq4"), ("dinov2_interpolation", "bicubic"),
                                           ("dinov2_interpolation", "timm"), ("patch_assignment", "vote"),
-                                          ("depth_percentiles", (99, 1)),
-                                          ("depth_percentiles", (0, 101)), ("depth_percentiles", 5)])
+                                          ("depth_percentiles", (99, 1)), ("depth_percentiles", (0, 101))])
 def test_new_options_are_validated(field, value):
     with pytest.raises(ValueError, match=field):
         PipelineConfig(**{field: value})
     with pytest.raises(TypeError, match="comparison_area_rule"):
         PipelineConfig(comparison_area_rule="yes")
+    with pytest.raises(TypeError, match="depth_percentiles"):   # a wrong type, not a wrong value
+        PipelineConfig(depth_percentiles=5)
 
 
 def test_table1_area_rule_applies_to_zisvfm_rows():

@@ -2,10 +2,11 @@
 one-sentence error that names the input and the fix.
 
 The tables below are (case, input, expected error text); the README's "Troubleshooting" section
-lists the same cases. Runs use the tiny deterministic fake roles of test_reproduce.py.
+lists the common ones and points here. Runs use the tiny deterministic fake roles of test_reproduce.py.
 """
 from __future__ import annotations
 
+import dataclasses
 import errno
 import json
 import struct
@@ -16,14 +17,14 @@ import cv2
 import numpy as np
 import pytest
 
-from test_reproduce import N_FRAMES, fake_backends, make_scene
+from tests.test_reproduce import N_FRAMES, fake_backends, make_scene
 
 from zisvfm_lite import ZISVFM, PipelineConfig
-from zisvfm_lite.evaluation.metrics import evaluate_frame
+from zisvfm_lite.evaluation import evaluate_frame
 from zisvfm_lite.models import checkpoints as ck
 from zisvfm_lite.models import fetch
 from zisvfm_lite.models.interfaces import Backends
-from zisvfm_lite.pipeline import BACKENDS
+from zisvfm_lite.config import BACKENDS
 from zisvfm_lite.reproduce import RunMismatchError, merge_runs, run_reproduction
 from zisvfm_lite.reproduce import records as rec
 from zisvfm_lite.reproduce.cli import merge_main, reproduce_main
@@ -41,17 +42,18 @@ CONFIG_CASES = [
     ("tau far above", dict(tau=7), ValueError, r"tau: .*got 7"),
     ("noise filter negative", dict(noise_filter_mm=-1), ValueError, "noise_filter_mm: expected"),
     ("noise filter NaN", dict(noise_filter_mm=float("nan")), ValueError, "noise_filter_mm: expected"),
-    ("noise filter zero", dict(noise_filter_mm=0), ValueError, "noise_filter_mm: expected a distance > 0"),
+    ("noise filter zero", dict(noise_filter_mm=0), ValueError, r"noise_filter_mm: expected a number in \(0, inf\]"),
     ("seed as text", dict(seed="a"), TypeError, "seed: expected a whole number >= 0, got str 'a'"),
     ("seed negative", dict(seed=-1), ValueError, "seed: expected a whole number >= 0"),
     ("seed fractional", dict(seed=1.5), TypeError, "seed: expected a whole number"),
-    ("unknown colormap", dict(colormap="viridiss"), ValueError, "colormap: expected a matplotlib colormap name"),
-    ("unknown SAM type", dict(sam_model_type="vit_x"), ValueError,
-     r"sam_model_type: expected one of \('vit_h', 'vit_l', 'vit_b'.*\), got 'vit_x'"),
-    ("SAM type not a string", dict(sam_model_type=3), ValueError, "sam_model_type: expected one of"),
-    ("unknown DINOv2 variant", dict(dinov2_variant="vitb14_regx"), ValueError, "dinov2_variant: expected one of"),
+    ("unknown colormap", dict(colormap="viridiss"), ValueError, r"colormap: expected one of \('viridis', 'inferno'\)"),
+    ("other colormap", dict(colormap="turbo"), ValueError, "colormap: expected one of"),  # neither paper nor released
+    ("unknown SAM type", dict(sam_model="vit_x"), ValueError,
+     r"sam_model: expected one of \('vit_h', 'vit_l', 'vit_b'.*\), got 'vit_x'"),
+    ("SAM type not a string", dict(sam_model=3), TypeError, "sam_model: expected one of"),
+    ("unknown DINOv2 variant", dict(vit_model="vitb14_regx"), ValueError, "vit_model: expected one of"),
     ("switch as text", dict(entropy_weighting="no"), TypeError, "entropy_weighting: expected True or False"),
-    ("threshold as text", dict(iou_threshold="0.8"), ValueError, r"iou_threshold: expected a number in \(0, 1\]"),
+    ("threshold as text", dict(iou_threshold="0.8"), TypeError, r"iou_threshold: expected a number in \(0, 1\]"),
     # refused when the configuration is made, as Algorithm 1 itself would refuse it (issue 26)
     ("theta of zero", dict(iou_threshold=0), ValueError, r"iou_threshold: expected a number in \(0, 1\], got 0"),
     ("max_side too small", dict(max_side=8), ValueError, "max_side: expected a whole number >= 32"),
@@ -88,21 +90,29 @@ def test_sam_setting_names_are_the_generators_own():
 
     from segment_anything import SamAutomaticMaskGenerator
 
-    from zisvfm_lite.models.sam import PAPER_AMG_SETTINGS, amg_accepted_settings
+    from zisvfm_lite.constants import PAPER_AMG_SETTINGS
 
+    # PipelineConfig checks amg_settings against these names, so they must be every argument the generator takes
     names = set(inspect.signature(SamAutomaticMaskGenerator.__init__).parameters) - {"self", "model"}
-    assert set(amg_accepted_settings()) == names == set(PAPER_AMG_SETTINGS)
+    assert names == set(PAPER_AMG_SETTINGS)
     good = PipelineConfig(backend="standin", amg_settings={"points_per_side": 16, "point_grids": None})
     assert good.amg_settings["points_per_side"] == 16
     grids = PipelineConfig(amg_settings={"points_per_side": None, "point_grids": [[[0.5, 0.5], [0.1, 0.9]]]})
     assert grids.hash() != PipelineConfig().hash()
 
 
-def test_new_field_keeps_old_hashes():
-    """max_side at its default is left out of to_dict, so runs recorded before it existed still match."""
-    assert "max_side" not in PipelineConfig().to_dict()
+def test_every_field_is_stored_and_hashed():
+    """to_dict holds every field (no field is left out at its default any more: the compatibility shims for
+    runs recorded before a field existed are gone, issue 26), and the hash is pinned to it. Re-pinned by
+    issue 26, when ``sam_model_type`` / ``dinov2_variant`` became ``sam_model`` / ``vit_model`` and
+    ``max_side`` / ``amg_impl`` entered to_dict at their defaults: the hashes of earlier runs changed."""
+    assert set(PipelineConfig().to_dict()) == {f.name for f in dataclasses.fields(PipelineConfig)}
+    assert PipelineConfig().hash() == "e6a89eb57482bc32"
     assert PipelineConfig(max_side=640).to_dict()["max_side"] == 640
     assert PipelineConfig(max_side=640).hash() != PipelineConfig().hash()
+    assert PipelineConfig(amg_impl="official", device="cpu").hash() == PipelineConfig().hash()
+    with pytest.raises(ValueError, match=r"unknown keys \['patch_size'\]"):  # retired settings are refused
+        PipelineConfig.from_dict({**PipelineConfig().to_dict(), "patch_size": 14})
 
 
 # ------------------------------------------------------------------------------------------------
@@ -442,7 +452,7 @@ def test_disk_full_gives_one_sentence_and_the_rerun_completes(root, tmp_path, re
     with pytest.raises(RunWriteError, match="the disk is full"):
         _run(root, out)
     argv = ["--dataset", "folder", "--root", str(root), "--method", "zisvfm-", "--out", str(out), "--no-progress",
-            "--no-plots", "--backends-factory", "test_reproduce:fake_backends"]
+            "--no-plots", "--backends-factory", "tests.test_reproduce:fake_backends"]
     assert reproduce_main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "the disk is full (no space left on device); the frames recorded so far " \
@@ -466,7 +476,8 @@ def test_on_error_skip_records_the_failed_frame(root, tmp_path, capsys):
     records = FrameLog(tmp_path / "skip" / "frames.jsonl").load()[0]
     assert [r.get("failed", False) for r in records] == [False, False, True, False, False]
     argv = ["--dataset", "folder", "--root", str(broken), "--method", "zisvfm-", "--out", str(tmp_path / "cli"),
-            "--no-progress", "--no-plots", "--on-error", "skip", "--backends-factory", "test_reproduce:fake_backends"]
+            "--no-progress", "--no-plots", "--on-error", "skip", "--backends-factory",
+            "tests.test_reproduce:fake_backends"]
     capsys.readouterr()
     assert reproduce_main(argv) == 0
     printed = capsys.readouterr().out
@@ -479,7 +490,7 @@ def test_on_error_skip_records_the_failed_frame(root, tmp_path, capsys):
 
 def _cli_args(root, out, *extra):
     return ["--dataset", "folder", "--root", str(root), "--method", "zisvfm-", "--out", str(out), "--no-progress",
-            "--no-plots", "--backends-factory", "test_reproduce:fake_backends", *extra]
+            "--no-plots", "--backends-factory", "tests.test_reproduce:fake_backends", *extra]
 
 
 def _edit_record(line: int, **changes):
@@ -617,7 +628,7 @@ def test_grasp_export_refuses_a_principal_point_outside_the_image(root, capsys):
 
 
 def test_k_read_from_a_file_is_checked_for_shape(tmp_path):
-    from zisvfm_lite.robot.camera import parse_intrinsics
+    from zisvfm_lite.camera import parse_intrinsics
 
     np.save(tmp_path / "k.npy", np.array([[570.0, 570.0], [320.0, 240.0]]))
     with pytest.raises(ValueError, match=r"--K file .*k.npy: expected 4 numbers fx,fy,cx,cy, the 9 numbers of K or "
@@ -695,7 +706,7 @@ def interrupting_backends(config=None):
 def test_ctrl_c_gives_a_resume_hint_and_the_rerun_resumes(root, tmp_path, capsys, reference):
     out = tmp_path / "run"
     argv = _cli_args(root, out)
-    argv[argv.index("test_reproduce:fake_backends")] = "test_bad_inputs:interrupting_backends"
+    argv[argv.index("tests.test_reproduce:fake_backends")] = "tests.test_bad_inputs:interrupting_backends"
     _INTERRUPT["calls"] = 0
     try:
         status = reproduce_main(argv)
@@ -735,8 +746,7 @@ SET_CASES = [
     ("tau", ["--set", "tau=0.3"], "tau is set by --tau"),
     ("point prompts", ["--set", "point_prompts=false"], r"point_prompts is set by --method \(zisvfm: with point"),
     ("entropy weighting", ["--set", "entropy_weighting=false"], "is set by --no-entropy-weighting"),
-    ("patch size", ["--set", "patch_size=16"],
-     r"--set patch_size=16: patch_size: this setting was removed \(it was always 14\); drop it"),
+    ("retired patch size", ["--set", "patch_size=14"], r"--set: expected KEY=VALUE with KEY a PipelineConfig field"),
     ("not JSON", ["--set", "amg_settings={points_per_side: 16}"],
      r"amg_settings: expected a dict.*VALUE is read as JSON and this is not valid JSON \(e.g. --set "
      r"'amg_settings=\{\"points_per_side\": 16\}'"),
@@ -755,13 +765,12 @@ def test_set_refuses_what_the_command_line_owns_and_says_why(root, tmp_path, cap
     assert re.search(text, capsys.readouterr().err) and not (tmp_path / "run").exists()  # before the first frame
 
 
-def test_set_of_the_retired_patch_size_at_its_value_and_of_text_values():
+def test_set_of_text_values():
     from zisvfm_lite.reproduce.cli import config_from_args, reproduce_parser
 
     def config(*extra):
         return config_from_args(reproduce_parser().parse_args(_cli_args("r", "o", *extra)))
 
-    assert config("--set", "patch_size=14") == config()  # the one value it always had: dropped, as in run.json
     assert config("--set", "colormap=inferno").colormap == "inferno"  # text needs no JSON quotes
 
 

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import torch
 
-from zisvfm_lite.reference.tiny_models import blob_image, dinov2_official_state_dict, tiny_dinov2, tiny_sam_official
+from tests.support.tiny_models import blob_image, dinov2_official_state_dict, tiny_dinov2, tiny_sam_official
 
 from zisvfm_lite.models import checkpoints as ck
 from zisvfm_lite.models.fetch import download_checkpoint, fetch_main, fetch_models
@@ -26,14 +26,7 @@ from zisvfm_lite.models.dinov2 import DinoV2Descriptor, load_dinov2, load_dinov2
 from zisvfm_lite.models.sam import load_sam, load_sam_state_dict
 
 
-@pytest.fixture(autouse=True)
-def _isolated_cache(tmp_path, monkeypatch):
-    """No test reads the user's real cache or $ZISVFM_CHECKPOINTS, and no proxy is used."""
-    monkeypatch.delenv(ck.ENV_VAR, raising=False)
-    monkeypatch.setattr(ck, "default_cache_dir", lambda: tmp_path / "hub_checkpoints")
-    for name in ("http_proxy", "HTTP_PROXY", "https_proxy", "HTTPS_PROXY", "all_proxy", "ALL_PROXY"):
-        monkeypatch.delenv(name, raising=False)
-    monkeypatch.setenv("no_proxy", "127.0.0.1,localhost")
+pytestmark = pytest.mark.usefixtures("isolated_checkpoint_cache")  # tests/conftest.py: no real cache, no proxy
 
 
 # ----------------------------------------------------------------------------- registry
@@ -43,7 +36,7 @@ def test_sam_registry_is_the_official_files():
         "vit_h": "sam_vit_h_4b8939.pth", "vit_l": "sam_vit_l_0b3195.pth", "vit_b": "sam_vit_b_01ec64.pth"}
     for spec in ck.SAM_CHECKPOINTS.values():
         assert spec.url == "https://dl.fbaipublicfiles.com/segment_anything/" + spec.filename
-        assert re.fullmatch(r"[0-9a-f]{64}", spec.sha256) and spec.md5_prefix in spec.filename
+        assert re.fullmatch(r"[0-9a-f]{64}", spec.sha256)
 
 
 def test_dinov2_registry_matches_timms_own_pretrained_configs():
@@ -82,15 +75,15 @@ def test_resolution_order_and_missing_file_message(tmp_path, monkeypatch):
         resolve_checkpoint("sam", "vit_h", path=tmp_path / "nothing.pth")
 
     assert not checkpoints_available("vit_h", "vitb14_reg")
-    assert checkpoints_available("vit_h", "vitb14_reg", dinov2_checkpoint=local)  # explicit file counts
+    assert checkpoints_available("vit_h", "vitb14_reg", vit_checkpoint=local)  # explicit file counts
     assert not checkpoints_available("vit_h", "vitb14_reg", sam_checkpoint=tmp_path / "nothing.pth",
-                                     dinov2_checkpoint=local)
+                                     vit_checkpoint=local)
     (env / "dinov2_vitb14_reg4_pretrain.pth").write_bytes(b"w")
     assert checkpoints_available("vit_h", "vitb14_reg")
-    with pytest.raises(ValueError, match="sam_type"):
+    with pytest.raises(ValueError, match="sam_model"):
         resolve_checkpoint("sam", "vit_x")
-    with pytest.raises(FileNotFoundError, match="--dinov2 vitl14 --cache-dir"):
-        resolve_checkpoint("dinov2", "vitl14", cache_dir=tmp_path / "elsewhere")
+    with pytest.raises(FileNotFoundError, match="--vit vitl14 --cache-dir"):
+        resolve_checkpoint("vit", "vitl14", cache_dir=tmp_path / "elsewhere")
 
 
 def test_cpu_is_logged_once(caplog, monkeypatch):
@@ -277,18 +270,18 @@ def test_fetch_models_and_command_line(tmp_path, payload, monkeypatch, capsys):
     with _Server({"/sam.pth": (payload, len(payload)), "/dino.pth": (payload, len(payload))}) as server:
         monkeypatch.setitem(ck.SAM_CHECKPOINTS, "vit_b", _spec(server.url + "/sam.pth",
                                                               hashlib.sha256(payload).hexdigest()))
-        monkeypatch.setitem(ck.DINOV2_CHECKPOINTS, "vits14", _spec(server.url + "/dino.pth", family="dinov2",
+        monkeypatch.setitem(ck.DINOV2_CHECKPOINTS, "vits14", _spec(server.url + "/dino.pth", family="vit",
                                                                    model_type="vits14",
                                                                    filename="dinov2_vits14_pretrain.pth"))
         cache = tmp_path / "cache"
         assert fetch_main(["--sam", "vit_b", "--cache-dir", str(cache), "--no-progress"]) == 0
         assert server.hits == ["/sam.pth"]  # only the one asked for
-        paths = fetch_models(sam="vit_b", dinov2="vits14", cache_dir=cache, progress=False, print_fn=print)
+        paths = fetch_models(sam="vit_b", vit="vits14", cache_dir=cache, progress=False, print_fn=print)
         assert server.hits == ["/sam.pth", "/dino.pth"] and paths["sam"].read_bytes() == payload
         assert "already present" in capsys.readouterr().out
-        assert resolve_checkpoint("dinov2", "vits14", cache_dir=cache) == paths["dinov2"]
+        assert resolve_checkpoint("vit", "vits14", cache_dir=cache) == paths["vit"]
         monkeypatch.setenv(ck.ENV_VAR, str(tmp_path / "env_folder"))
-        fetch_models(sam="vit_b", dinov2=None, progress=False, print_fn=lambda *a: None)
+        fetch_models(sam="vit_b", vit=None, progress=False, print_fn=lambda *a: None)
         assert (tmp_path / "env_folder" / "sam_vit_b_01ec64.pth").is_file()  # downloads go to the env folder
         monkeypatch.setitem(ck.SAM_CHECKPOINTS, "vit_l", _spec(server.url + "/missing.pth", model_type="vit_l",
                                                               filename="sam_vit_l_0b3195.pth"))
@@ -302,26 +295,26 @@ def test_fetch_models_and_command_line(tmp_path, payload, monkeypatch, capsys):
 # ----------------------------------------------------------------------------- backends
 
 def test_foundation_backends_from_given_models_and_missing_weights(tmp_path):
-    from zisvfm_lite.reference.tiny_models import tiny_sam
+    from tests.support.tiny_models import tiny_sam
 
     from zisvfm_lite.models.foundation import build_foundation_backends
     from zisvfm_lite.models.interfaces import Backends
 
     sam, dino = tiny_sam(), tiny_dinov2()
-    backends = build_foundation_backends(sam=sam, dinov2=dino, device="cpu", amg_settings={"points_per_side": 2},
+    backends = build_foundation_backends(sam=sam, vit=dino, device="cpu", amg_settings={"points_per_side": 2},
                                          segmenter_options={"batch_size": 8})
     assert isinstance(backends, Backends) and not backends.is_standin
     assert backends.proposals.sam is sam and backends.segmenter.sam is sam  # one SAM for stages 1 and 3
     assert backends.descriptor.model is dino and backends.segmenter.batch_size == 8
     assert backends.proposals.generator.box_nms_thresh == 0.5
     assert any("points_per_side" in note for note in backends.notes)
-    assert "SAM" in backends.describe() and "DINOv2" in backends.describe()
+    assert "SAM" in backends.label() and "DINOv2" in backends.label()
     with pytest.raises(FileNotFoundError, match=r"sam_vit_h_4b8939\.pth.*fetch-models --sam vit_h"):
         build_foundation_backends(device="cpu")
-    with pytest.raises(FileNotFoundError, match=r"dinov2_vitb14_reg4_pretrain\.pth.*--dinov2 vitb14_reg"):
+    with pytest.raises(FileNotFoundError, match=r"dinov2_vitb14_reg4_pretrain\.pth.*--vit vitb14_reg"):
         build_foundation_backends(sam=sam, device="cpu")
     with pytest.raises(ValueError, match="sam"):
-        build_foundation_backends(sam="vit_h", dinov2=dino, device="cpu")
+        build_foundation_backends(sam="vit_h", vit=dino, device="cpu")
 
 
 def test_present_but_damaged_files_are_fetched_again(tmp_path, payload, capsys):

@@ -132,6 +132,8 @@ def test_bad_options():
         colorize_depth(np.ones((2, 2)), "not-a-map")
     with pytest.raises(ValueError, match="percentiles"):
         colorize_depth(np.ones((2, 2)), percentiles=(99, 1))
+    with pytest.raises(TypeError, match="percentiles"):
+        colorize_depth(np.ones((2, 2)), percentiles=5)
     with pytest.raises(ValueError, match="depth_range"):
         colorize_depth(np.ones((2, 2)), depth_range=(1000, 500))
 

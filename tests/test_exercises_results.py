@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from exercise_cells import exercise_cells, plant, run_cell, solution_cell
+from tests.support.exercise_cells import exercise_cells, plant, run_cell, solution_cell
 from zisvfm_lite.lessons import check, verdict
 
 LESSONS = {"04": "04_evaluation.ipynb", "05": "05_ablations.ipynb", "06": "06_reproduce_the_paper.ipynb",

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.spatial.distance import cdist
 
-from exercise_cells import NOTEBOOKS, exercise_cells, plant, run_cell, solution_cell
+from tests.support.exercise_cells import NOTEBOOKS, exercise_cells, plant, run_cell, solution_cell
 from zisvfm_lite.lessons import verdict
 
 LESSONS = {"00": "00_overview_and_data.ipynb", "01": "01_stage1_proposals.ipynb",

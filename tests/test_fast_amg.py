@@ -9,7 +9,7 @@ pytest.importorskip("segment_anything")
 
 from segment_anything import SamAutomaticMaskGenerator  # noqa: E402
 from segment_anything.utils.amg import build_point_grid  # noqa: E402
-from zisvfm_lite.reference.tiny_models import blob_image, tiny_dinov2, tiny_sam, tiny_sam_official  # noqa: E402
+from tests.support.tiny_models import blob_image, tiny_dinov2, tiny_sam, tiny_sam_official  # noqa: E402
 
 from zisvfm_lite.models.fast_amg import (FastAutomaticMaskGenerator, _pack_on_device, pack_masks,  # noqa: E402
                                          masks_and_boxes, stability_scores, unpack_mask, upsample_logits,
@@ -173,8 +173,8 @@ def test_bad_settings_raise_value_errors(sam):
         FastAutomaticMaskGenerator(sam, points_per_side=None)
     with pytest.raises(ValueError, match="points_per_side, point_grids"):
         FastAutomaticMaskGenerator(sam, points_per_side=4, point_grids=[build_point_grid(2)])
-    with pytest.raises(ValueError, match="output_mode"):
-        FastAutomaticMaskGenerator(sam, output_mode="png")
+    with pytest.raises(ValueError, match="output_mode: expected 'binary_mask'"):
+        FastAutomaticMaskGenerator(sam, output_mode="coco_rle")  # the RLE modes serve no stage of the kit
     with pytest.raises(ValueError, match="mask_batch"):
         FastAutomaticMaskGenerator(sam, mask_batch=0)
     with pytest.raises(ValueError, match="points_per_batch"):
@@ -266,19 +266,6 @@ def test_ties_in_nms_are_broken_as_the_official_code_breaks_them(crop_image):
     assert_same_records(official, kit)
 
 
-def test_uncompressed_rle_output(sam, image):
-    official, kit = both(sam, image, points_per_side=3, box_nms_thresh=1.0, output_mode="uncompressed_rle",
-                         **PERMISSIVE)
-    assert len(official) == 27 and isinstance(kit[0]["segmentation"], dict)
-    assert_same_records(official, kit)
-
-
-def test_coco_rle_output(sam, image):
-    pytest.importorskip("pycocotools")
-    official, kit = both(sam, image, points_per_side=2, output_mode="coco_rle", **PERMISSIVE)
-    assert_same_records(official, kit)
-
-
 def test_mask_batch_does_not_change_the_records(sam, image):
     settings = {**PAPER_AMG_SETTINGS, "points_per_side": 3, "box_nms_thresh": 1.0, **PERMISSIVE}
     one = FastAutomaticMaskGenerator(sam, mask_batch=1, **settings)
@@ -304,15 +291,15 @@ def test_pipeline_config_amg_impl_reaches_the_backend(sam):
     from zisvfm_lite import pipeline
     from zisvfm_lite.pipeline import PipelineConfig
 
-    assert pipeline.AMG_IMPLS == AMG_IMPLS and PipelineConfig().amg_impl == "fast"
+    assert AMG_IMPLS == ("fast", "official") and PipelineConfig().amg_impl == "fast"
     with pytest.raises(ValueError, match="amg_impl"):
         PipelineConfig(amg_impl="turbo")
     official = PipelineConfig(amg_impl="official")
     assert official.hash() == PipelineConfig().hash()  # same records: same results, same runs
-    assert PipelineConfig(**official.to_dict()) == official and "amg_impl" not in PipelineConfig().to_dict()
+    assert PipelineConfig(**official.to_dict()) == official
     config = PipelineConfig(backend="foundation", amg_impl="official", device="cpu")
-    backends = pipeline.resolve_backends(config, sam=sam, dinov2=tiny_dinov2(), verbose=False)
+    backends = pipeline.resolve_backends(config, sam=sam, vit=tiny_dinov2(), verbose=False)
     assert type(backends.proposals.generator) is SamAutomaticMaskGenerator
     assert any("official" in note for note in backends.notes)
-    default = build_foundation_backends(sam=sam, dinov2=tiny_dinov2(), device="cpu")
+    default = build_foundation_backends(sam=sam, vit=tiny_dinov2(), device="cpu")
     assert isinstance(default.proposals.generator, FastAutomaticMaskGenerator)

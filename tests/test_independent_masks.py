@@ -12,8 +12,8 @@ from zisvfm_lite.algorithms.independent_masks import (
     mask_atoms,
     subtract_overlaps,
 )
-from zisvfm_lite.benchmarks.algorithm1 import sam_like_proposals
-from zisvfm_lite.reference.algorithm1_oracle import iou_literal, make_masks_independent_oracle
+from tests.benchmarks.algorithm1 import sam_like_proposals
+from tests.support.algorithm1_oracle import iou_literal, make_masks_independent_oracle
 
 H, W = 40, 50
 
@@ -289,18 +289,21 @@ def test_benchmark_generator_is_seeded_and_sam_like():
 
 # --------------------------------------------------------------------------- bad input
 
-@pytest.mark.parametrize("theta", [0, 0.0, -0.1, 1.5, float("nan"), "high", None])
-def test_bad_iou_threshold(theta):
+@pytest.mark.parametrize("theta, error", [(0, ValueError), (0.0, ValueError), (-0.1, ValueError),
+                                          (1.5, ValueError), (float("nan"), ValueError), ("high", TypeError),
+                                          (None, TypeError), (True, TypeError)])
+def test_bad_iou_threshold(theta, error):
     masks = stack(rect(0, 5, 0, 5))
-    with pytest.raises(ValueError, match="iou_threshold"):
+    with pytest.raises(error, match="iou_threshold"):
         make_masks_independent(masks, iou_threshold=theta)
-    with pytest.raises(ValueError, match="iou_threshold"):
+    with pytest.raises(error, match="iou_threshold"):
         find_union_masks(masks, iou_threshold=theta)
 
 
-@pytest.mark.parametrize("k_max", [0, -1, 1.5, True, "3", None])
-def test_bad_max_combination(k_max):
-    with pytest.raises(ValueError, match="max_combination"):
+@pytest.mark.parametrize("k_max, error", [(0, ValueError), (-1, ValueError), (1.5, TypeError), (True, TypeError),
+                                          ("3", TypeError), (None, TypeError)])
+def test_bad_max_combination(k_max, error):
+    with pytest.raises(error, match="max_combination"):
         make_masks_independent(stack(rect(0, 5, 0, 5)), max_combination=k_max)
 
 

@@ -30,15 +30,15 @@ from zisvfm_lite.reproduce.launcher import (ClusterOptions, ShardJob, launch_sha
 from zisvfm_lite.reproduce.records import FrameLog, read_json  # noqa: E402
 from zisvfm_lite.scenes import generate_scene, save_scene  # noqa: E402
 
-TESTS = Path(__file__).resolve().parent
+REPO = Path(__file__).resolve().parents[1]   # the submitit tasks import tests.test_launcher from here
 SLEEP_ENV = "ZISVFM_TEST_LAUNCHER_SLEEP"
 N_FRAMES = 6
-FACTORY = "test_launcher:slow_standin"
+FACTORY = "tests.test_launcher:slow_standin"
 
 
 def slow_standin(config):
     """The stand-in backend, with ``$ZISVFM_TEST_LAUNCHER_SLEEP`` seconds per frame (so a shard
-    can be killed mid-run). Imported by the submitit subprocesses as ``test_launcher:slow_standin``."""
+    can be killed mid-run). Imported by the submitit subprocesses as ``tests.test_launcher:slow_standin``."""
     backends = resolve_backends(config, verbose=False)
     generate = backends.proposals.generate
 
@@ -121,7 +121,7 @@ def _wait(jobs, timeout_s: float = 180.0) -> None:
 
 
 def test_local_array_with_a_killed_shard_resumes_and_merges(scenes_root, tmp_path, monkeypatch, capsys):
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")]))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
     monkeypatch.setenv(SLEEP_ENV, "0.6")
     out = tmp_path / "launch"
     config = PipelineConfig(backend="standin")

@@ -1,8 +1,8 @@
-"""Tests of the UOIS evaluation protocol (zisvfm_lite.evaluation.metrics).
+"""Tests of the UOIS evaluation protocol (zisvfm_lite.evaluation).
 
 Checks: hand-computed frames, the standard code's edge cases, invariances (label ids,
 swapped roles), input validation, and agreement with the pair-by-pair reference transcription
-(zisvfm_lite/reference/uois_reference.py) on random, touching, many-object and real frames.
+(tests/support/uois_reference.py) on random, touching, many-object and real frames.
 """
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ from zisvfm_lite.evaluation import (
     summarize,
 )
 from zisvfm_lite.paths import shared_samples_dir
-from zisvfm_lite.reference.uois_reference import reference_metrics
+from tests.support.uois_reference import reference_metrics
 
 SAMPLES = shared_samples_dir()
 

@@ -2,7 +2,7 @@
 import pytest
 
 from zisvfm_lite.constants import PAPER_PAIR
-from zisvfm_lite.models.pairs import LESSON_PAIRS, descriptor_patch_size, model_pair_facts
+from zisvfm_lite.models.checkpoints import LESSON_PAIRS, descriptor_patch_size, model_pair_facts
 
 
 def test_patch_grid_follows_the_descriptor():
@@ -18,7 +18,7 @@ def test_in_cache_reads_the_given_folder(tmp_path):
     from zisvfm_lite.models.checkpoints import checkpoint_spec
 
     assert not model_pair_facts(*PAPER_PAIR, cache_dir=tmp_path).in_cache
-    for family, key in zip(("sam", "dinov2"), PAPER_PAIR):
+    for family, key in zip(("sam", "vit"), PAPER_PAIR):
         (tmp_path / checkpoint_spec(family, key).filename).write_bytes(b"x")
     assert model_pair_facts(*PAPER_PAIR, cache_dir=tmp_path).in_cache
 

@@ -10,10 +10,10 @@ import torch.nn.functional as F
 
 pytest.importorskip("timm")
 
-from official_dinov2_reference import (HUB_INTERPOLATION, RELEASED_INTERPOLATION,  # noqa: E402
-                                       official_interpolate_pos_encoding, official_last_block, official_state_dict,
-                                       tiny_config)
-from zisvfm_lite.reference.tiny_models import blob_image, tiny_dinov2  # noqa: E402
+from tests.support.official_dinov2_reference import (HUB_INTERPOLATION, RELEASED_INTERPOLATION,  # noqa: E402
+                                                     official_interpolate_pos_encoding, official_last_block,
+                                                     official_state_dict, tiny_config)
+from tests.support.tiny_models import blob_image, tiny_dinov2  # noqa: E402
 
 from zisvfm_lite.models.checkpoints import DINOV2_VARIANTS  # noqa: E402
 from zisvfm_lite.models.dinov2 import (POS_EMBED_INTERPOLATIONS, DinoV2Descriptor, cls_patch_attention,  # noqa: E402
@@ -160,7 +160,7 @@ def test_descriptor_input_errors(model):
 
 
 # ----------------------------------------------------------------------------------------------
-# The official DINOv2 model on official-format checkpoints (tests/official_dinov2_reference.py)
+# The official DINOv2 model on official-format checkpoints (tests/support/official_dinov2_reference.py)
 # ----------------------------------------------------------------------------------------------
 
 #: (H, W) of the datasets' frames (OCID, OSD and HIOD are all 480 x 640) and a small frame
@@ -276,11 +276,11 @@ def test_default_pipeline_gives_the_released_codes_keys_and_background_patch(var
     """Issue 25: PipelineConfig() on official-format weights is the released code at 480 x 640."""
     from zisvfm_lite import background_patch_index, cls_softmax_attention, entropy_weights
     from zisvfm_lite.pipeline import ZISVFM, PipelineConfig
-    from zisvfm_lite.reference.tiny_models import tiny_sam
+    from tests.support.tiny_models import tiny_sam
 
     state = official_state_dict(variant, seed=11)
     model = _official_model(variant, state)
-    desc = ZISVFM(PipelineConfig(backend="foundation", device="cpu"), sam=tiny_sam(), dinov2=model,
+    desc = ZISVFM(PipelineConfig(backend="foundation", device="cpu"), sam=tiny_sam(), vit=model,
                   verbose=False).backends.descriptor
     official = DinoV2Descriptor(model, pos_embed_interpolation="official")
     same_patch = 0
@@ -325,19 +325,20 @@ def test_full_size_official_file_through_load_dinov2(tmp_path):
 
 
 def test_pipeline_config_chooses_the_descriptors_interpolation():
-    from zisvfm_lite.reference.tiny_models import tiny_sam
+    from tests.support.tiny_models import tiny_sam
 
-    from zisvfm_lite.pipeline import DINOV2_INTERPOLATIONS, ZISVFM, PipelineConfig
+    from zisvfm_lite.config import DINOV2_INTERPOLATIONS
+    from zisvfm_lite.pipeline import ZISVFM, PipelineConfig
 
     assert DINOV2_INTERPOLATIONS == POS_EMBED_INTERPOLATIONS
     sam, dinov2 = tiny_sam(), tiny_dinov2(reg_tokens=4)
-    default = ZISVFM(PipelineConfig(backend="foundation", device="cpu"), sam=sam, dinov2=dinov2, verbose=False)
+    default = ZISVFM(PipelineConfig(backend="foundation", device="cpu"), sam=sam, vit=dinov2, verbose=False)
     assert default.backends.descriptor.interpolation_settings() == RELEASED_INTERPOLATION
-    released = ZISVFM(PipelineConfig.released(backend="foundation", device="cpu"), sam=sam, dinov2=dinov2,
+    released = ZISVFM(PipelineConfig.released(backend="foundation", device="cpu"), sam=sam, vit=dinov2,
                       verbose=False)
     assert released.backends.descriptor.interpolation_settings() == RELEASED_INTERPOLATION
     hub = ZISVFM(PipelineConfig(backend="foundation", device="cpu", dinov2_interpolation="official"), sam=sam,
-                 dinov2=dinov2, verbose=False)
+                 vit=dinov2, verbose=False)
     assert hub.backends.descriptor.interpolation_settings() == HUB_INTERPOLATION[True]
 
 

@@ -12,8 +12,8 @@ timm = pytest.importorskip("timm")
 if not timm.is_model("vit_small_patch16_dinov3_qkvb"):  # timm older than its DINOv3 port
     pytest.skip("this timm has no DINOv3 architectures", allow_module_level=True)
 
-from zisvfm_lite.reference.tiny_models import blob_image, dinov2_official_state_dict, tiny_dinov2, tiny_sam  # noqa: E402
-from zisvfm_lite.reference.tiny_sam2_dinov3 import dinov3_official_state_dict, tiny_dinov3  # noqa: E402
+from tests.support.tiny_models import blob_image, dinov2_official_state_dict, tiny_dinov2, tiny_sam  # noqa: E402
+from tests.support.tiny_sam2_dinov3 import dinov3_official_state_dict, tiny_dinov3  # noqa: E402
 
 from zisvfm_lite.models import checkpoints as ck  # noqa: E402
 from zisvfm_lite.models import fetch  # noqa: E402
@@ -31,10 +31,7 @@ def model():
     return tiny_dinov3(seed=0)
 
 
-@pytest.fixture(autouse=True)
-def _isolated_cache(tmp_path, monkeypatch):
-    monkeypatch.delenv(ck.ENV_VAR, raising=False)
-    monkeypatch.setattr(ck, "default_cache_dir", lambda: tmp_path / "hub_checkpoints")
+pytestmark = pytest.mark.usefixtures("isolated_checkpoint_cache")  # tests/conftest.py: no real cache, no proxy
 
 
 # ----------------------------------------------------------------------------- registry
@@ -42,11 +39,11 @@ def _isolated_cache(tmp_path, monkeypatch):
 def test_registry_names_timm_architectures_and_says_the_files_are_gated(capsys):
     for variant, arch in DINOV3_VARIANTS.items():
         assert timm.is_model(arch) and "patch16_dinov3" in arch
-        spec = ck.checkpoint_spec("dinov2", variant)
+        spec = ck.checkpoint_spec("vit", variant)
         assert spec is DINOV3_CHECKPOINTS[variant] and spec.label == f"DINOv3 {variant}"
         assert spec.filename.startswith(variant + "_pretrain_lvd1689m-") and spec.filename.endswith(".pth")
         assert "DINOv3 License" in spec.access and "GATED" in spec.description
-        assert "dinov2_checkpoint=PATH" in spec.fetch_command()
+        assert "vit_checkpoint=PATH" in spec.fetch_command()
     assert fetch.fetch_main(["--list"]) == 0
     listing = capsys.readouterr().out
     assert all(spec.filename in listing for spec in DINOV3_CHECKPOINTS.values())
@@ -57,9 +54,9 @@ def test_fetch_refuses_gated_files_without_contacting_anyone(tmp_path, capsys):
     with pytest.raises(ck.CheckpointDownloadError, match="gated"):
         fetch.download_checkpoint(spec, tmp_path / "cache", progress=False)
     assert not (tmp_path / "cache").exists()
-    assert fetch.fetch_main(["--dinov2", "dinov3_vits16", "--cache-dir", str(tmp_path / "c2"), "--no-progress"]) == 1
+    assert fetch.fetch_main(["--vit", "dinov3_vits16", "--cache-dir", str(tmp_path / "c2"), "--no-progress"]) == 1
     assert "request the download link" in capsys.readouterr().err
-    with pytest.raises(FileNotFoundError, match=r"dinov3_vitb16_pretrain.*no download command.*dinov2_checkpoint"):
+    with pytest.raises(FileNotFoundError, match=r"dinov3_vitb16_pretrain.*no download command.*vit_checkpoint"):
         d3.load_dinov3("dinov3_vitb16", device="cpu")
 
 
@@ -140,7 +137,7 @@ def test_rejects_other_models():
         d3.DinoV3Descriptor(tiny_dinov2(), device="cpu")
     with pytest.raises(ValueError, match="dynamic_img_size"):
         d3.DinoV3Descriptor(d3.create_dinov3_model("dinov3_vits16", dynamic_img_size=False, **TINY), device="cpu")
-    with pytest.raises(ValueError, match="dinov2_variant"):
+    with pytest.raises(ValueError, match="vit_model"):
         d3.create_dinov3_model("vitb14_reg")
 
 
@@ -187,11 +184,11 @@ def test_pipeline_with_a_loaded_dinov3_follows_patch_16(tmp_path, model, monkeyp
     torch.save(dinov3_official_state_dict(model), path)
     real_create = d3.create_dinov3_model
     monkeypatch.setattr(d3, "create_dinov3_model", lambda variant, **kw: real_create(variant, **{**kw, **TINY}))
-    config = PipelineConfig(backend="foundation", dinov2_variant="dinov3_vits16", dinov2_checkpoint=str(path),
+    config = PipelineConfig(backend="foundation", vit_model="dinov3_vits16", vit_checkpoint=str(path),
                             device="cpu", tau=2.0, amg_settings={"points_per_side": 4, "pred_iou_thresh": 0.0,
                                                                  "stability_score_thresh": 0.0})
     zisvfm = ZISVFM(config, sam=tiny_sam(), verbose=False)
-    assert isinstance(zisvfm.backends.descriptor, d3.DinoV3Descriptor) and "DINOv3" in zisvfm.backends.describe()
+    assert isinstance(zisvfm.backends.descriptor, d3.DinoV3Descriptor) and "DINOv3" in zisvfm.backends.label()
     rgb = blob_image(64, 90, seed=1)
     depth = np.full((64, 90), 900.0)
     depth[10:40, 10:50] = 700.0

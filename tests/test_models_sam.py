@@ -10,7 +10,7 @@ import torch
 pytest.importorskip("segment_anything")
 
 from segment_anything import SamAutomaticMaskGenerator, SamPredictor  # noqa: E402
-from zisvfm_lite.reference.tiny_models import blob_image, tiny_sam, tiny_sam_official  # noqa: E402
+from tests.support.tiny_models import blob_image, tiny_sam, tiny_sam_official  # noqa: E402
 
 from zisvfm_lite.models.interfaces import PromptedSegmenter, ProposalGenerator  # noqa: E402
 from zisvfm_lite.models.sam import (PAPER_AMG_SETTINGS, SamPromptedSegmenter, SamProposalGenerator,  # noqa: E402

@@ -10,8 +10,8 @@ import torch
 
 pytest.importorskip("sam2")
 
-from zisvfm_lite.reference.tiny_models import blob_image, tiny_dinov2, tiny_sam_official  # noqa: E402
-from zisvfm_lite.reference.tiny_sam2_dinov3 import TINY_SAM2_OVERRIDES, sam2_official_checkpoint, tiny_sam2  # noqa: E402
+from tests.support.tiny_models import blob_image, tiny_dinov2, tiny_sam_official  # noqa: E402
+from tests.support.tiny_sam2_dinov3 import TINY_SAM2_OVERRIDES, sam2_official_checkpoint, tiny_sam2  # noqa: E402
 
 from zisvfm_lite.models import checkpoints as ck  # noqa: E402
 from zisvfm_lite.models import fetch  # noqa: E402
@@ -35,10 +35,7 @@ def image():
     return blob_image(48, 64, seed=3)
 
 
-@pytest.fixture(autouse=True)
-def _isolated_cache(tmp_path, monkeypatch):
-    monkeypatch.delenv(ck.ENV_VAR, raising=False)
-    monkeypatch.setattr(ck, "default_cache_dir", lambda: tmp_path / "hub_checkpoints")
+pytestmark = pytest.mark.usefixtures("isolated_checkpoint_cache")  # tests/conftest.py: no real cache, no proxy
 
 
 # ----------------------------------------------------------------------------- registry and settings
@@ -49,12 +46,12 @@ def test_registry_names_the_official_files_and_configs():
     official = {f"sam2.1_hiera_{name.rsplit('-', 2)[-1].replace('base-plus', 'base_plus')}": v
                 for name, v in HF_MODEL_ID_TO_FILENAMES.items() if name.startswith("facebook/sam2.1-")}
     official = {k.replace("hiera_plus", "hiera_base_plus"): v for k, v in official.items()}
-    assert sorted(official) == sorted(SAM2_CHECKPOINTS) == sorted(s2.SAM2_MODELS)
+    assert sorted(official) == sorted(SAM2_CHECKPOINTS) == sorted(s2.SAM2_CONFIGS)
     for key, (config, filename) in official.items():
         spec = ck.checkpoint_spec("sam", key)
         assert spec is SAM2_CHECKPOINTS[key] and spec.filename == filename
         assert spec.url == SAM2_URL + filename and spec.url.startswith("https://dl.fbaipublicfiles.com/")
-        assert s2.SAM2_MODELS[key][0] == config and spec.access is None and spec.label == f"SAM 2.1 {key}"
+        assert s2.SAM2_CONFIGS[key] == config and spec.access is None and spec.label == f"SAM 2.1 {key}"
         assert spec.fetch_command() == f"python -m zisvfm_lite fetch-models --sam {key}"
 
 
@@ -69,7 +66,8 @@ def test_paper_settings_map_one_to_one():
     from sam2.automatic_mask_generator import SAM2AutomaticMaskGenerator
 
     accepted = inspect.signature(SAM2AutomaticMaskGenerator.__init__).parameters
-    assert set(s2.SAM2_PAPER_AMG_SETTINGS) <= set(accepted)  # every name is a real SAM 2 argument
+    # every SAM 2 argument, as PipelineConfig checks amg_settings against these names
+    assert set(s2.SAM2_PAPER_AMG_SETTINGS) == set(accepted) - {"self", "model", "kwargs"}
     assert {k: s2.SAM2_PAPER_AMG_SETTINGS[k] for k in PAPER_AMG_SETTINGS} == PAPER_AMG_SETTINGS
     extra = {k: v for k, v in s2.SAM2_PAPER_AMG_SETTINGS.items() if k not in PAPER_AMG_SETTINGS}
     assert extra == {"mask_threshold": 0.0, "use_m2m": False, "multimask_output": True}
@@ -183,7 +181,7 @@ def test_wrong_type_damaged_and_missing_files(tmp_path, model):
         s2.load_sam2("sam2.1_hiera_large", path, device="cpu")
     with pytest.raises(FileNotFoundError, match=r"sam2\.1_hiera_large\.pt.*fetch-models --sam sam2\.1_hiera_large"):
         s2.load_sam2("sam2.1_hiera_large", device="cpu")
-    with pytest.raises(ValueError, match="SAM 2.1 type"):
+    with pytest.raises(ValueError, match=r"sam_model: expected one of \('sam2.1_hiera_tiny'"):
         s2.load_sam2("vit_b", path, device="cpu")
 
 
@@ -197,9 +195,9 @@ def test_pipeline_config_selects_sam2_and_loads_it(tmp_path, model, monkeypatch)
     monkeypatch.setitem(s2.SAM2_TRUNKS, "sam2.1_hiera_tiny", s2._trunk_of_state(model.state_dict()))
     real_create = s2.create_sam2_model
     monkeypatch.setattr(s2, "create_sam2_model", lambda t, d="cpu", o=None: real_create(t, d, TINY_SAM2_OVERRIDES))
-    config = PipelineConfig(backend="foundation", sam_model_type="sam2.1_hiera_tiny", device="cpu",
+    config = PipelineConfig(backend="foundation", sam_model="sam2.1_hiera_tiny", device="cpu",
                             sam_checkpoint=str(tmp_path / "sam2.1_hiera_tiny.pt"), amg_settings=TEST_AMG, tau=2.0)
-    zisvfm = ZISVFM(config, dinov2=tiny_dinov2(), verbose=False)
+    zisvfm = ZISVFM(config, vit=tiny_dinov2(), verbose=False)
     assert isinstance(zisvfm.backends.proposals, s2.Sam2ProposalGenerator)
     assert zisvfm.backends.proposals.sam is zisvfm.backends.segmenter.sam  # one model for stages 1 and 3
     assert any("SAM 2.1 differs" in note for note in zisvfm.backends.notes)
@@ -210,28 +208,24 @@ def test_pipeline_config_selects_sam2_and_loads_it(tmp_path, model, monkeypatch)
     assert len(result.raw_proposals) > 0 and result.features.patch_size == 14
     assert result.final_masks.shape == (len(result.kept_proposals), 64, 80)
     assert result.labels.shape == (64, 80) and "SAM 2.1" in result.backend
-    with pytest.raises(ValueError, match="sam_model_type"):
-        PipelineConfig(sam_model_type="sam2.1_hiera_huge")
+    with pytest.raises(ValueError, match="sam_model"):
+        PipelineConfig(sam_model="sam2.1_hiera_huge")
 
 
 def test_foundation_backends_pair_sam2_with_dinov3_objects(model):
-    from zisvfm_lite.reference.tiny_sam2_dinov3 import tiny_dinov3
+    from tests.support.tiny_sam2_dinov3 import tiny_dinov3
 
     from zisvfm_lite.models.dinov3 import DinoV3Descriptor
     from zisvfm_lite.models.foundation import build_foundation_backends
-    from zisvfm_lite.models.foundation import uses_sam2_or_dinov3
 
-    assert uses_sam2_or_dinov3("sam2.1_hiera_large", "vitb14_reg") and uses_sam2_or_dinov3("vit_h", "dinov3_vits16")
-    assert not uses_sam2_or_dinov3("vit_h", "vitb14_reg")
-    assert not uses_sam2_or_dinov3("vit_h", "vitb14_reg", sam="vit_h")
-    backends = build_foundation_backends(sam=model, dinov2=tiny_dinov3(), device="cpu",
+    backends = build_foundation_backends(sam=model, vit=tiny_dinov3(), device="cpu",
                                          amg_settings={"points_per_side": 2, "use_m2m": True})
     assert isinstance(backends.proposals, s2.Sam2ProposalGenerator)
     assert isinstance(backends.segmenter, s2.Sam2PromptedSegmenter)
     assert isinstance(backends.descriptor, DinoV3Descriptor)
     assert backends.proposals.generator.use_m2m is True and not backends.is_standin
     assert any("use_m2m" in note for note in backends.notes)
-    assert "SAM 2.1" in backends.describe() and "DINOv3" in backends.describe()
+    assert "SAM 2.1" in backends.label() and "DINOv3" in backends.label()
 
 
 def test_a_mixed_pair_keeps_the_dinov2_interpolation_setting(model):
@@ -240,17 +234,17 @@ def test_a_mixed_pair_keeps_the_dinov2_interpolation_setting(model):
     from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
 
     config = PipelineConfig(backend="foundation", device="cpu", dinov2_interpolation="official")
-    zisvfm = ZISVFM(config, sam=model, dinov2=tiny_dinov2(), verbose=False)
+    zisvfm = ZISVFM(config, sam=model, vit=tiny_dinov2(), verbose=False)
     assert isinstance(zisvfm.backends.proposals, s2.Sam2ProposalGenerator)
     assert isinstance(zisvfm.backends.descriptor, DinoV2Descriptor)
     assert zisvfm.backends.descriptor.pos_embed_interpolation == "official"
-    default = ZISVFM(PipelineConfig(backend="foundation", device="cpu"), sam=model, dinov2=tiny_dinov2(),
+    default = ZISVFM(PipelineConfig(backend="foundation", device="cpu"), sam=model, vit=tiny_dinov2(),
                      verbose=False)
     assert default.backends.descriptor.pos_embed_interpolation == "released"
 
 
 def test_full_size_benchmark_plan_and_per_frame_total(capsys):
-    from zisvfm_lite.benchmarks import full_size as fs
+    from tests.benchmarks import full_size as fs
 
     assert fs.main(["--list", "--devices", "cpu"]) == 0
     plan = capsys.readouterr().out

@@ -183,7 +183,9 @@ REFERENCE_LINKS = ("https://doi.org/10.1109/TRO.2025.3539198", "https://github.c
 @pytest.mark.parametrize("path", LESSONS, ids=lambda p: p.stem)
 def test_lesson_states_its_time_and_ends_with_recap_exercises_and_references(path):
     text = _markdown(path)
-    assert re.search(r"About \d+ minutes to read; about \d+ s to run", text), f"{path.name}: no time estimate"
+    first = nbformat.read(path, as_version=4).cells[0].source.splitlines()
+    assert first[0].startswith("# ") and first[1] == "" and first[2] and first[3] == "", f"{path.name}: no description"
+    assert re.fullmatch(r"Time: about \d+ min", first[4]) and "s to run" in first[6], f"{path.name}: no time estimate"
     heads = [line for line in text.splitlines() if line.startswith("## ")]
     assert heads[-3:] == ["## Recap", "## Exercises", "## References"], heads
     exercises = text[text.index("## Exercises"):text.index("## References")]

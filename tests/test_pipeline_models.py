@@ -7,7 +7,7 @@ import pytest
 pytest.importorskip("segment_anything")
 pytest.importorskip("timm")
 
-from zisvfm_lite.reference.tiny_models import tiny_dinov2, tiny_sam  # noqa: E402
+from tests.support.tiny_models import tiny_dinov2, tiny_sam  # noqa: E402
 
 from zisvfm_lite import PipelineConfig, ZISVFM, bundled_scenes  # noqa: E402
 
@@ -22,7 +22,7 @@ def result_and_model():
     torch.set_num_threads(2)
     scene = bundled_scenes()[0]
     config = PipelineConfig(backend="foundation", amg_settings=TEST_AMG, tau=2.0, device="cpu")  # tau 2: keep all
-    model = ZISVFM(config, sam=tiny_sam(seed=0), dinov2=tiny_dinov2(reg_tokens=4), verbose=False)
+    model = ZISVFM(config, sam=tiny_sam(seed=0), vit=tiny_dinov2(reg_tokens=4), verbose=False)
     return scene, model, model.segment(scene.rgb, scene.depth)
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from simd import baseline_kernel_env, dispatched_features
+from tests.support.simd import baseline_kernel_env, dispatched_features
 
 REPO = Path(__file__).resolve().parents[1]
 NOTEBOOKS = REPO / "notebooks"

@@ -11,6 +11,9 @@ except ImportError:  # Python 3.10 (requires-python >= 3.10): the same parser, a
     import tomli as tomllib
 from pathlib import Path
 
+from tests.package_figures import figures
+from tests.support import docstyle
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -68,6 +71,19 @@ def test_readme_opens_with_the_two_commands_and_ci_calls_the_test_command():
     assert "./kit test" in ci and "set -e" in ci
 
 
+def test_readme_is_an_entry_point_of_at_most_300_lines_with_its_sections():
+    """Issue 26: what the kit is, the two commands, then lessons, models, reproduction, grasps, cluster, troubles."""
+    readme = (ROOT / "README.md").read_text().splitlines()
+    assert len(readme) <= 300, f"README.md has {len(readme)} lines; move long explanations where readers meet them"
+    heads = [line[3:] for line in readme if line.startswith("## ")]
+    wanted = ["Lessons", "Models", "Reproduction", "Grasps", "Cluster runs", "Troubleshooting"]
+    assert [head for head in heads if head in wanted] == wanted, heads
+    text = "\n".join(readme)
+    for gone in ("python -m zisvfm_lite.reproduce", "zisvfm-lite run", "sam_model_type", "dinov2_variant",
+                 "zisvfm_lite.benchmarks"):
+        assert gone not in text, f"README.md still names {gone!r}"
+
+
 def test_cli_lists_commands_and_rejects_unknown():
     out = subprocess.run([sys.executable, "-m", "zisvfm_lite", "--help"], capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0 and "run-notebooks" in out.stdout and "reproduce" in out.stdout
@@ -88,8 +104,29 @@ def test_main_job_never_writes_over_an_earlier_run(tmp_path):
 def test_kit_lists_its_commands():
     out = subprocess.run(["bash", str(ROOT / "kit")], capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 2
-    for command in ("./kit run", "./kit test [PATHS]", "./kit lab", "./kit site", "./kit lock", "./kit shell"):
+    for command in ("./kit run", "./kit test [PATHS]", "./kit lab", "./kit site", "./kit bench", "./kit lock",
+                    "./kit shell"):
         assert command in out.stdout, command
+
+
+def test_kit_bench_runs_the_benchmarks_of_the_tests_folder():
+    """``./kit bench`` is ``python -m tests.benchmarks``: it names its suites and refuses others."""
+    kit = (ROOT / "kit").read_text()
+    assert "exec .venv/bin/python -m tests.benchmarks \"$@\"" in kit
+    out = _run_python("from tests.benchmarks.__main__ import main; raise SystemExit(main(['frobnicate']))")
+    assert out.returncode == 2 and "algorithm1" in out.stdout and "standins" in out.stdout
+
+
+def test_tests_are_one_package_without_path_edits():
+    """Test helpers live in tests/support and tests/benchmarks, imported as ``tests.x``: one conftest.py and
+    no ``sys.path`` edit anywhere (issue 26)."""
+    assert sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "tests").rglob("conftest.py")) == \
+        ["tests/conftest.py"] and not (ROOT / "conftest.py").exists()
+    sources = [*(ROOT / "tests").rglob("*.py"), *(ROOT / "zisvfm_lite").rglob("*.py")]
+    edits = [p.relative_to(ROOT).as_posix() for p in sources
+             if re.search(r"sys\.path\.(insert|append)\(|sys\.path\s*\+?=", p.read_text())]
+    assert not edits, edits
+    assert not (ROOT / "zisvfm_lite" / "reference").exists() and not (ROOT / "zisvfm_lite" / "benchmarks").exists()
 
 
 def test_kit_test_runs_only_the_paths_it_is_given():
@@ -142,7 +179,7 @@ def test_the_papers_numbers_are_written_once_in_the_package():
 
 
 def test_lazy_names_resolve_on_first_use_only():
-    code = ("import sys, zisvfm_lite; assert 'zisvfm_lite.models.checkpoints' not in sys.modules; "
+    code = ("import sys, zisvfm_lite; assert 'zisvfm_lite.models.sam' not in sys.modules; "
             "f = zisvfm_lite.checkpoints_available; from zisvfm_lite.models import checkpoints; "
             "assert f is checkpoints.checkpoints_available and 'torch' not in sys.modules; "
             "from zisvfm_lite import scenes; assert scenes.generate_scene is scenes.synthetic."
@@ -151,12 +188,6 @@ def test_lazy_names_resolve_on_first_use_only():
     out = _run_python(code)
     assert out.returncode == 0, out.stderr
     assert "module 'zisvfm_lite' has no attribute 'no_such_name'" in out.stdout
-
-
-def test_synthetic_runs_as_a_module_without_runpys_warning():
-    command = [sys.executable, "-W", "error::RuntimeWarning", "-m", "zisvfm_lite.scenes.synthetic", "--help"]
-    out = subprocess.run(command, capture_output=True, text=True, cwd=ROOT)
-    assert out.returncode == 0 and "RuntimeWarning" not in out.stderr and "--regenerate" in out.stdout
 
 
 def test_ruff_is_configured_and_run_first_by_the_whole_suite():
@@ -194,8 +225,6 @@ def test_no_module_over_600_lines_and_no_function_over_80():
 
 def test_the_package_has_no_import_cycle_counting_imports_inside_functions(tmp_path):
     """An import inside a function closes a circle as surely as one at the top (issue 26)."""
-    from package_figures import figures
-
     planted = tmp_path / "pkg"
     planted.mkdir()
     (planted / "__init__.py").write_text("")
@@ -216,23 +245,17 @@ def test_the_package_does_not_reach_into_the_checkout():
             code = line.split("#")[0]
             if path.name != "paths.py" and ("__file__" in code or re.search(r"\.parents\[\d", code)):
                 offenders.append(f"{path.relative_to(ROOT)}:{i + 1}: {line.strip()}")
-            if re.search(r"[\"'/]tests[\"'/]|load_test_module", code):
+            if re.search(r"[\"'/]tests[\"'/]|load_test_module|^\s*(from|import) tests\b", code):
                 offenders.append(f"{path.relative_to(ROOT)}:{i + 1}: names the tests folder: {line.strip()}")
     assert not offenders, offenders
 
 
 def test_public_functions_document_parameters_and_returns_in_numpydoc():
-    sys.path.insert(0, str(ROOT / "tests"))
-    import docstyle
-
     problems = [p for f in sorted((ROOT / "zisvfm_lite").rglob("*.py")) for p in docstyle.problems(f)]
     assert not problems, f"{len(problems)} docstring problem(s), e.g. {problems[:5]}"
 
 
 def test_the_docstring_checker_finds_what_is_missing(tmp_path):
-    sys.path.insert(0, str(ROOT / "tests"))
-    import docstyle
-
     source = tmp_path / "example.py"
     source.write_text('''
 def documented(a, b=1):

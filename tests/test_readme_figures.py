@@ -3,7 +3,7 @@ from pathlib import Path
 
 import pytest
 
-from zisvfm_lite.benchmarks import readme_figures as rf
+from tests.benchmarks import readme_figures as rf
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
@@ -25,6 +25,6 @@ def test_readme_quotes_the_figures_the_code_produces():
     produced = rf.quoted_rows(rf.figures_block(groups))
     for title, row in produced.items():  # rows for ../shared are checked only where it exists
         assert quoted.get(title) == row, (f"README.md quotes\n  {quoted.get(title)}\nbut the code gives\n  {row}\n"
-                                          "run `python -m zisvfm_lite.benchmarks.readme_figures --write`")
+                                          "run `python -m tests.benchmarks.readme_figures --write`")
     known = {title for title, *_ in rf.default_groups()}
     assert all(title.split(": `")[0] in known for title in quoted), f"README quotes unknown rows: {set(quoted)}"

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from zisvfm_lite.evaluation.metrics import METRIC_KEYS, evaluate_frame
+from zisvfm_lite.evaluation import METRIC_KEYS, evaluate_frame
 from zisvfm_lite.models.interfaces import Backends, PatchFeatures
 from zisvfm_lite.pipeline import PipelineConfig
 from zisvfm_lite.reproduce import RunMismatchError, merge_runs, run_reproduction, tau_sweep
@@ -37,7 +37,7 @@ N_FRAMES = 5
 
 
 # ------------------------------------------------------------------------------------------------
-# Fake model roles: tiny, deterministic, fast (importable by the subprocess as test_reproduce:...)
+# Fake model roles: tiny, deterministic, fast (importable by the subprocess as tests.test_reproduce:...)
 # ------------------------------------------------------------------------------------------------
 
 class FakeProposals:
@@ -228,9 +228,9 @@ def test_sam_baselines_run(scenes_root, tmp_path):
 
 def test_sigkilled_subprocess_resumes_to_the_same_summary(scenes_root, tmp_path):
     out = tmp_path / "killed"
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO / "tests"), str(REPO)]), **{SLEEP_ENV: "0.4"})
+    env = dict(os.environ, PYTHONPATH=str(REPO), **{SLEEP_ENV: "0.4"})
     command = [sys.executable, "-m", "zisvfm_lite", "reproduce", "--dataset", "folder", "--root", str(scenes_root),
-               "--method", "zisvfm-", "--out", str(out), "--backends-factory", "test_reproduce:fake_backends",
+               "--method", "zisvfm-", "--out", str(out), "--backends-factory", "tests.test_reproduce:fake_backends",
                "--no-progress", "--no-plots"]
     process = subprocess.Popen(command, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
@@ -363,7 +363,7 @@ def test_cli_refuses_other_software_and_names_the_flag(scenes_root, tmp_path, mo
     run(scenes_root, out, limit=2)
     monkeypatch.setattr(runner, "code_digest", lambda: "fedcba9876543210")
     argv = ["--dataset", "folder", "--root", str(scenes_root), "--method", "zisvfm-", "--out", str(out),
-            "--limit", "3", "--no-progress", "--no-plots", "--backends-factory", "test_reproduce:fake_backends"]
+            "--limit", "3", "--no-progress", "--no-plots", "--backends-factory", "tests.test_reproduce:fake_backends"]
     assert reproduce_main(argv) == 2
     err = capsys.readouterr().err
     assert "made by other software" in err and "--allow-software-change" in err
@@ -390,7 +390,7 @@ def test_changed_configuration_is_refused(scenes_root, tmp_path, capsys):
     before = (out / "frames.jsonl").read_bytes()
     code = reproduce_main(["--dataset", "folder", "--root", str(scenes_root), "--method", "zisvfm-",
                            "--out", str(out), "--no-entropy-weighting", "--no-progress",
-                           "--backends-factory", "test_reproduce:fake_backends"])
+                           "--backends-factory", "tests.test_reproduce:fake_backends"])
     assert code == 2
     assert "config.entropy_weighting: True (stored) vs False (now)" in capsys.readouterr().err
     assert (out / "frames.jsonl").read_bytes() == before
@@ -398,25 +398,9 @@ def test_changed_configuration_is_refused(scenes_root, tmp_path, capsys):
     assert run(scenes_root, out, limit=4)["n_recorded"] == 4
 
 
-def test_a_run_stored_with_a_retired_setting_resumes(scenes_root, tmp_path):
-    """run.json written before ``patch_size`` left PipelineConfig holds ``"patch_size": 14``; that run
-    continues (same identity, same hash), and ``from_dict`` reads its stored configuration."""
-    from zisvfm_lite.pipeline import RETIRED_SETTINGS
-
-    # the hash of the defaults before the removal (their DINOv2 resampling was then the hub's, issue 25)
-    assert PipelineConfig(dinov2_interpolation="official").hash() == "f7e89afc6d3fde8f"
-    out = tmp_path / "run"
-    run(scenes_root, out, limit=2)
-    stored = json.loads((out / "run.json").read_text())
-    assert "patch_size" not in stored["identity"]["config"]
-    stored["identity"]["config"].update(RETIRED_SETTINGS)
-    (out / "run.json").write_text(json.dumps(stored))
-    assert run(scenes_root, out, limit=3)["n_recorded"] == 3
-    config = stored["identity"]["config"]
-    assert PipelineConfig.from_dict(config) == PipelineConfig.from_dict({k: v for k, v in config.items()
-                                                                         if k != "patch_size"})
-    with pytest.raises(ValueError, match="patch_size: this setting was removed"):
-        PipelineConfig.from_dict({**config, "patch_size": 16})
+def test_from_dict_reads_what_to_dict_stores_and_refuses_unknown_keys():
+    config = PipelineConfig(tau=0.3, max_side=640)
+    assert PipelineConfig.from_dict(json.loads(json.dumps(config.to_dict()))) == config
     with pytest.raises(ValueError, match=r"unknown keys \['no_such_setting'\]"):
         PipelineConfig.from_dict({"no_such_setting": 1})
 

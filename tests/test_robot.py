@@ -18,7 +18,7 @@ from zisvfm_lite.pipeline import PipelineConfig
 from zisvfm_lite.reproduce import run_reproduction
 from zisvfm_lite.reproduce.records import FrameLog, read_label_png
 from zisvfm_lite.robot.cli import export_main
-from zisvfm_lite.scenes import Intrinsics, Scene, bundled_scenes, generate_scene, save_scene
+from zisvfm_lite.scenes import Intrinsics, Scene, bundled_scenes, generate_scene, relabel_consecutive, save_scene
 
 K_SMALL = Intrinsics(fx=2.0, fy=4.0, cx=1.0, cy=0.5)
 
@@ -333,7 +333,7 @@ def test_export_from_a_bundled_scene_with_ground_truth(tmp_path, capsys):
     assert code == 0, capsys.readouterr().err
     scene = next(s for s in bundled_scenes() if s.name == "tabletop_stacked")
     data = np.load(out, allow_pickle=True).item()
-    assert np.array_equal(data["segmap"], robot.consecutive_segmap(scene.labels))
+    assert np.array_equal(data["segmap"], relabel_consecutive(scene.labels))
     assert np.array_equal(data["K"], scene.intrinsics.matrix)
     provenance = json.loads(out.with_suffix(".json").read_text())
     assert provenance["masks"] == "ground-truth labels" and provenance["intrinsics"]["defaulted"] is False
@@ -370,7 +370,7 @@ def test_export_from_a_reproduction_runs_stored_prediction(frames, tmp_path, cap
     assert "defaults" in capsys.readouterr().err
     assert export_main(args + ["--K", "285,285,119.5,89.5"]) == 0
     data = robot.load_contact_graspnet_input(out)
-    assert np.array_equal(data["segmap"], robot.consecutive_segmap(read_label_png(run / record["prediction"])))
+    assert np.array_equal(data["segmap"], relabel_consecutive(read_label_png(run / record["prediction"])))
     provenance = json.loads(out.with_suffix(".json").read_text())
     assert provenance["frame_id"] == record["frame_id"] and provenance["method"] == "zisvfm-"
     assert export_main(["--run", str(run), "--frame", "nope", "--K", "1,1,1,1", "--out", str(out)]) == 2
@@ -391,7 +391,7 @@ def test_export_from_a_merged_run_finds_the_shard_that_holds_the_frame(frames, t
     out = tmp_path / "from_merged.npy"
     assert export_main(["--run", str(tmp_path / "merged"), "--frame", str(record["index"]), "--K",
                         "285,285,119.5,89.5", "--out", str(out)]) == 0
-    expected = robot.consecutive_segmap(read_label_png(shards[1] / record["prediction"]))
+    expected = relabel_consecutive(read_label_png(shards[1] / record["prediction"]))
     assert np.array_equal(np.load(out, allow_pickle=True).item()["segmap"], expected)
 
 
@@ -442,7 +442,14 @@ def test_support_plane_description_says_which_side_it_is_seen_from():
     below = robot.SupportPlane(normal=np.array([0.0, -np.sqrt(0.5), -np.sqrt(0.5)]), offset=-0.5,
                                inlier_fraction=0.8, n_points=100)
     assert below.view_angle_deg == pytest.approx(45.0)
-    assert below.describe() == ("up in the camera frame: [0.0, -0.71, -0.71]; the camera looks 45 degrees down onto "
+    assert str(below) == ("up in the camera frame: [0.0, -0.71, -0.71]; the camera looks 45 degrees down onto "
                                 "the support (80 % of the background on it)")
     above = robot.SupportPlane(normal=np.array([0.0, 0.6, -0.8]), offset=-0.5, inlier_fraction=0.3, n_points=100)
-    assert "seen from below" in above.describe()
+    assert "seen from below" in str(above)
+
+
+def test_a_graspnet_dict_of_the_wrong_type_or_keys_is_refused_by_name():
+    with pytest.raises(TypeError, match="data: expected a dict"):
+        robot.check_graspnet_dict([1, 2])
+    with pytest.raises(ValueError, match=r"data: expected a dict with keys .* got \['depth'\]"):
+        robot.check_graspnet_dict({"depth": np.zeros((2, 2))})

@@ -13,9 +13,9 @@ from PIL import Image
 matplotlib.use("Agg")
 
 from zisvfm_lite.scenes import (BUNDLED_DIR, Intrinsics, Scene, bundled_scenes, generate_scene, list_scenes_report,
-                                load_scene, read_label, relabel_consecutive, save_scene, scene_gallery)
-from zisvfm_lite.scenes import gallery as gallery_module
+                                load_scene, read_label, relabel_consecutive, save_scene)
 from zisvfm_lite.scenes import synthetic
+from zisvfm_lite.scenes.cli import scenes_main
 from zisvfm_lite.scenes.synthetic import (BUNDLED, GENERATOR_VERSION, array_digest, bundled_arrays, camera_frame,
                                           make_spec, regenerate_bundled, render)
 
@@ -290,7 +290,7 @@ def test_flat_scene_card_is_almost_invisible_in_depth():
 def _manifest():
     path = BUNDLED_DIR / "scenes.json"
     if not path.is_file():
-        pytest.fail(f"{path} missing: run python -m zisvfm_lite.scenes.synthetic --regenerate")
+        pytest.fail(f"{path} missing: run python -m zisvfm_lite scenes --regenerate")
     return json.loads(path.read_text())
 
 
@@ -334,8 +334,8 @@ def test_regenerate_bundled_into_tmp(tmp_path):
 
 
 def test_synthetic_cli_renders_a_recipe(tmp_path):
-    assert synthetic.main(["--recipe", "floor_clutter", "--seed", "2", "--size", "80", "60",
-                           "--out", str(tmp_path)]) == 0
+    assert scenes_main(["--recipe", "floor_clutter", "--seed", "2", "--size", "80", "60",
+                        "--out", str(tmp_path)]) == 0
     scene = load_scene(tmp_path / "floor_clutter_2_rgb.png", tmp_path / "floor_clutter_2_depth.png",
                        tmp_path / "floor_clutter_2_label.png")
     assert scene.shape == (60, 80) and scene.num_objects > 3
@@ -460,39 +460,15 @@ def test_calibrated_colour_sensor_adds_4_2_0_chroma_noise_and_keeps_luma():
     assert SceneSpec.__dataclass_fields__["chroma_noise"].default == 0.0
 
 
-def test_synthetic_package_runs_as_a_module_without_warnings():
+def test_the_scenes_command_runs_without_warnings_and_offers_the_synthetic_options():
     import subprocess
     import sys
 
-    out = subprocess.run([sys.executable, "-W", "error", "-m", "zisvfm_lite.scenes.synthetic", "--help"],
+    out = subprocess.run([sys.executable, "-W", "error", "-m", "zisvfm_lite", "scenes", "--help"],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert "RuntimeWarning" not in out.stderr and "--regenerate" in out.stdout
-
-
-def test_gallery_uses_colorize_and_draws_background_black():
-    calls = []
-
-    def colorize(depth):
-        calls.append(depth.shape)
-        return np.zeros(depth.shape + (3,), np.uint8)
-
-    scenes = [_tiny_scene(), _tiny_scene(labels=False)]
-    fig = scene_gallery(scenes, colorize=colorize)
-    assert len(fig.axes) == 6 and calls == [(6, 8), (6, 8)]
-    label_image = fig.axes[2].images[0]
-    assert np.allclose(label_image.cmap(label_image.norm(0))[:3], 0.0)  # label 0 is black
-    assert not np.allclose(label_image.cmap(label_image.norm(1))[:3], 0.0)
-    fig.canvas.draw()  # renders under Agg
-
-
-def test_gallery_falls_back_to_viridis(monkeypatch):
-    monkeypatch.setattr(gallery_module, "_default_colorize", lambda: gallery_module._fallback_colorize)
-    fig = scene_gallery(_tiny_scene())
-    rendered = fig.axes[1].images[0].get_array()
-    assert rendered.shape == (6, 8, 3) and np.all(rendered[0, 0] == 0)  # the hole is black
-    with pytest.raises(ValueError, match="scenes"):
-        scene_gallery([])
+    assert "RuntimeWarning" not in out.stderr
+    assert all(option in out.stdout for option in ("--regenerate", "--check-bundled", "--recipe", "--check ROOT"))
 
 
 def test_list_scenes_report(tmp_path):

@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 import torch
-from backend_contract import check_patch_descriptor, check_prompted_segmenter, check_proposal_generator
+from tests.support.backend_contract import check_patch_descriptor, check_prompted_segmenter, check_proposal_generator
 
 from zisvfm_lite.algorithms.background import (background_patch_index, background_similarity, entropy_weights,
                                                patch_coverage)
@@ -69,7 +69,7 @@ def test_build_standin_backends_are_marked_and_configurable():
     assert backends.segmenter.seed == 3
     for model in (backends.proposals, backends.descriptor, backends.segmenter):
         assert model.is_standin is True and "stand-in" in model.name
-    assert "STAND-IN" in backends.describe()
+    assert "STAND-IN" in backends.label()
     with pytest.raises(ValueError, match="points_per_side"):
         build_standin_backends(points_per_side=8)
     with pytest.raises(ValueError, match="options"):
@@ -422,7 +422,7 @@ def test_grabcut_is_deterministic_for_a_seed():
 
 # ------------------------------------------------------------------ whole pipeline
 def _evaluate(scenes):
-    from zisvfm_lite.benchmarks.standins import evaluate_scene
+    from tests.benchmarks.standins import evaluate_scene
     from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
 
     model = ZISVFM(PipelineConfig(backend="standin"), verbose=False)
@@ -437,7 +437,7 @@ def test_entropy_weighting_raises_precision_on_the_bundled_scenes():
     from zisvfm_lite.algorithms.background import remove_background_masks
     from zisvfm_lite.algorithms.independent_masks import make_masks_independent
     from zisvfm_lite.algorithms.label_maps import masks_to_labels
-    from zisvfm_lite.evaluation.metrics import evaluate_dataset, evaluate_frame
+    from zisvfm_lite.evaluation import evaluate_dataset, evaluate_frame
     from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
     from zisvfm_lite.scenes import bundled_scenes
 
@@ -508,9 +508,9 @@ def _table_with_objects(shape=(H, W)):
     """A table plane tilted 35 degrees towards the camera, 1 m away, with a book 16 mm thick
     and a box 60 mm high standing on it (depth via exact back-projection). 16 mm is above
     the plane tolerance (3 noise deviations, ~10 mm at 1 m); a 2 mm card would not be."""
-    from zisvfm_lite.standins.geometry import resolve_intrinsics
+    from zisvfm_lite.camera import as_intrinsics
 
-    camera = resolve_intrinsics(None, shape)
+    camera = as_intrinsics(None, shape)
     c, s = np.cos(np.radians(35.0)), np.sin(np.radians(35.0))
     normal = np.array([0.0, -c, -s])                 # faces the camera (y down, z forward)
     offset = -1000.0 * s
@@ -575,7 +575,7 @@ def test_intrinsics_reach_the_proposal_generator():
         assert isinstance(used, Intrinsics) and (used.fx, used.fy, used.cx, used.cy) == (300.0, 310.0, 160.0, 120.0)
     model.segment(rgb, depth)
     assert model.backends.proposals.last_frame.intrinsics.defaulted
-    with pytest.raises(ValueError, match="intrinsics"):
+    with pytest.raises(TypeError, match="intrinsics"):
         model.segment(rgb, depth, intrinsics="570")
     with pytest.raises(ValueError, match="intrinsics"):
         model.segment(rgb, depth, intrinsics=(1.0, 2.0))
@@ -583,11 +583,95 @@ def test_intrinsics_reach_the_proposal_generator():
 
 def test_default_intrinsics_scale_with_the_image():
     from zisvfm_lite.scenes import Intrinsics
-    from zisvfm_lite.standins.geometry import resolve_intrinsics
+    from zisvfm_lite.camera import as_intrinsics
 
-    full, half = resolve_intrinsics(None, (480, 640)), resolve_intrinsics(None, (240, 320))
+    full, half = as_intrinsics(None, (480, 640)), as_intrinsics(None, (240, 320))
     assert (full.fx, full.fy, full.cx, full.cy) == (570.0, 570.0, 319.5, 239.5) and full.defaulted
     assert (half.fx, half.fy, half.cx, half.cy) == (285.0, 285.0, 159.5, 119.5)
-    assert resolve_intrinsics(Intrinsics(500.0, 500.0, 1.0, 2.0), (4, 4)).fx == 500.0
+    assert as_intrinsics(Intrinsics(500.0, 500.0, 1.0, 2.0), (4, 4)).fx == 500.0
     with pytest.raises(ValueError, match="intrinsics"):
-        resolve_intrinsics(np.eye(2), (4, 4))
+        as_intrinsics(np.eye(2), (4, 4))
+
+
+# ----------------------------------------------------------------- what the lessons show (issue 29)
+# Each test measures, on the bundled scene a lesson uses, the phenomenon the lesson is about, so a
+# later change to the stand-ins or the scenes that hides it fails here.
+
+@pytest.fixture(scope="module")
+def floor_clutter_proposals():
+    """Lesson 01's stage 1: the stand-in generator on ``floor_clutter``."""
+    from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
+    from zisvfm_lite.scenes import bundled_scenes
+
+    scene = {s.name: s for s in bundled_scenes()}["floor_clutter"]
+    model = ZISVFM(PipelineConfig(backend="standin"), verbose=False)
+    _, records, raw = model.propose(scene.depth)
+    return model, records, raw
+
+
+def test_lesson01_each_sam_filter_rejects_proposals(floor_clutter_proposals):
+    """Predicted-IoU and stability filters each reject masks, and the narrowest pass is not ~1."""
+    model, records, _ = floor_clutter_proposals
+    gen = model.backends.proposals
+    statuses = {d.status for d in gen.last_point_details}
+    assert {"low quality", "unstable", "kept"} <= statuses
+    unstable = [d for d in gen.last_point_details if d.status == "unstable"]
+    assert any(d.stability < gen.stability_score_thresh - 0.02 for d in unstable)   # not a knife edge
+    kept = [r["stability_score"] for r in records]
+    assert min(kept) >= gen.stability_score_thresh and min(kept) < 0.99             # measured 0.971
+
+
+def test_lesson01_part2_has_overlaps_to_subtract(floor_clutter_proposals):
+    """Algorithm 1, Part 2: the masks that survive Part 1 overlap, and Part 2 makes them disjoint."""
+    from zisvfm_lite.algorithms.independent_masks import find_union_masks, make_masks_independent
+
+    model, _, raw = floor_clutter_proposals
+    c = model.config
+    report = find_union_masks(raw, c.iou_threshold, c.max_combination)
+    survivors = raw[list(report.kept_indices)]
+    assert int((survivors.sum(axis=0) > 1).sum()) >= 500                        # measured 2651 px
+    independent = make_masks_independent(raw, c.iou_threshold, c.max_combination)
+    assert int(independent.sum(axis=0).max()) == 1
+
+
+@pytest.mark.xfail(strict=True, reason="issue 29: no union in floor_clutter has its best combination IoU in "
+                                       "(0.5, 0.8); needs scene content (a touching triple, one member unproposed)")
+def test_lesson01_theta_changes_the_unions(floor_clutter_proposals):
+    from zisvfm_lite.algorithms.independent_masks import find_union_masks
+
+    model, _, raw = floor_clutter_proposals
+    counts = {len(find_union_masks(raw, t, model.config.max_combination).union_indices) for t in (0.5, 0.65, 0.8)}
+    assert len(counts) > 1
+
+
+@pytest.mark.xfail(strict=True, reason="issue 29: tabletop_stacked's object scores are 0.02-0.06 and the "
+                                       "background's 0.60 / 0.88; look-alike objects made the stand-in's "
+                                       "background patch unstable in a first try")
+def test_lesson02_tau_changes_the_split_at_three_values():
+    """Lesson 02's slider: the kept / removed split changes at >= 3 tau values in (0.2, 0.7)."""
+    from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
+    from zisvfm_lite.scenes import bundled_scenes
+
+    scene = {s.name: s for s in bundled_scenes()}["tabletop_stacked"]
+    scores = np.asarray(ZISVFM(PipelineConfig(backend="standin"), verbose=False).segment(scene.rgb, scene.depth).scores)
+    inside = np.unique(np.round(scores[(scores > 0.2) & (scores < 0.7)], 2))
+    assert len(inside) >= 3
+
+
+def test_lesson06_sam_rgb_baseline_over_segments():
+    """SAM (RGB) cuts objects at colour and texture edges: many more masks than objects, and a
+    lower overlap F than SAM (Depth) (paper Sec. IV-C-1: over-segmentation, lower precision)."""
+    from zisvfm_lite.evaluation import evaluate_frame
+    from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
+    from zisvfm_lite.reproduce.methods import predict_frame
+    from zisvfm_lite.scenes import bundled_scenes
+
+    model = ZISVFM(PipelineConfig(backend="standin"), verbose=False)
+    f = {"sam-rgb": [], "sam-depth": []}
+    for s in bundled_scenes():
+        for method in f:
+            labels, extras = predict_frame(model, method, s)
+            f[method].append(evaluate_frame(labels, np.asarray(s.labels))["overlap_f"])
+            if method == "sam-rgb":
+                assert extras["counts"]["final"] >= 2 * s.num_objects, s.name          # measured >= 2.8 x
+    assert np.mean(f["sam-depth"]) >= np.mean(f["sam-rgb"]) + 0.2

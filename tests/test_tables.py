@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from zisvfm_lite.evaluation.metrics import METRIC_KEYS
+from zisvfm_lite.evaluation import METRIC_KEYS
 from zisvfm_lite.reproduce.published import published_match, published_results, published_row
 from zisvfm_lite.reproduce.tables import (STANDIN_NOTE, TableRow, format_console, latex_escape, method_label,
                                           row_from_summary, to_csv, to_latex, to_markdown, write_tables)
@@ -146,15 +146,15 @@ def test_rows_name_their_model_pair_and_only_the_papers_pair_meets_published_num
 
     metrics = {k: 0.5 for k in ("overlap_precision", "overlap_recall", "overlap_f", "boundary_precision",
                                 "boundary_recall", "boundary_f", "f_at_075")}
-    paper = {"tau": 0.47, "sam_model_type": "vit_h", "dinov2_variant": "vitb14_reg"}
-    newer = dict(paper, sam_model_type="sam2.1_hiera_large", dinov2_variant="dinov3_vitb16")
+    paper = {"tau": 0.47, "sam_model": "vit_h", "vit_model": "vitb14_reg"}
+    newer = dict(paper, sam_model="sam2.1_hiera_large", vit_model="dinov3_vitb16")
     assert published_match("zisvfm", "ocid", paper).values is not None
-    for method, config in (("zisvfm", newer), ("zisvfm", dict(paper, dinov2_variant="dinov3_vitb16")),
-                           ("sam-rgb", dict(paper, sam_model_type="sam2.1_hiera_tiny"))):
+    for method, config in (("zisvfm", newer), ("zisvfm", dict(paper, vit_model="dinov3_vitb16")),
+                           ("sam-rgb", dict(paper, sam_model="sam2.1_hiera_tiny"))):
         match = published_match(method, "ocid", config)
         assert match.values is None and "nothing published" in match.reason, (method, config)
     # The SAM baselines use no descriptor: another DINO does not matter for them.
-    assert published_match("sam-rgb", "ocid", dict(paper, dinov2_variant="dinov3_vitb16")).values is not None
+    assert published_match("sam-rgb", "ocid", dict(paper, vit_model="dinov3_vitb16")).values is not None
 
     summary = {"method": "zisvfm", "dataset": "ocid", "config": newer, "n_evaluated": 3, "is_standin": False,
                "metrics": metrics}

@@ -1,4 +1,5 @@
 """Tests of the notebooks' figure and table functions (zisvfm_lite.viz)."""
+import math
 from types import SimpleNamespace
 
 import matplotlib
@@ -9,9 +10,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from zisvfm_lite import METRIC_KEYS, evaluate_frame  # noqa: E402
+from zisvfm_lite import evaluate_frame  # noqa: E402
 from zisvfm_lite.models.interfaces import PatchFeatures  # noqa: E402
-from zisvfm_lite.reproduce import exercises, experiments  # noqa: E402
+from zisvfm_lite.lessons import experiments  # noqa: E402
 from zisvfm_lite.viz import common, evaluation, stage1, stage2, stage3  # noqa: E402
 
 
@@ -66,7 +67,7 @@ def test_backend_tag_follows_is_standin():
     assert common.backend_tag(False) == common.FOUNDATION_TAG
     assert common.titled("x", True).endswith(common.STANDIN_TAG)
     assert common.titled("x") == "x"
-    with pytest.raises(ValueError, match="source"):
+    with pytest.raises(TypeError, match="source"):
         common.backend_tag("standin")
 
 
@@ -178,7 +179,7 @@ def test_stage2_figures_mark_the_background_patch_and_count_kept_masks():
     scores = np.array([0.2, 0.6, np.nan])
     fig = stage2.show_scores_vs_tau(scores, 0.47)
     assert "kept (green) 1 / removed (grey) 2" in fig.axes[0].get_title()
-    text = stage2.weights_table([1.0, 2.0], [0.5, 0.25])
+    text = str(stage2.weights_table([1.0, 2.0], [0.5, 0.25]))
     assert text.splitlines()[2].split() == ["head", "0", "1.00", "0.50"]        # two decimals: float32 values
 
 
@@ -195,168 +196,7 @@ def test_edge_changes_counts_added_and_removed_pixels():
         stage3.edge_changes(prop, np.zeros((2, 5, 5), bool))
 
 
-# ----------------------------------------------------------------------------- ablations / reproduce
-# One stand-in run on two small synthetic scenes, shared by the tests below.
-
-@pytest.fixture(scope="module")
-def small_runs():
-    import cv2
-
-    from zisvfm_lite import PipelineConfig, ZISVFM
-    from zisvfm_lite.scenes import generate_scene
-
-    cv2.setNumThreads(1)
-    scenes = [generate_scene("tabletop_stacked", 1, size=(160, 120)),
-              generate_scene("floor_clutter", 5, size=(160, 120))]
-    model = ZISVFM(PipelineConfig(backend="standin"), verbose=False)
-    return model, scenes, experiments.evaluate_scenes(model, scenes)
-
-
-def _summary_of(model_config_changes, small_runs):
-    from zisvfm_lite import ZISVFM
-    from zisvfm_lite.evaluation.metrics import summarize
-
-    model, scenes, _ = small_runs
-    variant = ZISVFM(model.config, backends=model.backends, verbose=False, **model_config_changes)
-    return summarize([evaluate_frame(variant.segment(s.rgb, s.depth).labels, s.labels) for s in scenes])
-
-
-def test_tau_sweep_and_weighting_rows_equal_full_pipeline_runs(small_runs):
-    from zisvfm_lite.viz import ablations
-
-    model, _, evaluations = small_runs
-    sweep = experiments.scene_tau_sweep(model, evaluations, taus=(0.2, 0.47))
-    assert isinstance(sweep, experiments.TauSweepResult) and list(sweep) == [0.2, 0.47]
-    assert sweep[0.47] == pytest.approx(_summary_of({"point_prompts": False}, small_runs))
-    assert sweep[0.2] == pytest.approx(_summary_of({"point_prompts": False, "tau": 0.2}, small_runs))
-    weighting = experiments.entropy_weighting_ablation(model, evaluations)
-    assert list(weighting) == ["w/o", "w"] and weighting["w"] is weighting.weighted
-    assert weighting["w"] == pytest.approx(sweep[0.47])
-    assert weighting["w/o"] == pytest.approx(_summary_of({"point_prompts": False, "entropy_weighting": False},
-                                                         small_runs))
-    assert ablations.best_tau({0.1: {"overlap_f": 0.5}, 0.3: {"overlap_f": 0.7}, 0.5: {"overlap_f": 0.7}}) == 0.3
-
-
-def test_prompt_variants_reproduce_the_pipelines_prompts(small_runs):
-    from zisvfm_lite.evaluation.metrics import summarize
-
-    model, _, evaluations = small_runs
-    e = evaluations[0]
-    variants = experiments.prompt_variants(model, e.scene.rgb, e.result.kept_proposals, ("kmedoids", "box"))
-    np.testing.assert_array_equal(variants["kmedoids"].masks, e.result.final_masks)
-    assert variants["box"].points == [] and variants["box"].boxes.shape == (len(e.result.kept_proposals), 4)
-    table = experiments.prompt_ablation(model, evaluations, ("kmedoids",))
-    assert table["kmedoids"] == pytest.approx(summarize([x.metrics for x in evaluations]))
-
-
-def test_tau_sweep_results_in_memory_and_stored_have_one_form():
-    from zisvfm_lite import viz
-
-    stored = {"taus": [0.2, 0.5], "metrics": {k: [0.25, 0.75] for k in METRIC_KEYS}, "n_frames": 3}
-    sweep = experiments.TauSweepResult.from_stored(stored)
-    assert list(sweep) == [0.2, 0.5] and sweep[0.5] == {k: 0.75 for k in METRIC_KEYS}
-    assert sweep == {0.2: {k: 0.25 for k in METRIC_KEYS}, 0.5: {k: 0.75 for k in METRIC_KEYS}}
-    assert viz.best_tau(sweep) == 0.5 and "25.0" in viz.tau_table(sweep, every=1)   # in percent
-    assert "75.0" in viz.tau_table(sweep, every=1)
-    with pytest.raises(ValueError, match="summaries"):
-        experiments.TauSweepResult((0.1, 0.2), ({},))
-    # One tau_sweep in the package: the stored one; viz draws, it runs no sweep of its own.
-    assert not hasattr(viz, "tau_sweep") and not hasattr(viz.ablations, "tau_sweep")
-
-
-def test_comparison_table_marks_sources_and_missing_values():
-    from zisvfm_lite.viz import ablations
-
-    ours = {"w": {"overlap_precision": 0.5, "overlap_recall": 0.25, "overlap_f": 1 / 3}}
-    paper = {"w": ablations.published_table("IV", "ocid", "w"), "x": {}}
-    text = ablations.comparison_table(ours, paper, ablations.OVERLAP_KEYS, paper_label="paper, OCID")
-    lines = text.splitlines()
-    assert lines[2].split() == ["this", "run", "w", "50.0", "25.0", "33.3"]
-    assert lines[3].split() == ["paper,", "OCID", "w", "90.8", "85.7", "88.2"]   # Table IV, OCID, "w"
-    assert len(lines) == 4                                                   # the empty row is left out
-    assert ablations.published_table("IV", "nowhere", "w") == {}
-
-
-def test_run_methods_writes_resumable_runs_and_their_tau_sweep(small_runs, tmp_path):
-    from zisvfm_lite.scenes import save_scene
-    from zisvfm_lite.viz import reproduce
-
-    model, scenes, evaluations = small_runs
-    for s in scenes:
-        save_scene(s, tmp_path / "data")
-    runs = reproduce.run_methods("folder", tmp_path / "data", ["zisvfm-"], tmp_path / "runs", model.config,
-                                 taus="0.2,0.47", backends=model.backends)
-    sweep = reproduce.sweep_from_run(runs["zisvfm-"])
-    assert sorted(sweep) == [0.2, 0.47]
-    # The runner re-read the scenes from PNG (depth rounded to whole mm), so compare with the same files.
-    from zisvfm_lite.scenes import open_dataset
-
-    reread = experiments.evaluate_scenes(model, list(open_dataset("folder", tmp_path / "data")))
-    in_memory = experiments.scene_tau_sweep(model, reread, (0.47,))[0.47]
-    assert sweep[0.47] == pytest.approx({k: v for k, v in in_memory.items()
-                                         if k in sweep[0.47]})
-    table = reproduce.results_table(runs)
-    markdown, text = table._repr_markdown_(), repr(table)
-    assert "| ZISVFM- | folder | 2 | stand-in |" in markdown and "|---|" in markdown
-    assert "ZISVFM-" in text and "|" not in text and text.count("stand-in models, not the paper's") == 1
-    assert text.count("reports no numbers") == 1 and "(all rows)" in text
-    assert "reports no numbers for 'folder'" in repr(reproduce.published_reference("folder"))
-    assert "published, Table I (OCID" in repr(reproduce.published_reference("ocid"))
-    assert "overlap F peaks at tau = " in reproduce.sweep_summary(runs)
-    with pytest.raises(ValueError, match="methods"):
-        reproduce.run_methods("folder", tmp_path / "data", ["zisvfm+"], tmp_path / "runs", model.config)
-
-
 # ----------------------------------------------------------------------------- style: readable figures
-
-def _scene(name="tabletop_stacked", seed=1):
-    from zisvfm_lite.scenes import generate_scene
-
-    return generate_scene(name, seed, size=(160, 120))
-
-
-def _figures():
-    """One figure of each kind the lessons draw (those that need no model run)."""
-    from zisvfm_lite.scenes import scene_gallery
-    from zisvfm_lite.viz import ablations, data
-
-    common.setup_notebook(0)
-    gt, pred = evaluation.toy_example()
-    masks = np.zeros((3, 10, 10), bool)
-    masks[0, :, :5] = True
-    masks[1, :, 5:] = True
-    masks[2] = masks[0] | masks[1]
-    image = np.zeros((10, 10, 3), np.uint8)
-    sweep = {t: {k: 0.5 for k in ablations.OVERLAP_KEYS + ablations.BOUNDARY_KEYS} for t in (0.1, 0.47, 0.9)}
-    scene = _scene()
-    return {
-        "matching": evaluation.show_matching(gt, pred),
-        "boundaries": evaluation.show_boundaries(gt, pred),
-        "union_masks": stage1.show_union_masks(image, masks, stage1.union_report(masks), source=True),
-        "proposal_gallery": stage1.show_proposal_gallery(image, masks, source=True),
-        "overlap_removal": stage1.show_overlap_removal(image, masks[:2], masks[:2], source=True),
-        "attention_heads": stage2.show_attention_heads(np.zeros((8, 12, 3), np.uint8), _features(), [1.0, 2.0],
-                                                       [0.5, 0.25], source=True),
-        "entropy_weights": stage2.show_entropy_weights([1.0, 2.0], [0.5, 0.25], _features(), source=True),
-        "scores_vs_tau": stage2.show_scores_vs_tau(np.array([0.2, 0.6, 0.3]), 0.47, source=True),
-        "tau_sweep": ablations.show_tau_sweep(sweep, note="a footnote that is long enough to wrap " * 4, source=True),
-        "comparison": ablations.show_comparison({"w": sweep[0.47]}, {}, ablations.OVERLAP_KEYS, "Table IV",
-                                                "this run", "paper", source=True),
-        "scene": data.show_scene(scene),
-        "label_convention": data.show_label_convention(scene),
-        "gallery": scene_gallery([scene], colorbars=True),
-        "failure_cases": evaluation.show_failure_cases(
-            experiments.SceneEvaluation(scene, SimpleNamespace(labels=np.where(scene.labels == 1, 0, scene.labels),
-                                                               is_standin=True), metrics={})),
-    }
-
-
-@pytest.fixture(scope="module")
-def lesson_figures():
-    figures = _figures()
-    yield figures
-    plt.close("all")
-
 
 def test_the_style_sets_a_resolution_and_fonts_readable_at_100_percent():
     from zisvfm_lite.viz import style
@@ -366,50 +206,19 @@ def test_the_style_sets_a_resolution_and_fonts_readable_at_100_percent():
     assert min(sizes) * rc["figure.dpi"] / 72 >= style.MIN_TEXT_PX + 3        # 10 pt at 100 dpi = 13.9 px
     with pytest.raises(ValueError, match="dpi"):
         style.figure_style(30)
+    with pytest.raises(TypeError, match="dpi"):
+        style.figure_style("100")
 
 
-@pytest.mark.parametrize("name", ["matching", "boundaries", "union_masks", "proposal_gallery", "overlap_removal",
-                                  "attention_heads", "entropy_weights", "scores_vs_tau", "tau_sweep", "comparison",
-                                  "scene", "label_convention", "gallery", "failure_cases"])
-def test_every_text_of_a_lesson_figure_is_at_least_10_px_and_fits_the_output_area(lesson_figures, name):
-    from zisvfm_lite.viz import style
+def test_the_scene_gallery_draws_one_row_per_scene_and_refuses_none():
+    from zisvfm_lite.scenes import generate_scene
+    from zisvfm_lite.viz import data
 
-    fig = lesson_figures[name]
-    small = [(t, round(px, 1)) for t, px in style.text_sizes_px(fig) if px < style.MIN_TEXT_PX * 1.35]
-    assert not small, f"{name}: texts under 13.5 px (10 pt at 100 dpi): {small}"
-    assert fig.get_figwidth() <= style.MAX_FIGURE_WIDTH_IN + 1e-9, f"{name}: {fig.get_figwidth()} in wide"
-
-
-@pytest.mark.parametrize("name", ["attention_heads", "proposal_gallery", "union_masks", "gallery", "matching",
-                                  "failure_cases"])
-def test_titles_do_not_overlap_other_axes_or_titles(lesson_figures, name):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    fig = lesson_figures[name]
-    canvas = FigureCanvasAgg(fig)          # the figure may have been closed by pyplot already
-    canvas.draw()
-    renderer = canvas.get_renderer()
-    boxes = []
-    for ax in fig.axes:
-        if ax.get_title():
-            boxes.append((ax, ax.title.get_window_extent(renderer)))
-    images = [ax for ax in fig.axes if ax.images]
-    for ax, box in boxes:
-        for other in images:
-            if other is not ax:
-                assert not box.overlaps(other.get_window_extent(renderer)), \
-                    f"{name}: the title {ax.get_title()!r} runs into another panel"
-        for other, other_box in boxes:
-            if other is not ax:
-                assert not box.overlaps(other_box), f"{name}: titles {ax.get_title()!r} / {other.get_title()!r} overlap"
-
-
-def test_scene_gallery_has_colour_bars_with_units():
-    from zisvfm_lite.scenes import scene_gallery
-
-    fig = scene_gallery([_scene()], colorbars=True)
-    labels = [ax.get_ylabel() for ax in fig.axes]
-    assert "depth (mm)" in labels and "object id" in labels
+    fig = data.show_scenes([generate_scene("tabletop_stacked", 1, size=(160, 120))] * 2)
+    assert len([ax for ax in fig.axes if ax.images]) == 6
+    assert [ax.get_ylabel() for ax in fig.axes if ax.get_label() == "<colorbar>"] == ["depth (mm)"] * 2
+    with pytest.raises(ValueError, match="scenes"):
+        data.show_scenes([])
 
 
 def test_depth_panel_uses_viridis_with_holes_outside_the_colormap_and_a_mm_colour_bar():
@@ -426,11 +235,14 @@ def test_depth_panel_uses_viridis_with_holes_outside_the_colormap_and_a_mm_colou
 
 # ----------------------------------------------------------------------------- one palette, matched colours
 
-def test_viz_and_scenes_draw_labels_with_the_same_palette():
-    from zisvfm_lite.scenes import colorize_labels
-
+def test_label_pictures_use_the_one_palette_with_a_black_background():
     labels = np.arange(25).reshape(5, 5)
-    np.testing.assert_array_equal(common.label_image(labels), colorize_labels(labels))
+    picture = common.label_image(labels)
+    np.testing.assert_array_equal(picture[0, 0], [0, 0, 0])
+    np.testing.assert_array_equal(picture.reshape(-1, 3)[1:21], common.LABEL_PALETTE)
+    assert not (picture.reshape(-1, 3)[21:] == common.LABEL_PALETTE[:4]).all()     # repeats are jittered
+    np.testing.assert_array_equal(common.overlay_labels(np.zeros((5, 5, 3), np.uint8), labels, alpha=1.0,
+                                                        outline=False), picture)
     assert len({tuple(c) for c in np.round(common.instance_colors(20), 6)}) == 20
 
 
@@ -450,26 +262,35 @@ def test_predictions_take_the_colour_of_the_object_they_are_matched_to():
 
 # ----------------------------------------------------------------------------- printed numbers (issue 10)
 
+def rounding_margin(value, digits: int = 1, scale: float = 1.0) -> float:
+    """How far ``value * scale`` lies from the nearest rounding boundary of ``stable_format``, in units
+    of its last printed digit (0 = on a boundary, 0.5 = as far as possible)."""
+    number = float(value) * float(scale) * 10 ** int(digits)
+    return abs(abs(number - math.floor(number)) - 0.5)
+
+
 def test_stable_format_rounds_and_reports_its_margin():
     from zisvfm_lite.viz import style
 
     assert style.stable_format(0.1234, 1, 100) == "12.3"
     assert style.stable_format(-0.0004, 2) == "0.00"
     assert style.stable_format(float("nan")) == "nan" and style.stable_format(7, 0) == "7"
-    assert style.rounding_margin(0.125, 2) == pytest.approx(0.0)
-    assert style.rounding_margin(0.1234, 2) == pytest.approx(0.16)
+    assert rounding_margin(0.125, 2) == pytest.approx(0.0)
+    assert rounding_margin(0.1234, 2) == pytest.approx(0.16)
     with pytest.raises(ValueError, match="digits"):
         style.stable_format(1.0, -1)
 
 
-def test_rich_table_renders_markdown_and_prints_the_same_numbers_as_text():
-    table = common.RichTable([{"method": "a", "P": 0.25, "n": 3}, {"method": "b", "P": "-", "n": 4}],
+def test_rich_table_renders_html_and_prints_the_same_numbers_as_text():
+    table = common.RichTable([{"method": "a<b", "P": 0.25, "n": 3}, {"method": "b", "P": "-", "n": 4}],
                              ["method", "P", "n"], digits=2, notes=["note x", "note x", "note y"])
-    markdown = table._repr_markdown_()
-    assert markdown.splitlines()[:3] == ["| method | P | n |", "|---|---:|---:|", "| a | 0.25 | 3 |"]
-    assert markdown.count("note x") == 1
+    html = table._repr_html_()
+    assert html.startswith("<table><tr><th style=\"text-align:left\">method</th>")
+    assert '<td style="text-align:left">a&lt;b</td><td style="text-align:right">0.25</td>' in html
+    assert html.count("note x") == 1 and not hasattr(table, "_repr_markdown_")
     text = repr(table)
-    assert text.splitlines()[2].split() == ["a", "0.25", "3"] and text.endswith("note x\nnote y")
+    assert str(table) == text
+    assert text.splitlines()[2].split() == ["a<b", "0.25", "3"] and text.endswith("note x\nnote y")
 
 
 def test_stage2_printed_values_sit_away_from_rounding_boundaries():
@@ -477,15 +298,14 @@ def test_stage2_printed_values_sit_away_from_rounding_boundaries():
     decimals. The exact values move by about 1e-6 with the CPU's SIMD kernels; a printed digit is stable
     when the value lies at least 0.01 of a last-digit unit (1e-4) from a rounding boundary."""
     from zisvfm_lite import PipelineConfig, ZISVFM
-    from zisvfm_lite.scenes.selection import load_scenes, pick_scene
-    from zisvfm_lite.viz import style
+    from zisvfm_lite.scenes.datasets import load_scenes, pick_scene
 
     scene = pick_scene(load_scenes("bundled"), "tabletop_stacked")
     result = ZISVFM(PipelineConfig(backend="standin"), verbose=False).segment(scene.rgb, scene.depth)
     similarity = np.asarray(result.similarity, float)
     values = (list(result.entropies) + list(result.weights) + [v for v in result.scores if np.isfinite(v)]
               + [similarity.min(), similarity.max()])
-    fragile = [float(v) for v in values if style.rounding_margin(v, 2) < 0.01]
+    fragile = [float(v) for v in values if rounding_margin(v, 2) < 0.01]
     assert not fragile, f"values printed to 2 decimals within 1e-4 of a rounding boundary: {fragile}"
     # The background patch l (printed as an index) is an argmin: its runner-up must not be a near tie.
     combined = np.sort(np.asarray(result.weights, float) @ np.asarray(result.features.attention, float))
@@ -499,41 +319,41 @@ def test_real_model_exercises_say_why_they_did_not_run_and_the_tables_draw_what_
     from zisvfm_lite.viz import data
 
     scene = SimpleNamespace(rgb=None, depth=None, intrinsics=None)  # never read when the switch is off
-    comparison = exercises.compare_backends(scene, use_real_models=False)
+    comparison = experiments.compare_backends(scene, use_real_models=False)
     assert comparison.counts == {} and comparison.skipped.startswith("real models not run: set use_real_models")
-    assert data.backend_table(comparison) == comparison.skipped
-    heads = exercises.foundation_head_weights(scene, use_real_models=False)
-    assert heads.entropies is None and stage2.head_weights_table(heads) == heads.skipped
+    assert data.backend_table(comparison).notes == [comparison.skipped]
+    heads = experiments.foundation_head_weights(scene, use_real_models=False)
+    assert heads.entropies is None and stage2.head_weights_table(heads).notes == [heads.skipped]
     counts = {"standin": {"raw": 9, "independent": 7, "kept": 5, "final": 4},
               "foundation": {"raw": 30, "independent": 12, "kept": 6, "final": 6}}
-    lines = data.backend_table(exercises.BackendComparison(counts=counts)).splitlines()
+    lines = str(data.backend_table(experiments.BackendComparison(counts=counts))).splitlines()
     assert lines[2].split() == ["standin", "9", "7", "5", "4"]
     assert lines[3].split() == ["foundation", "30", "12", "6", "6"]
-    table = stage2.head_weights_table(exercises.HeadWeights(np.array([1.0, 2.0]), np.array([0.75, 0.25])))
-    assert table == stage2.weights_table(np.array([1.0, 2.0]), np.array([0.75, 0.25]))
+    table = stage2.head_weights_table(experiments.HeadWeights(np.array([1.0, 2.0]), np.array([0.75, 0.25])))
+    assert str(table) == str(stage2.weights_table(np.array([1.0, 2.0]), np.array([0.75, 0.25])))
 
 
 def test_union_demo_masks_are_eroded_unions_of_touching_objects_then_the_objects():
-    from zisvfm_lite.scenes.selection import load_scenes, pick_scene
+    from zisvfm_lite.scenes.datasets import load_scenes, pick_scene
 
     scene = pick_scene(load_scenes("bundled"), "tabletop_stacked")
     objects = scene.object_masks()
-    demo = exercises.union_demo_masks(scene, max_unions=2, erode_px=0)
+    demo = experiments.union_demo_masks(scene, max_unions=2, erode_px=0)
     n_unions = len(demo) - len(objects)
     assert 1 <= n_unions <= 2
     np.testing.assert_array_equal(demo[n_unions:], objects)
     for union in demo[:n_unions]:  # with no erosion, each is exactly the union of two objects
         parts = [k for k in range(len(objects)) if (union & objects[k]).any()]
         assert len(parts) == 2 and np.array_equal(union, objects[parts[0]] | objects[parts[1]])
-    eroded = exercises.union_demo_masks(scene, max_unions=2, erode_px=1)
+    eroded = experiments.union_demo_masks(scene, max_unions=2, erode_px=1)
     assert all(e.sum() < u.sum() and not (e & ~u).any() for e, u in zip(eroded[:n_unions], demo[:n_unions]))
     single = SimpleNamespace(name="one", object_masks=lambda: objects[:1])
     with pytest.raises(ValueError, match="needs at least two labelled objects"):
-        exercises.union_demo_masks(single)
+        experiments.union_demo_masks(single)
 
 
 def test_prompting_gain_evaluates_both_label_maps_and_the_table_prints_percent():
-    from zisvfm_lite.scenes.selection import load_scenes, pick_scene
+    from zisvfm_lite.scenes.datasets import load_scenes, pick_scene
 
     scene = pick_scene(load_scenes("bundled"), "tabletop_stacked")
     objects = scene.object_masks()
@@ -542,7 +362,7 @@ def test_prompting_gain_evaluates_both_label_maps_and_the_table_prints_percent()
     without, with_prompts = gain.values()
     assert with_prompts == evaluate_frame(scene.labels, scene.labels) and with_prompts["overlap_f"] == 1.0
     assert without["f_at_075"] == pytest.approx((len(objects) - 1) / len(objects))
-    rows = stage3.prompting_gain_table(gain).splitlines()
+    rows = str(stage3.prompting_gain_table(gain)).splitlines()
     assert rows[2].startswith("ZISVFM- (proposals M_o)") and rows[3].split()[-1] == "100.0"
     unlabelled = SimpleNamespace(name="x", labels=None)
     with pytest.raises(ValueError, match="has no labels"):
@@ -550,7 +370,7 @@ def test_prompting_gain_evaluates_both_label_maps_and_the_table_prints_percent()
 
 
 def test_scene_choice_names_what_it_expected(tmp_path):
-    from zisvfm_lite.scenes.selection import load_scenes, pick_scene
+    from zisvfm_lite.scenes.datasets import load_scenes, pick_scene
 
     with pytest.raises(ValueError, match="scenes: expected 'bundled'"):
         load_scenes(str(tmp_path / "absent"))

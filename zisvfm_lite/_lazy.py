@@ -1,8 +1,8 @@
 """The kit's lazy imports: names of a package resolved on first use (PEP 562), and the optional extras.
 
-The packages whose names need torch (:mod:`zisvfm_lite.models`) or would import the module a
-``python -m`` command runs (:mod:`zisvfm_lite.scenes.synthetic`) list those names with the module
-that defines them; :func:`lazy_getattr` makes the package's ``__getattr__``.
+The packages whose names need torch (:mod:`zisvfm_lite` and :mod:`zisvfm_lite.models`) list
+those names with the module that defines them; :func:`lazy_getattr` makes the package's
+``__getattr__``, so ``import zisvfm_lite`` stays light for the weight-free parts.
 """
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ def lazy_getattr(package: str, names: dict[str, str], namespace: dict) -> Callab
     package : str
         The package's ``__name__``.
     names : dict
-        ``{attribute: module}``, the module relative to ``package`` (".models", ".synthetic").
+        ``{attribute: module}``, the module relative to ``package`` (".models", ".sam").
     namespace : dict
         The package's ``globals()``: a resolved name is stored there, so it is looked up once.
 

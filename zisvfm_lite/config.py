@@ -12,16 +12,18 @@ import os
 from dataclasses import dataclass, field
 
 from .algorithms.background import PATCH_ASSIGNMENTS
-from .algorithms.independent_masks import check_iou_threshold
-from .constants import (ALGORITHM1_K_MAX, ALGORITHM1_THETA, COVERAGE_THRESHOLD, N_POINTS, PAPER_DINOV2_VARIANT,
-                        PAPER_PROMPT, PAPER_SAM_MODEL, PAPER_TAU, PATCH_SIZE, RELEASED_NOISE_FILTER_MM)
-from .validation import (MIN_IMAGE_SIDE, check_amg_settings, check_bool, check_choice, check_int, check_number,
-                         check_positive_int, check_probability)
+from .constants import (ALGORITHM1_K_MAX, ALGORITHM1_THETA, COVERAGE_THRESHOLD, DINOV2_MODELS, DINOV3_MODELS,
+                        N_POINTS, PAPER_AMG_SETTINGS, PAPER_PROMPT, PAPER_SAM_MODEL, PAPER_TAU, PAPER_VIT_MODEL,
+                        RELEASED_NOISE_FILTER_MM, SAM2_MODELS, SAM2_PAPER_AMG_SETTINGS, SAM_V1_MODELS)
+from .validation import (MIN_IMAGE_SIDE, check_amg_settings, check_bool, check_choice, check_int, check_number)
 
 BACKENDS = ("auto", "foundation", "standin")
+#: The depth colourings' colormaps: the paper's (Sec. III-C-1) and the released code's.
+COLORMAPS = ("viridis", "inferno")
 PROMPT_TYPES = ("kmedoids", "random", "box")
-AMG_IMPLS = ("fast", "official")  # as zisvfm_lite.models.sam.AMG_IMPLS (not imported: keeps torch out)
-#: as zisvfm_lite.models.dinov2.POS_EMBED_INTERPOLATIONS (not imported: keeps torch out)
+#: Stage 1's generator for SAM v1: the kit's exact fast rewrite, or segment-anything's own.
+AMG_IMPLS = ("fast", "official")
+#: How DINOv2's position table is resampled to the frame (:mod:`zisvfm_lite.models.dinov2`).
 DINOV2_INTERPOLATIONS = ("released", "official")
 #: What Table IV's "w/o" (entropy_weighting=False) drops: the weights of Eq. (3) and Eq. (4),
 #: or those of Eq. (3) only (the released code's ``use_entropy_weights`` flag).
@@ -46,13 +48,13 @@ class PipelineConfig:
         "foundation" (SAM + DINOv2 from official checkpoints), "standin" (the
         weight-free teaching stand-ins) or "auto" (foundation when its checkpoints are
         present, stand-in otherwise; the choice is printed).
-    sam_model_type : str, default "vit_h"
+    sam_model : str, default "vit_h"
         The SAM registry key (SAM v1, or SAM 2.1 such as "sam2.1_hiera_large"); "vit_h" in
         the paper.
-    dinov2_variant : str, default "vitb14_reg"
+    vit_model : str, default "vitb14_reg"
         The stage-2 registry key (DINOv2, or DINOv3 such as "dinov3_vitb16"); "vitb14_reg"
         in the paper.
-    sam_checkpoint, dinov2_checkpoint : str or os.PathLike, optional
+    sam_checkpoint, vit_checkpoint : str or os.PathLike, optional
         Local checkpoint files (or folders holding the official file names) used instead of
         the cache search (:func:`~zisvfm_lite.models.checkpoints.resolve_checkpoint`).
     device : str or torch.device, optional
@@ -67,8 +69,8 @@ class PipelineConfig:
     standin_options : dict, optional
         Options of the stand-in backends, prefixed by role (``proposals_points_per_side=16``;
         see :func:`~zisvfm_lite.standins.build_standin_backends`).
-    colormap : str, default "viridis"
-        A matplotlib colormap name: "viridis" on depth (paper); the released code uses
+    colormap : {"viridis", "inferno"}, default "viridis"
+        The matplotlib colormap: "viridis" on depth (paper); the released code uses
         "inferno" on 1 / (depth + 1e-6).
     inverse_depth : bool, default False
         Colour 1 / (depth + 1e-6) instead of the depth (the released code: True, with
@@ -142,10 +144,10 @@ class PipelineConfig:
     """
 
     backend: str = "auto"
-    sam_model_type: str = PAPER_SAM_MODEL
-    dinov2_variant: str = PAPER_DINOV2_VARIANT
+    sam_model: str = PAPER_SAM_MODEL
+    vit_model: str = PAPER_VIT_MODEL
     sam_checkpoint: str | None = None
-    dinov2_checkpoint: str | None = None
+    vit_checkpoint: str | None = None
     device: str | None = None
     amg_settings: dict = field(default_factory=dict)
     amg_impl: str = "fast"
@@ -172,18 +174,9 @@ class PipelineConfig:
     max_side: int | None = None
 
     def __post_init__(self):
-        if self.backend not in BACKENDS:
-            raise ValueError(f"backend: expected one of {BACKENDS}, got {self.backend!r}")
-        if self.prompt_type not in PROMPT_TYPES:
-            raise ValueError(f"prompt_type: expected one of {PROMPT_TYPES}, got {self.prompt_type!r}")
-        check_choice(self.amg_impl, "amg_impl", AMG_IMPLS)
-        if self.patch_assignment not in PATCH_ASSIGNMENTS:
-            raise ValueError(f"patch_assignment: expected one of {PATCH_ASSIGNMENTS}, got {self.patch_assignment!r}")
-        check_iou_threshold(self.iou_threshold)
-        check_probability(self.coverage_threshold, "coverage_threshold")
-        check_positive_int(self.max_combination, "max_combination")
-        check_positive_int(self.n_points, "n_points")
         _check_config_values(self)
+        if self.depth_percentiles is not None:  # a tuple, also when read back from JSON (a list there)
+            self.depth_percentiles = tuple(float(v) for v in self.depth_percentiles)
 
     @classmethod
     def released(cls, **overrides) -> "PipelineConfig":
@@ -211,7 +204,7 @@ class PipelineConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> "PipelineConfig":
-        """The configuration a stored ``to_dict()`` describes, also one written by an older kit.
+        """The configuration a stored :meth:`to_dict` describes.
 
         Parameters
         ----------
@@ -221,18 +214,13 @@ class PipelineConfig:
         Returns
         -------
         PipelineConfig
-            The configuration; a retired setting (:data:`RETIRED_SETTINGS`) at the one value
-            it always had is dropped.
+            The configuration.
 
         Raises
         ------
         ValueError
-            If a retired setting has another value, or a key is not a field.
+            If a key is not a field (or a value is refused, as by the constructor).
         """
-        data = dict(data)
-        for name, value in RETIRED_SETTINGS.items():
-            if name in data and data.pop(name) != value:
-                raise ValueError(f"{name}: this setting was removed (it was always {value}); drop it")
         unknown = sorted(set(data) - {f.name for f in dataclasses.fields(cls)})
         if unknown:
             raise ValueError(f"config: expected PipelineConfig fields, got unknown keys {unknown}")
@@ -244,16 +232,9 @@ class PipelineConfig:
         Returns
         -------
         dict
-            Field name -> value; fields added after runs were first recorded are left out
-            at their defaults, so that older runs' settings still compare equal.
+            Field name -> value, every field.
         """
-        data = dataclasses.asdict(self)
-        for key in _OMITTED_WHEN_NONE:  # newer fields: absent at their default, so older hashes still hold
-            if data[key] is None:
-                del data[key]
-        if data["amg_impl"] == "fast":  # added later too: absent at its default, so stored runs still match
-            del data["amg_impl"]
-        return data
+        return dataclasses.asdict(self)
 
     def hash(self, exclude: tuple[str, ...] = ("device", "amg_impl")) -> str:
         """A short stable hash of the settings that change results.
@@ -266,64 +247,44 @@ class PipelineConfig:
         Returns
         -------
         str
-            16 hex digits of a sha256; the retired settings enter at their fixed values, so the
-            hash of a configuration is the same as before they were retired.
+            16 hex digits of a sha256 of the other fields.
         """
-        data = {**RETIRED_SETTINGS, **{k: v for k, v in self.to_dict().items() if k not in exclude}}
+        data = {k: v for k, v in self.to_dict().items() if k not in exclude}
         return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
-#: Fields added after runs were first recorded; left out of ``to_dict`` (and the hash) when None.
-_OMITTED_WHEN_NONE = ("max_side",)
-#: Settings PipelineConfig no longer has, with the one value they always had. ``patch_size`` never
-#: reached the computation (the descriptor's features carry their own patch size). Runs recorded before
-#: the removal stored it: the hash keeps it and :meth:`PipelineConfig.from_dict` accepts it, so they resume.
-RETIRED_SETTINGS = {"patch_size": PATCH_SIZE}
-
-
 def _check_config_values(c: PipelineConfig) -> None:
-    """Types and ranges of every PipelineConfig field not checked in ``__post_init__`` itself."""
-    from .models.checkpoints import DINOV2_VARIANTS, SAM_CHECKPOINTS
-
-    from .models.registry import is_sam2_type, sam2_dinov3_specs  # SAM 2.1 / DINOv3 (issue 15)
-
-    check_choice(c.sam_model_type, "sam_model_type", (*SAM_CHECKPOINTS, *sam2_dinov3_specs("sam")))
-    check_choice(c.dinov2_variant, "dinov2_variant", (*DINOV2_VARIANTS, *sam2_dinov3_specs("dinov2")))
-    for name in ("sam_checkpoint", "dinov2_checkpoint"):
+    """Types and ranges of every PipelineConfig field: what any stage would refuse, refused here."""
+    for name, choices in (("backend", BACKENDS), ("colormap", COLORMAPS), ("prompt_type", PROMPT_TYPES),
+                          ("amg_impl", AMG_IMPLS), ("patch_assignment", PATCH_ASSIGNMENTS),
+                          ("dinov2_interpolation", DINOV2_INTERPOLATIONS), ("unweighted_scope", UNWEIGHTED_SCOPES),
+                          ("sam_model", (*SAM_V1_MODELS, *SAM2_MODELS)),
+                          ("vit_model", (*DINOV2_MODELS, *DINOV3_MODELS))):
+        check_choice(getattr(c, name), name, choices)
+    for name in ("inverse_depth", "entropy_weighting", "point_prompts", "largest_component",
+                 "depth_holes_in_range", "comparison_area_rule"):
+        check_bool(getattr(c, name), name)
+    check_number(c.iou_threshold, "iou_threshold", 0.0, 1.0, low_open=True)  # theta of Algorithm 1
+    check_number(c.coverage_threshold, "coverage_threshold", 0.0, 1.0)
+    check_int(c.max_combination, "max_combination", 1)
+    check_int(c.n_points, "n_points", 1)
+    check_int(c.seed, "seed", 0)
+    # Stage-2 scores are cosine similarities in [-1, 1]; up to +-2 keeps / drops every mask whatever the rounding.
+    check_number(c.tau, "tau", -2.0, 2.0, hint=f" (a cosine-similarity threshold; paper {PAPER_TAU})")
+    if c.noise_filter_mm is not None:
+        hint = f" (millimetres; None = off, released code: {RELEASED_NOISE_FILTER_MM:g})"
+        check_number(c.noise_filter_mm, "noise_filter_mm", 0.0, low_open=True, hint=hint)
+    if c.max_side is not None:
+        check_int(c.max_side, "max_side", MIN_IMAGE_SIDE, hint=" pixels, or None (no downscaling)")
+    for name in ("sam_checkpoint", "vit_checkpoint"):
         if getattr(c, name) is not None and not isinstance(getattr(c, name), (str, os.PathLike)):
             raise TypeError(f"{name}: expected a file path or None, got {type(getattr(c, name)).__name__}")
     if c.device is not None and not isinstance(c.device, str) and not hasattr(c.device, "type"):
         raise TypeError(f"device: expected None, 'cpu', 'cuda' or a torch.device, got {c.device!r}")
     if not isinstance(c.standin_options, dict):
         raise TypeError(f"standin_options: expected a dict, got {type(c.standin_options).__name__}")
-    if c.amg_settings:
-        from .models.sam import PAPER_AMG_SETTINGS, amg_accepted_settings
-
-        if is_sam2_type(c.sam_model_type):  # SAM 2.1's generator takes three more settings
-            from .models.sam2 import sam2_accepted_settings as amg_accepted_settings
-        check_amg_settings(c.amg_settings, {**amg_accepted_settings(), **PAPER_AMG_SETTINGS})
-    elif not isinstance(c.amg_settings, dict):
-        raise TypeError(f"amg_settings: expected a dict, got {type(c.amg_settings).__name__}")
-    import matplotlib
-
-    if not isinstance(c.colormap, str) or c.colormap not in matplotlib.colormaps:
-        raise ValueError(f"colormap: expected a matplotlib colormap name such as 'viridis' (paper) or 'inferno' "
-                         f"(released code), got {c.colormap!r}")
-    for name in ("inverse_depth", "entropy_weighting", "point_prompts", "largest_component",
-                 "depth_holes_in_range", "comparison_area_rule"):
-        check_bool(getattr(c, name), name)
-    check_choice(c.dinov2_interpolation, "dinov2_interpolation", DINOV2_INTERPOLATIONS)
-    check_choice(c.unweighted_scope, "unweighted_scope", UNWEIGHTED_SCOPES)
+    check_amg_settings(c.amg_settings, SAM2_PAPER_AMG_SETTINGS if c.sam_model in SAM2_MODELS else PAPER_AMG_SETTINGS)
     _check_depth_percentiles(c.depth_percentiles)
-    # Stage-2 scores are cosine similarities in [-1, 1]; up to +-2 keeps / drops every mask whatever the rounding.
-    check_number(c.tau, "tau", -2.0, 2.0, hint=f" (a cosine-similarity threshold; paper {PAPER_TAU})")
-    if c.noise_filter_mm is not None:
-        hint = f" (millimetres; None = off, released code: {RELEASED_NOISE_FILTER_MM:g})"
-        if check_number(c.noise_filter_mm, "noise_filter_mm", 0.0, hint=hint) == 0:
-            raise ValueError(f"noise_filter_mm: expected a distance > 0{hint}, got {c.noise_filter_mm!r}")
-    check_int(c.seed, "seed", 0)
-    if c.max_side is not None:
-        check_int(c.max_side, "max_side", MIN_IMAGE_SIDE, hint=" pixels, or None (no downscaling)")
 
 
 def _check_depth_percentiles(value) -> None:
@@ -332,7 +293,7 @@ def _check_depth_percentiles(value) -> None:
     try:
         low, high = (float(v) for v in value)
     except (TypeError, ValueError):
-        raise ValueError(f"depth_percentiles: expected None or (low, high) percentiles, got {value!r}") from None
+        raise TypeError(f"depth_percentiles: expected None or (low, high) percentiles, got {value!r}") from None
     if not (0.0 <= low < high <= 100.0):
         raise ValueError(f"depth_percentiles: expected 0 <= low < high <= 100 (kit default (1, 99), released "
                          f"code None), got {value!r}")

@@ -10,9 +10,33 @@ from __future__ import annotations
 #: SAM with a ViT-H backbone for stages 1 and 3.
 PAPER_SAM_MODEL = "vit_h"
 #: DINOv2 ViT-B/14 with registers for stage 2.
-PAPER_DINOV2_VARIANT = "vitb14_reg"
+PAPER_VIT_MODEL = "vitb14_reg"
 #: The pair the published tables come from.
-PAPER_PAIR = (PAPER_SAM_MODEL, PAPER_DINOV2_VARIANT)
+PAPER_PAIR = (PAPER_SAM_MODEL, PAPER_VIT_MODEL)
+#: The models the kit can put in each role (``PipelineConfig.sam_model`` / ``vit_model``); their
+#: files are in :mod:`zisvfm_lite.models.registry`. Stages 1 and 3: SAM v1 (segment-anything) ...
+SAM_V1_MODELS = ("vit_h", "vit_l", "vit_b")
+#: ... and SAM 2.1 (facebookresearch/sam2).
+SAM2_MODELS = ("sam2.1_hiera_tiny", "sam2.1_hiera_small", "sam2.1_hiera_base_plus", "sam2.1_hiera_large")
+#: Stage 2: DINOv2 (patch size 14) ...
+DINOV2_MODELS = ("vits14", "vits14_reg", "vitb14", "vitb14_reg", "vitl14", "vitl14_reg", "vitg14", "vitg14_reg")
+#: ... and DINOv3 (patch size 16; ViT-7B and the satellite models are left out).
+DINOV3_MODELS = ("dinov3_vits16", "dinov3_vits16plus", "dinov3_vitb16", "dinov3_vitl16", "dinov3_vith16plus")
+
+#: ``SamAutomaticMaskGenerator`` settings of the paper (Sec. IV-A): box_nms_thresh 0.5,
+#: crop_overlap_ratio 0, min_mask_region_area 0, points_per_batch 64, stability_score_thresh 0.95;
+#: every other argument at segment-anything's default (the released ``config/configs.yaml`` agrees).
+#: These are every argument the generator takes besides the model.
+PAPER_AMG_SETTINGS = {
+    "points_per_side": 32, "points_per_batch": 64, "pred_iou_thresh": 0.88, "stability_score_thresh": 0.95,
+    "stability_score_offset": 1.0, "box_nms_thresh": 0.5, "crop_n_layers": 0, "crop_nms_thresh": 0.7,
+    "crop_overlap_ratio": 0.0, "crop_n_points_downscale_factor": 1, "point_grids": None, "min_mask_region_area": 0,
+    "output_mode": "binary_mask",
+}
+#: The same for SAM 2.1's ``SAM2AutomaticMaskGenerator`` (every argument it takes): SAM v1's names and
+#: values, plus its three own settings at what SAM v1 does (fixed mask threshold 0, no mask-to-mask
+#: refinement, three masks per grid point).
+SAM2_PAPER_AMG_SETTINGS = {**PAPER_AMG_SETTINGS, "mask_threshold": 0.0, "use_m2m": False, "multimask_output": True}
 
 #: The kit's version (pyproject.toml's), also ``zisvfm_lite.__version__``; runs record it.
 KIT_VERSION = "0.1.0"

@@ -13,6 +13,8 @@ from __future__ import annotations
 import argparse
 import ast
 import contextlib
+import dataclasses
+import html
 import os
 import re
 import sys
@@ -21,10 +23,11 @@ from datetime import datetime
 from pathlib import Path
 
 from ._lazy import import_extra
-from .paths import checkout_dir
+from .config import PipelineConfig
+from .paths import CHECKOUT_DIR
 
 #: The checkout whose notebooks run (:mod:`zisvfm_lite.paths`, the one place the kit's folders are found).
-REPO_ROOT = checkout_dir()
+REPO_ROOT = CHECKOUT_DIR
 NOTEBOOK_DIR = REPO_ROOT / "notebooks"
 #: The worked solutions of the lessons' exercises, one notebook per lesson.
 SOLUTIONS_DIR = NOTEBOOK_DIR / "solutions"
@@ -103,10 +106,8 @@ def notebook_parameters(path: Path) -> dict:
     dict of str to str
         Parameter name -> its annotation as written (``"float"``, ``"Optional[int]"``; ``""`` when unannotated).
     """
-    import nbformat
-
     found = {}
-    for cell in nbformat.read(str(path), as_version=4).cells:
+    for cell in import_extra("nbformat", "lessons").read(str(path), as_version=4).cells:
         if cell.cell_type == "code" and "parameters" in cell.get("metadata", {}).get("tags", []):
             for node in ast.parse(cell.source).body:
                 if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
@@ -130,10 +131,6 @@ def check_parameters(parameters: dict, notebooks) -> None:
     notebooks : list of pathlib.Path
         The notebooks that will run.
     """
-    import dataclasses
-
-    from .config import PipelineConfig
-
     declared = {}
     for path in notebooks:
         for name, annotation in notebook_parameters(path).items():
@@ -211,15 +208,10 @@ def main(argv=None) -> int:
     parser.add_argument("-p", "--parameter", action="append", type=_parse_parameter, default=[],
                         help="NAME=VALUE passed to every notebook's parameters cell (e.g. backend=standin)")
     args = parser.parse_args(argv)
-
-    papermill = import_extra("papermill", "lessons")
-
     out = args.out or REPO_ROOT / "runs" / f"notebooks-{datetime.now():%Y%m%d-%H%M%S}"
     if out.exists() and any(out.iterdir()):
         parser.error(f"--out: {out} already holds files; choose a new folder (earlier results are never overwritten)")
-    notebooks = notebook_sequence()
-    if args.only:
-        notebooks = [p for p in notebooks if any(key in p.name for key in args.only)]
+    notebooks = [p for p in notebook_sequence() if not args.only or any(key in p.name for key in args.only)]
     if not notebooks:
         print(f"no notebooks to run in {NOTEBOOK_DIR}")
         return 1
@@ -227,17 +219,38 @@ def main(argv=None) -> int:
         check_parameters(dict(args.parameter), notebooks)  # before the first notebook, not inside it
     except ValueError as exc:
         parser.error(str(exc))
+    return run_sequence(notebooks, out, dict(args.parameter))
+
+
+def run_sequence(notebooks, out: Path, parameters: dict) -> int:
+    """Execute ``notebooks`` in order with papermill into ``out``, printing one line per notebook.
+
+    Parameters
+    ----------
+    notebooks : list of pathlib.Path
+        The notebooks, in the order they run.
+    out : pathlib.Path
+        The results folder (created): the executed notebooks, ``figures/<notebook>`` and ``kernel.log``.
+    parameters : dict
+        Passed to every notebook's parameters cell, with its ``output_dir``.
+
+    Returns
+    -------
+    int
+        0, or 1 when a notebook stopped with an error (the message names the cell and the executed notebook).
+    """
+    papermill = import_extra("papermill", "lessons")
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     for number, path in enumerate(notebooks, 1):
         figures = out / "figures" / path.stem
         figures.mkdir(parents=True, exist_ok=True)
-        parameters = {"output_dir": str(figures), **dict(args.parameter)}
         t = time.perf_counter()
         print(f"[{number}/{len(notebooks)}] {path.name} ...", flush=True)
         try:
             with stderr_to(out / "kernel.log"):
-                papermill.execute_notebook(str(path), str(out / path.name), parameters=parameters,
+                papermill.execute_notebook(str(path), str(out / path.name),
+                                           parameters={"output_dir": str(figures), **parameters},
                                            cwd=str(path.parent), kernel_name=HEADLESS_KERNEL, progress_bar=False,
                                            config=kernel_config())
         except papermill.PapermillExecutionError as exc:
@@ -266,8 +279,58 @@ def solution_notebooks(folder: Path = SOLUTIONS_DIR) -> list[Path]:
     return notebook_sequence(folder)
 
 
-def notebook_title(path: Path) -> str:
-    """The first Markdown heading of a notebook (its file stem when it has none).
+#: The site's style: the navigation bar, the index's cards, the equations (MathML) a little larger.
+_STYLE = ("<style>.kit-nav { font: 15px sans-serif; margin: 12px 24px; padding: 8px 12px; background: #f3f5f8; "
+          "border-radius: 6px; } .kit-nav a { margin-right: 18px; color: #0b57d0; } math { font-size: 1.15em; } "
+          "math[display=block] { font-size: 1.3em; margin: 0.5em 0; } body.kit-index { font: 16px/1.5 sans-serif; "
+          "max-width: 860px; margin: 32px auto; padding: 0 16px; } .kit-index ol { padding: 0; } .kit-index li { "
+          "list-style: none; border: 1px solid #d5dae3; border-radius: 8px; padding: 12px 16px; margin: 12px 0; } "
+          ".kit-index li > a:first-child { "
+          "font-size: 18px; font-weight: 600; } .meta { color: #556; font-size: 14px; margin-right: 12px; }</style>")
+#: The pages' nbconvert template: JupyterLab's, less every script it loads from another host
+#: (require.js, MathJax, mermaid, the widget manager), with the navigation above and below;
+#: a LaTeX output becomes MathML too.
+_PAGE_TEMPLATE = ("{%- extends 'index.html.j2' -%}{% block html_head_js %}{% endblock %}{% block jupyter_widgets %}"
+                  "{% endblock %}{% block html_head_js_mathjax %}{% endblock %}{% block html_head_js_mermaidjs %}"
+                  "{% endblock %}{% block extra_css %}" + _STYLE + "{% endblock %}{% block body_header %}{{ super() }}"
+                  "{{ resources.kit_nav }}{% endblock %}{% block body_footer %}{{ resources.kit_nav }}{{ super() }}"
+                  "{% endblock %}{% block data_latex scoped %}<div class=\"jp-RenderedLatex jp-OutputArea-output\">"
+                  "{{ output.data['text/latex'] | markdown2html }}</div>{% endblock %}")
+
+
+def markdown_to_html(source: str) -> str:
+    """Markdown as the lesson pages render it, every equation turned into MathML at build time.
+
+    The pages then need no MathJax, so they show the equations offline.
+
+    Parameters
+    ----------
+    source : str
+        A Markdown cell's text (``$...$`` inline and ``$$...$$`` display equations).
+
+    Returns
+    -------
+    str
+        HTML with ``<math>`` elements.
+    """
+    mistune = import_extra("nbconvert.filters.markdown_mistune", "lessons")
+    convert = import_extra("latex2mathml.converter", "lessons").convert
+
+    class MathML(mistune.IPythonRenderer):
+        def block_math(self, body: str) -> str:
+            return convert(body, display="block")
+
+        def inline_math(self, body: str) -> str:
+            return convert(body)
+
+        def latex_environment(self, name: str, body: str) -> str:
+            return convert(f"\\begin{{{name}}}{body}\\end{{{name}}}", display="block")
+
+    return mistune.MarkdownWithMath(renderer=MathML(escape=False)).render(source)
+
+
+def lesson_summary(path: Path) -> dict:
+    """What the site says of a notebook, read from its first Markdown cell.
 
     Parameters
     ----------
@@ -276,40 +339,50 @@ def notebook_title(path: Path) -> str:
 
     Returns
     -------
-    str
-        The heading's text without the leading ``#``.
+    dict
+        ``title`` (the first heading, or the file stem), ``description`` (the first paragraph after
+        it, as HTML; ``""`` when none) and ``minutes`` (from its "Time: about N min" line; None when absent).
     """
-    import nbformat
+    cells = import_extra("nbformat", "lessons").read(str(path), as_version=4).cells
+    text = next((c.source for c in cells if c.cell_type == "markdown"), "")
+    heading = re.search(r"^#+\s*(.+)$", text, re.M)
+    minutes = re.search(r"^Time:\s*about\s*(\d+)\s*min", text, re.M | re.I)
+    paragraphs = [p.strip() for p in text[heading.end() if heading else 0:].split("\n\n")]
+    first = next((p for p in paragraphs if p and not p.startswith(("Time:", "*", ">", "#"))), "")
+    return {"title": heading.group(1).strip() if heading else Path(path).stem,
+            "description": markdown_to_html(first).strip().removeprefix("<p>").removesuffix("</p>"),
+            "minutes": int(minutes.group(1)) if minutes else None}
 
-    for cell in nbformat.read(str(path), as_version=4).cells:
-        if cell.cell_type == "markdown":
-            for line in cell.source.splitlines():
-                if line.startswith("#"):
-                    return line.lstrip("#").strip()
-    return Path(path).stem
+
+def _nav(up: str, sequence: list, i: int, extra: str) -> str:
+    """The bar of page ``i`` of ``sequence`` (``(href, title)`` pairs): the index, prev, next and ``extra``."""
+    links = [f'<a href="{up}index.html">&uarr; all lessons</a>']
+    if i > 0:
+        links.append(f'<a rel="prev" href="{sequence[i - 1][0]}">&larr; {html.escape(sequence[i - 1][1])}</a>')
+    if i + 1 < len(sequence):
+        links.append(f'<a rel="next" href="{sequence[i + 1][0]}">{html.escape(sequence[i + 1][1])} &rarr;</a>')
+    return '<nav class="kit-nav">' + "".join(links) + extra + "</nav>\n"
 
 
-def _page(exporter, path: Path, back: str) -> str:
-    import html
-
-    import nbformat
-
-    body, _ = exporter.from_notebook_node(nbformat.read(str(path), as_version=4))
+def _write_page(exporter, path: Path, page: Path, title: str, nav: str) -> Path:
+    """Render notebook ``path`` into ``page`` with ``nav``; a widget's view gives way to its saved image."""
+    nb = import_extra("nbformat", "lessons").read(str(path), as_version=4)
+    nb.metadata.pop("widgets", None)
+    for output in (output for cell in nb.cells for output in cell.get("outputs", [])):
+        output.get("data", {}).pop("application/vnd.jupyter.widget-view+json", None)
+    body, _ = exporter.from_notebook_node(nb, resources={"kit_nav": nav, "metadata": {"name": title}})
     # Links between lessons and solutions point at notebooks; on the site they point at their pages.
-    body = re.sub(r'href="(?![a-z]+:)([^"#]+)\.ipynb(#[^"]*)?"', r'href="\1.html\2"', body)
-    nav = f'<p class="kit-nav"><a href="{back}">&larr; all lessons</a></p>'
-    head, sep, rest = body.partition("<body")
-    if not sep:
-        return nav + body
-    tag_end = rest.index(">") + 1
-    return head + sep + rest[:tag_end] + "\n" + nav + rest[tag_end:] + f"<!-- {html.escape(path.name)} -->"
+    page.write_text(re.sub(r'href="(?![a-z]+:)([^"#]+)\.ipynb(#[^"]*)?"', r'href="\1.html\2"', body), encoding="utf-8")
+    return page
 
 
 def build_site(out: Path, lessons=None, solutions=None) -> list[Path]:
     """Render the lessons and their solutions with their saved outputs as HTML into ``out``.
 
-    Every lesson gets a page, its solutions notebook (same two-digit number) a page under
-    ``solutions/``, and ``index.html`` links them all.
+    A page per lesson, one per solutions notebook (same two-digit number) under ``solutions/``
+    and ``index.html`` with each lesson's description, time and links. Each page links to the index
+    and its neighbours; equations are MathML, widgets show their saved image, images are data URIs:
+    no page loads anything from another host, and the folder can be copied anywhere.
 
     Parameters
     ----------
@@ -323,46 +396,45 @@ def build_site(out: Path, lessons=None, solutions=None) -> list[Path]:
     Returns
     -------
     list of pathlib.Path
-        The pages written, ``index.html`` first. Images are embedded in the pages (data URIs),
-        so the folder can be copied anywhere.
+        The pages written, ``index.html`` first.
 
     Raises
     ------
     ValueError
         If ``out`` already holds files.
     """
-    import html
-
-    HTMLExporter = import_extra("nbconvert", "lessons").HTMLExporter
-
     out = Path(out)
     if out.exists() and any(out.iterdir()):
         raise ValueError(f"out: {out} already holds files; choose a new folder")
     lessons = notebook_sequence() if lessons is None else [Path(p) for p in lessons]
-    solutions = solution_notebooks() if solutions is None else [Path(p) for p in solutions]
+    answers = {p.name[:2]: p for p in (solution_notebooks() if solutions is None else map(Path, solutions))}
+    pairs = [(lesson, answers.get(lesson.name[:2])) for lesson in lessons]
+    exporter = import_extra("nbconvert", "lessons").HTMLExporter(  # before any folder is made
+        template_name="lab", raw_template=_PAGE_TEMPLATE, filters={"markdown2html": markdown_to_html})
     (out / "solutions").mkdir(parents=True, exist_ok=True)
-    exporter = HTMLExporter(template_name="lab")
-    answers = {p.name[:2]: p for p in solutions}
-    pages, items = [], []
-    for path in lessons:
-        page = out / f"{path.stem}.html"
-        page.write_text(_page(exporter, path, "index.html"), encoding="utf-8")
-        pages.append(page)
-        item = f'<li><a href="{page.name}">{html.escape(notebook_title(path))}</a>'
-        if path.name[:2] in answers:
-            answer = out / "solutions" / f"{answers[path.name[:2]].stem}.html"
-            answer.write_text(_page(exporter, answers[path.name[:2]], "../index.html"), encoding="utf-8")
-            pages.append(answer)
-            item += f' &middot; <a href="solutions/{answer.name}">solutions</a>'
-        items.append(item + "</li>")
-    index = out / "index.html"
-    index.write_text("<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>zisvfm-lite lessons</title></head>\n"
-                     "<body><h1>zisvfm-lite: the lessons</h1>\n<p>ZISVFM (IEEE T-RO 2025, "
-                     "<a href=\"https://doi.org/10.1109/TRO.2025.3539198\">doi:10.1109/TRO.2025.3539198</a>) taken "
-                     "apart stage by stage. The pages show the outputs saved in the repository (stand-in models on "
-                     "the bundled scenes).</p>\n<ol start=\"0\">\n" + "\n".join(items) + "\n</ol></body></html>\n",
-                     encoding="utf-8")
-    return [index] + pages
+    summaries = [lesson_summary(p) for p in lessons]
+    sequence = [(f"{p.stem}.html", s["title"]) for p, s in zip(lessons, summaries)]
+    answered = [(lesson, answer, (f"{answer.stem}.html", lesson_summary(answer)["title"]))
+                for lesson, answer in pairs if answer]
+    pages, cards = [], []
+    for i, ((path, answer), summary) in enumerate(zip(pairs, summaries)):
+        link = f'<a href="solutions/{answer.stem}.html">solutions</a>' if answer else ""
+        pages.append(_write_page(exporter, path, out / sequence[i][0], summary["title"], _nav("", sequence, i, link)))
+        minutes = f"about {summary['minutes']} min" if summary["minutes"] else "time not given"
+        cards.append(f'<li><a href="{sequence[i][0]}">{html.escape(summary["title"])}</a><div>{summary["description"]}'
+                     f'</div><span class="meta">{minutes}</span>{link}</li>')
+    for i, (lesson, answer, (href, title)) in enumerate(answered):
+        nav = _nav("../", [a[2] for a in answered], i, f'<a href="../{lesson.stem}.html">the lesson</a>')
+        pages.append(_write_page(exporter, answer, out / "solutions" / href, title, nav))
+    (out / "index.html").write_text(
+        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>zisvfm-lite lessons</title>{_STYLE}'
+        '</head>\n<body class="kit-index"><h1>zisvfm-lite: the lessons</h1>\n<p>ZISVFM (IEEE T-RO 2025, <a href="'
+        'https://doi.org/10.1109/TRO.2025.3539198">doi:10.1109/TRO.2025.3539198</a>) taken apart stage by stage, in '
+        f"{len(lessons)} lessons of about {sum(s['minutes'] or 0 for s in summaries)} min in all. The pages show the "
+        "outputs saved in the repository (stand-in models on the bundled scenes) and need no network.</p>\n<ol>\n"
+        + "\n".join(cards)
+        + "\n</ol></body></html>\n", encoding="utf-8")
+    return [out / "index.html"] + pages
 
 
 def site_main(argv=None) -> int:

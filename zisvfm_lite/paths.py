@@ -57,14 +57,3 @@ def shared_samples_dir() -> Path:
         next to the checkout.
     """
     return _from_env(SHARED_SAMPLES_ENV, CHECKOUT_DIR.parent / "shared" / "samples")
-
-
-def checkout_dir() -> Path:
-    """The checkout (repository root) the package runs from: its ``notebooks/`` and ``runs/``.
-
-    Returns
-    -------
-    Path
-        :data:`CHECKOUT_DIR`.
-    """
-    return CHECKOUT_DIR

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import cv2
 import numpy as np
 
 from .algorithms.background import (attention_entropy, background_patch_index,
@@ -16,10 +18,12 @@ from .algorithms.depth_colormap import colorize_depth
 from .algorithms.independent_masks import make_masks_independent
 from .algorithms.label_maps import depth_noise_filter, largest_component, masks_to_labels
 from .algorithms.prompts import box_prompt, sample_point_prompts
-# The settings live in config.py; their names are re-exported here for ``from zisvfm_lite.pipeline import ...``.
-from .config import (AMG_IMPLS, BACKENDS, DINOV2_INTERPOLATIONS, PROMPT_TYPES, RETIRED_SETTINGS,  # noqa: F401
-                     UNWEIGHTED_SCOPES, PipelineConfig)
+from .camera import as_intrinsics
+from .config import PipelineConfig
+from .models.checkpoints import checkpoints_available
+from .models.foundation import build_foundation_backends
 from .models.interfaces import Backends, PatchFeatures
+from .standins import build_standin_backends
 from .validation import MAX_TESTED_SIDE, MIN_IMAGE_SIDE, as_metric_depth, as_rgb_image, check_image_size
 
 
@@ -76,7 +80,7 @@ class SegmentationResult:
                 "kept": len(self.kept_proposals), "final": int(len(np.unique(self.labels)) - 1)}
 
 
-def resolve_backends(config: PipelineConfig, sam=None, dinov2=None, verbose: bool = True) -> Backends:
+def resolve_backends(config: PipelineConfig, sam=None, vit=None, verbose: bool = True) -> Backends:
     """Build the three model roles that ``config.backend`` asks for (models injected win).
 
     Parameters
@@ -86,7 +90,7 @@ def resolve_backends(config: PipelineConfig, sam=None, dinov2=None, verbose: boo
     sam : optional
         An already built SAM (a ``segment_anything`` ``Sam`` or a sam2 model) used instead of
         loading a checkpoint; with ``backend="auto"`` it selects the foundation backends.
-    dinov2 : optional
+    vit : optional
         An already built timm ViT (DINOv2 or DINOv3) for stage 2, likewise.
     verbose : bool, default True
         Print which backend ``backend="auto"`` chose, and why.
@@ -98,35 +102,29 @@ def resolve_backends(config: PipelineConfig, sam=None, dinov2=None, verbose: boo
     """
     backend = config.backend
     if backend == "auto":
-        if sam is not None or dinov2 is not None:
+        if sam is not None or vit is not None:
             backend = "foundation"
         else:
-            from .models.checkpoints import checkpoints_available
-
-            found = checkpoints_available(config.sam_model_type, config.dinov2_variant,
+            found = checkpoints_available(config.sam_model, config.vit_model,
                                           sam_checkpoint=config.sam_checkpoint,
-                                          dinov2_checkpoint=config.dinov2_checkpoint)
+                                          vit_checkpoint=config.vit_checkpoint)
             backend = "foundation" if found else "standin"
             if verbose:
-                print(f"backend='auto' chose {backend!r}: checkpoints for SAM {config.sam_model_type} and "
-                      f"DINOv2 {config.dinov2_variant} are {'present' if found else 'not present'}")
+                print(f"backend='auto' chose {backend!r}: checkpoints for SAM {config.sam_model} and "
+                      f"DINOv2 {config.vit_model} are {'present' if found else 'not present'}")
     if backend == "standin":
-        from .standins import build_standin_backends
-
         return build_standin_backends(seed=config.seed, **config.standin_options)
-    from .models.foundation import build_foundation_backends
-
-    return build_foundation_backends(sam_type=config.sam_model_type, dinov2_variant=config.dinov2_variant,
+    return build_foundation_backends(sam_type=config.sam_model, vit_model=config.vit_model,
                                      sam_checkpoint=config.sam_checkpoint,
-                                     dinov2_checkpoint=config.dinov2_checkpoint, device=config.device,
-                                     amg_settings=config.amg_settings or None, sam=sam, dinov2=dinov2,
+                                     vit_checkpoint=config.vit_checkpoint, device=config.device,
+                                     amg_settings=config.amg_settings or None, sam=sam, vit=vit,
                                      amg_impl=config.amg_impl, dinov2_interpolation=config.dinov2_interpolation)
 
 
 class ZISVFM:
     """The method of the paper: ``ZISVFM(config).segment(rgb, depth)``.
 
-    ``backends`` (a :class:`~zisvfm_lite.models.interfaces.Backends`) or ``sam``/``dinov2``
+    ``backends`` (a :class:`~zisvfm_lite.models.interfaces.Backends`) or ``sam``/``vit``
     (a ``segment_anything`` ``Sam`` and a timm ViT) may be injected instead of loading
     checkpoints; otherwise ``config.backend`` decides.
 
@@ -136,7 +134,7 @@ class ZISVFM:
         The settings; None: ``PipelineConfig(**overrides)``, the paper's defaults.
     backends : Backends, optional
         The three model roles, used as they are.
-    sam, dinov2 : optional
+    sam, vit : optional
         Models injected into :func:`resolve_backends` when ``backends`` is None.
     verbose : bool, default True
         Print the backends, and stage messages for frames above the tested size.
@@ -145,16 +143,16 @@ class ZISVFM:
     """
 
     def __init__(self, config: PipelineConfig | None = None, *, backends: Backends | None = None,
-                 sam=None, dinov2=None, verbose: bool = True, **overrides):
+                 sam=None, vit=None, verbose: bool = True, **overrides):
         if config is None:
             config = PipelineConfig(**overrides)
         elif overrides:
             config = dataclasses.replace(config, **overrides)
         self.config = config
         self.verbose = verbose
-        self.backends = backends if backends is not None else resolve_backends(config, sam, dinov2, verbose)
+        self.backends = backends if backends is not None else resolve_backends(config, sam, vit, verbose)
         if verbose:
-            print(self.backends.describe())
+            print(self.backends.label())
 
     @property
     def is_standin(self) -> bool:
@@ -261,8 +259,6 @@ class ZISVFM:
         h, w = depth.shape
         if limit is None or max(h, w) <= limit:
             return rgb, depth, intrinsics
-        import cv2
-
         f = limit / max(h, w)
         size = (max(MIN_IMAGE_SIDE, round(w * f)), max(MIN_IMAGE_SIDE, round(h * f)))
         rgb = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
@@ -304,6 +300,29 @@ class ZISVFM:
         points = [sample_point_prompts(m, c.n_points, c.prompt_type, seed=c.seed + i) for i, m in enumerate(masks)]
         return points, None
 
+    def refine(self, rgb: np.ndarray, kept: np.ndarray) -> tuple[list, np.ndarray | None, np.ndarray]:
+        """Stage 3 (Sec. III-E): the prompted segmenter's masks for the kept proposals.
+
+        Parameters
+        ----------
+        rgb : numpy.ndarray of uint8, shape (H, W, 3)
+            The colour image the segmenter sees.
+        kept : numpy.ndarray of bool, shape (M, H, W)
+            The object masks kept by stage 2.
+
+        Returns
+        -------
+        points, boxes
+            The prompts (:meth:`prompts_for`); ``[]`` and None without point prompts.
+        final : numpy.ndarray of bool, shape (M, H, W)
+            The prompted masks; ``kept`` itself with ``point_prompts=False`` or no mask kept.
+        """
+        if not (self.config.point_prompts and len(kept)):
+            return [], None, kept
+        points, boxes = self.prompts_for(kept)
+        self.backends.segmenter.set_image(rgb)
+        return points, boxes, self.backends.segmenter.segment(points=points or None, boxes=boxes, proposals=kept)
+
     def segment(self, rgb, depth, intrinsics=None) -> SegmentationResult:
         """Run one RGB-D frame through the three stages; returns every intermediate.
 
@@ -318,7 +337,7 @@ class ZISVFM:
             Depth in millimetres, 0 = hole (16-bit or float; 8-bit depth, depth in metres
             and sides under 32 pixels are refused with the fix).
         intrinsics : Intrinsics or array_like, optional
-            The camera (``zisvfm_lite.scenes.Intrinsics``, a 3x3 K,
+            The camera (``zisvfm_lite.Intrinsics``, a 3x3 K,
             (fx, fy, cx, cy) or None for the defaults), passed to the proposal generator.
 
         Returns
@@ -336,40 +355,27 @@ class ZISVFM:
         input_shape = check_image_size(depth.shape, "rgb")
         rgb, depth, intrinsics = self._working_size(rgb, depth, intrinsics)
         say = self._progress(input_shape, depth.shape)
-        c = self.config
-        timings = {}
-        t = time.perf_counter()
+        c, timings = self.config, {}
         say("stage 1/3: proposals on the colorized depth")
-        colorized, records, raw = self.propose(depth, intrinsics)
-        timings["stage1_proposals"] = time.perf_counter() - t
-
-        t = time.perf_counter()
-        filtered = self.clean_proposals(raw, depth)
-        independent = make_masks_independent(filtered, c.iou_threshold, c.max_combination)
-        timings["algorithm1"] = time.perf_counter() - t
-
-        t = time.perf_counter()
+        with _timed(timings, "stage1_proposals"):
+            colorized, records, raw = self.propose(depth, intrinsics)
+        with _timed(timings, "algorithm1"):
+            filtered = self.clean_proposals(raw, depth)
+            independent = make_masks_independent(filtered, c.iou_threshold, c.max_combination)
         say(f"stage 2/3: background removal of {len(independent)} proposals")
-        features = self.backends.descriptor.describe(rgb)
-        timings["stage2_descriptor"] = time.perf_counter() - t
-        t = time.perf_counter()
-        entropies, weights, index, similarity, scores = self.background_scores(features, independent)
-        kept, keep = remove_background_masks(independent, scores, c.tau)
-        timings["stage2_scoring"] = time.perf_counter() - t
-
-        t = time.perf_counter()
-        points, boxes = [], None
-        final = kept
-        if c.point_prompts and len(kept):
-            say(f"stage 3/3: prompted masks for {len(kept)} objects")
-            points, boxes = self.prompts_for(kept)
-            self.backends.segmenter.set_image(rgb)
-            final = self.backends.segmenter.segment(points=points or None, boxes=boxes, proposals=kept)
-        labels = _to_input_size(masks_to_labels(final), input_shape)
-        timings["stage3_prompts"] = time.perf_counter() - t
+        with _timed(timings, "stage2_descriptor"):
+            features = self.backends.descriptor.describe(rgb)
+        with _timed(timings, "stage2_scoring"):
+            entropies, weights, index, similarity, scores = self.background_scores(features, independent)
+            kept, keep = remove_background_masks(independent, scores, c.tau)
+        with _timed(timings, "stage3_prompts"):
+            if c.point_prompts and len(kept):
+                say(f"stage 3/3: prompted masks for {len(kept)} objects")
+            points, boxes, final = self.refine(rgb, kept)
+            labels = _to_input_size(masks_to_labels(final), input_shape)
         timings["total"] = sum(timings.values())
         return SegmentationResult(
-            backend=self.backends.describe(), is_standin=self.is_standin, colorized_depth=colorized,
+            backend=self.backends.label(), is_standin=self.is_standin, colorized_depth=colorized,
             proposal_records=records, raw_proposals=raw, filtered_proposals=filtered,
             independent_proposals=independent, features=features, entropies=entropies, weights=weights,
             background_patch=index, similarity=similarity, scores=scores, keep=keep, kept_proposals=kept,
@@ -377,19 +383,21 @@ class ZISVFM:
             timings=timings)
 
 
+@contextmanager
+def _timed(timings: dict, key: str):
+    """Store the seconds the ``with`` block takes under ``timings[key]``."""
+    start = time.perf_counter()
+    yield
+    timings[key] = time.perf_counter() - start
+
+
 def _checked_frame(rgb, depth, intrinsics):
     """``segment``'s inputs checked: uint8 RGB, depth in millimetres (float64, 0 = hole) of the same
-    size, and the intrinsics as an :class:`~zisvfm_lite.scenes.Intrinsics` (or None)."""
+    size, and the intrinsics as an :class:`~zisvfm_lite.camera.Intrinsics` (or None)."""
     rgb = as_rgb_image(rgb, "rgb")
     depth = as_metric_depth(depth, "depth", np.float64)
     if intrinsics is not None:
-        from .scenes.scene import _as_intrinsics
-
-        try:
-            intrinsics = _as_intrinsics(intrinsics)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"intrinsics: expected an Intrinsics, a 3x3 matrix K, (fx, fy, cx, cy) or None, "
-                             f"got {intrinsics!r} ({exc})") from exc
+        intrinsics = as_intrinsics(intrinsics)
     if rgb.shape[:2] != depth.shape:
         raise ValueError(f"depth: expected the RGB image's size {rgb.shape[:2]}, got {depth.shape}")
     return rgb, depth, intrinsics
@@ -399,8 +407,6 @@ def _to_input_size(labels: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Labels of a downscaled frame (``max_side``) back at the input size, nearest neighbour."""
     if labels.shape == tuple(shape):
         return labels
-    import cv2
-
     return cv2.resize(labels.astype(np.int32), (shape[1], shape[0]), interpolation=cv2.INTER_NEAREST)
 
 

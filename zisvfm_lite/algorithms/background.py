@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..constants import COVERAGE_THRESHOLD, PAPER_TAU, PATCH_SIZE
-from ..validation import as_mask_stack, check_ndim, check_positive_int, check_probability, to_numpy
+from ..validation import as_mask_stack, check_choice, check_ndim, check_number, check_positive_int, to_numpy
 
 #: Patch-to-mask assignments offered by :func:`mask_background_scores`; the first is the default.
 PATCH_ASSIGNMENTS = ("majority", "pixel")
@@ -79,14 +79,14 @@ def attention_entropy(cls_attention, epsilon: float = ENTROPY_EPSILON) -> np.nda
 
     Raises
     ------
+    TypeError
+        If ``epsilon`` is not a number.
     ValueError
         If ``cls_attention`` is not a non-empty (N_h, N_p) array of finite, non-negative values,
         or ``epsilon`` is negative or not finite.
     """
     att = _as_attention(cls_attention)
-    eps = float(epsilon)
-    if not (np.isfinite(eps) and eps >= 0):
-        raise ValueError(f"epsilon: expected a finite number >= 0, got {epsilon}")
+    eps = check_number(epsilon, "epsilon", 0.0)
     totals = att.sum(axis=1, keepdims=True)
     p = np.divide(att, totals, out=np.zeros_like(att), where=totals > 0) + eps
     logs = np.log2(p, out=np.zeros_like(p), where=p > 0)
@@ -305,15 +305,14 @@ def mask_background_scores(masks, similarity, grid_shape: tuple[int, int], patch
     sim = to_numpy(similarity, "similarity").astype(np.float64).reshape(-1)
     if sim.size != h * w:
         raise ValueError(f"similarity: expected {h * w} values for a {h}x{w} patch grid, got {sim.size}")
-    if assignment not in PATCH_ASSIGNMENTS:
-        raise ValueError(f"assignment: expected one of {PATCH_ASSIGNMENTS}, got {assignment!r}")
+    check_choice(assignment, "assignment", PATCH_ASSIGNMENTS)
     coverage = patch_coverage(m, grid_shape, patch_size).reshape(m.shape[0], h * w)
     scores = np.full(m.shape[0], np.nan)
     if assignment == "pixel":
         weight = coverage.sum(axis=1)
         np.divide(coverage @ sim, weight, out=scores, where=weight > 0)
         return scores
-    check_probability(coverage_threshold, "coverage_threshold")
+    check_number(coverage_threshold, "coverage_threshold", 0.0, 1.0)
     owner = assign_patches_to_masks(coverage.reshape(m.shape[0], h, w), coverage_threshold).reshape(-1)
     counts = np.bincount(owner[owner >= 0], minlength=m.shape[0]).astype(np.float64)
     sums = np.bincount(owner[owner >= 0], weights=sim[owner >= 0], minlength=m.shape[0])
@@ -344,8 +343,5 @@ def remove_background_masks(masks, scores, tau: float = PAPER_TAU) -> tuple[np.n
     s = to_numpy(scores, "scores").astype(np.float64).reshape(-1)
     if s.shape[0] != m.shape[0]:
         raise ValueError(f"scores: expected one score per mask ({m.shape[0]}), got {s.shape[0]}")
-    tau = float(tau)
-    if not np.isfinite(tau):
-        raise ValueError(f"tau: expected a finite threshold, got {tau}")
-    keep = np.nan_to_num(s, nan=np.inf) <= tau
+    keep = np.nan_to_num(s, nan=np.inf) <= check_number(tau, "tau")
     return m[keep], keep

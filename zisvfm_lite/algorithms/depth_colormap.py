@@ -31,6 +31,8 @@ def _colormap(colormap: str):
 def _check_percentiles(percentiles) -> None:
     if percentiles is None:
         return
+    if not isinstance(percentiles, (tuple, list)) or len(percentiles) != 2:
+        raise TypeError(f"percentiles: expected None or (low, high) percentiles, got {percentiles!r}")
     low_p, high_p = percentiles
     check_probability(low_p, "percentiles[0]", 0.0, 100.0)
     check_probability(high_p, "percentiles[1]", 0.0, 100.0)
@@ -53,6 +55,12 @@ def _value_range(values, valid, inverse, percentiles, depth_range, holes_in_rang
     return float(np.percentile(sample, percentiles[0])), float(np.percentile(sample, percentiles[1]))
 
 
+def _normalised(values, low: float, high: float) -> np.ndarray:
+    """``values`` mapped linearly from [low, high] to [0, 1] and clipped; all 0 when the range is empty."""
+    span = high - low
+    return np.clip((values - low) / span, 0.0, 1.0) if span > 0 else np.zeros_like(values)
+
+
 def colorize_depth(depth, colormap: str = "viridis", *, inverse: bool = False,
                    percentiles: tuple[float, float] | None = (1.0, 99.0),
                    depth_range: tuple[float, float] | None = None,
@@ -64,12 +72,9 @@ def colorize_depth(depth, colormap: str = "viridis", *, inverse: bool = False,
     SAM, trained on colour images, sees geometry instead of texture; it says nothing about
     the value range or holes. The defaults here (1-99 percentile range of the valid pixels,
     holes black) are the kit's own choices; :data:`RELEASED_COLORIZATION` gives the
-    authors' released code exactly.
-
-    The normalised value x in [0, 1] is coloured by matplotlib itself,
-    ``cmap(x, bytes=True)`` (entry ``min(floor(256 x), 255)`` of the colormap's table,
-    times 255 truncated to uint8), which is what ``(cmap(x) * 255).astype(uint8)`` of
-    the released code gives.
+    authors' released code exactly. The normalised value x in [0, 1] is coloured by
+    matplotlib itself, ``cmap(x, bytes=True)``, which is what the released code's
+    ``(cmap(x) * 255).astype(uint8)`` gives.
 
     Parameters
     ----------
@@ -111,9 +116,7 @@ def colorize_depth(depth, colormap: str = "viridis", *, inverse: bool = False,
             out[...] = cmap(values, bytes=True)[..., :3]
         return out
     low, high = _value_range(values, valid, inverse, percentiles, depth_range, holes_in_range)
-    span = high - low
-    scaled = np.clip((values - low) / span, 0.0, 1.0) if span > 0 else np.zeros_like(values)
-    colored = cmap(scaled, bytes=True)[..., :3]
+    colored = cmap(_normalised(values, low, high), bytes=True)[..., :3]
     region = np.ones_like(valid) if holes_in_range else valid
     out[region] = colored[region]
     return out

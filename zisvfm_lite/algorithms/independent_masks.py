@@ -12,7 +12,7 @@ SAM's automatic mode returns overlapping proposals: objects, parts of objects an
   it; masks left with no pixel are dropped.
 
 The result is *exactly* what the literal pseudocode returns (the test-suite checks it
-against a line-by-line transcription, :mod:`zisvfm_lite.reference.algorithm1_oracle`), but it is much
+against a line-by-line transcription, :mod:`tests.support.algorithm1_oracle`), but it is much
 faster, through three exact shortcuts:
 
 1. **Atoms.** IoUs of unions only depend on how many pixels have each membership
@@ -47,59 +47,24 @@ from math import comb
 import numpy as np
 
 from ..constants import ALGORITHM1_K_MAX, ALGORITHM1_THETA
-from ..validation import as_mask_stack, check_positive_int
-
-__all__ = [
-    "UnionMaskReport",
-    "find_union_masks",
-    "make_masks_independent",
-    "mask_atoms",
-    "subtract_overlaps",
-]
-
-
-# --------------------------------------------------------------------------- inputs
-
-def check_iou_threshold(value) -> float:
-    """Check Algorithm 1's theta: a number in (0, 1] (``PipelineConfig`` and the algorithm use this one check).
-
-    Parameters
-    ----------
-    value : float
-        What was given.
-
-    Returns
-    -------
-    float
-        ``value`` as a float.
-
-    Raises
-    ------
-    ValueError
-        If ``value`` is not a number (bools included), is NaN, or lies outside (0, 1].
-    """
-    number = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
-    if not number or not 0.0 < float(value) <= 1.0:  # 0 would make any mask a union of others; NaN fails too
-        raise ValueError(f"iou_threshold: expected a number in (0, 1], got {value!r}")
-    return float(value)
+from ..validation import as_mask_stack, check_number, check_positive_int
 
 
 def _validate(masks, iou_threshold, max_combination):
     stack = as_mask_stack(masks, "masks")
-    theta = check_iou_threshold(iou_threshold)
-    k_max = check_positive_int(max_combination, "max_combination", minimum=1)
-    return stack, theta, k_max
+    # theta = 0 would make any mask a union of others: (0, 1], as PipelineConfig checks it.
+    theta = check_number(iou_threshold, "iou_threshold", 0.0, 1.0, low_open=True, hint=" (theta of Algorithm 1)")
+    return stack, theta, check_positive_int(max_combination, "max_combination")
 
 
 # --------------------------------------------------------------------------- atoms
 
-def _pack_rows(bits: np.ndarray) -> np.ndarray:
-    """(n, r) bool -> (r, ceil(n / 64)) uint64: column c as a bit pattern (bit j = row j)."""
-    packed = np.packbits(bits, axis=0, bitorder="little")          # (ceil(n / 8), r)
-    keys = np.zeros((bits.shape[1], (packed.shape[0] + 7) // 8), dtype=np.uint64)
-    for row in range(packed.shape[0]):
-        keys[:, row // 8] |= packed[row].astype(np.uint64) << np.uint64(8 * (row % 8))
-    return keys
+def _bytes_to_words(rows: np.ndarray) -> np.ndarray:
+    """(b, r) uint8 -> (r, ceil(b / 8)) uint64: byte row t becomes byte t % 8 of word t // 8."""
+    words = np.zeros((rows.shape[1], (rows.shape[0] + 7) // 8), dtype=np.uint64)
+    for t in range(rows.shape[0]):
+        words[:, t // 8] |= rows[t].astype(np.uint64) << np.uint64(8 * (t % 8))
+    return words
 
 
 def _group_equal(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -162,11 +127,8 @@ def _atoms(masks: np.ndarray) -> _Atoms:
         change[1:] |= pattern[row, 1:] != pattern[row, :-1]
     starts = np.flatnonzero(change)
     lengths = np.diff(np.append(starts, n_pix))
-    run_bytes = pattern[:, starts].astype(np.uint64)      # (n_rows, R)
-    n_words = (n_rows + 7) // 8
-    run_keys = np.zeros((len(starts), n_words), dtype=np.uint64)
-    for row in range(n_rows):
-        run_keys[:, row // 8] |= run_bytes[row] << np.uint64(8 * (row % 8))
+    run_keys = _bytes_to_words(pattern[:, starts])        # (R, words): each run's pattern
+    n_words = run_keys.shape[1]
     representative, inverse = _group_equal(run_keys)
     unique = run_keys[representative]
     counts = np.bincount(inverse, weights=lengths, minlength=unique.shape[0]).astype(np.int64)
@@ -249,7 +211,8 @@ class _UnionSearch:
         # sums. Only worth its cost when there are many atoms.
         if sub.shape[1] > 128:
             patterns = np.vstack([inside[None, :], sub])
-            representative, inverse = _group_equal(_pack_rows(patterns))
+            packed = np.packbits(patterns, axis=0, bitorder="little")    # bit j of a column = row j
+            representative, inverse = _group_equal(_bytes_to_words(packed))
             weights = np.bincount(inverse, weights=weights, minlength=representative.size)
             inside, sub = inside[representative], sub[:, representative]
         self.sub = sub.astype(np.float64)

@@ -1,15 +1,11 @@
 """Turning a set of instance masks into the label map that the UOIS evaluation reads."""
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
-from ..constants import BASELINE_MAX_FRACTION, BASELINE_MIN_AREA, RELEASED_NOISE_FILTER_MM
+from ..constants import RELEASED_NOISE_FILTER_MM
 from ..validation import as_mask_stack
-
-# Sec. IV-C-1: for the comparison with SAM, predicted masks under 500 pixels and over 80 % of
-# the image count as background (BASELINE_MIN_AREA / BASELINE_MAX_FRACTION, re-exported here).
-__all__ = ["BASELINE_MIN_AREA", "BASELINE_MAX_FRACTION", "masks_to_labels", "depth_noise_filter",
-           "largest_component"]
 
 
 def masks_to_labels(masks, min_area: int = 0, max_fraction: float = 1.0) -> np.ndarray:
@@ -26,10 +22,11 @@ def masks_to_labels(masks, min_area: int = 0, max_fraction: float = 1.0) -> np.n
     masks : array_like of bool, shape (M, H, W)
         The instance masks; M may be 0.
     min_area : int, default 0
-        Masks with fewer pixels are dropped (:data:`BASELINE_MIN_AREA` for the SAM baseline).
+        Masks with fewer pixels are dropped (Sec. IV-C-1's 500 px,
+        :data:`~zisvfm_lite.constants.BASELINE_MIN_AREA`, for the comparison with SAM).
     max_fraction : float, default 1.0
         Masks covering more than this share of the image are dropped
-        (:data:`BASELINE_MAX_FRACTION` for the SAM baseline).
+        (Sec. IV-C-1's 80 %, :data:`~zisvfm_lite.constants.BASELINE_MAX_FRACTION`).
 
     Returns
     -------
@@ -62,8 +59,6 @@ def largest_component(masks) -> np.ndarray:
     numpy.ndarray of bool, shape (M, H, W)
         Every mask reduced to its largest component.
     """
-    import cv2
-
     m = as_mask_stack(masks)
     out = np.zeros_like(m)
     for i, mask in enumerate(m):

@@ -5,7 +5,7 @@ import numpy as np
 from scipy.spatial.distance import cdist
 
 from ..constants import N_POINTS
-from ..validation import check_positive_int, to_numpy
+from ..validation import check_choice, check_positive_int, to_numpy
 
 PROMPT_METHODS = ("kmedoids", "random")
 
@@ -19,15 +19,11 @@ def kmedoids(points, k: int = 3, seed: int = 0, max_points: int | None = DEFAULT
     """The simple and fast K-Medoids of Park & Jun (2009), the paper's reference [park2009simple].
 
     Hand-written because no well-kept library offers this variant (scikit-learn has no
-    K-Medoids; scikit-learn-extra's uses other initialisations and is unmaintained):
-      1. initial medoids: the k points with the smallest v_j = sum_i d_ij / sum_l d_il
-         (points that are close to everyone relative to how far their neighbours are);
-      2. assign every point to its nearest medoid;
-      3. replace each medoid by the member minimising the total distance to its cluster;
-      4. repeat 2-3 until the medoids stop changing.
-    The algorithm is deterministic; ``seed`` only drives the subsampling of more than
-    ``max_points`` points. Ties resolve to the lowest index. Fewer distinct points than
-    k give fewer medoids.
+    K-Medoids; scikit-learn-extra's uses other initialisations and is unmaintained): the
+    initial medoids of :func:`_park_jun_initial_medoids`, then assign / update rounds
+    (:func:`_refine_medoids`) until the medoids stop changing. The algorithm is
+    deterministic; ``seed`` only drives the subsampling of more than ``max_points`` points.
+    Ties resolve to the lowest index. Fewer distinct points than k give fewer medoids.
 
     Parameters
     ----------
@@ -50,8 +46,10 @@ def kmedoids(points, k: int = 3, seed: int = 0, max_points: int | None = DEFAULT
 
     Raises
     ------
+    TypeError
+        If ``k`` is not an integer.
     ValueError
-        If ``points`` is not a non-empty 2-D array or ``k`` is not a positive integer.
+        If ``points`` is not a non-empty 2-D array or ``k`` < 1.
     """
     pts = to_numpy(points, "points").astype(np.float64)
     if pts.ndim != 2 or pts.shape[0] == 0:
@@ -64,9 +62,29 @@ def kmedoids(points, k: int = 3, seed: int = 0, max_points: int | None = DEFAULT
     if unique.shape[0] <= k:
         return unique
     dist = cdist(pts, pts)
+    return pts[_refine_medoids(dist, _park_jun_initial_medoids(dist, pts, k), max_iter)]
+
+
+def _park_jun_initial_medoids(dist: np.ndarray, pts: np.ndarray, k: int) -> np.ndarray:
+    """Park & Jun's step 1: the k points with the smallest v_j = sum_i d_ij / sum_l d_il.
+
+    These are the points close to everyone relative to how far their neighbours are. Only
+    pairwise distinct points are taken (duplicates would make two medoids share one cluster).
+    """
     row_sums = dist.sum(axis=1, keepdims=True)
     v = (dist / np.where(row_sums > 0, row_sums, 1.0)).sum(axis=0)
-    medoids = _distinct_first(np.argsort(v, kind="stable"), pts, k)
+    chosen: list[int] = []
+    for i in np.argsort(v, kind="stable"):
+        if all(np.any(pts[i] != pts[j]) for j in chosen):
+            chosen.append(int(i))
+            if len(chosen) == k:
+                break
+    return np.asarray(chosen)
+
+
+def _refine_medoids(dist: np.ndarray, medoids: np.ndarray, max_iter: int) -> np.ndarray:
+    """Park & Jun's steps 2-3, repeated: assign every point to its nearest medoid, then move each
+    medoid to the member with the smallest total distance to its cluster, until nothing changes."""
     for _ in range(max_iter):
         labels = np.argmin(dist[:, medoids], axis=1)
         updated = medoids.copy()
@@ -76,19 +94,7 @@ def kmedoids(points, k: int = 3, seed: int = 0, max_points: int | None = DEFAULT
         if np.array_equal(updated, medoids):
             break
         medoids = updated
-    return pts[medoids]
-
-
-def _distinct_first(order: np.ndarray, pts: np.ndarray, k: int) -> np.ndarray:
-    """The first k indices in ``order`` whose points are pairwise distinct (duplicates would
-    make two medoids share one cluster)."""
-    chosen: list[int] = []
-    for i in order:
-        if all(np.any(pts[i] != pts[j]) for j in chosen):
-            chosen.append(int(i))
-            if len(chosen) == k:
-                break
-    return np.asarray(chosen)
+    return medoids
 
 
 def _mask_pixels(mask) -> np.ndarray:
@@ -126,8 +132,7 @@ def sample_point_prompts(mask, n: int = N_POINTS, method: str = "kmedoids", seed
         fewer than n pixels.
     """
     n = check_positive_int(n, "n")
-    if method not in PROMPT_METHODS:
-        raise ValueError(f"method: expected one of {PROMPT_METHODS}, got {method!r}")
+    check_choice(method, "method", PROMPT_METHODS)
     pixels = _mask_pixels(mask)
     if method == "random":
         rng = np.random.default_rng(seed)

@@ -24,6 +24,14 @@ import functools
 
 import numpy as np
 
+from ..camera import backproject
+from ..constants import PAPER_TAU
+from ..evaluation import (METRIC_KEYS, _compact_labels, evaluate_frame, f_measure, pairwise_f_measure,
+                                  pairwise_overlap)
+from ..reproduce.published import published_row
+from ..reproduce.sweep import best_tau
+from ..scenes.datasets import load_scenes, pick_scene
+from ..viz.evaluation import toy_example
 from .checking import Hint, exercise
 
 #: Random inputs per exercise, on top of the lesson's own.
@@ -93,8 +101,6 @@ def _passed(cases, lesson: str) -> str:
 
 def _pairwise_f(gt: np.ndarray, pred: np.ndarray) -> np.ndarray:
     """The package's pairwise overlap F (n_gt, n_pred) of two label maps."""
-    from ..evaluation.metrics import _compact_labels, pairwise_f_measure, pairwise_overlap
-
     g, n_gt = _compact_labels(np.asarray(gt, np.int32))
     p, n_pred = _compact_labels(np.asarray(pred, np.int32))
     return pairwise_f_measure(*pairwise_overlap(p, n_pred, g, n_gt))
@@ -142,8 +148,6 @@ def random_frame(rng: np.random.Generator, shape=(36, 48)) -> tuple[np.ndarray, 
 @functools.lru_cache(maxsize=None)
 def _lesson_04_matrices() -> tuple:
     """The pairwise F matrices of lesson 04: the toy frame, exercise 1's, and one F = 0.75 pair."""
-    from ..viz.evaluation import toy_example
-
     gt, pred = toy_example()
     more = pred.copy()
     more[4:6, 5:10] = 5
@@ -258,8 +262,6 @@ def _check_greedy_match(answer):
 @exercise("05.2")
 def _check_keep_flags(answer):
     """05.2: the keep flags of stage 2's threshold: score <= tau, NaN removed."""
-    from ..constants import PAPER_TAU
-
     lesson = np.array([0.05, 0.2, 0.45, 0.5, 0.9])
     cases = [("the lesson's five scores", (lesson, tau)) for tau in (0.1, PAPER_TAU, 0.8)]
     cases.append(("scores equal to tau", (np.array([0.3, PAPER_TAU, 0.6, PAPER_TAU]), PAPER_TAU)))
@@ -329,7 +331,7 @@ def _check_best_tau(answer):
         ("another metric was maximised: compare sweep[tau][key], the metric the caller names",
          lambda s, key: _best_tau(s, key, metric="overlap_f")),
     ]
-    _diagnose(answer, cases, _best_tau, mistakes, _close(1e-12))
+    _diagnose(answer, cases, best_tau, mistakes, _close(1e-12))   # the kit's one rule (lessons 05 and 06)
     return _passed(cases, "the lesson's sweep")
 
 
@@ -345,9 +347,6 @@ def _difference(ours, paper, sign=1.0, ours_scale=100.0, paper_scale=1.0):
 @exercise("06.2")
 def _check_difference(answer):
     """06.2: ours (fractions) minus the paper's (percent), in percentage points, shared metrics only."""
-    from ..evaluation.metrics import METRIC_KEYS
-    from ..reproduce.published import published_row
-
     def paper_row(table, row):
         return {k: v for k, v in published_row(table, "ocid", row).items() if k in METRIC_KEYS}
 
@@ -383,9 +382,6 @@ def _check_difference(answer):
 
 def _frame_records(exercise_id: str) -> list:
     """Per-frame results of the toy frame and of random frames, as ``evaluate_frame`` returns them."""
-    from ..evaluation.metrics import evaluate_frame
-    from ..viz.evaluation import toy_example
-
     rng = _rng(exercise_id)
     toy = evaluate_frame(*toy_example()[::-1])
     frames = [evaluate_frame(pred, gt) for gt, pred in (random_frame(rng) for _ in range(4 * N_RANDOM))]
@@ -393,8 +389,6 @@ def _frame_records(exercise_id: str) -> list:
 
 
 def _means(records, pooled_f=(), weight=None):
-    from ..evaluation.metrics import METRIC_KEYS, f_measure
-
     w = np.ones(len(records)) if weight is None else np.array([float(r[weight]) for r in records])
     out = {k: float(np.average([float(r[k]) for r in records], weights=w)) for k in METRIC_KEYS}
     for kind in pooled_f:
@@ -405,8 +399,6 @@ def _means(records, pooled_f=(), weight=None):
 @exercise("06.3")
 def _check_dataset_means(answer):
     """06.3: the data-set figures, the plain mean over frames of every per-frame figure."""
-    from ..evaluation.metrics import METRIC_KEYS
-
     groups = _frame_records("06.3")
     cases = [("the lesson's toy frame with two more", (groups[0],))]
     cases += [(f"random data set {k} ({len(g)} frames)", (g,)) for k, g in enumerate(groups[1:], start=1)]
@@ -437,8 +429,6 @@ def _check_dataset_means(answer):
 @functools.lru_cache(maxsize=None)
 def _lesson_07_frame():
     """Lesson 07's frame: the depth (mm), the intrinsics and the ground-truth labels of tabletop_stacked."""
-    from ..scenes.selection import load_scenes, pick_scene
-
     scene = pick_scene(load_scenes("bundled"), "tabletop_stacked")
     return scene.depth, scene.intrinsics, scene.labels
 
@@ -462,8 +452,6 @@ def _project(points, fx, fy, cx, cy, swap=False, divide=True, sign=1.0, shift=0.
 @exercise("07.2")
 def _check_project(answer):
     """07.2: pinhole projection of camera-frame points (metres) to pixels (u, v)."""
-    from ..robot.pointcloud import backproject
-
     depth, k, labels = _lesson_07_frame()
     points, _ = backproject(depth, k, labels == 3)
     cases = [("the lesson's object 3", (points, k.fx, k.fy, k.cx, k.cy))]

@@ -16,7 +16,17 @@ from functools import lru_cache
 import numpy as np
 from scipy.spatial.distance import cdist
 
+from ..algorithms.background import (attention_entropy, background_similarity, cls_softmax_attention, entropy_weights,
+                                     mask_background_scores)
+from ..algorithms.depth_colormap import RELEASED_COLORIZATION, colorize_depth
+from ..algorithms.prompts import kmedoids, sample_point_prompts
+from ..config import PipelineConfig
+from ..pipeline import resolve_backends
+from ..scenes.datasets import ocid_instance_labels
+from ..scenes.scene import relabel_consecutive
+from ..scenes.datasets import load_scenes
 from .checking import Hint, exercise
+from .experiments import union_demo_masks
 
 #: How many fresh random inputs every checker tries after the lesson's data.
 N_RANDOM = 20
@@ -91,7 +101,6 @@ def _shape_hint(got, want_shape: tuple, meaning: str) -> None:
 
 @lru_cache(maxsize=None)
 def _scenes() -> tuple:
-    from ..scenes.selection import load_scenes
     return tuple(load_scenes("bundled"))
 
 
@@ -102,9 +111,6 @@ def _scene(name: str):
 @lru_cache(maxsize=None)
 def _standin_features(name: str = "tabletop_stacked"):
     """The stand-in descriptor's output on a bundled scene (lesson 02's data)."""
-    from ..config import PipelineConfig
-    from ..pipeline import resolve_backends
-
     backends = resolve_backends(PipelineConfig(backend="standin"), verbose=False)
     return backends.descriptor.describe(_scene(name).rgb)
 
@@ -159,13 +165,10 @@ def _check_objects_and_holes(answer) -> str:
 
 
 def _ocid_reference(raw, sequence):
-    from ..scenes.datasets import ocid_instance_labels
-    from ..scenes.scene import relabel_consecutive
     return relabel_consecutive(ocid_instance_labels(raw, sequence))
 
 
 def _by_appearance(raw, sequence):
-    from ..scenes.datasets import ocid_instance_labels
     kept = ocid_instance_labels(raw, sequence)
     first = [v for v in dict.fromkeys(kept.ravel().tolist()) if v > 0]
     out = np.zeros_like(kept)
@@ -177,7 +180,6 @@ def _by_appearance(raw, sequence):
 @exercise("00.3")
 def _check_ocid_labels(answer) -> str:
     """00.3: OCID raw labels of a floor or table sequence -> instance labels 1..K."""
-    from ..scenes.datasets import ocid_instance_labels
     demo = np.array([[0, 1, 1, 2, 2, 2], [1, 1, 3, 3, 2, 5], [1, 1, 3, 3, 2, 5]], np.int32)
     cases = [(f"the lesson's 3 x 6 picture, {seq} sequence", (demo, seq)) for seq in ("floor", "table")]
     rng = np.random.default_rng(2003)
@@ -256,7 +258,6 @@ def _nms_cases():
     cases.append(("random input: an IoU of exactly the threshold", (tie, np.array([0.9, 0.8, 0.7]), 0.5)))
     cases.append(("random input: a chain of three boxes", (chain, np.array([0.9, 0.8, 0.7]), 0.3)))
     yield from cases
-    from ..reproduce.exercises import union_demo_masks
     masks = union_demo_masks(_scene("floor_clutter"))
     boxes, scores = _mask_boxes(masks), masks.sum(axis=(1, 2)).astype(np.float64)
     for t in (0.5, 0.7):
@@ -284,7 +285,6 @@ def _check_box_nms(answer) -> str:
 
 
 def _released(depth, **change):
-    from ..algorithms.depth_colormap import RELEASED_COLORIZATION, colorize_depth
     return colorize_depth(depth, **{**RELEASED_COLORIZATION, **change})
 
 
@@ -339,7 +339,6 @@ def _check_released_colouring(answer) -> str:
 # --------------------------------------------------------------------------- lesson 02
 
 def _textbook_entropy(attention):
-    from ..algorithms.background import attention_entropy
     return attention_entropy(attention, epsilon=0.0)
 
 
@@ -354,7 +353,6 @@ def _entropy_variant(attention, log=np.log2, axis=1, normalise=True):
 @exercise("02.2")
 def _check_textbook_entropy(answer) -> str:
     """02.2: Eq. (1) with 0 log 0 = 0 (no epsilon): entropy of each head in bits."""
-    from ..algorithms.background import attention_entropy
     cases = []
     rng = np.random.default_rng(2022)
     for i in range(N_RANDOM):
@@ -387,7 +385,6 @@ def _check_textbook_entropy(answer) -> str:
 
 
 def _pixel_scores(masks, s_cos, k):
-    from ..algorithms.background import mask_background_scores
     return mask_background_scores(masks, s_cos, s_cos.shape, k, assignment="pixel")
 
 
@@ -414,7 +411,6 @@ def _score_cases():
         masks[3] = False if i % 4 == 0 else masks[3]
         cases.append((f"random input {i}", (masks, rng.random((h, w)), k)))
     yield from cases
-    from ..algorithms.background import background_similarity, cls_softmax_attention, entropy_weights
     f = _standin_features()
     a = cls_softmax_attention(f.attention, f.attention_mass)
     weights = entropy_weights(a)
@@ -427,8 +423,6 @@ def _score_cases():
 @exercise("02.3")
 def _check_pixel_scores(answer) -> str:
     """02.3: the "pixel" reading of the mask score: mean of S_cos over the mask's pixels."""
-    from ..algorithms.background import mask_background_scores
-
     def same(got, want):
         _shape_hint(got, want.shape, "one score per mask")
         return _close(got, want, 1e-6)
@@ -486,8 +480,6 @@ def _medoid_indices(points, medoids_xy) -> np.ndarray:
 @exercise("03.2")
 def _check_kmedoids_cost(answer) -> str:
     """03.2: the K-Medoids objective: the total distance of the points to their nearest medoid."""
-    from ..algorithms.prompts import kmedoids
-
     def lesson():
         return [(f"object {i + 1} of tabletop_stacked and the package's medoids",
                  (pts, _medoid_indices(pts, kmedoids(pts, 3, max_points=None))))
@@ -517,7 +509,6 @@ def _check_kmedoids_cost(answer) -> str:
 
 
 def _random_reference(mask, n, seed):
-    from ..algorithms.prompts import sample_point_prompts
     return sample_point_prompts(mask, n, "random", seed=seed)
 
 

@@ -24,13 +24,16 @@ Downloading is :mod:`.fetch`; its command line (wired by the package as
 from __future__ import annotations
 
 import logging
+import math
 import os
 import pickle
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 
-from .registry import (DEFAULT_DINOV2_VARIANT, DEFAULT_SAM_TYPE, DINOV2_CHECKPOINTS, DINOV2_VARIANTS,  # noqa: F401
-                       FETCH_COMMAND, SAM_CHECKPOINTS, CheckpointDownloadError, CheckpointSpec, checkpoint_spec)
+from ..constants import DINOV3_MODELS, PAPER_PAIR, PAPER_SAM_MODEL, PAPER_VIT_MODEL
+from .registry import (DINOV2_CHECKPOINTS, DINOV2_VARIANTS, SAM_CHECKPOINTS,  # noqa: F401  (the registry's tables)
+                       CheckpointDownloadError, CheckpointSpec, checkpoint_spec, model_pair_label)
 
 logger = logging.getLogger(__name__)
 
@@ -168,7 +171,7 @@ def resolve_checkpoint(family: str, model_type: str, path: str | os.PathLike | N
 
     Parameters
     ----------
-    family : {"sam", "dinov2"}
+    family : {"sam", "vit"}
         As in :func:`checkpoint_spec`.
     model_type : str
         The registry key, as in :func:`checkpoint_spec`.
@@ -202,20 +205,20 @@ def resolve_checkpoint(family: str, model_type: str, path: str | os.PathLike | N
         f"{spec.fetch_command(cache_dir)}  (or set {ENV_VAR} to a folder that holds it)")
 
 
-def checkpoints_available(sam_type: str = DEFAULT_SAM_TYPE, dinov2_variant: str = DEFAULT_DINOV2_VARIANT,
+def checkpoints_available(sam_type: str = PAPER_SAM_MODEL, vit_model: str = PAPER_VIT_MODEL,
                           cache_dir: str | os.PathLike | None = None, sam_checkpoint=None,
-                          dinov2_checkpoint=None) -> bool:
+                          vit_checkpoint=None) -> bool:
     """True when both checkpoints are on disk (for ``backend="auto"``).
 
     Parameters
     ----------
     sam_type : str, default "vit_h"
         The SAM registry key (SAM v1 or SAM 2.1).
-    dinov2_variant : str, default "vitb14_reg"
+    vit_model : str, default "vitb14_reg"
         The stage-2 registry key (DINOv2 or DINOv3).
     cache_dir : str or os.PathLike, optional
         The folder searched instead of the default ones.
-    sam_checkpoint, dinov2_checkpoint : str or os.PathLike, optional
+    sam_checkpoint, vit_checkpoint : str or os.PathLike, optional
         Explicit files (or folders) that replace the cache search, as in
         :func:`resolve_checkpoint`.
 
@@ -227,10 +230,10 @@ def checkpoints_available(sam_type: str = DEFAULT_SAM_TYPE, dinov2_variant: str 
     Raises
     ------
     ValueError
-        If ``sam_type`` or ``dinov2_variant`` is not in the registry.
+        If ``sam_type`` or ``vit_model`` is not in the registry.
     """
     return (find_checkpoint(checkpoint_spec("sam", sam_type), sam_checkpoint, cache_dir) is not None
-            and find_checkpoint(checkpoint_spec("dinov2", dinov2_variant), dinov2_checkpoint, cache_dir) is not None)
+            and find_checkpoint(checkpoint_spec("vit", vit_model), vit_checkpoint, cache_dir) is not None)
 
 
 # ----------------------------------------------------------------------------- loading
@@ -280,36 +283,6 @@ def load_state_dict_file(path: str | os.PathLike, what: str, fetch_command: str 
     return state
 
 
-def check_state_dict_fits(model, state: dict, file_label: str, expected: str) -> None:
-    """Raise a one-sentence ``ValueError`` unless ``state`` has exactly ``model``'s keys and shapes.
-
-    Parameters
-    ----------
-    model : torch.nn.Module
-        The model the state dict is for.
-    state : dict
-        Parameter name -> tensor.
-    file_label : str
-        How the error names the source (e.g. the file name).
-    expected : str
-        The model the error names (e.g. ``"DINOv2 vitb14_reg"``).
-
-    Raises
-    ------
-    ValueError
-        If keys are missing, unexpected or wrongly shaped.
-    """
-    own = model.state_dict()
-    missing = [k for k in own if k not in state]
-    unexpected = [k for k in state if k not in own]
-    wrong = [k for k in own if k in state and tuple(state[k].shape) != tuple(own[k].shape)]
-    if missing or unexpected or wrong:
-        first = (wrong or missing or unexpected)[0]
-        raise ValueError(f"{file_label} does not fit the expected {expected} model ({len(missing)} missing, "
-                         f"{len(unexpected)} unexpected, {len(wrong)} wrongly shaped tensors, e.g. '{first}'); "
-                         "it is probably another model type or variant")
-
-
 def load_checked_state_dict(model, state: dict, file_label: str, expected: str, convert=None):
     """Convert a checkpoint to ``model``'s layout, check that it fits, and load it strictly.
 
@@ -338,7 +311,8 @@ def load_checked_state_dict(model, state: dict, file_label: str, expected: str, 
     Raises
     ------
     ValueError
-        If the conversion fails or the converted state does not fit ``model``.
+        If the conversion fails, or the converted state does not have exactly ``model``'s keys
+        and shapes (the one sentence names the counts and a first offending key).
     """
     if convert is not None:
         try:
@@ -346,6 +320,80 @@ def load_checked_state_dict(model, state: dict, file_label: str, expected: str, 
         except (RuntimeError, ValueError, AssertionError, KeyError) as exc:
             raise ValueError(f"{file_label} could not be converted to the timm layout of {expected} "
                              f"({type(exc).__name__})") from exc
-    check_state_dict_fits(model, state, file_label, expected)
+    own = model.state_dict()
+    missing = [k for k in own if k not in state]
+    unexpected = [k for k in state if k not in own]
+    wrong = [k for k in own if k in state and tuple(state[k].shape) != tuple(own[k].shape)]
+    if missing or unexpected or wrong:
+        raise ValueError(f"{file_label} does not fit the expected {expected} model ({len(missing)} missing, "
+                         f"{len(unexpected)} unexpected, {len(wrong)} wrongly shaped tensors, e.g. "
+                         f"'{(wrong or missing or unexpected)[0]}'); it is probably another model type or variant")
     model.load_state_dict(state, strict=True)
     return model
+
+
+# ----------------------------------------------------------------------------- model pairs (lesson 05)
+
+#: Pairs the lesson compares: the paper's, a CPU-friendly one, and the newest of both families.
+LESSON_PAIRS = (PAPER_PAIR, ("sam2.1_hiera_tiny", "vits14_reg"), ("sam2.1_hiera_large", "dinov3_vitb16"))
+
+
+@dataclass(frozen=True)
+class ModelPairFacts:
+    """One row of :func:`model_pair_facts`."""
+
+    pair: str
+    patch_size: int
+    patch_grid: tuple[int, int]
+    licences: str
+    weights: str
+    in_cache: bool
+    is_paper_pair: bool
+
+
+def descriptor_patch_size(vit_model: str) -> int:
+    """The stage-2 ViT's patch size: 16 for DINOv3, 14 for DINOv2 (every step after reads it).
+
+    Parameters
+    ----------
+    vit_model : str
+        The stage-2 registry key, as ``PipelineConfig.vit_model`` takes it.
+
+    Returns
+    -------
+    int
+        16 for a DINOv3 variant, else 14.
+    """
+    return 16 if vit_model in DINOV3_MODELS else 14
+
+
+def model_pair_facts(sam_model: str, vit_model: str, image_shape=(480, 640), cache_dir=None) -> ModelPairFacts:
+    """What swapping the models behind the roles means for one frame, from the registry (no weights).
+
+    The pipeline is the same for every pair (Algorithm 1, Eq. (1)-(5), tau and the prompts are
+    the paper's); ``in_cache`` says whether both files are on this machine (tables leave it out,
+    so that a lesson's text does not depend on the machine).
+
+    Parameters
+    ----------
+    sam_model, vit_model : str
+        Registry keys as ``PipelineConfig`` takes them (SAM v1 / SAM 2.1, DINOv2 / DINOv3).
+    image_shape : tuple of int, default (480, 640)
+        The frame (H, W); the descriptor pads it to a multiple of its patch size.
+    cache_dir : str or pathlib.Path, optional
+        Where to look for the files (default: the kit's checkpoint folders).
+
+    Returns
+    -------
+    ModelPairFacts
+        The pair's label, patch size and grid, licences, how to get the weights, whether they
+        are cached, and whether it is the paper's pair.
+    """
+    specs = [checkpoint_spec("sam", sam_model), checkpoint_spec("vit", vit_model)]
+    k = descriptor_patch_size(vit_model)
+    grid = (math.ceil(image_shape[0] / k), math.ceil(image_shape[1] / k))
+    licences = " / ".join(dict.fromkeys(s.licence for s in specs))
+    weights = "gated: supply the file" if any(s.access for s in specs) else "fetch-models downloads them"
+    present = all(find_checkpoint(s, cache_dir=cache_dir) is not None for s in specs)
+    return ModelPairFacts(model_pair_label(sam_model, vit_model), k, grid, licences, weights, present,
+                          (sam_model, vit_model) == PAPER_PAIR)

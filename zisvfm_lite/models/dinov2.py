@@ -33,6 +33,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from ..config import DINOV2_INTERPOLATIONS as POS_EMBED_INTERPOLATIONS  # one home: PipelineConfig's choices
 from ..validation import as_rgb_image
 from .checkpoints import (DINOV2_VARIANTS, load_checked_state_dict, checkpoint_spec, load_state_dict_file,
                           resolve_checkpoint, resolve_device)
@@ -44,10 +45,6 @@ from .interfaces import PatchFeatures
 DINOV2_PRETRAIN_SIZE = 518
 
 _WIDTHS = {384: "vits14", 768: "vitb14", 1024: "vitl14", 1536: "vitg14"}
-
-#: How :class:`DinoV2Descriptor` resamples the position table to the image's patch grid
-#: (see the module docstring); ``PipelineConfig.dinov2_interpolation`` picks one.
-POS_EMBED_INTERPOLATIONS = ("released", "official")
 
 #: (antialias, interpolate_offset) of ``interpolate_pos_encoding`` in the official hub models,
 #: keyed by "the variant has registers" (facebookresearch/dinov2 ``dinov2/hub/backbones.py``).
@@ -85,7 +82,7 @@ def create_dinov2_model(variant: str = "vitb14_reg", **overrides):
     import timm
 
     if variant not in DINOV2_VARIANTS:
-        raise ValueError(f"dinov2_variant: expected one of {sorted(DINOV2_VARIANTS)}, got {variant!r}")
+        raise ValueError(f"vit_model: expected one of {sorted(DINOV2_VARIANTS)}, got {variant!r}")
     settings = dict(pretrained=False, num_classes=0, img_size=DINOV2_PRETRAIN_SIZE, dynamic_img_size=True)
     settings.update(overrides)
     return timm.create_model(DINOV2_VARIANTS[variant], **settings)
@@ -141,6 +138,17 @@ def _describe_state(state: dict) -> tuple[int | None, bool]:
     return width, ("register_tokens" in state or "reg_token" in state)
 
 
+def _check_variant(state: dict, own: tuple, file_label: str, expected: str) -> None:
+    """One-sentence ValueError unless ``state`` is a DINOv2 state dict of ``own`` (width, has registers)."""
+    width, regs = _describe_state(state)
+    if width is None:
+        raise ValueError(f"{file_label} is not a DINOv2 checkpoint (no 'patch_embed.proj.weight'); "
+                         f"expected DINOv2 {expected}")
+    if (width, regs) != tuple(own):
+        raise ValueError(f"{file_label} holds DINOv2 {_variant_name(width, regs)} weights, not the expected "
+                         f"DINOv2 {expected}")
+
+
 def _variant_name(width, registers) -> str:
     base = _WIDTHS.get(width, f"a ViT of width {width}")
     return base + ("_reg" if registers and width in _WIDTHS else (" with registers" if registers else ""))
@@ -179,15 +187,9 @@ def load_dinov2_state_dict(model, state: dict, file_label: str = "state dict", e
     """
     from timm.models.vision_transformer import checkpoint_filter_fn
 
-    own_width, own_regs = model.embed_dim, getattr(model, "num_reg_tokens", 0) > 0
-    expected = expected or _variant_name(own_width, own_regs)
-    width, regs = _describe_state(state)
-    if width is None:
-        raise ValueError(f"{file_label} is not a DINOv2 checkpoint (no 'patch_embed.proj.weight'); "
-                         f"expected DINOv2 {expected}")
-    if (width, regs) != (own_width, own_regs):
-        raise ValueError(f"{file_label} holds DINOv2 {_variant_name(width, regs)} weights, not the expected "
-                         f"DINOv2 {expected}")
+    own = model.embed_dim, getattr(model, "num_reg_tokens", 0) > 0
+    expected = expected or _variant_name(*own)
+    _check_variant(state, own, file_label, expected)
     return load_checked_state_dict(model, state, file_label, f"DINOv2 {expected}", convert=checkpoint_filter_fn)
 
 
@@ -217,14 +219,12 @@ def load_dinov2(variant: str = "vitb14_reg", checkpoint=None, device=None, cache
     FileNotFoundError
         If no checkpoint is found.
     """
-    spec = checkpoint_spec("dinov2", variant)
-    path = resolve_checkpoint("dinov2", variant, checkpoint, cache_dir)
+    spec = checkpoint_spec("vit", variant)
+    path = resolve_checkpoint("vit", variant, checkpoint, cache_dir)
     state = load_state_dict_file(path, spec.label, spec.fetch_command(cache_dir))
     state = state.get("model", state)
-    width, regs = _describe_state(state)
-    if width is not None and _variant_name(width, regs) != variant:  # fail before building a big model
-        raise ValueError(f"{path.name} holds DINOv2 {_variant_name(width, regs)} weights, not the expected "
-                         f"DINOv2 {variant}")
+    _check_variant(state, ({v: k for k, v in _WIDTHS.items()}[variant.split("_")[0]], variant.endswith("_reg")),
+                   path.name, variant)  # fail before building a big model
     model = create_dinov2_model(variant)
     load_dinov2_state_dict(model, state, path.name, variant)
     return model.to(resolve_device(device)).eval()

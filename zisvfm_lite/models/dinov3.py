@@ -62,7 +62,7 @@ def create_dinov3_model(variant: str = "dinov3_vitb16", **overrides):
     import timm
 
     if variant not in DINOV3_VARIANTS:
-        raise ValueError(f"dinov2_variant: expected a DINOv3 variant {sorted(DINOV3_VARIANTS)}, got {variant!r}")
+        raise ValueError(f"vit_model: expected a DINOv3 variant {sorted(DINOV3_VARIANTS)}, got {variant!r}")
     settings = dict(pretrained=False, num_classes=0, dynamic_img_size=True)
     settings.update(overrides)
     return timm.create_model(DINOV3_VARIANTS[variant], **settings)
@@ -144,10 +144,10 @@ def load_dinov3(variant: str = "dinov3_vitb16", checkpoint=None, device=None, ca
     ValueError
         If ``variant`` is not a DINOv3 variant, or the file is damaged or does not fit it.
     """
-    spec = checkpoint_spec("dinov2", variant)
+    spec = checkpoint_spec("vit", variant)
     if variant not in DINOV3_VARIANTS:
-        raise ValueError(f"dinov2_variant: expected a DINOv3 variant {sorted(DINOV3_VARIANTS)}, got {variant!r}")
-    path = resolve_checkpoint("dinov2", variant, checkpoint, cache_dir)
+        raise ValueError(f"vit_model: expected a DINOv3 variant {sorted(DINOV3_VARIANTS)}, got {variant!r}")
+    path = resolve_checkpoint("vit", variant, checkpoint, cache_dir)
     state = load_state_dict_file(path, spec.label, spec.fetch_command(cache_dir))
     model = create_dinov3_model(variant, **overrides)
     load_dinov3_state_dict(model, state.get("model", state), path.name, spec.label)

@@ -10,8 +10,8 @@ What the official code spends its time on, and what this one does instead:
 
 * ``MaskData.cat`` deep-copies the run-length lists of every batch (segment-anything issue
   #573) and every surviving mask is RLE-encoded per batch (``mask_to_rle_pytorch``). Here
-  survivors are kept bit-packed (8 pixels a byte, row by row), concatenated once per crop; RLE
-  is computed only when ``output_mode`` asks for it.
+  survivors are kept bit-packed (8 pixels a byte, row by row), concatenated once per crop, and
+  records carry (H, W) bool masks (``output_mode="binary_mask"``, the only mode stage 1 uses).
 * ``predict_torch`` upsamples every candidate (points_per_batch x 3 masks) to 1024 x 1024, then
   crops and resizes to the frame, in one go (805 MB per batch of 64 points). Here the
   predicted-IoU filter runs on the low-resolution output first; the survivors are upsampled
@@ -52,7 +52,6 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-OUTPUT_MODES = ("binary_mask", "uncompressed_rle", "coco_rle")
 _BIT_WEIGHTS = (128, 64, 32, 16, 8, 4, 2, 1)  # np.packbits' big-endian bit order
 
 
@@ -264,13 +263,11 @@ def _check_settings(points_per_side, point_grids, output_mode, min_mask_region_a
         raise ValueError("points_per_side, point_grids: expected exactly one of them, got "
                          f"points_per_side={points_per_side!r} and point_grids "
                          f"{'given' if point_grids is not None else 'None'}")
-    if output_mode not in OUTPUT_MODES:
-        raise ValueError(f"output_mode: expected one of {OUTPUT_MODES}, got {output_mode!r}")
+    if output_mode != "binary_mask":
+        raise ValueError(f"output_mode: expected 'binary_mask' (stage 1 reads (H, W) bool masks), got {output_mode!r}")
     for name, value in (("points_per_batch", points_per_batch), ("mask_batch", mask_batch)):
         if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
             raise ValueError(f"{name}: expected a positive integer, got {value!r}")
-    if output_mode == "coco_rle":
-        from pycocotools import mask as _  # noqa: F401  (as the official class: fail early)
     if min_mask_region_area > 0:
         import cv2  # noqa: F401
 
@@ -283,8 +280,10 @@ class FastAutomaticMaskGenerator:
     model : segment_anything.modeling.Sam
     points_per_side, points_per_batch, pred_iou_thresh, stability_score_thresh,
     stability_score_offset, box_nms_thresh, crop_n_layers, crop_nms_thresh, crop_overlap_ratio,
-    crop_n_points_downscale_factor, point_grids, min_mask_region_area, output_mode
+    crop_n_points_downscale_factor, point_grids, min_mask_region_area
         As in ``SamAutomaticMaskGenerator`` (same defaults).
+    output_mode : {"binary_mask"}
+        The only mode kept: the RLE modes of the official class serve no stage of the kit.
     mask_batch : int, optional
         Candidate masks upsampled to full resolution at a time; default 3 on the CPU, 63 on
         other devices (multiples of 3 waste nothing, see :func:`upsample_logits`). Does not
@@ -322,7 +321,6 @@ class FastAutomaticMaskGenerator:
         self.crop_overlap_ratio = crop_overlap_ratio
         self.crop_n_points_downscale_factor = crop_n_points_downscale_factor
         self.min_mask_region_area = min_mask_region_area
-        self.output_mode = output_mode
         self.mask_batch = mask_batch
         self.last_timings: dict[str, float] = {}
         self.last_counts: dict[str, int] = {}
@@ -351,8 +349,8 @@ class FastAutomaticMaskGenerator:
         Returns
         -------
         list of dict
-            One record per mask: ``segmentation`` ((H, W) bool, or RLE for the RLE output
-            modes), ``area``, ``bbox`` (XYWH), ``predicted_iou``, ``point_coords``,
+            One record per mask: ``segmentation`` ((H, W) bool), ``area``, ``bbox`` (XYWH),
+            ``predicted_iou``, ``point_coords``,
             ``stability_score``, ``crop_box`` (XYWH), in the official order.
         """
         if not isinstance(image, np.ndarray) or image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
@@ -534,8 +532,6 @@ class FastAutomaticMaskGenerator:
     # -- records
     def _records(self, data: dict) -> list[dict]:
         """The official record dicts (same keys, order and Python types)."""
-        from segment_anything.utils.amg import coco_encode_rle, mask_to_rle_pytorch
-
         boxes = data["boxes"].cpu().numpy().astype(np.float32 if data["float_boxes"] else np.int64)
         crop_boxes = data["crop_boxes"].cpu().numpy().astype(np.float32 if data["float_crop_boxes"] else np.int64)
         boxes[:, 2:] -= boxes[:, :2]
@@ -545,12 +541,7 @@ class FastAutomaticMaskGenerator:
         records = []
         for i in range(len(ious)):
             mask = full_masks[i] if i in full_masks else self._full_mask(data, i)
-            segmentation = mask
-            if self.output_mode != "binary_mask":
-                segmentation = mask_to_rle_pytorch(torch.from_numpy(np.ascontiguousarray(mask))[None])[0]
-                if self.output_mode == "coco_rle":
-                    segmentation = coco_encode_rle(segmentation)
-            records.append({"segmentation": segmentation, "area": int(np.count_nonzero(mask)),
+            records.append({"segmentation": mask, "area": int(np.count_nonzero(mask)),
                             "bbox": boxes[i].tolist(), "predicted_iou": ious[i],
                             "point_coords": [data["points"][i].tolist()], "stability_score": stabilities[i],
                             "crop_box": crop_boxes[i].tolist()})

@@ -8,14 +8,17 @@ where they are looked for) is :mod:`.checkpoints`.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import os
 import sys
 import zipfile
 from pathlib import Path
 
-from .checkpoints import (DEFAULT_DINOV2_VARIANT, DEFAULT_SAM_TYPE, DINOV2_CHECKPOINTS, ENV_VAR, FETCH_COMMAND,
-                          SAM_CHECKPOINTS, CheckpointDownloadError, CheckpointSpec, checkpoint_dirs, checkpoint_spec,
-                          find_checkpoint)
+from ..constants import PAPER_SAM_MODEL, PAPER_VIT_MODEL
+from .checkpoints import ENV_VAR, checkpoint_dirs, find_checkpoint
+from .registry import FETCH_COMMAND, CheckpointDownloadError, CheckpointSpec, all_checkpoints, checkpoint_spec
+
+
 def _check_zip_archive(path: Path) -> None:
     """Raise ValueError unless ``path`` is a complete ``torch.save`` zip archive with valid CRCs."""
     if not zipfile.is_zipfile(path):
@@ -53,8 +56,6 @@ def checkpoint_problem(spec: CheckpointSpec, path: str | os.PathLike, full: bool
     if spec.size is None and not zipfile.is_zipfile(path):  # the archive's directory sits at its end
         return f"is not a complete torch checkpoint archive ({size} bytes; truncated?)"
     if full and spec.sha256 is not None:
-        import hashlib
-
         digest = hashlib.sha256()
         with open(path, "rb") as handle:
             for block in iter(lambda: handle.read(1 << 20), b""):
@@ -100,11 +101,11 @@ def download_checkpoint(spec: CheckpointSpec, cache_dir: str | os.PathLike | Non
         If the download fails, is cut short or does not match its checksum (nothing is
         kept), or the file is gated (DINOv3: no public URL).
     """
-    import torch
+    import torch  # deferred: listing and checking files needs no torch
 
-    from .registry import refuse_gated_download  # DINOv3: gated, no public URL (issue 15)
-
-    refuse_gated_download(spec)
+    if spec.access:  # gated (DINOv3): no public URL
+        raise CheckpointDownloadError(f"{spec.label} ({spec.filename}) cannot be fetched by {FETCH_COMMAND}: "
+                                      f"{spec.access}, then pass it as a local file or put it in the cache folder")
     folder = checkpoint_dirs(cache_dir)[0]
     dst = folder / spec.filename
     if dst.is_file() and not force:
@@ -128,7 +129,7 @@ def download_checkpoint(spec: CheckpointSpec, cache_dir: str | os.PathLike | Non
     return dst
 
 
-def fetch_models(sam: str | None = DEFAULT_SAM_TYPE, dinov2: str | None = DEFAULT_DINOV2_VARIANT,
+def fetch_models(sam: str | None = PAPER_SAM_MODEL, vit: str | None = PAPER_VIT_MODEL,
                  cache_dir: str | os.PathLike | None = None, progress: bool = True, force: bool = False,
                  print_fn=print, verify: bool = False) -> dict[str, Path]:
     """Fetch the official SAM and DINOv2 checkpoints (None skips one); return ``{family: path}``.
@@ -142,7 +143,7 @@ def fetch_models(sam: str | None = DEFAULT_SAM_TYPE, dinov2: str | None = DEFAUL
     ----------
     sam : str or None, default "vit_h"
         The SAM registry key (SAM v1 or SAM 2.1); None skips SAM.
-    dinov2 : str or None, default "vitb14_reg"
+    vit : str or None, default "vitb14_reg"
         The stage-2 registry key (DINOv2 or DINOv3); None skips it.
     cache_dir : str or os.PathLike, optional
         The folder to look in and download into (see :func:`checkpoint_dirs`).
@@ -158,20 +159,20 @@ def fetch_models(sam: str | None = DEFAULT_SAM_TYPE, dinov2: str | None = DEFAUL
     Returns
     -------
     dict of str to pathlib.Path
-        ``{family: path}`` (``"sam"``, ``"dinov2"``) of every file present or fetched.
+        ``{family: path}`` (``"sam"``, ``"vit"``) of every file present or fetched.
 
     Raises
     ------
     CheckpointDownloadError
         If a download fails (see :func:`download_checkpoint`).
     ValueError
-        If ``sam`` or ``dinov2`` is not in the registry.
+        If ``sam`` or ``vit`` is not in the registry.
     """
     specs = []
     if sam is not None:
         specs.append(checkpoint_spec("sam", sam))
-    if dinov2 is not None:
-        specs.append(checkpoint_spec("dinov2", dinov2))
+    if vit is not None:
+        specs.append(checkpoint_spec("vit", vit))
     paths = {}
     for spec in specs:
         existing = None if force else find_checkpoint(spec, cache_dir=cache_dir)
@@ -199,9 +200,7 @@ def _folder_in_the_way(path: Path) -> str:
 def _list_registry(cache_dir, verify: bool) -> int:
     """``fetch-models --list``: every registry file, marked present, DAMAGED (with the fix) or missing."""
     damaged = 0
-    from .registry import sam2_dinov3_specs  # SAM 2.1 and DINOv3 (issue 15)
-
-    for spec in [*SAM_CHECKPOINTS.values(), *DINOV2_CHECKPOINTS.values(), *sam2_dinov3_specs().values()]:
+    for spec in [*all_checkpoints("sam").values(), *all_checkpoints("vit").values()]:
         here = find_checkpoint(spec, cache_dir=cache_dir)
         problem = None if here is None else checkpoint_problem(spec, here, full=verify)
         blocking = next((d / spec.filename for d in checkpoint_dirs(cache_dir) if (d / spec.filename).is_dir()), None)
@@ -234,12 +233,10 @@ def fetch_main(argv: list[str] | None = None) -> int:
     """
     parser = argparse.ArgumentParser(
         prog=FETCH_COMMAND, description="Download the official SAM / DINOv2 checkpoints. With neither "
-        "--sam nor --dinov2, fetch the paper's pair (SAM vit_h, DINOv2 vitb14_reg); with one of them, only that one.")
-    from .registry import sam2_dinov3_specs  # SAM 2.1 types and DINOv3 variants (issue 15)
-
-    parser.add_argument("--sam", choices=[*SAM_CHECKPOINTS, *sam2_dinov3_specs("sam"), "none"], default=None,
+        "--sam nor --vit, fetch the paper's pair (SAM vit_h, DINOv2 vitb14_reg); with one of them, only that one.")
+    parser.add_argument("--sam", choices=[*all_checkpoints("sam"), "none"], default=None,
                         help="SAM model type (SAM v1 or SAM 2.1)")
-    parser.add_argument("--dinov2", choices=[*DINOV2_CHECKPOINTS, *sam2_dinov3_specs("dinov2"), "none"], default=None,
+    parser.add_argument("--vit", choices=[*all_checkpoints("vit"), "none"], default=None,
                         help="stage-2 variant (DINOv2, or DINOv3: gated, local file only)")
     parser.add_argument("--cache-dir", default=None,
                         help=f"folder to store them in (default: ${ENV_VAR}, else torch.hub.get_dir()/checkpoints)")
@@ -249,15 +246,15 @@ def fetch_main(argv: list[str] | None = None) -> int:
     parser.add_argument("--verify", action="store_true",
                         help="check the full SHA-256 (or archive CRCs) of files already present, not only their size")
     args = parser.parse_args(argv)
-    if args.sam is None and args.dinov2 is None:
-        sam, dinov2 = DEFAULT_SAM_TYPE, DEFAULT_DINOV2_VARIANT
+    if args.sam is None and args.vit is None:
+        sam, vit = PAPER_SAM_MODEL, PAPER_VIT_MODEL
     else:
         sam = None if args.sam in (None, "none") else args.sam
-        dinov2 = None if args.dinov2 in (None, "none") else args.dinov2
+        vit = None if args.vit in (None, "none") else args.vit
     try:
         if args.list:
             return _list_registry(args.cache_dir, args.verify)
-        fetch_models(sam, dinov2, cache_dir=args.cache_dir, progress=not args.no_progress, force=args.force,
+        fetch_models(sam, vit, cache_dir=args.cache_dir, progress=not args.no_progress, force=args.force,
                      verify=args.verify)
     except (CheckpointDownloadError, OSError, ValueError) as exc:  # ValueError: $ZISVFM_CHECKPOINTS is a file
         print(f"error: {exc}", file=sys.stderr)

@@ -155,7 +155,7 @@ class Backends:
     def is_standin(self) -> bool:
         return any(m.is_standin for m in (self.proposals, self.descriptor, self.segmenter))
 
-    def describe(self) -> str:
+    def label(self) -> str:
         """Which implementation plays each role, for printouts.
 
         Returns

@@ -14,32 +14,12 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..validation import as_rgb_image, check_positive_int, to_numpy
+from ..config import AMG_IMPLS
+from ..constants import PAPER_AMG_SETTINGS
+from ..validation import as_rgb_image, check_amg_settings, check_choice, check_int, to_numpy
 from .checkpoints import (load_checked_state_dict, checkpoint_spec, load_state_dict_file,
                           resolve_checkpoint, resolve_device)
-
-#: ``SamAutomaticMaskGenerator`` settings of the paper (Sec. IV-A): box_nms_thresh 0.5,
-#: crop_overlap_ratio 0, min_mask_region_area 0, points_per_batch 64,
-#: stability_score_thresh 0.95; every other argument at segment-anything's default
-#: (the authors' config, github.com/Yinmlmaoliang/zisvfm ``config/configs.yaml``, agrees).
-PAPER_AMG_SETTINGS: dict = {
-    "points_per_side": 32,
-    "points_per_batch": 64,
-    "pred_iou_thresh": 0.88,
-    "stability_score_thresh": 0.95,
-    "stability_score_offset": 1.0,
-    "box_nms_thresh": 0.5,
-    "crop_n_layers": 0,
-    "crop_nms_thresh": 0.7,
-    "crop_overlap_ratio": 0.0,
-    "crop_n_points_downscale_factor": 1,
-    "point_grids": None,
-    "min_mask_region_area": 0,
-    "output_mode": "binary_mask",
-}
-
-#: Stage-1 generator implementations: the kit's exact fast rewrite, or segment-anything's own.
-AMG_IMPLS = ("fast", "official")
+from .fast_amg import FastAutomaticMaskGenerator
 
 #: Encoder width of each official SAM type, used to recognise a checkpoint's type.
 SAM_EMBED_DIMS: dict[str, int] = {"vit_h": 1280, "vit_l": 1024, "vit_b": 768}
@@ -167,51 +147,21 @@ def load_sam(sam_type: str = "vit_h", checkpoint=None, device=None, cache_dir=No
 
 # ----------------------------------------------------------------------------- stage 1
 
-def amg_accepted_settings() -> dict:
-    """Every setting ``SamAutomaticMaskGenerator`` accepts, with segment-anything's default.
-
-    Read from the generator's own signature (the model argument left out), so a name it does
-    not take is refused before a run starts, whatever the backend.
-
-    Returns
-    -------
-    dict
-        ``{name: default}``.
-    """
-    import inspect
-
-    from segment_anything import SamAutomaticMaskGenerator
-
-    parameters = inspect.signature(SamAutomaticMaskGenerator.__init__).parameters
-    return {name: p.default for name, p in parameters.items() if name not in ("self", "model")}
-
-
 def paper_amg_settings(**overrides) -> dict:
-    """:data:`PAPER_AMG_SETTINGS` with ``overrides`` applied (unknown names raise ValueError).
+    """:data:`~zisvfm_lite.constants.PAPER_AMG_SETTINGS` (Sec. IV-A) with ``overrides`` applied.
 
     Parameters
     ----------
     **overrides
-        Settings to change, by their ``SamAutomaticMaskGenerator`` names.
+        Settings to change, by their ``SamAutomaticMaskGenerator`` names (names and
+        ``output_mode`` checked as ``PipelineConfig.amg_settings`` are; any number is taken).
 
     Returns
     -------
     dict
         The effective settings (a new dict).
-
-    Raises
-    ------
-    ValueError
-        If a name is not in :data:`PAPER_AMG_SETTINGS`, or ``output_mode`` is not ``"binary_mask"``.
     """
-    unknown = sorted(set(overrides) - set(PAPER_AMG_SETTINGS))
-    if unknown:
-        raise ValueError(f"amg settings: unknown name(s) {unknown}; expected some of {sorted(PAPER_AMG_SETTINGS)}")
-    settings = {**PAPER_AMG_SETTINGS, **overrides}
-    if settings["output_mode"] != "binary_mask":
-        raise ValueError("output_mode: expected 'binary_mask' (stage 1 records carry (H, W) bool masks), "
-                         f"got {settings['output_mode']!r}")
-    return settings
+    return {**PAPER_AMG_SETTINGS, **check_amg_settings(overrides, PAPER_AMG_SETTINGS, ranges=False)}
 
 
 class SamProposalGenerator:
@@ -229,10 +179,7 @@ class SamProposalGenerator:
     def __init__(self, sam, device=None, amg_impl: str = "fast", **amg_overrides):
         from segment_anything import SamAutomaticMaskGenerator
 
-        from .fast_amg import FastAutomaticMaskGenerator
-
-        if amg_impl not in AMG_IMPLS:
-            raise ValueError(f"amg_impl: expected one of {AMG_IMPLS}, got {amg_impl!r}")
+        check_choice(amg_impl, "amg_impl", AMG_IMPLS)
         self.sam = _prepare(sam, device)
         self.settings = paper_amg_settings(**amg_overrides)
         self.amg_impl = amg_impl
@@ -367,7 +314,7 @@ class SamPromptedSegmenter:
         if multimask_output not in ("auto", True, False):
             raise ValueError(f"multimask_output: expected 'auto', True or False, got {multimask_output!r}")
         self.sam, self.predictor, self.name = self._build(sam, device)
-        self.batch_size = check_positive_int(batch_size, "batch_size")
+        self.batch_size = check_int(batch_size, "batch_size", 1)
         self.multimask_output = multimask_output
         self.image_shape: tuple[int, int] | None = None
         self.last_scores: np.ndarray | None = None

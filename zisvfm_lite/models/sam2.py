@@ -6,7 +6,7 @@
   one image embedding per frame, every object's prompts decoded in batches.
 
 Both wrap the official classes unchanged. Select them with
-``PipelineConfig(sam_model_type="sam2.1_hiera_large")`` (or ``_tiny``, ``_small``, ``_base_plus``).
+``PipelineConfig(sam_model="sam2.1_hiera_large")`` (or ``_tiny``, ``_small``, ``_base_plus``).
 
 What the paper's settings become (:data:`PAPER_AMG_SETTINGS` of SAM v1, Sec. IV-A): every SAM v1
 name exists in ``SAM2AutomaticMaskGenerator`` with the same meaning and takes the paper's value
@@ -23,15 +23,15 @@ import numpy as np
 import torch
 
 from .._lazy import MissingExtraError
+from ..constants import SAM2_PAPER_AMG_SETTINGS
+from ..validation import check_amg_settings, check_choice
 from .checkpoints import load_checked_state_dict, checkpoint_spec, load_state_dict_file, resolve_checkpoint, \
     resolve_device
-from .registry import SAM2_MODELS
-from .sam import PAPER_AMG_SETTINGS, SamPromptedSegmenter, changed_amg_settings, generate_records
+from .sam import SamPromptedSegmenter, changed_amg_settings, generate_records
 
-#: The paper's generator settings in SAM 2's names: SAM v1's (identical names and values) plus
-#: SAM 2's three extra settings at the values that reproduce SAM v1's behaviour.
-SAM2_PAPER_AMG_SETTINGS: dict = {**PAPER_AMG_SETTINGS, "mask_threshold": 0.0, "use_m2m": False,
-                                 "multimask_output": True}
+#: The official hydra config (inside the sam2 package) of each SAM 2.1 type.
+SAM2_CONFIGS: dict[str, str] = {f"sam2.1_hiera_{size}": f"configs/sam2.1/sam2.1_hiera_{short}.yaml"
+                                for size, short in (("tiny", "t"), ("small", "s"), ("base_plus", "b+"), ("large", "l"))}
 
 #: What has no one-to-one equivalent between SAM v1 (the paper) and SAM 2.1, by setting.
 SAM2_DIFFERENCES: dict[str, str] = {
@@ -131,12 +131,11 @@ def create_sam2_model(sam_type: str = "sam2.1_hiera_large", device="cpu", hydra_
     sam2.modeling.sam2_base.SAM2Base
         The model in eval mode.
     """
-    if sam_type not in SAM2_MODELS:
-        raise ValueError(f"sam_model_type: expected one of {sorted(SAM2_MODELS)}, got {sam_type!r}")
+    check_choice(sam_type, "sam_model", SAM2_CONFIGS)
     require_sam2()
     from sam2.build_sam import build_sam2
 
-    return build_sam2(SAM2_MODELS[sam_type][0], ckpt_path=None, device=str(resolve_device(device)),
+    return build_sam2(SAM2_CONFIGS[sam_type], ckpt_path=None, device=str(resolve_device(device)),
                       mode="eval", hydra_overrides_extra=list(hydra_overrides or []))
 
 
@@ -162,15 +161,19 @@ def load_sam2_state_dict(model, state: dict, file_label: str = "state dict", exp
     _check_sam2(model)
     expected = expected or sam2_type_of(model)
     state = state.get("model", state)
+    _check_trunk(state, _trunk_of_state(model.state_dict()), file_label, expected)
+    return load_checked_state_dict(model, state, file_label, f"SAM 2.1 {expected}")
+
+
+def _check_trunk(state: dict, own: tuple, file_label: str, expected: str) -> None:
+    """One-sentence ValueError unless ``state`` is a SAM 2 state dict whose trunk is ``own`` (width, blocks)."""
     width, blocks = _trunk_of_state(state)
     if width is None:
         raise ValueError(f"{file_label} is not a SAM 2 checkpoint (no 'image_encoder.trunk.patch_embed.proj.weight'); "
                          f"expected SAM 2.1 {expected}")
-    own = _trunk_of_state(model.state_dict())
     if (width, blocks) != own:
         found = {v: k for k, v in SAM2_TRUNKS.items()}.get((width, blocks), f"a model of trunk {width}x{blocks}")
         raise ValueError(f"{file_label} holds SAM 2.1 {found} weights, not the expected SAM 2.1 {expected}")
-    return load_checked_state_dict(model, state, file_label, f"SAM 2.1 {expected}")
 
 
 def load_sam2(sam_type: str = "sam2.1_hiera_large", checkpoint=None, device=None, cache_dir=None,
@@ -196,43 +199,16 @@ def load_sam2(sam_type: str = "sam2.1_hiera_large", checkpoint=None, device=None
         The model in eval mode. A missing file raises FileNotFoundError with the fetch command,
         a damaged file or one of another type a one-sentence ValueError.
     """
-    if sam_type not in SAM2_MODELS:
-        raise ValueError(f"sam_model_type: expected a SAM 2.1 type {sorted(SAM2_MODELS)}, got {sam_type!r}")
+    check_choice(sam_type, "sam_model", SAM2_CONFIGS)
     spec = checkpoint_spec("sam", sam_type)
     path = resolve_checkpoint("sam", sam_type, checkpoint, cache_dir)
     state = load_state_dict_file(path, spec.label, spec.fetch_command(cache_dir))
     state = state.get("model", state)
-    found = _trunk_of_state(state)
-    if hydra_overrides is None and found[0] is not None and found != SAM2_TRUNKS[sam_type]:
-        name = {v: k for k, v in SAM2_TRUNKS.items()}.get(found, f"a model of trunk {found[0]}x{found[1]}")
-        raise ValueError(f"{path.name} holds SAM 2.1 {name} weights, not the expected SAM 2.1 {sam_type}")
+    if hydra_overrides is None:  # fail before building a big model
+        _check_trunk(state, SAM2_TRUNKS[sam_type], path.name, sam_type)
     model = create_sam2_model(sam_type, "cpu", hydra_overrides)
     load_sam2_state_dict(model, state, path.name, sam_type)
     return model.to(resolve_device(device)).eval()
-
-
-def sam2_accepted_settings() -> dict:
-    """Every setting ``SAM2AutomaticMaskGenerator`` accepts, at the paper's value where it has one.
-
-    Without the ``sam2`` package installed, the names of :data:`SAM2_PAPER_AMG_SETTINGS` (a
-    configuration can be written before the package is installed; building it needs it).
-
-    Returns
-    -------
-    dict
-        ``{name: value}``: sam2's defaults overridden by :data:`SAM2_PAPER_AMG_SETTINGS`.
-    """
-    import inspect
-
-    try:
-        from sam2.automatic_mask_generator import SAM2AutomaticMaskGenerator
-    except ImportError:
-        return dict(SAM2_PAPER_AMG_SETTINGS)
-
-    parameters = inspect.signature(SAM2AutomaticMaskGenerator.__init__).parameters
-    defaults = {name: p.default for name, p in parameters.items()
-                if name not in ("self", "model") and p.kind is not inspect.Parameter.VAR_KEYWORD}
-    return {**defaults, **SAM2_PAPER_AMG_SETTINGS}
 
 
 def sam2_paper_amg_settings(**overrides) -> dict:
@@ -241,22 +217,15 @@ def sam2_paper_amg_settings(**overrides) -> dict:
     Parameters
     ----------
     **overrides
-        Settings to change, by SAM 2's names (unknown names raise ValueError).
+        Settings to change, by SAM 2's names (names and ``output_mode`` checked as
+        ``PipelineConfig.amg_settings`` are; any number is taken).
 
     Returns
     -------
     dict
-        :data:`SAM2_PAPER_AMG_SETTINGS` with ``overrides`` applied.
+        :data:`~zisvfm_lite.constants.SAM2_PAPER_AMG_SETTINGS` with ``overrides`` applied.
     """
-    unknown = sorted(set(overrides) - set(SAM2_PAPER_AMG_SETTINGS))
-    if unknown:
-        raise ValueError(f"amg settings: unknown name(s) {unknown} for SAM 2.1; expected some of "
-                         f"{sorted(SAM2_PAPER_AMG_SETTINGS)}")
-    settings = {**SAM2_PAPER_AMG_SETTINGS, **overrides}
-    if settings["output_mode"] != "binary_mask":
-        raise ValueError("output_mode: expected 'binary_mask' (stage 1 records carry (H, W) bool masks), "
-                         f"got {settings['output_mode']!r}")
-    return settings
+    return {**SAM2_PAPER_AMG_SETTINGS, **check_amg_settings(overrides, SAM2_PAPER_AMG_SETTINGS, ranges=False)}
 
 
 class Sam2ProposalGenerator:

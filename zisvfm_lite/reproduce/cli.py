@@ -1,4 +1,4 @@
-"""``python -m zisvfm_lite reproduce`` / ``merge`` (and ``python -m zisvfm_lite.reproduce table|sweep``)."""
+"""``python -m zisvfm_lite reproduce`` / ``merge`` / ``table`` / ``sweep``: the reproduction commands."""
 from __future__ import annotations
 
 import argparse
@@ -7,14 +7,17 @@ import json
 import sys
 from pathlib import Path
 
-from ..constants import PAPER_TAU
 from ..config import BACKENDS, PROMPT_TYPES, PipelineConfig
-from .launcher import LAUNCH_FILE, ClusterOptions, is_launch_folder, launch_shards, load_factory, parse_time_limit
+from ..constants import PAPER_TAU
+from .launcher import (ClusterOptions, LAUNCH_FILE, expand_launch_folders, is_launch_folder, launch_shards,
+                       load_factory, parse_time_limit)
 from .merge import merge_runs
 from .methods import METHODS
 from .records import read_json
 from .run_checks import RunMismatchError
 from .runner import ON_ERROR, run_reproduction
+from .sweep import TauSweepResult, best_tau, save_tau_sweep, tau_sweep
+from .tables import format_console, table_for_runs
 
 DATASET_KINDS = ("ocid", "osd", "hiod", "folder", "bundled")
 
@@ -31,18 +34,10 @@ CLI_OWNED = {"backend": "--backend", "tau": "--tau", "entropy_weighting": "--no-
 
 def _parse_set(items) -> dict:
     """``--set KEY=VALUE`` items -> PipelineConfig overrides (VALUE read as JSON, else taken as text)."""
-    from ..config import RETIRED_SETTINGS
-
     overrides = {}
     fields = {f.name for f in dataclasses.fields(PipelineConfig)}
     for item in items or []:
         key, sep, value = item.partition("=")
-        if sep and key in RETIRED_SETTINGS:  # as in a stored run: the one value it always had is dropped
-            try:
-                PipelineConfig.from_dict({key: _json_or_text(value)[0]})
-            except ValueError as exc:  # "patch_size: this setting was removed (it was always 14); drop it"
-                raise ValueError(f"--set {item}: {exc}") from None
-            continue
         if sep and key in CLI_OWNED:
             raise ValueError(f"--set {item}: {key} is set by {CLI_OWNED[key]}; use that option instead of --set")
         if not sep or key not in fields:
@@ -321,8 +316,6 @@ def merge_main(argv=None) -> int:
     """
     args = merge_parser().parse_args(argv)
     try:
-        from .launcher import expand_launch_folders
-
         runs, out = expand_launch_folders(args.runs, args.out)  # a launch folder: its shards, merged into it
         summary = merge_runs(runs, out=out, plots=not args.no_plots, taus=args.tau_sweep,
                              progress=not args.no_progress)
@@ -339,7 +332,7 @@ def merge_main(argv=None) -> int:
 
 
 def table_main(argv=None) -> int:
-    """``python -m zisvfm_lite.reproduce table RUN... --out PREFIX``: one table row per finished run.
+    """``python -m zisvfm_lite table RUN... --out PREFIX``: one table row per finished run.
 
     Parameters
     ----------
@@ -351,9 +344,7 @@ def table_main(argv=None) -> int:
     int
         The exit status: 0 when the table was printed, 2 on bad input.
     """
-    from .tables import format_console, table_for_runs
-
-    p = argparse.ArgumentParser(prog="python -m zisvfm_lite.reproduce table")
+    p = argparse.ArgumentParser(prog="python -m zisvfm_lite table")
     p.add_argument("runs", nargs="+", help="run or merged folders (each with summary.json)")
     p.add_argument("--out", default=None, help="prefix of the .csv/.md/.tex files")
     args = p.parse_args(argv)
@@ -366,7 +357,7 @@ def table_main(argv=None) -> int:
 
 
 def sweep_main(argv=None) -> int:
-    """``python -m zisvfm_lite.reproduce sweep RUN... [--taus START:STOP:STEP] --out DIR``.
+    """``python -m zisvfm_lite sweep RUN... [--taus START:STOP:STEP] --out DIR``.
 
     The Fig. 9 tau sweep over the stored scores of one zisvfm- run.
 
@@ -380,9 +371,7 @@ def sweep_main(argv=None) -> int:
     int
         The exit status: 0 when the sweep was written, 2 on bad input.
     """
-    from .sweep import save_tau_sweep, tau_sweep
-
-    p = argparse.ArgumentParser(prog="python -m zisvfm_lite.reproduce sweep")
+    p = argparse.ArgumentParser(prog="python -m zisvfm_lite sweep")
     p.add_argument("runs", nargs="+", help="the folder(s) of one zisvfm- run (all shards)")
     p.add_argument("--taus", default="default")
     p.add_argument("--out", required=True)
@@ -393,31 +382,9 @@ def sweep_main(argv=None) -> int:
     except USER_ERRORS as exc:
         return _fail(exc)
     paths = save_tau_sweep(sweep, args.out)
-    best = max(range(len(sweep["taus"])), key=lambda i: sweep["metrics"]["overlap_f"][i])
-    print(f"tau sweep over {sweep['n_frames']} frames: best overlap F {100 * sweep['metrics']['overlap_f'][best]:.1f} "
-          f"at tau = {sweep['taus'][best]:g}; written {', '.join(str(p) for p in paths.values())}")
+    result = TauSweepResult.from_stored(sweep)
+    best = best_tau(result)
+    print(f"tau sweep over {sweep['n_frames']} frames: best overlap F {100 * result[best]['overlap_f']:.1f} "
+          f"at tau = {best:g}; written {', '.join(str(p) for p in paths.values())}")
     print(f"note: {sweep['note']}")
     return 0
-
-
-SUBCOMMANDS = {"run": reproduce_main, "merge": merge_main, "table": table_main, "sweep": sweep_main}
-
-
-def main(argv=None) -> int:
-    """Entry point of ``python -m zisvfm_lite.reproduce {run,merge,table,sweep} ...``.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        The subcommand and its arguments; None reads ``sys.argv[1:]``.
-
-    Returns
-    -------
-    int
-        The subcommand's exit status; 2 (after the usage line) without a known subcommand.
-    """
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] not in SUBCOMMANDS:
-        print("usage: python -m zisvfm_lite.reproduce {run,merge,table,sweep} ...")
-        return 2
-    return SUBCOMMANDS[argv[0]](argv[1:])

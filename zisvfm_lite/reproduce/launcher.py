@@ -32,12 +32,14 @@ from pathlib import Path
 
 from .._lazy import import_extra
 from ..config import PipelineConfig
-from .records import FRAMES_FILE, RUN_FILE, FrameLog, atomic_write_json, read_json, run_lock
+from ..scenes.datasets import open_dataset
 from .merge import merge_runs
 from .methods import method_config
+from .records import FRAMES_FILE, FrameLog, RUN_FILE, atomic_write_json, read_json, run_lock
 from .run_checks import RunMismatchError, identity_differences
 from .runner import run_identity, run_reproduction
 from .shards import frame_indices
+from .sweep import parse_taus
 
 LAUNCH_FILE = "launch.json"
 SUBMITIT_DIR = "submitit"
@@ -426,8 +428,8 @@ def launch_shards(dataset, root, method: str, out, n_shards: int, config: Pipeli
 
     Parameters
     ----------
-    dataset, root, method, config, limit
-        As for :func:`~zisvfm_lite.reproduce.runner.run_reproduction`.
+    dataset, root, method, config, limit, on_error, allow_software_change
+        As for :func:`~zisvfm_lite.reproduce.runner.run_reproduction`, for every shard.
     out : str or Path
         The launch folder (see the module docstring).
     n_shards : int
@@ -437,18 +439,11 @@ def launch_shards(dataset, root, method: str, out, n_shards: int, config: Pipeli
     cluster : {"slurm", "local"}
         submitit's SLURM executor, or its local executor (real subprocesses on this machine).
     options : ClusterOptions, optional
-    wait : bool
-        Wait for the array, then merge when every shard is complete.
-    plots, tau_sweep
-        For the merge.
-    poll_s : float
-        Seconds between checks while waiting.
+    wait, poll_s, plots, tau_sweep
+        Wait for the array (checking every ``poll_s`` seconds), then merge with ``plots`` and
+        ``tau_sweep`` when every shard is complete.
     executor : submitit executor, optional
         Use this one instead of :func:`make_executor`'s.
-    on_error : str
-        The runner's ``on_error`` for each shard ("stop": a failing frame stops its shard).
-    allow_software_change : bool
-        Let shards resume frames made by other package versions or code (the runner's option).
 
     Returns
     -------
@@ -460,9 +455,6 @@ def launch_shards(dataset, root, method: str, out, n_shards: int, config: Pipeli
         raise ValueError(f"n_shards: expected a whole number >= 1, got {n_shards!r}")
     n = int(n_shards)
     config = PipelineConfig() if config is None else config
-    from ..scenes.datasets import open_dataset
-    from .sweep import parse_taus
-
     tau_sweep = None if tau_sweep is None else parse_taus(tau_sweep)  # a bad sweep fails now, not after the array
     size = len(open_dataset(dataset, root))  # fail here, not in N tasks, when the dataset is not there
     root_text = None if root is None else str(Path(root).expanduser().resolve())
@@ -475,14 +467,12 @@ def launch_shards(dataset, root, method: str, out, n_shards: int, config: Pipeli
         print(f"{out}: {n} shard(s) of {method} on {dataset}; {n - len(todo)} complete or queued/running, "
               f"{len(todo)} to submit")
         _print_statuses([s for s in statuses if s["shard"] not in todo], n)
-        jobs = []
-        if todo:
-            calls = [ShardJob(dataset=dataset, root=root_text, method=method, out=str(shard_folder(out, i, n)),
-                              config=config.to_dict(), limit=limit, shard=(i, n), backends_factory=backends_factory,
-                              workers_dir=str(out / WORKERS_DIR), on_error=on_error,
-                              allow_software_change=allow_software_change) for i in todo]
-            jobs = _submit(out, info, calls, executor or make_executor(out / SUBMITIT_DIR, cluster, options), cluster,
-                           options)
+        call = dict(dataset=dataset, root=root_text, method=method, config=config.to_dict(), limit=limit,
+                    backends_factory=backends_factory, workers_dir=str(out / WORKERS_DIR), on_error=on_error,
+                    allow_software_change=allow_software_change)
+        calls = [ShardJob(out=str(shard_folder(out, i, n)), shard=(i, n), **call) for i in todo]
+        jobs = _submit(out, info, calls, executor or make_executor(out / SUBMITIT_DIR, cluster, options), cluster,
+                       options) if calls else []
     if wait and jobs:
         _wait_for(jobs, todo, n, poll_s)
         statuses = shard_statuses(out, info)

@@ -8,6 +8,7 @@ from .records import atomic_write_bytes, atomic_write_json, dumps, run_lock
 from .shards import expected_indices, load_runs, reopen_dataset, software_notes
 from .summary import summarize_records, write_outputs
 from .sweep import parse_taus, save_tau_sweep, tau_sweep
+from .tables import format_console, row_from_summary
 
 
 def _write_merged_log(out: Path, info: dict, records, summary: dict) -> list[dict]:
@@ -70,8 +71,6 @@ def merge_runs(run_dirs, out=None, plots: bool = True, verbose: bool = True, rea
                       + "\n  ".join(summary["software_notes"]), UserWarning, stacklevel=2)
     if out is None:
         if verbose:
-            from .tables import format_console, row_from_summary
-
             print(format_console([row_from_summary(summary)]))
         return summary
     out = Path(out)

@@ -1,4 +1,4 @@
-"""Figures of a reproduction: the tau sweep (like Fig. 9), per-frame F histograms, worst frames.
+"""Figures of a reproduction run: per-frame F histograms and the worst frames (the tau sweep is viz's).
 
 Drawn with matplotlib's object API on an Agg canvas (no pyplot, so a notebook's backend is
 left alone) and written atomically as PNG.
@@ -8,57 +8,40 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-from ..constants import PAPER_TAU
-from ..scenes.gallery import colorize_labels
+from ..viz.common import label_image
 from .records import atomic_write_bytes, read_label_png
 
 
 def _figure(width: float, height: float):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     figure = Figure(figsize=(width, height), dpi=90, layout="constrained")
     FigureCanvasAgg(figure)
     return figure
 
 
-def _save(figure, path) -> Path:
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png")
-    return atomic_write_bytes(path, buffer.getvalue())
-
-
-def plot_tau_sweep(sweep: dict, path, title: str = "tau sweep") -> Path:
-    """Overlap and boundary P / R / F (percent) against tau, with the run's tau marked.
+def save_png(figure, path) -> Path:
+    """Write ``figure`` as a PNG, atomically, and close it (a pyplot figure is then not shown in a notebook).
 
     Parameters
     ----------
-    sweep : dict
-        As :func:`zisvfm_lite.reproduce.sweep.tau_sweep` returns.
-    path : path
+    figure : matplotlib.figure.Figure
+        The figure.
+    path : str or pathlib.Path
         The PNG to write.
-    title : str
-        The figure's title.
 
     Returns
     -------
-    Path
+    pathlib.Path
         ``path``.
     """
-    figure = _figure(9, 3.6)
-    taus = np.asarray(sweep["taus"])
-    for col, (group, prefix) in enumerate((("Overlap", "overlap"), ("Boundary", "boundary"))):
-        ax = figure.add_subplot(1, 2, col + 1)
-        for name, key, style in (("P", "precision", "-"), ("R", "recall", "--"), ("F", "f", "-.")):
-            ax.plot(taus, 100 * np.asarray(sweep["metrics"][f"{prefix}_{key}"]), style, label=name)
-        ax.axvline(sweep.get("run_tau", PAPER_TAU), color="grey", lw=0.8, ls=":")
-        ax.set(xlabel="tau", ylabel="percent", title=group, ylim=(0, 100), xlim=(taus.min(), taus.max()))
-        ax.grid(alpha=0.3)
-        ax.legend(loc="lower right")
-    figure.suptitle(title, fontsize=9)
-    return _save(figure, path)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png")
+    plt.close(figure)
+    return atomic_write_bytes(path, buffer.getvalue())
 
 
 def plot_f_histograms(records, path, title: str = "per-frame F") -> Path:
@@ -90,7 +73,7 @@ def plot_f_histograms(records, path, title: str = "per-frame F") -> Path:
             ax.legend(loc="upper left")
         ax.set(xlabel=name, ylabel="frames", xlim=(0, 1))
     figure.suptitle(f"{title} ({len(evaluated)} frames)", fontsize=9)
-    return _save(figure, path)
+    return save_png(figure, path)
 
 
 def plot_worst_frames(records, reader, run_dirs, path, k: int = 6, key: str = "overlap_f",
@@ -129,12 +112,12 @@ def plot_worst_frames(records, reader, run_dirs, path, k: int = 6, key: str = "o
         scene = reader[record["index"]]
         folder = Path(record.get("run_dir", run_dirs[0]))
         prediction = read_label_png(folder / record["prediction"])
-        panels = (("RGB", scene.rgb), ("ground truth", colorize_labels(scene.labels)),
-                  (f"prediction ({key} {record['metrics'][key]:.3f})", colorize_labels(prediction)))
+        panels = (("RGB", scene.rgb), ("ground truth", label_image(scene.labels)),
+                  (f"prediction ({key} {record['metrics'][key]:.3f})", label_image(prediction)))
         for col, (name, image) in enumerate(panels):
             ax = figure.add_subplot(len(evaluated), 3, 3 * row + col + 1)
             ax.imshow(image)
             ax.set_axis_off()
             ax.set_title(f"{record['frame_id']}: {name}" if col == 0 else name, fontsize=8)
     figure.suptitle(title, fontsize=9)
-    return _save(figure, path)
+    return save_png(figure, path)

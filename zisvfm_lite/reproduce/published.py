@@ -125,7 +125,7 @@ def published_match(method: str, dataset: str, config: dict) -> PublishedMatch:
     main_table = {"ocid": "I", "osd": "I", "hiod": "II"}.get(dataset)
     if main_table is None:
         return PublishedMatch(None, dataset, None, None, f"the paper reports no numbers for dataset {dataset!r}")
-    sam, descriptor = config.get("sam_model_type", PAPER_PAIR[0]), config.get("dinov2_variant", PAPER_PAIR[1])
+    sam, descriptor = config.get("sam_model", PAPER_PAIR[0]), config.get("vit_model", PAPER_PAIR[1])
     if sam != PAPER_PAIR[0] or (uses_stage2 and descriptor != PAPER_PAIR[1]):
         used = f"{sam} + {descriptor}" if uses_stage2 else sam
         return PublishedMatch(None, dataset, None, None,

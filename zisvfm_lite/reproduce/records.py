@@ -39,6 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..validation import as_mask_stack, check_int
+
 RUN_FILE = "run.json"
 FRAMES_FILE = "frames.jsonl"
 SUMMARY_FILE = "summary.json"
@@ -305,8 +307,6 @@ def proposals_to_label_map(masks) -> np.ndarray:
     numpy.ndarray of int32, shape (H, W)
         The label map, 0 where no mask lies.
     """
-    from ..validation import as_mask_stack
-
     m = as_mask_stack(masks, "masks")
     if m.shape[0] and (m.sum(axis=0) > 1).any():
         raise ValueError("masks: expected disjoint masks (Algorithm 1's output); overlapping masks cannot be "
@@ -460,8 +460,6 @@ RECORD_TYPES = {"frame_id": (str,), "identity_hash": (str,), "prediction": (str,
 
 def _check_record(record: dict, path: Path, line_no: int, text: str) -> None:
     """ValueError naming the line and the fix when ``record`` lacks a field of a frame record, or has one mistyped."""
-    from ..validation import check_int
-
     absent = [k for k in RECORD_FIELDS if k not in record]
     problem = f"lacks {', '.join(absent)}, so it is not a frame record" if absent else None
     wrong = [k for k, types in RECORD_TYPES.items() if k in record and not isinstance(record[k], types)]

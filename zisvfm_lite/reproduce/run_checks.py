@@ -19,9 +19,9 @@ import time
 from pathlib import Path
 
 from ..constants import KIT_VERSION
+from .. import paths
 from . import records as record_store
-from .records import (FRAMES_FILE, RUN_FILE, FrameLog, dumps, missing_files, read_json, unique_records,
-                      write_errors)
+from .records import FRAMES_FILE, FrameLog, RUN_FILE, dumps, missing_files, read_json, unique_records, write_errors
 class RunMismatchError(ValueError):
     """A run folder holds a run of another identity (method, configuration, dataset, root, shard)."""
 
@@ -125,9 +125,7 @@ def identity_differences(stored: dict, current: dict) -> list[str]:
             continue
         if stored.get(key) != current.get(key):
             diffs.append(f"{key}: {stored.get(key)!r} (stored) vs {current.get(key)!r} (now)")
-    from ..config import RETIRED_SETTINGS
-
-    old, new = ({**RETIRED_SETTINGS, **x.get("config", {})} for x in (stored, current))
+    old, new = (x.get("config", {}) for x in (stored, current))
     for key in sorted(set(old) | set(new)):
         if json.loads(dumps(old.get(key))) != json.loads(dumps(new.get(key))):
             diffs.append(f"config.{key}: {old.get(key, '<absent>')!r} (stored) vs {new.get(key, '<absent>')!r} (now)")
@@ -177,9 +175,7 @@ def code_digest() -> str:
     str
         16 hexadecimal digits.
     """
-    from ..paths import PACKAGE_DIR
-
-    package = PACKAGE_DIR
+    package = paths.PACKAGE_DIR  # read at call time: the tests point it at a copy
     digest = hashlib.sha256()
     for path in sorted(package.rglob("*.py")):
         digest.update(path.relative_to(package).as_posix().encode() + b"\0")

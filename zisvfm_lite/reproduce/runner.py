@@ -37,13 +37,13 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..evaluation.metrics import METRIC_KEYS, evaluate_frame
 from ..config import PipelineConfig
+from ..evaluation import METRIC_KEYS, evaluate_frame
 from ..pipeline import ZISVFM
+from ..scenes.datasets import open_dataset
 from .methods import STAGE2_METHODS, method_config, predict_frame
-from .records import (FRAMES_FILE, PRED_DIR, PROPOSALS_DIR, RUN_FILE, FrameLog, RunWriteError, atomic_write_json,
-                      dumps, proposals_to_label_map, run_lock, safe_name, write_errors,
-                      write_label_png)
+from .records import (FRAMES_FILE, FrameLog, PRED_DIR, PROPOSALS_DIR, RUN_FILE, RunWriteError, atomic_write_json, dumps,
+                      proposals_to_label_map, run_lock, safe_name, write_errors, write_label_png)
 from .run_checks import (RunMismatchError, check_records, check_same_software, check_stored, code_digest,
                          drop_records_without_files, failed_record, load_log, package_versions)
 from .shards import frame_indices
@@ -256,8 +256,6 @@ class RunSession:
 def _open_reader(dataset, root, reader):
     if reader is not None:
         return reader
-    from ..scenes.datasets import open_dataset
-
     return open_dataset(dataset, root)
 
 
@@ -297,7 +295,7 @@ def _run_info(identity, shard, size, limit, model, stored, recreated: bool, soft
     if software_changes:
         session["software_changes"] = list(software_changes)
     info = {"format": RUN_FORMAT, "identity": identity, "shard": list(shard), "dataset_size": size,
-            "limit": limit, "backend": model.backends.describe(), "is_standin": bool(model.is_standin),
+            "limit": limit, "backend": model.backends.label(), "is_standin": bool(model.is_standin),
             "created": stored["created"] if stored else now, "versions": versions, "code_digest": digest,
             "sessions": (stored.get("sessions", []) if stored else []) + [session]}
     if recreated:
@@ -307,7 +305,7 @@ def _run_info(identity, shard, size, limit, model, stored, recreated: bool, soft
 
 def _check_models_match(out: Path, stored, records, model: ZISVFM) -> None:
     """Refuse to add frames made with other models to a folder's stored ones."""
-    backend_text = model.backends.describe()
+    backend_text = model.backends.label()
     if stored is not None and stored.get("backend") not in (None, backend_text):
         raise RunMismatchError(f"{out}: the stored frames were made with\n{stored['backend']}\nbut this command "
                                f"uses\n{backend_text}\nrefusing to mix models in one run")
@@ -477,9 +475,7 @@ def run_reproduction(dataset, root, method: str, out, config: PipelineConfig | N
     """Run ``method`` over a dataset into the folder ``out``; resumable.
 
     Frames already recorded in ``out/frames.jsonl`` are skipped; records whose PNGs were
-    deleted are redone. The steps: :meth:`RunRequest.checked`, :func:`plan_run`, then under
-    the folder's lock :func:`open_session`, :func:`pending_frames`, :func:`run_frames` and
-    :func:`finish_run`.
+    deleted are redone (the steps are named in the module docstring).
 
     Parameters
     ----------
@@ -498,8 +494,7 @@ def run_reproduction(dataset, root, method: str, out, config: PipelineConfig | N
     shard : (int, int) or str
         (i, n) or "i/n": this process does frames i, i+n, i+2n, ... (numbered from 0).
     backends, backends_factory : Backends or callable or None
-        Injected model roles (a ``Backends``, or ``f(config) -> Backends``) instead of the
-        ones ``config.backend`` names.
+        Injected model roles (or ``f(config) -> Backends``) instead of ``config.backend``'s.
     progress, plots, verbose : bool
         A progress bar; the plots; printing (None: as ``progress``).
     reader : DatasetReader or None
@@ -511,9 +506,7 @@ def run_reproduction(dataset, root, method: str, out, config: PipelineConfig | N
         "stop" (a frame that raises stops the run) or "skip" (it is recorded as failed, with
         the reason, counted in the summary's ``n_failed`` and left out of the means).
     allow_software_change : bool
-        Continue a run whose stored frames were made by other package versions or another
-        version of the ``zisvfm_lite`` code (refused by default; the change is recorded in
-        run.json's session entry).
+        Continue a run whose frames were made by other package versions or code (recorded in run.json).
 
     Returns
     -------

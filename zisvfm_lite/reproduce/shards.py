@@ -8,7 +8,8 @@ from __future__ import annotations
 from collections import Counter
 from pathlib import Path
 
-from .records import FRAMES_FILE, RUN_FILE, FrameLog, missing_files, unique_records
+from ..scenes.datasets import open_dataset
+from .records import FRAMES_FILE, FrameLog, RUN_FILE, missing_files, unique_records
 from .run_checks import RunMismatchError, identity_differences, limit_text, read_run_json, software_differences
 
 
@@ -199,8 +200,6 @@ def reopen_dataset(info: dict):
     """
     identity = info["identity"]
     try:
-        from ..scenes.datasets import open_dataset
-
         return open_dataset(identity["dataset"], identity["root"])
     except Exception as exc:  # the dataset may live elsewhere now; only the gallery needs it
         print(f"note: dataset {identity['dataset']} at {identity['root']} could not be opened ({exc}); "

@@ -9,8 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..evaluation.metrics import METRIC_KEYS, summarize
+from ..evaluation import METRIC_KEYS, summarize
+from ..scenes.datasets import paper_coverage
+from .plots import plot_f_histograms, plot_worst_frames
 from .records import SUMMARY_FILE, atomic_write_json
+from .tables import STANDIN_NOTE, format_console, method_label, row_from_summary, write_tables
 
 
 def summarize_records(records, indices, run_info: dict) -> dict:
@@ -54,8 +57,6 @@ def summarize_records(records, indices, run_info: dict) -> dict:
         "n_extra_recorded": len(records) - len(chosen), "complete": not missing, "n_missing": len(missing),
         "missing_indices": missing[:50], "metrics": {k: None for k in METRIC_KEYS},
     }
-    from ..scenes.datasets import paper_coverage
-
     # fewer frames than the paper used (a half-extracted archive, --limit): every table beside it says so
     summary["paper_coverage"] = paper_coverage(identity["dataset"], int(run_info.get("dataset_size") or 0),
                                                len(expected))
@@ -95,15 +96,11 @@ def write_outputs(out: Path, summary: dict, records, plots: bool, reader=None, r
     dict
         ``summary``.
     """
-    from .tables import format_console, row_from_summary, write_tables
-
     atomic_write_json(out / SUMMARY_FILE, summary)
     rows = [row_from_summary(summary)] if summary["n_evaluated"] else []
     if rows:
         write_tables(rows, out / "summary")
     if plots and summary["n_evaluated"]:
-        from .plots import plot_f_histograms, plot_worst_frames
-
         title = _plot_title(summary)
         plot_f_histograms(records, out / "f_histograms.png", title=title)
         if reader is not None:
@@ -124,8 +121,6 @@ def write_outputs(out: Path, summary: dict, records, plots: bool, reader=None, r
 
 
 def _plot_title(summary: dict) -> str:
-    from .tables import STANDIN_NOTE, method_label
-
     title = f"{method_label(summary['method'], summary['config'])} on {summary['dataset']}"
     if summary["is_standin"]:
         title += f"\n({STANDIN_NOTE})"

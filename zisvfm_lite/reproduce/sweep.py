@@ -1,27 +1,96 @@
-"""The tau ablation of Fig. 9, recomputed from stored stage-2 scores, without rerunning any model.
+"""The tau ablation of Fig. 9: ZISVFM-'s prediction at any tau, from stage-2 scores, without rerunning a model.
 
 For ZISVFM- (no point prompts; the variant Fig. 9 uses) the prediction of a frame is exactly
 the independent proposals of Algorithm 1 whose background score does not exceed tau (the end
 of Sec. III-D). A run stores both per frame (the proposals as a label map, the scores in the
-JSONL record), so the prediction at any tau is rebuilt with the pipeline's own
-:func:`~zisvfm_lite.algorithms.background.remove_background_masks` and evaluated against the
-ground truth. Fig. 9 has no published numbers (:func:`.published.figure_9_note`).
+JSONL record), so :func:`tau_sweep` rebuilds the prediction at every tau of :data:`TAUS` with
+:func:`prediction_at`; lesson 05 sweeps its scenes in memory with the same
+:func:`sweep_means`, and both pick the best tau with :func:`best_tau`. Fig. 9 has no published
+numbers (:func:`.published.figure_9_note`).
 """
 from __future__ import annotations
 
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..algorithms.background import remove_background_masks
 from ..algorithms.label_maps import masks_to_labels
-from ..evaluation.metrics import METRIC_KEYS, evaluate_frame
+from ..evaluation import METRIC_KEYS, evaluate_frame, summarize
+from ..viz.ablations import show_tau_sweep
+from .plots import save_png
 from .published import figure_9_note
 from .records import atomic_write_bytes, atomic_write_json, label_map_to_proposals, read_label_png
 from .shards import expected_indices, load_runs, reopen_dataset
+from .tables import METRIC_HEADERS
 
-#: 0.00, 0.01, ..., 1.00: the range Fig. 9's text discusses (tau < 0.15 up to tau > 0.75).
-DEFAULT_TAUS = tuple(round(0.01 * i, 2) for i in range(101))
+with warnings.catch_warnings():  # tqdm.auto warns "IProgress not found" in a kernel without ipywidgets
+    warnings.simplefilter("ignore")
+    from tqdm.auto import tqdm
+
+#: The one tau grid of the kit (lessons 05 and 06, ``--tau-sweep``): 0.00, 0.01, ..., 1.00, the range
+#: Fig. 9's text discusses (tau < 0.15 up to tau > 0.75); it holds the paper's 0.47.
+TAUS = tuple(round(0.01 * i, 2) for i in range(101))
+
+
+@dataclass(frozen=True, eq=False)
+class TauSweepResult(Mapping):
+    """Fig. 9: the data-set means of every metric at each tau, a read-only ``{tau: summary}`` mapping."""
+
+    taus: tuple
+    summaries: tuple
+
+    def __post_init__(self):
+        if len(self.taus) != len(self.summaries):
+            raise ValueError(f"summaries: expected one per tau ({len(self.taus)}), got {len(self.summaries)}")
+
+    def __getitem__(self, tau):
+        return dict(zip(self.taus, self.summaries))[tau]
+
+    def __iter__(self):
+        return iter(self.taus)
+
+    def __len__(self):
+        return len(self.taus)
+
+    @classmethod
+    def from_stored(cls, data: dict) -> "TauSweepResult":
+        """The sweep :func:`tau_sweep` returns (or ``tau_sweep.json`` holds).
+
+        Parameters
+        ----------
+        data : dict
+            With ``"taus"`` (list of float) and ``"metrics"`` ({metric: [mean per tau]}).
+
+        Returns
+        -------
+        TauSweepResult
+            The same numbers, one summary per tau.
+        """
+        taus = tuple(float(t) for t in data["taus"])
+        return cls(taus, tuple({k: float(data["metrics"][k][i]) for k in METRIC_KEYS} for i in range(len(taus))))
+
+
+def best_tau(sweep, key: str = "overlap_f") -> float:
+    """The kit's one rule for the best tau: the largest ``key``; on a tie, the smallest tau.
+
+    Parameters
+    ----------
+    sweep : mapping
+        ``{tau: summary}`` (a :class:`TauSweepResult` or a dict).
+    key : str, default "overlap_f"
+        The metric.
+
+    Returns
+    -------
+    float
+        The best tau.
+    """
+    taus = sorted(sweep)
+    return taus[int(np.argmax([sweep[t][key] for t in taus]))]
 
 
 def parse_taus(spec) -> list[float]:
@@ -31,7 +100,7 @@ def parse_taus(spec) -> list[float]:
     ----------
     spec : str or sequence of float or None
         ``"START:STOP:STEP"`` (inclusive of STOP), ``"a,b,c"``, a sequence of numbers, or
-        None / ``"default"`` for :data:`DEFAULT_TAUS`.
+        None / ``"default"`` for :data:`TAUS`.
 
     Returns
     -------
@@ -39,7 +108,7 @@ def parse_taus(spec) -> list[float]:
         The thresholds.
     """
     if spec is None or spec == "default":
-        return list(DEFAULT_TAUS)
+        return list(TAUS)
     if isinstance(spec, str):
         try:
             if ":" in spec:
@@ -57,8 +126,8 @@ def parse_taus(spec) -> list[float]:
     return taus
 
 
-def frame_prediction_at(proposals: np.ndarray, scores, tau: float) -> np.ndarray:
-    """ZISVFM-'s label map at ``tau``: stage 2's decision on the stored independent proposals.
+def prediction_at(proposals: np.ndarray, scores, tau: float) -> np.ndarray:
+    """ZISVFM-'s label map at ``tau``: stage 2's decision on the independent proposals (end of Sec. III-D).
 
     Parameters
     ----------
@@ -67,7 +136,7 @@ def frame_prediction_at(proposals: np.ndarray, scores, tau: float) -> np.ndarray
     scores : array-like (M,)
         Their background scores (NaN: removed).
     tau : float
-        The threshold (end of Sec. III-D).
+        The threshold.
 
     Returns
     -------
@@ -78,14 +147,53 @@ def frame_prediction_at(proposals: np.ndarray, scores, tau: float) -> np.ndarray
     return masks_to_labels(kept)
 
 
+def sweep_means(frames, taus, progress: bool = False) -> TauSweepResult:
+    """The means over frames of every metric of :func:`prediction_at` at each tau.
+
+    Distinct keep-sets are evaluated once per frame (a frame with M masks has at most M + 1).
+
+    Parameters
+    ----------
+    frames : iterable of (proposals, scores, labels)
+        Per frame: the independent proposals, their scores and the ground-truth label map.
+    taus : sequence of float
+        The thresholds.
+    progress : bool, default False
+        A progress bar.
+
+    Returns
+    -------
+    TauSweepResult
+        ``{tau: summary}`` (:func:`~zisvfm_lite.evaluation.summarize` of the frames).
+    """
+    taus = tuple(float(t) for t in taus)
+    per_tau = [[] for _ in taus]
+    for proposals, scores, gt in tqdm(frames, desc="tau sweep", unit="frame", disable=not progress):
+        scores = np.array([np.nan if s is None else s for s in scores], np.float64)
+        cache: dict[bytes, dict] = {}
+        for i, tau in enumerate(taus):
+            key = np.packbits(np.nan_to_num(scores, nan=np.inf) <= tau).tobytes() + len(scores).to_bytes(4, "little")
+            if key not in cache:
+                cache[key] = evaluate_frame(prediction_at(proposals, scores, tau), gt)
+            per_tau[i].append(cache[key])
+    if not per_tau or not per_tau[0]:
+        raise ValueError("frames: no evaluated frame to sweep")
+    return TauSweepResult(taus, tuple(summarize(frames_at) for frames_at in per_tau))
+
+
+def _stored_frames(records, reader):
+    """(proposals, scores, labels) of each stored frame, checking that the dataset has not changed."""
+    for record in records:
+        frame_id = str(reader.frame_id(record["index"])) if hasattr(reader, "frame_id") else str(record["index"])
+        if frame_id != record["frame_id"]:
+            raise ValueError(f"reader: frame {record['index']} is {frame_id!r} now but {record['frame_id']!r} "
+                             "in the run; the dataset changed")
+        labels = read_label_png(Path(record["run_dir"]) / record["proposals"])
+        yield label_map_to_proposals(labels, len(record["scores"])), record["scores"], reader[record["index"]].labels
+
+
 def tau_sweep(run_dirs, taus=None, reader=None, progress: bool = True) -> dict:
     """Fig. 9: dataset means of every metric at each tau, from the stored scores of ZISVFM- run(s).
-
-    The kit's one ``tau_sweep``; its in-memory twin over a few scenes is
-    :func:`zisvfm_lite.reproduce.experiments.scene_tau_sweep`, and both are drawn as a
-    :class:`~zisvfm_lite.reproduce.experiments.TauSweepResult` (``TauSweepResult.from_stored``
-    reads this function's result). Distinct keep-sets are evaluated once per frame (a frame
-    with M masks has at most M + 1).
 
     Parameters
     ----------
@@ -102,48 +210,27 @@ def tau_sweep(run_dirs, taus=None, reader=None, progress: bool = True) -> dict:
     -------
     dict
         ``{"taus", "metrics": {metric: [mean per tau]}, "n_frames", "method", "dataset",
-        "config_hash", "run_tau", "is_standin", "run_dirs", "note"}`` (saved as tau_sweep.json).
+        "config_hash", "run_tau", "is_standin", "run_dirs", "note"}`` (saved as tau_sweep.json;
+        :meth:`TauSweepResult.from_stored` reads it).
     """
-    from tqdm.auto import tqdm
-
-    if isinstance(run_dirs, (str, Path)):
-        run_dirs = [run_dirs]
+    run_dirs = [run_dirs] if isinstance(run_dirs, (str, Path)) else run_dirs
     taus = parse_taus(taus)
     info, records, _ = load_runs(run_dirs)
     method = info["identity"]["method"]
     if method != "zisvfm-":
         raise ValueError(f"method: the tau sweep recomputes stage 2's decision only, which is the final output "
                          f"of 'zisvfm-' alone (Fig. 9 uses ZISVFM-); this run is {method!r}")
+    reader = reader if reader is not None else reopen_dataset(info)
     if reader is None:
-        reader = reopen_dataset(info)
-        if reader is None:
-            raise FileNotFoundError("the tau sweep needs the ground truth: pass reader= or make the dataset "
-                                    "reachable at the root recorded in run.json")
+        raise FileNotFoundError("the tau sweep needs the ground truth: pass reader= or make the dataset "
+                                "reachable at the root recorded in run.json")
     expected = set(expected_indices(info))
     chosen = sorted((r for r in records if r["index"] in expected and r.get("metrics") is not None),
                     key=lambda r: r["index"])
     if not chosen:
         raise ValueError("records: no evaluated frame to sweep")
-    table = np.zeros((len(taus), len(chosen), len(METRIC_KEYS)))
-    for j, record in enumerate(tqdm(chosen, desc="tau sweep", unit="frame", disable=not progress)):
-        frame_id = str(reader.frame_id(record["index"])) if hasattr(reader, "frame_id") else str(record["index"])
-        if frame_id != record["frame_id"]:
-            raise ValueError(f"reader: frame {record['index']} is {frame_id!r} now but {record['frame_id']!r} "
-                             "in the run; the dataset changed")
-        gt = reader[record["index"]].labels
-        scores = np.array([np.nan if s is None else s for s in record["scores"]], np.float64)
-        proposals = label_map_to_proposals(read_label_png(Path(record["run_dir"]) / record["proposals"]),
-                                           len(scores))
-        cache: dict[bytes, list[float]] = {}
-        for i, tau in enumerate(taus):
-            keep = np.nan_to_num(scores, nan=np.inf) <= tau
-            key = np.packbits(keep).tobytes() + len(keep).to_bytes(4, "little")
-            if key not in cache:
-                result = evaluate_frame(frame_prediction_at(proposals, scores, tau), gt)
-                cache[key] = [result[k] for k in METRIC_KEYS]
-            table[i, j] = cache[key]
-    means = table.mean(axis=1)
-    return {"taus": list(taus), "metrics": {k: means[:, m].tolist() for m, k in enumerate(METRIC_KEYS)},
+    sweep = sweep_means(_stored_frames(chosen, reader), taus, progress)
+    return {"taus": list(taus), "metrics": {k: [sweep[t][k] for t in sweep] for k in METRIC_KEYS},
             "n_frames": len(chosen), "method": method, "dataset": info["identity"]["dataset"],
             "config_hash": info["identity"]["config_hash"], "run_tau": info["identity"]["config"]["tau"],
             "is_standin": bool(info.get("is_standin")), "run_dirs": [str(d) for d in run_dirs],
@@ -165,17 +252,13 @@ def save_tau_sweep(sweep: dict, out) -> dict[str, Path]:
     dict
         ``{"json", "csv", "png": Path}``.
     """
-    from .plots import plot_tau_sweep
-    from .tables import METRIC_HEADERS, STANDIN_NOTE
-
     out = Path(out)
     paths = {"json": atomic_write_json(out / "tau_sweep.json", sweep)}
     lines = ["tau," + ",".join(METRIC_HEADERS[k] for k in METRIC_KEYS)]
     for i, tau in enumerate(sweep["taus"]):
         lines.append(f"{tau:g}," + ",".join(f"{100 * sweep['metrics'][k][i]:.1f}" for k in METRIC_KEYS))
     paths["csv"] = atomic_write_bytes(out / "tau_sweep.csv", ("\n".join(lines) + "\n").encode())
-    title = f"tau sweep, ZISVFM- on {sweep['dataset']} ({sweep['n_frames']} frames)"
-    if sweep["is_standin"]:
-        title += f"\n({STANDIN_NOTE})"
-    paths["png"] = plot_tau_sweep(sweep, out / "tau_sweep.png", title=title)
+    figure = show_tau_sweep(TauSweepResult.from_stored(sweep), tau=sweep["run_tau"], source=sweep["is_standin"],
+                            title=f"tau sweep, ZISVFM- on {sweep['dataset']} ({sweep['n_frames']} frames)")
+    paths["png"] = save_png(figure, out / "tau_sweep.png")
     return paths

@@ -13,8 +13,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..constants import PAPER_PAIR, PAPER_PROMPT, PAPER_TAU
-from ..evaluation.metrics import METRIC_KEYS
+from ..evaluation import METRIC_KEYS
+from ..models.registry import model_pair_label
 from .published import published_match
+from .records import SUMMARY_FILE, atomic_write_bytes, read_json
 
 STANDIN_NOTE = ("stand-in models, not the paper's SAM/DINOv2: differences from the published numbers "
                 "are expected")
@@ -122,10 +124,8 @@ def run_model_pair(summary: dict) -> str:
     str
         E.g. "SAM vit_h + DINOv2 vitb14_reg".
     """
-    from ..models.registry import model_pair_label
-
     config = summary["config"]
-    pair = model_pair_label(config.get("sam_model_type", PAPER_PAIR[0]), config.get("dinov2_variant", PAPER_PAIR[1]))
+    pair = model_pair_label(config.get("sam_model", PAPER_PAIR[0]), config.get("vit_model", PAPER_PAIR[1]))
     return pair.split(" + ")[0] if summary["method"] in ("sam-rgb", "sam-depth") else pair
 
 
@@ -339,7 +339,7 @@ def to_latex(rows) -> str:
 
 
 def format_console(rows) -> str:
-    """What the runner prints: the Markdown table, the stand-in note and the published references.
+    """What the runner prints: the Markdown table (with its notes), then each row's published reference.
 
     Parameters
     ----------
@@ -351,13 +351,7 @@ def format_console(rows) -> str:
     str
         The text.
     """
-    text = to_markdown(rows)
-    for row in rows:
-        for note in row.notes:
-            text += f"  {row.label} on {row.dataset}: {note}\n"
-    if uses_standin(rows):
-        text += f"  NOTE: {STANDIN_NOTE}.\n"
-    return text
+    return to_markdown(rows) + "".join(f"  {r.label} on {r.dataset}: {n}\n" for r in rows for n in r.notes)
 
 
 def write_tables(rows, prefix) -> dict[str, Path]:
@@ -377,8 +371,6 @@ def write_tables(rows, prefix) -> dict[str, Path]:
     """
     prefix = Path(prefix)
     prefix.parent.mkdir(parents=True, exist_ok=True)
-    from .records import atomic_write_bytes
-
     paths = {}
     for ext, render in (("csv", to_csv), ("md", to_markdown), ("tex", to_latex)):
         paths[ext] = atomic_write_bytes(prefix.with_name(prefix.name + f".{ext}"), render(rows).encode())
@@ -405,8 +397,6 @@ def table_for_runs(run_dirs, prefix=None) -> list[TableRow]:
     FileNotFoundError
         If a folder has no ``summary.json`` (the run is not finished or merged).
     """
-    from .records import SUMMARY_FILE, read_json
-
     rows = []
     for folder in run_dirs:
         path = Path(folder) / SUMMARY_FILE

@@ -17,8 +17,16 @@ import argparse
 import sys
 from pathlib import Path
 
-from .camera import DEFAULTS_TEXT, parse_intrinsics, require_intrinsics
+from ..camera import DEFAULTS_TEXT, parse_intrinsics, require_intrinsics
+from ..config import BACKENDS, PipelineConfig
+from ..pipeline import ZISVFM
+from ..reproduce.records import FRAMES_FILE, RUN_FILE, FrameLog, read_json, read_label_png
+from ..reproduce.run_checks import read_run_json
+from ..scenes.datasets import SHARED_SAMPLES_DIR, BundledDataset, FolderDataset, open_dataset
+from ..scenes.scene import load_scene
+from ..viz import format_table
 from .graspnet import RGB_ORDERS, contact_graspnet_input, save_contact_graspnet_input
+from .pointcloud import clouds_table, object_clouds, write_ply
 
 
 def export_parser() -> argparse.ArgumentParser:
@@ -29,8 +37,6 @@ def export_parser() -> argparse.ArgumentParser:
     argparse.ArgumentParser
         The parser of the command's options (see the module docstring).
     """
-    from ..config import BACKENDS
-
     p = argparse.ArgumentParser(prog="python -m zisvfm_lite export-grasp-input",
                                 description="Write a frame's object masks, depth (metres), RGB and camera matrix as "
                                             "the .npy file Contact-GraspNet's inference.py --np_path reads.")
@@ -54,8 +60,6 @@ def export_parser() -> argparse.ArgumentParser:
 
 
 def _named_scene(name: str):
-    from ..scenes.datasets import SHARED_SAMPLES_DIR, BundledDataset, FolderDataset
-
     readers = [BundledDataset()]
     if SHARED_SAMPLES_DIR.is_dir() and any(SHARED_SAMPLES_DIR.glob("*_rgb.png")):
         readers.append(FolderDataset(SHARED_SAMPLES_DIR, kind="samples"))
@@ -68,10 +72,6 @@ def _named_scene(name: str):
 
 def _stored_frame(run_dir, frame):
     """(scene, stored label map, record, run info) of one frame of a reproduction run."""
-    from ..reproduce.records import FRAMES_FILE, RUN_FILE, FrameLog, read_json, read_label_png
-    from ..reproduce.run_checks import read_run_json
-    from ..scenes.datasets import open_dataset
-
     run_dir = Path(run_dir)
     info_path = next((run_dir / n for n in (RUN_FILE, "merge.json") if (run_dir / n).is_file()), None)
     if info_path is None:
@@ -101,18 +101,13 @@ def _masks(args, scene) -> tuple:
         if scene.labels is None:
             raise ValueError(f"--ground-truth: scene {scene.name!r} has no labels")
         return scene.labels, "ground-truth labels", False
-    from ..config import PipelineConfig
-    from ..pipeline import ZISVFM
-
     model = ZISVFM(PipelineConfig(backend=args.backend))
     result = model.segment(scene.rgb, scene.depth)
-    return result.labels, f"predicted by ZISVFM: {model.backends.describe()}", model.is_standin
+    return result.labels, f"predicted by ZISVFM: {model.backends.label()}", model.is_standin
 
 
 def _load_frame(args) -> tuple:
     """(scene, stored labels or None, provenance) from the command's source arguments."""
-    from ..scenes.scene import load_scene
-
     if args.run is not None:
         scene, labels, record, info = _stored_frame(args.run, args.frame)
         source = {"run": str(args.run), "frame_id": record["frame_id"], "index": record["index"],
@@ -132,6 +127,33 @@ def _load_frame(args) -> tuple:
     return scene, None, source
 
 
+def _export(args) -> tuple:
+    """Write the command's files; (path, clouds, provenance, intrinsics) for the report."""
+    if args.run is None and args.frame is not None:
+        raise ValueError("--frame: only with --run")
+    if args.rgb is None and args.depth is not None:
+        raise ValueError("--depth: only with --rgb (your own frame)")
+    scene, labels, provenance = _load_frame(args)
+    intrinsics = parse_intrinsics(args.K) if args.K else scene.intrinsics
+    require_intrinsics(intrinsics, args.assume_default_intrinsics, scene.rgb.shape)  # before the segmentation
+    if labels is None:
+        labels, masks, standin = _masks(args, scene)
+        provenance.update(masks=masks, is_standin=bool(standin))
+    data = contact_graspnet_input(scene.rgb, scene.depth, intrinsics, labels, rgb_order=args.rgb_order,
+                                  allow_default_intrinsics=args.assume_default_intrinsics)
+    provenance.update(intrinsics={"fx": intrinsics.fx, "fy": intrinsics.fy, "cx": intrinsics.cx,
+                                  "cy": intrinsics.cy, "defaulted": bool(intrinsics.defaulted),
+                                  "from": "--K" if args.K else "the scene"},
+                      depth_unit="m", rgb_channel_order=args.rgb_order, n_objects=int(data["segmap"].max()),
+                      reader="Contact-GraspNet inference.py --np_path (np.load(..., allow_pickle=True).item())")
+    path = save_contact_graspnet_input(args.out, data, provenance)
+    clouds = object_clouds(data["segmap"], scene.depth, intrinsics, rgb=scene.rgb,
+                           allow_default_intrinsics=args.assume_default_intrinsics)
+    if args.ply:
+        write_ply(args.ply, clouds, comment=provenance["masks"].splitlines()[0])
+    return path, clouds, provenance, intrinsics
+
+
 def export_main(argv=None) -> int:
     """Entry point of ``export-grasp-input``.
 
@@ -145,10 +167,6 @@ def export_main(argv=None) -> int:
     int
         The exit status: 0 on success, 2 on bad input (the error is printed to stderr).
     """
-    from ..viz import format_table
-    from .pointcloud import clouds_table, object_clouds
-    from .ply import write_ply
-
     argv = list(sys.argv[1:] if argv is None else argv)
     for i, arg in enumerate(argv[:-1]):  # --K -570,...: argparse would take the value for an option
         if arg == "--K" and argv[i + 1].startswith("-"):
@@ -156,28 +174,7 @@ def export_main(argv=None) -> int:
             break
     args = export_parser().parse_args(argv)
     try:
-        if args.run is None and args.frame is not None:
-            raise ValueError("--frame: only with --run")
-        if args.rgb is None and args.depth is not None:
-            raise ValueError("--depth: only with --rgb (your own frame)")
-        scene, labels, provenance = _load_frame(args)
-        intrinsics = parse_intrinsics(args.K) if args.K else scene.intrinsics
-        require_intrinsics(intrinsics, args.assume_default_intrinsics, scene.rgb.shape)  # before the segmentation
-        if labels is None:
-            labels, masks, standin = _masks(args, scene)
-            provenance.update(masks=masks, is_standin=bool(standin))
-        data = contact_graspnet_input(scene.rgb, scene.depth, intrinsics, labels, rgb_order=args.rgb_order,
-                                      allow_default_intrinsics=args.assume_default_intrinsics)
-        provenance.update(intrinsics={"fx": intrinsics.fx, "fy": intrinsics.fy, "cx": intrinsics.cx,
-                                      "cy": intrinsics.cy, "defaulted": bool(intrinsics.defaulted),
-                                      "from": "--K" if args.K else "the scene"},
-                          depth_unit="m", rgb_channel_order=args.rgb_order, n_objects=int(data["segmap"].max()),
-                          reader="Contact-GraspNet inference.py --np_path (np.load(..., allow_pickle=True).item())")
-        path = save_contact_graspnet_input(args.out, data, provenance)
-        clouds = object_clouds(data["segmap"], scene.depth, intrinsics, rgb=scene.rgb,
-                               allow_default_intrinsics=args.assume_default_intrinsics)
-        if args.ply:
-            write_ply(args.ply, clouds, comment=provenance["masks"].splitlines()[0])
+        path, clouds, provenance, intrinsics = _export(args)
     except (ValueError, FileNotFoundError, KeyError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

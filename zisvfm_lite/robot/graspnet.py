@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..camera import MM_PER_M, require_intrinsics
+from ..scenes.scene import relabel_consecutive
 from ..validation import as_depth_image, as_label_map, as_rgb_image
-from .camera import require_intrinsics
-from .pointcloud import MM_PER_M
 
 GRASPNET_KEYS = ("rgb", "depth", "K", "segmap")
 RGB_ORDERS = ("bgr", "rgb")
@@ -51,25 +51,6 @@ def depth_mm_to_m(depth_mm) -> np.ndarray:
         raise ValueError(f"depth_mm: expected millimetres, but the farthest point is {valid.max():.3g}; this looks "
                          "like depth in metres already (multiply by 1000 first)")
     return (depth / MM_PER_M).astype(np.float32)
-
-
-def consecutive_segmap(labels) -> np.ndarray:
-    """Object labels renumbered 1..K in increasing order of the old label (0 stays 0), int32.
-
-    Parameters
-    ----------
-    labels : array-like, shape (H, W)
-
-    Returns
-    -------
-    ndarray, shape (H, W), int32
-    """
-    labels = as_label_map(labels, "labels")
-    ids = np.unique(labels)
-    ids = ids[ids > 0]
-    lut = np.zeros(int(labels.max(initial=0)) + 1, np.int32)
-    lut[ids] = np.arange(1, len(ids) + 1, dtype=np.int32)
-    return lut[labels]
 
 
 def contact_graspnet_input(rgb, depth_mm, intrinsics, labels, rgb_order: str = "bgr",
@@ -103,7 +84,7 @@ def contact_graspnet_input(rgb, depth_mm, intrinsics, labels, rgb_order: str = "
     rgb = as_rgb_image(rgb, "rgb")
     require_intrinsics(intrinsics, allow_default_intrinsics, rgb.shape)  # the principal point in the image
     depth = depth_mm_to_m(depth_mm)
-    segmap = consecutive_segmap(labels)
+    segmap = relabel_consecutive(as_label_map(labels, "labels"))
     if depth.shape != rgb.shape[:2] or segmap.shape != rgb.shape[:2]:
         raise ValueError(f"depth_mm / labels: expected the RGB image's size {rgb.shape[:2]}, got {depth.shape} and "
                          f"{segmap.shape}")
@@ -171,12 +152,15 @@ def check_graspnet_dict(data) -> None:
 
     Raises
     ------
+    TypeError
+        If ``data`` is not a dict.
     ValueError
-        If ``data`` is not such a dict; the message lists every problem.
+        If a key is missing or a shape or dtype is wrong; the message lists every problem.
     """
-    if not isinstance(data, dict) or not set(GRASPNET_KEYS) <= set(data):
-        keys = sorted(data) if isinstance(data, dict) else type(data).__name__
-        raise ValueError(f"data: expected a dict with keys {GRASPNET_KEYS}, got {keys}")
+    if not isinstance(data, dict):
+        raise TypeError(f"data: expected a dict with keys {GRASPNET_KEYS}, got {type(data).__name__}")
+    if not set(GRASPNET_KEYS) <= set(data):
+        raise ValueError(f"data: expected a dict with keys {GRASPNET_KEYS}, got {sorted(data)}")
     shape = np.shape(data["depth"])
     problems = []
     if len(shape) != 2 or np.asarray(data["depth"]).dtype.kind != "f":

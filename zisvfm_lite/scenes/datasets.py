@@ -1,4 +1,5 @@
-"""Readers for OCID, OSD, HIOD and plain folders of ``*_rgb.png`` / ``*_depth.png`` / ``*_label.png``.
+"""Readers for OCID, OSD, HIOD and plain folders of ``*_rgb.png`` / ``*_depth.png`` / ``*_label.png``,
+and the choice of the scenes a lesson works on (:func:`load_scenes`, :func:`pick_scene`).
 
 Every reader walks a dataset root laid out as its authors publish it, lists the frames
 once in a stable (sorted) order and then gives ``len(reader)``, ``reader[i]`` (a
@@ -42,9 +43,10 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from ..camera import Intrinsics, as_intrinsics
 from ..constants import DEFAULT_CX, DEFAULT_CY, DEFAULT_FX, DEFAULT_FY, PAPER_FRAME_COUNTS
 from ..paths import DATA_DIR_ENV, data_dir, shared_samples_dir
-from .scene import Intrinsics, Scene, _as_intrinsics, load_scene
+from .scene import Scene, load_scene
 
 #: The repository's ``data/`` folder (bundled synthetic scenes): ``$ZISVFM_DATA_DIR``, see :mod:`zisvfm_lite.paths`.
 BUNDLED_DIR = data_dir()
@@ -120,7 +122,7 @@ class DatasetReader:
 
     def __init__(self, root, intrinsics=None):
         self.root = Path(root).expanduser()
-        self.intrinsics = _as_intrinsics(intrinsics)
+        self.intrinsics = as_intrinsics(intrinsics)
         self._frames: list[FrameFiles] = self._list_frames()
         self._index = {f.frame_id: i for i, f in enumerate(self._frames)}
 
@@ -242,6 +244,12 @@ class DatasetReader:
         return f"{type(self).__name__}(root={str(self.root)!r}, frames={len(self)})"
 
     # helpers ----------------------------------------------------------------------------
+    def _require_files(self, rgb: Path, *files: tuple[Path, str]) -> None:
+        for path, what in files:
+            if not path.is_file():
+                raise FileNotFoundError(f"{self.kind} dataset: expected the {what} image {path} for {rgb}, "
+                                        "but it does not exist")
+
     def _require_dir(self, path: Path, expected: str) -> Path:
         if path.exists() and not path.is_dir():
             raise FileNotFoundError(f"{self.kind} dataset: expected a folder at {path} ({expected}), but it is a "
@@ -287,10 +295,7 @@ class OCIDDataset(DatasetReader):
             label_dir = self._require_dir(seq / "label", f"label PNGs of sequence {rel_seq}")
             for rgb in _sorted_pngs(seq / "rgb"):
                 depth, label = depth_dir / rgb.name, label_dir / rgb.name
-                for path, what in ((depth, "depth"), (label, "label")):
-                    if not path.is_file():
-                        raise FileNotFoundError(f"ocid dataset: expected the {what} image {path} for {rgb}, "
-                                                "but it does not exist")
+                self._require_files(rgb, (depth, "depth"), (label, "label"))
                 rel = (rel_seq / rgb.stem).as_posix()
                 frames.append(FrameFiles(rel, rgb, depth, label, {"support": ocid_support(rel_seq / rgb.name)}))
         return frames
@@ -317,10 +322,7 @@ class OSDDataset(DatasetReader):
         frames = []
         for rgb in _sorted_pngs(color):
             depth, label = disparity / rgb.name, annotation / rgb.name
-            for path, what in ((depth, "depth (disparity/)"), (label, "annotation")):
-                if not path.is_file():
-                    raise FileNotFoundError(f"osd dataset: expected the {what} image {path} for {rgb}, "
-                                            "but it does not exist")
+            self._require_files(rgb, (depth, "depth (disparity/)"), (label, "annotation"))
             frames.append(FrameFiles(rgb.stem, rgb, depth, label))
         if not frames:
             raise FileNotFoundError(f"osd dataset: no PNG found in {color}")
@@ -351,14 +353,8 @@ class FolderDataset(DatasetReader):
         for rgb in sorted(self.root.glob(pattern), key=lambda p: p.relative_to(self.root).as_posix()):
             stem = rgb.name[: -len("_rgb.png")]
             depth, label = rgb.with_name(f"{stem}_depth.png"), rgb.with_name(f"{stem}_label.png")
-            if not depth.is_file():
-                raise FileNotFoundError(f"{self.kind} dataset: expected the depth image {depth} beside {rgb}, "
-                                        "but it does not exist")
-            if not label.is_file():
-                if self.require_labels:
-                    raise FileNotFoundError(f"{self.kind} dataset: expected the label image {label} beside {rgb}, "
-                                            "but it does not exist")
-                label = None
+            self._require_files(rgb, (depth, "depth"), *([(label, "label")] if self.require_labels else []))
+            label = label if label.is_file() else None
             frame_id = (rgb.parent.relative_to(self.root) / stem).as_posix()
             frames.append(FrameFiles(frame_id, rgb, depth, label))
         if not frames:
@@ -405,7 +401,7 @@ class BundledDataset(FolderDataset):
             raise FileNotFoundError(f"bundled scenes: expected the folder {root}{from_env}"
                                     f"{', which is a file' if root.exists() else ''}; "
                                     + (f"point ${DATA_DIR_ENV} at the folder of the bundled scenes, or unset it"
-                                       if from_env else "recreate it with `python -m zisvfm_lite.scenes.synthetic "
+                                       if from_env else "recreate it with `python -m zisvfm_lite scenes "
                                        "--regenerate`"))
         super().__init__(root, intrinsics if intrinsics is not None else _bundled_intrinsics(root),
                          require_labels=True)
@@ -504,3 +500,70 @@ def paper_coverage(kind: str, n_dataset: int, n_run: int | None = None) -> str |
     if n_run is not None and n_run < paper:
         return f"{n_run:,} of the {paper:,} {kind} frames the paper used (--limit)"
     return None
+
+
+#: The names :func:`load_scenes` accepts besides a folder path.
+SCENE_SETS = ("bundled", "shared", "bundled+shared")
+
+
+def load_scenes(which="bundled") -> list:
+    """The scenes a notebook works on.
+
+    Parameters
+    ----------
+    which : str or path, default "bundled"
+        ``"bundled"`` (the repository's synthetic scenes, always present), ``"shared"`` (the
+        real samples, :func:`zisvfm_lite.paths.shared_samples_dir`; an empty list when that
+        folder is absent), ``"bundled+shared"``, or the path of a folder of ``*_rgb.png`` /
+        ``*_depth.png`` / ``*_label.png`` files.
+
+    Returns
+    -------
+    list of Scene
+        The scenes, in the readers' order.
+
+    Raises
+    ------
+    ValueError
+        If ``which`` is neither one of :data:`SCENE_SETS` nor an existing folder.
+    """
+    if which == "bundled":
+        return bundled_scenes()
+    if which == "shared":
+        return shared_sample_scenes()
+    if which == "bundled+shared":
+        return bundled_scenes() + shared_sample_scenes()
+    if not Path(str(which)).is_dir():
+        raise ValueError(f"scenes: expected 'bundled', 'shared', 'bundled+shared' or a folder, got {which!r}")
+    return list(open_dataset("folder", which))
+
+
+def pick_scene(scenes, name: str | None = None):
+    """The scene called ``name`` among ``scenes``.
+
+    Parameters
+    ----------
+    scenes : iterable of Scene
+        The scenes to choose from.
+    name : str or None, optional
+        The scene's name; None picks the first.
+
+    Returns
+    -------
+    Scene
+        The scene.
+
+    Raises
+    ------
+    ValueError
+        If ``scenes`` is empty, or no scene is called ``name`` (the names are listed).
+    """
+    scenes = list(scenes)
+    if not scenes:
+        raise ValueError("scenes: expected at least one scene, got none (is ../shared/samples absent?)")
+    if name is None:
+        return scenes[0]
+    for s in scenes:
+        if s.name == name:
+            return s
+    raise ValueError(f"scene_name: expected one of {[s.name for s in scenes]}, got {name!r}")

@@ -17,82 +17,17 @@ Conventions used everywhere in zisvfm-lite:
 """
 from __future__ import annotations
 
+import struct
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
+from PIL import Image
 
-from ..constants import DEFAULT_CX, DEFAULT_CY, DEFAULT_FX, DEFAULT_FY
+from ..camera import Intrinsics, as_intrinsics, point_map
 from ..validation import as_label_map, as_metric_depth, as_rgb_image
-
-
-@dataclass(frozen=True)
-class Intrinsics:
-    """Pinhole camera intrinsics in pixels; ``defaulted`` records that they were not known."""
-
-    fx: float = DEFAULT_FX
-    fy: float = DEFAULT_FY
-    cx: float = DEFAULT_CX
-    cy: float = DEFAULT_CY
-    defaulted: bool = False
-
-    def __post_init__(self):
-        for name in ("fx", "fy"):
-            value = getattr(self, name)
-            if not np.isfinite(value) or value <= 0:
-                raise ValueError(f"intrinsics.{name}: expected a focal length > 0 in pixels, got {value!r}")
-        for name in ("cx", "cy"):
-            if not np.isfinite(getattr(self, name)):
-                raise ValueError(f"intrinsics.{name}: expected a finite principal point, got {getattr(self, name)!r}")
-
-    @classmethod
-    def default(cls) -> "Intrinsics":
-        """The defaults (fx = fy = 570, cx = 319.5, cy = 239.5), marked as defaulted.
-
-        Returns
-        -------
-        Intrinsics
-            The kit's default camera (:mod:`zisvfm_lite.constants`) with ``defaulted=True``.
-        """
-        return cls(defaulted=True)
-
-    @property
-    def matrix(self) -> np.ndarray:
-        """The 3x3 camera matrix K."""
-        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
-
-    def scaled(self, sx: float, sy: float) -> "Intrinsics":
-        """Intrinsics for the image resized by (sx, sy) (pixel centres kept aligned).
-
-        Parameters
-        ----------
-        sx : float
-            The horizontal scale factor (new width / old width).
-        sy : float
-            The vertical scale factor (new height / old height).
-
-        Returns
-        -------
-        Intrinsics
-            The scaled camera; ``defaulted`` is kept.
-        """
-        return Intrinsics(self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5,
-                          self.defaulted)
-
-
-def _as_intrinsics(value) -> Intrinsics:
-    if value is None:
-        return Intrinsics.default()
-    if isinstance(value, Intrinsics):
-        return value
-    if isinstance(value, dict):
-        return Intrinsics(**value)
-    array = np.asarray(value, dtype=float)
-    if array.shape == (3, 3):
-        return Intrinsics(array[0, 0], array[1, 1], array[0, 2], array[1, 2])
-    if array.shape == (4,):
-        return Intrinsics(*array)
-    raise ValueError(f"intrinsics: expected an Intrinsics, a dict, (fx, fy, cx, cy) or a 3x3 matrix, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -119,13 +54,13 @@ class Scene:
 
     def __post_init__(self):
         self.rgb = as_rgb_image(self.rgb, "rgb")
-        self.depth = _check_depth_array(self.depth, f"depth of scene {self.name!r}")
+        self.depth = as_metric_depth(self.depth, f"depth of scene {self.name!r}")
         if self.depth.shape != self.rgb.shape[:2]:
             raise ValueError(f"depth: expected the RGB image size {self.rgb.shape[:2]} (H, W) in scene "
                              f"{self.name!r}, got {self.depth.shape}")
         if self.labels is not None:
             self.labels = as_label_map(self.labels, "labels", self.rgb.shape[:2]).astype(np.int32)
-        self.intrinsics = _as_intrinsics(self.intrinsics)
+        self.intrinsics = as_intrinsics(self.intrinsics)
         if isinstance(self.source, str):
             dataset, _, path = self.source.partition(":")
             self.source = SceneSource(dataset, path)
@@ -174,12 +109,7 @@ class Scene:
         numpy.ndarray of float32, shape (H, W, 3)
             (x, y, z) camera-frame points in millimetres (0 at holes).
         """
-        h, w = self.shape
-        k = self.intrinsics
-        u = np.arange(w, dtype=np.float32)[None, :]
-        v = np.arange(h, dtype=np.float32)[:, None]
-        z = self.depth.astype(np.float32)
-        return np.stack([(u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z], axis=-1)
+        return point_map(self.depth, self.intrinsics).astype(np.float32)
 
     def __repr__(self) -> str:
         h, w = self.shape
@@ -187,13 +117,6 @@ class Scene:
         objects = "unlabelled" if self.labels is None else f"{self.num_objects} objects"
         return (f"Scene(name={self.name!r}, {w}x{h}, {objects}, holes={holes:.1f}%, "
                 f"source={str(self.source)!r}, intrinsics={'default' if self.intrinsics.defaulted else 'known'})")
-
-
-def _check_depth_array(depth, name: str) -> np.ndarray:
-    """Depth as float32 millimetres, 0 = hole, by the rule ``ZISVFM.segment`` applies too
-    (:func:`zisvfm_lite.validation.as_metric_depth`: no 8-bit depth, NaN read as a hole as the
-    UOIS loaders do, implausible units refused with the ``depth_scale`` fix)."""
-    return as_metric_depth(depth, name)
 
 
 # --------------------------------------------------------------------------------------------
@@ -214,8 +137,6 @@ def _png_header(path: Path) -> tuple[int, int, int | None] | None:
     of bits a 16-bit file really uses, e.g. 12 for many cameras); only the chunk headers
     before the image data are read.
     """
-    import struct
-
     with open(path, "rb") as handle:
         if handle.read(8) != b"\x89PNG\r\n\x1a\n":
             return None
@@ -238,8 +159,6 @@ def _png_header(path: Path) -> tuple[int, int, int | None] | None:
 
 def _rgb16_to_uint8(array: np.ndarray, path: Path, sbit: int | None, bits: int | None) -> np.ndarray:
     """Scale 16-bit RGB to 0..255 by the bits it uses: ``bits``, else the PNG's sBIT, else the data's range."""
-    import warnings
-
     if bits is None:
         bits = sbit
     if bits is None:
@@ -282,13 +201,9 @@ def read_rgb(path, bits: int | None = None) -> np.ndarray:
     ValueError
         If the file cannot be decoded or is not a 3-channel colour image, or ``bits`` is out of range.
     """
-    from PIL import Image
-
     path = _require_file(path, "rgb image")
     header = _png_header(path)
     if header is not None and header[0] == 16 and header[1] in (2, 6):  # 16-bit truecolour (+ alpha)
-        import cv2
-
         array = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         if array is None:
             raise ValueError(f"rgb image {path}: could not be decoded by OpenCV")
@@ -338,8 +253,6 @@ def read_depth(path, depth_scale: float = 1.0) -> np.ndarray:
         If the file cannot be decoded, is not single-channel 16-bit / float depth, the depth is
         implausible in millimetres, or ``depth_scale`` is not a number > 0.
     """
-    import cv2
-
     path = _require_file(path, "depth image")
     if path.suffix.lower() == ".npy":
         array = np.load(path)
@@ -360,7 +273,7 @@ def read_depth(path, depth_scale: float = 1.0) -> np.ndarray:
     array = array.astype(np.float32)
     if depth_scale != 1.0:  # scaled before the unit check, which is on millimetres
         array = (array * np.float32(depth_scale)).astype(np.float32)
-    return _check_depth_array(array, f"depth image {path}")
+    return as_metric_depth(array, f"depth image {path}")
 
 
 def read_label(path) -> np.ndarray:
@@ -386,8 +299,6 @@ def read_label(path) -> np.ndarray:
     ValueError
         If the file cannot be decoded, is a colour picture, or holds non-integer or negative values.
     """
-    from PIL import Image
-
     path = _require_file(path, "label image")
     try:
         with Image.open(path) as image:
@@ -423,10 +334,19 @@ def relabel_consecutive(labels: np.ndarray) -> np.ndarray:
     numpy.ndarray of int32, shape (H, W)
         The renumbered labels.
     """
-    from skimage.segmentation import relabel_sequential
+    labels = np.asarray(labels)
+    objects = labels > 0
+    out = np.zeros(labels.shape, np.int32)
+    out[objects] = np.searchsorted(np.unique(labels[objects]), labels[objects]) + 1
+    return out
 
-    out, _, _ = relabel_sequential(np.asarray(labels).astype(np.int32, copy=False))
-    return out.astype(np.int32)
+
+def _sized_as(rgb: np.ndarray, rgb_path: Path, array: np.ndarray, what: str) -> np.ndarray:
+    """``array`` when it has the RGB image's size; a ValueError naming both files otherwise."""
+    if array.shape[:2] != rgb.shape[:2]:
+        raise ValueError(f"{what}: expected the size of the RGB image {rgb_path} ({rgb.shape[1]}x{rgb.shape[0]}), "
+                         f"got {array.shape[1]}x{array.shape[0]}")
+    return array
 
 
 def load_scene(rgb_path, depth_path, label_path=None, *, name: str | None = None, dataset: str = "file",
@@ -472,25 +392,16 @@ def load_scene(rgb_path, depth_path, label_path=None, *, name: str | None = None
     ValueError
         Naming the file, for a wrong format or an RGB / depth / label size mismatch.
     """
-    rgb_path, depth_path = Path(rgb_path), Path(depth_path)
+    rgb_path = Path(rgb_path)
     rgb = read_rgb(rgb_path, rgb_bits)
-    depth = read_depth(depth_path, depth_scale)
-    if depth.shape != rgb.shape[:2]:
-        raise ValueError(f"depth image {depth_path}: expected the size of the RGB image {rgb_path} "
-                         f"({rgb.shape[1]}x{rgb.shape[0]}), got {depth.shape[1]}x{depth.shape[0]}")
+    depth = _sized_as(rgb, rgb_path, read_depth(depth_path, depth_scale), f"depth image {depth_path}")
     labels = None
     if label_path is not None:
-        label_path = Path(label_path)
-        labels = read_label(label_path)
-        if labels.shape != rgb.shape[:2]:
-            raise ValueError(f"label image {label_path}: expected the size of the RGB image {rgb_path} "
-                             f"({rgb.shape[1]}x{rgb.shape[0]}), got {labels.shape[1]}x{labels.shape[0]}")
-        if label_transform is not None:
-            labels = label_transform(labels)
-        labels = relabel_consecutive(labels)
+        labels = _sized_as(rgb, rgb_path, read_label(label_path), f"label image {label_path}")
+        labels = relabel_consecutive(labels if label_transform is None else label_transform(labels))
     if name is None:
         name = rgb_path.stem[:-4] if rgb_path.stem.endswith("_rgb") else rgb_path.stem
-    return Scene(rgb=rgb, depth=depth, labels=labels, intrinsics=_as_intrinsics(intrinsics), name=name,
+    return Scene(rgb=rgb, depth=depth, labels=labels, intrinsics=as_intrinsics(intrinsics), name=name,
                  source=SceneSource(dataset, str(rgb_path)))
 
 
@@ -514,8 +425,6 @@ def save_scene(scene: Scene, folder, name: str | None = None) -> dict[str, Path]
     dict of str to pathlib.Path
         The written files under ``"rgb"``, ``"depth"`` and (with labels) ``"label"``.
     """
-    import cv2
-
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     name = name or scene.name
@@ -531,7 +440,5 @@ def save_scene(scene: Scene, folder, name: str | None = None) -> dict[str, Path]
 
 
 def _imwrite(path: Path, array: np.ndarray) -> None:
-    import cv2
-
     if not cv2.imwrite(str(path), array, [cv2.IMWRITE_PNG_COMPRESSION, 9]):
         raise OSError(f"could not write {path}")

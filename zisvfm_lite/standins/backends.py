@@ -14,7 +14,7 @@ def build_standin_backends(seed: int = 0, **options) -> Backends:
     """Stand-ins for SAM (stage 1 and 3) and DINOv2 (stage 2), deterministic for ``seed``.
 
     options are passed to the constructors, prefixed by role: ``proposals_points_per_side=16``,
-    ``descriptor_temperature=0.5``, ``segmenter_iterations=2``. An unprefixed or unknown
+    ``descriptor_layout_gain=0.0``, ``segmenter_iterations=2``. An unprefixed or unknown
     option raises ``ValueError``.
 
     Parameters

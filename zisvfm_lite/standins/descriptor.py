@@ -34,8 +34,8 @@ image median, divided by the robust spread of the ``core_share`` = 30 % of the p
 nearest to the median, :func:`robust_z`; with 50 % this would be 1.4826 x the median
 absolute deviation, which a frame of table, wall and floor inflates, so that a dark box
 on a grey table would sit only a deviation or two from the median), the head's z-vector is
-divided by ``spread`` * sqrt(#features), and a constant 1 is prepended:
-``key = [1, z / (spread sqrt(D))]``. The median patch (the background, which covers most
+divided by :data:`SPREAD` * sqrt(#features), and a constant 1 is prepended:
+``key = [1, z / (SPREAD sqrt(D))]``. The median patch (the background, which covers most
 of a tabletop image) has key ~ [1, 0], so its cosine similarity to another patch is
 1 / |key|: about 0.9 for other background patches, whose z-scores are of order 1, and
 well below tau = 0.47 for objects, which sit many deviations away from the median.
@@ -51,7 +51,7 @@ large compact object (a box covering 4 % of the image) only within itself, and i
 longer treated as common because it is large.
 
 Attention: a head's distinctiveness of patch p is log(1 + RMS z-score); the attention
-row is softmax(distinctiveness / temperature), one distribution over the patches per
+row is softmax(distinctiveness / TEMPERATURE), one distribution over the patches per
 head. Cues on which the objects stand out strongly give a peaked row (low entropy,
 large Eq. (2) weight); cues on which background and objects look alike give a flat row.
 
@@ -60,7 +60,7 @@ The ``layout`` head plays the part of the DINOv2 heads that are *not* object-cen
 included, and their keys encode where a patch is rather than what it shows. Its cue is
 a smooth field (position and large-scale shading change slowly and say nothing about
 objects), so its distinctiveness varies gently over the frame and, with the higher
-``layout_temperature``, its attention row is close to uniform: the highest entropy of
+:data:`LAYOUT_TEMPERATURE`, its attention row is close to uniform: the highest entropy of
 the six heads, hence the smallest Eq. (2) weight. Its key is deliberately unreliable for
 the background test: two table patches at opposite ends of the frame, or one in the
 light and one in the shade, get different layout keys, so without entropy weighting a
@@ -351,19 +351,23 @@ def rarity_gain(z: np.ndarray, bandwidth: float, common_share: float, far: np.nd
     return np.exp(-share) * np.clip(2.0 - share, 0.0, 1.0)
 
 
+#: Softmax temperature of the appearance heads' attention rows (smaller = more peaked) and of
+#: the diffuse ``layout`` head (larger = flatter); robust deviations that count as "one unit"
+#: in a key (larger = background patches more similar to each other and to objects); width of
+#: the rarity gain's kernel (:func:`appearance_share`).
+TEMPERATURE, LAYOUT_TEMPERATURE, SPREAD, BANDWIDTH = 0.25, 2.0, 2.0, 0.5
+
+
 class HandcraftedPatchDescriptor:
     """Weight-free STAND-IN for DINOv2's last-layer CLS attention and patch keys.
 
-    patch_size: 14 like DINOv2. temperature: softmax temperature of the appearance heads'
-    attention rows (smaller = more peaked). layout_temperature: the same for the diffuse
-    ``layout`` head (larger = flatter). layout_gain: scale of the layout head's key
-    (0 makes its key [1, 0] everywhere, i.e. harmless). spread: how many robust deviations
-    count as "one unit" in a key (larger = background patches more similar to each other
-    and to objects).
+    patch_size: 14 like DINOv2. layout_gain: scale of the layout head's key (0 makes its key
+    [1, 0] everywhere, i.e. harmless). The softmax temperatures, the key's unit and the
+    rarity kernel's width are the module's constants (:data:`TEMPERATURE`, ...).
     core_share: share of the patches the z-scores' spread is measured on (:func:`robust_z`;
     0.5 = the MAD). rarity_radius: look-alikes nearer than this many patches do not make
     an appearance common (None: all count, as before issue 13).
-    common_share / bandwidth: the rarity gain (module docstring); ``common_share=None``
+    common_share: the rarity gain (module docstring); ``common_share=None``
     turns it off. detrend: remove each appearance feature's planar trend over the frame
     before the z-scores (:func:`robust_trend`; False: as before issue 13's fourth round).
     Output: :class:`~zisvfm_lite.models.interfaces.PatchFeatures` with 6 heads
@@ -374,28 +378,15 @@ class HandcraftedPatchDescriptor:
     name = "stand-in: hand-crafted patch cues (colour, chroma, texture, gradients, contrast, layout), not DINOv2"
     is_standin = True
 
-    def __init__(self, patch_size: int = 14, temperature: float = 0.25, spread: float = 2.0,
-                 common_share: float | None = 0.04, bandwidth: float = 0.5,
-                 layout_temperature: float = 2.0, layout_gain: float = 2.4, rarity_radius: float | None = 5.0,
-                 core_share: float = 0.3, detrend: bool = True):
+    def __init__(self, patch_size: int = 14, common_share: float | None = 0.04, layout_gain: float = 2.4,
+                 rarity_radius: float | None = 5.0, core_share: float = 0.3, detrend: bool = True):
         self.patch_size = check_positive_int(patch_size, "patch_size", minimum=2)
-        for value, label in ((temperature, "temperature"), (layout_temperature, "layout_temperature")):
-            if not (value > 0 and np.isfinite(value)):
-                raise ValueError(f"{label}: expected a positive number, got {value}")
         if not (layout_gain >= 0 and np.isfinite(layout_gain)):
             raise ValueError(f"layout_gain: expected a non-negative number, got {layout_gain}")
-        self.layout_temperature = float(layout_temperature)
         self.layout_gain = float(layout_gain)
-        if not (spread > 0 and np.isfinite(spread)):
-            raise ValueError(f"spread: expected a positive number, got {spread}")
-        self.temperature = float(temperature)
-        self.spread = float(spread)
         if common_share is not None and not (0 < common_share <= 1):
             raise ValueError(f"common_share: expected a share in (0, 1] or None, got {common_share}")
         self.common_share = common_share
-        if not (bandwidth > 0 and np.isfinite(bandwidth)):
-            raise ValueError(f"bandwidth: expected a positive number, got {bandwidth}")
-        self.bandwidth = float(bandwidth)
         if rarity_radius is not None and not (rarity_radius >= 0 and np.isfinite(rarity_radius)):
             raise ValueError(f"rarity_radius: expected a non-negative number of patches or None, got {rarity_radius}")
         self.rarity_radius = None if rarity_radius is None else float(rarity_radius)
@@ -437,11 +428,11 @@ class HandcraftedPatchDescriptor:
             z = robust_z(f, core_share=self.core_share)
             dim = f.shape[1]
             if self.common_share is not None and not layout:
-                z = z * rarity_gain(z / np.sqrt(dim), self.bandwidth, self.common_share, far)[:, None]
+                z = z * rarity_gain(z / np.sqrt(dim), BANDWIDTH, self.common_share, far)[:, None]
             keys[i, :, 0] = 1.0
-            keys[i, :, 1:1 + dim] = (self.layout_gain if layout else 1.0) * z / (self.spread * np.sqrt(dim))
+            keys[i, :, 1:1 + dim] = (self.layout_gain if layout else 1.0) * z / (SPREAD * np.sqrt(dim))
             distinct = np.log1p(np.sqrt((z ** 2).mean(axis=1)))
-            logits = distinct / (self.layout_temperature if layout else self.temperature)
+            logits = distinct / (LAYOUT_TEMPERATURE if layout else TEMPERATURE)
             logits -= logits.max()
             e = np.exp(logits)
             attention[i] = e / e.sum()

@@ -22,34 +22,8 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from ..scenes.scene import Intrinsics, _as_intrinsics
+from ..camera import Intrinsics, as_intrinsics, point_map
 from ..validation import as_depth_image
-
-def resolve_intrinsics(intrinsics, shape: tuple[int, int]) -> Intrinsics:
-    """The camera of a frame of ``shape`` (H, W) as :class:`zisvfm_lite.scenes.Intrinsics`.
-
-    Parameters
-    ----------
-    intrinsics : Intrinsics, a 3x3 camera matrix K, (fx, fy, cx, cy) or None. None gives
-        the kit's defaults (fx = fy = 570 px, centred principal point, at 640x480) scaled
-        to ``shape`` and marked ``defaulted``.
-    shape : (H, W) of the image.
-
-    Returns
-    -------
-    Intrinsics
-    """
-    if intrinsics is None:
-        h, w = shape
-        return Intrinsics.default().scaled(w / 640.0, h / 480.0)
-    if isinstance(intrinsics, str):
-        raise ValueError(f"intrinsics: expected an Intrinsics, a 3x3 matrix K, (fx, fy, cx, cy) or None, "
-                         f"got {intrinsics!r}")
-    try:
-        return _as_intrinsics(intrinsics)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"intrinsics: expected an Intrinsics, a 3x3 matrix K, (fx, fy, cx, cy) or None, "
-                         f"got {intrinsics!r} ({exc})") from exc
 
 
 def fill_holes_nearest(depth_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -162,28 +136,6 @@ def smoothing_for(depth_mm: np.ndarray) -> float:
         The sigma in pixels.
     """
     return TERRACED_SIGMA if equal_neighbour_run(depth_mm) >= TERRACE_RUN_PX else DITHERED_SIGMA
-
-
-def back_project(depth_mm: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
-    """3-D points (H, W, 3) in millimetres: X = (u - cx) z / fx, Y = (v - cy) z / fy, Z = z.
-
-    Parameters
-    ----------
-    depth_mm : (H, W) float64
-        Depth in mm.
-    intrinsics : Intrinsics
-        The camera.
-
-    Returns
-    -------
-    numpy.ndarray
-        (H, W, 3) float64 points, mm.
-    """
-    h, w = depth_mm.shape
-    u = np.arange(w, dtype=np.float64)[None, :]
-    v = np.arange(h, dtype=np.float64)[:, None]
-    z = depth_mm
-    return np.stack([(u - intrinsics.cx) * z / intrinsics.fx, (v - intrinsics.cy) * z / intrinsics.fy, z], axis=-1)
 
 
 def surface_normals(points: np.ndarray) -> np.ndarray:
@@ -311,7 +263,7 @@ def boundary_cues(depth_mm, intrinsics: Intrinsics | None = None, smoothing_sigm
     depth_mm : (H, W) array
         Depth in mm, 0 = hole.
     intrinsics : Intrinsics or None
-        The camera (see :func:`resolve_intrinsics`).
+        The camera (see :func:`zisvfm_lite.camera.as_intrinsics`).
     smoothing_sigma : float
         Smoothing of the depth for the normals, pixels.
     crease_radius : int
@@ -322,13 +274,13 @@ def boundary_cues(depth_mm, intrinsics: Intrinsics | None = None, smoothing_sigm
     BoundaryCues
     """
     d = as_depth_image(depth_mm, "depth_mm")
-    intrinsics = resolve_intrinsics(intrinsics, d.shape)
+    intrinsics = as_intrinsics(intrinsics, d.shape)
     filled, holes = fill_holes_nearest(d)
     median = cv2.medianBlur(filled.astype(np.float32), 5).astype(np.float64)
     jump = depth_jumps(median)
     smooth = smooth_depth(np.where(holes, 0.0, median), smoothing_sigma)
     smooth = np.where(smooth > 0, smooth, filled)
-    points = back_project(smooth, intrinsics)
+    points = point_map(smooth, intrinsics)
     normals = surface_normals(points)
     crease, concave = crease_cues(points, normals, crease_radius)
     return BoundaryCues(jump=jump, crease_deg=crease, concave=concave, holes=holes, depth=filled,
@@ -367,3 +319,29 @@ def depth_from_colorized(colorized_depth: np.ndarray, colormap: str = "viridis",
     depth = near_mm + index.astype(np.float64) / 255.0 * (far_mm - near_mm)
     depth[dist > 20.0] = 0.0
     return depth.reshape(colorized_depth.shape[:2])
+
+
+#: How the stand-in reads a photo (not a colorized depth): lightness as relief, this many
+#: millimetres per 8-bit level on a plane at 1 m, so colour and texture edges become walls.
+PHOTO_RELIEF_MM_PER_LEVEL = 2.0
+
+
+def photo_relief(rgb: np.ndarray) -> np.ndarray:
+    """A relief (mm) from a photo: 1000 mm plus :data:`PHOTO_RELIEF_MM_PER_LEVEL` per level of
+    CIELAB lightness (OpenCV's 8-bit L*, exact integer arithmetic).
+
+    SAM on an RGB image cuts at colour and texture edges; reading lightness as depth makes the
+    stand-in do the same (stripes, checks and shading split an object into parts).
+
+    Parameters
+    ----------
+    rgb : (H, W, 3) uint8
+        The photo.
+
+    Returns
+    -------
+    numpy.ndarray
+        (H, W) float64 relief in mm, no holes.
+    """
+    lightness = cv2.cvtColor(np.ascontiguousarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2LAB)[..., 0]
+    return 1000.0 + PHOTO_RELIEF_MM_PER_LEVEL * lightness.astype(np.float64)

@@ -34,19 +34,20 @@ below the tolerance. A grid point's mask at a granularity is the region that hol
 The same region hit by several points is reported once (SAM would return near-identical
 masks that NMS removes).
 
-The soft "logit" of a mask is the tolerance margin: logit(p) = 1 - t*(p), t*(p) the
-tolerance at which p joins the seed's region. SAM's stability score,
-IoU(logit > +offset, logit > -offset), is then the IoU of the regions grown at
-tolerance 1 - offset and 1 + offset (nested, so the ratio of their areas): a mask is
-stable when tightening or loosening every tolerance by ``stability_offset`` (5 %) hardly
-changes it, and unstable when it is about to merge with a neighbour.
-:meth:`DepthProposalGenerator.soft_logits` builds the logit map so that SAM's
+The soft "logit" of a mask (:func:`soft_mask_logits`) is +1 on the seed's region grown at
+tolerance 1 - offset, 0 where only the region grown at 1 + offset reaches (pixels the
+tolerance margin leaves undecided), -1 elsewhere, blurred like SAM's upsampled low-resolution
+logits (:data:`MASK_SIGMA_PX`). SAM's stability score, IoU(logit > +offset, logit > -offset)
+(:func:`stability_score`), then falls for a mask about to merge with a neighbour (the
+undecided ring) and for small, thin or ragged masks (the blurred edge), as SAM's does: on
+the bundled scenes kept masks score about 0.97-0.99 and some small ones fail 0.95.
+:meth:`DepthProposalGenerator.soft_logits` returns the logit map so that SAM's
 ``calculate_stability_score`` can be applied to it directly (the tests check both agree).
 
 The predicted quality (SAM's ``predicted_iou``) is replaced by an edge-support score:
 the share of the region's outer border (pixel pairs; the image border does not count)
 that is a *clear* wall of the ``object`` granularity (strength at least
-``quality_margin`` = 1.3 tolerances) or a hole, times the granularity's ``prior``
+:data:`QUALITY_MARGIN` = 1.3 tolerances) or a hole, times the granularity's ``prior``
 (SAM's IoU head prefers whole objects to sub-parts and unions), and scaled down for
 slivers thinner than ``min_thickness_px``. Its scale is not SAM's, so
 ``pred_iou_thresh`` defaults to :data:`DEFAULT_PRED_IOU_THRESH` (SAM: 0.88).
@@ -54,7 +55,10 @@ slivers thinner than ``min_thickness_px``. Its scale is not SAM's, so
 Inputs: the stand-in reads ``depth_mm`` (the metric depth) because the cues it needs
 (relative jumps, normals) are geometric; it does not look at the colours of the
 colorized image except to recover a relative depth when ``depth_mm`` is not given
-(:func:`~zisvfm_lite.standins.geometry.depth_from_colorized`). This is *not* SAM.
+(:func:`~zisvfm_lite.standins.geometry.depth_from_colorized`). Given a photo instead (the
+SAM (RGB) baseline), it reads lightness as relief
+(:func:`~zisvfm_lite.standins.geometry.photo_relief`), so colour, texture and shading edges
+become walls and objects break into parts: SAM's over-segmentation of RGB. This is *not* SAM.
 """
 from __future__ import annotations
 
@@ -66,8 +70,8 @@ from scipy import ndimage
 from skimage.segmentation import expand_labels
 
 from ..validation import as_depth_image, check_number, check_positive_int, check_probability, to_numpy
-from ..scenes.scene import Intrinsics
-from .geometry import BoundaryCues, boundary_cues, depth_from_colorized, resolve_intrinsics, smoothing_for
+from ..camera import Intrinsics, as_intrinsics
+from .geometry import BoundaryCues, boundary_cues, depth_from_colorized, photo_relief, smoothing_for
 from .regions import HOLE, Snapshot, agglomerate, border_statistics, oversegment
 
 #: SAM's parameters at ZISVFM's values (Sec. IV-A): stability 0.95, box NMS 0.5.
@@ -132,6 +136,54 @@ def boundary_strength(cues: BoundaryCues, granularity: Granularity) -> np.ndarra
     return np.where(cues.holes, np.inf, b)
 
 
+#: Fixed settings: normals compared this far on either side of a crease (px); superpixel seed
+#: spacing (px); the largest strength one border pixel pair adds (:func:`~.regions.border_statistics`);
+#: a "clear" wall is this many tolerances strong; regions grow this far into holes (px).
+CREASE_RADIUS_PX, SUPERPIXEL_SPACING_PX, STRENGTH_CAP, QUALITY_MARGIN, HOLE_PX = 3, 10, 3.0, 1.3, 3
+#: Blur of the stand-in's soft masks (pixels): SAM's mask decoder predicts its logits at a
+#: quarter of its 1024 px input and upsamples them, so its mask edges are soft over a few pixels.
+MASK_SIGMA_PX = 2.0
+
+
+def soft_mask_logits(tight: np.ndarray, loose: np.ndarray) -> np.ndarray:
+    """The stand-in's soft mask of one seed: +1 in its region at tolerance 1 - offset (``tight``),
+    0 where only the region at 1 + offset (``loose``) reaches (undecided), -1 elsewhere, blurred
+    with a Gaussian of :data:`MASK_SIGMA_PX` (SAM's low-resolution logits, upsampled).
+
+    Parameters
+    ----------
+    tight, loose : (H, W) bool
+        The seed's regions at the two tolerances (``tight`` inside ``loose``).
+
+    Returns
+    -------
+    numpy.ndarray
+        (H, W) float64 logits in [-1, 1].
+    """
+    y = tight.astype(np.float64) + loose - 1.0
+    return ndimage.gaussian_filter(y, MASK_SIGMA_PX, mode="nearest", truncate=4.0)
+
+
+def stability_score(logits: np.ndarray, offset: float) -> float:
+    """SAM's stability score (``calculate_stability_score``, Sec. III-C-2): the IoU of the
+    mask thresholded at +offset and at -offset, nested, so the ratio of their areas.
+
+    Parameters
+    ----------
+    logits : (H, W) float64
+        Soft mask logits (:func:`soft_mask_logits`).
+    offset : float
+        The threshold offset.
+
+    Returns
+    -------
+    float
+        The score in [0, 1] (0 for an empty mask).
+    """
+    union = int(np.count_nonzero(logits > -offset))
+    return int(np.count_nonzero(logits > offset)) / union if union else 0.0
+
+
 @dataclass
 class PointDetail:
     """What one grid point produced at one granularity (kept for the notebook)."""
@@ -188,17 +240,15 @@ class DepthProposalGenerator:
 
     Parameters that mirror SAM's mean the same thing: points_per_side (32),
     pred_iou_thresh (:data:`DEFAULT_PRED_IOU_THRESH`; SAM's 0.88 applies to its learned
-    IoU head, another scale), stability_score_thresh (0.95), stability_offset (the
-    tolerance margin, 5 %; SAM's offset is 1.0 logit), box_nms_thresh (0.5 as in ZISVFM),
+    IoU head, another scale), stability_score_thresh (0.95), stability_offset (0.05:
+    the tolerance margin and the threshold offset on the soft logits in [-1, 1]; SAM's is 1.0
+    on its logits), box_nms_thresh (0.5 as in ZISVFM),
     min_mask_region_area (0 as in ZISVFM).
-    Stand-in specific: granularities (:data:`DEFAULT_GRANULARITIES`), intrinsics (the
-    camera; ``generate(..., intrinsics=...)`` overrides it; default fx = fy = 570 px at
-    640x480), smoothing_sigma (pixels, or ``"auto"``: 3 px on terraced depth, 2 px on dithered
-    depth, :func:`~.geometry.smoothing_for`) / crease_radius of the normals, superpixel_spacing,
-    strength_cap (see :func:`~.regions.border_statistics`), quality_margin (a "clear" wall
-    is at least this many tolerances strong), hole_px (regions are grown this far into
-    holes, whose pixels have no depth), min_thickness_px (slivers thinner than this score
-    lower), colormap (to recover depth from a colorized image when ``depth_mm`` is None).
+    Stand-in specific: intrinsics (the camera; ``generate(..., intrinsics=...)`` overrides it;
+    default fx = fy = 570 px at 640x480), smoothing_sigma of the normals (pixels, or ``"auto"``:
+    3 px on terraced depth, 2 px on dithered depth, :func:`~.geometry.smoothing_for`) and
+    min_thickness_px (slivers thinner than this score lower). The granularities are
+    :data:`DEFAULT_GRANULARITIES`; the other fixed settings are the module's constants.
 
     After :meth:`generate`, ``last_frame`` (:class:`FrameGeometry`), ``last_point_grid``
     ((N, 2) pixel x, y), ``last_point_details`` (one :class:`PointDetail` per point and
@@ -214,32 +264,19 @@ class DepthProposalGenerator:
     def __init__(self, points_per_side: int = 32, pred_iou_thresh: float = DEFAULT_PRED_IOU_THRESH,
                  stability_score_thresh: float = SAM_STABILITY_SCORE_THRESH, stability_offset: float = 0.05,
                  box_nms_thresh: float = ZISVFM_BOX_NMS_THRESH, min_mask_region_area: int = 0,
-                 granularities: tuple[Granularity, ...] = DEFAULT_GRANULARITIES,
-                 intrinsics=None, smoothing_sigma: float | str = "auto", crease_radius: int = 3,
-                 superpixel_spacing: int = 10, strength_cap: float = 3.0, quality_margin: float = 1.3,
-                 hole_px: int = 3, quality_reference: str = "object", min_thickness_px: float = 11.0,
-                 colormap: str = "viridis"):
+                 intrinsics=None, smoothing_sigma: float | str = "auto", min_thickness_px: float = 11.0):
         self.points_per_side = check_positive_int(points_per_side, "points_per_side")
         self.pred_iou_thresh = check_probability(pred_iou_thresh, "pred_iou_thresh")
         self.stability_score_thresh = check_probability(stability_score_thresh, "stability_score_thresh")
         self.stability_offset = check_probability(stability_offset, "stability_offset", 0.0, 0.9)
         self.box_nms_thresh = check_probability(box_nms_thresh, "box_nms_thresh")
         self.min_mask_region_area = check_positive_int(min_mask_region_area, "min_mask_region_area", minimum=0)
-        if not granularities or not all(isinstance(g, Granularity) for g in granularities):
-            raise ValueError("granularities: expected a non-empty sequence of Granularity")
-        self.granularities = tuple(granularities)
-        self.intrinsics = None if intrinsics is None else resolve_intrinsics(intrinsics, (480, 640))
+        self.granularities = DEFAULT_GRANULARITIES
+        self.intrinsics = None if intrinsics is None else as_intrinsics(intrinsics, (480, 640))
         auto = isinstance(smoothing_sigma, str) and smoothing_sigma == "auto"
         self.smoothing_sigma = "auto" if auto else check_number(smoothing_sigma, "smoothing_sigma", low=0.0,
                                                                 hint=" of pixels, or 'auto'")
-        self.crease_radius = check_positive_int(crease_radius, "crease_radius")
-        self.superpixel_spacing = check_positive_int(superpixel_spacing, "superpixel_spacing", minimum=2)
-        self.strength_cap = float(strength_cap)
-        self.quality_margin = float(quality_margin)
-        self.hole_px = check_positive_int(hole_px, "hole_px", minimum=0)
-        self.quality_reference = self._granularity(quality_reference).name
         self.min_thickness_px = float(min_thickness_px)
-        self.colormap = colormap
         self.last_frame: FrameGeometry | None = None
         self.last_point_grid: np.ndarray | None = None
         self.last_point_details: list[PointDetail] = []
@@ -280,7 +317,10 @@ class DepthProposalGenerator:
             return depth
         if image is None:
             raise ValueError("colorized_depth: expected an (H, W, 3) image when depth_mm is None, got None")
-        return depth_from_colorized(image, self.colormap)
+        depth = depth_from_colorized(image, "viridis")
+        if 2 * np.count_nonzero((depth == 0) & image.any(axis=2)) > depth.size:   # mostly not the colormap's
+            return photo_relief(image)
+        return depth
 
     def _granularity(self, granularity) -> Granularity:
         if isinstance(granularity, (int, np.integer)):
@@ -295,7 +335,7 @@ class DepthProposalGenerator:
 
     def _merge(self, frame: FrameGeometry, strength: np.ndarray, tolerances) -> list[Snapshot]:
         sp = frame.superpixels
-        stats = border_statistics(sp, strength, self.strength_cap, self.quality_margin)
+        stats = border_statistics(sp, strength, STRENGTH_CAP, QUALITY_MARGIN)
         # Quality is judged against the reference granularity's walls at every level (same
         # superpixel pairs, same order), so a part whose border with its sibling part is
         # only a ridge scores low, as SAM scores sub-parts low.
@@ -328,19 +368,18 @@ class DepthProposalGenerator:
         """
         depth = self._depth(colorized_depth, depth_mm)
         h, w = depth.shape
-        camera = resolve_intrinsics(intrinsics if intrinsics is not None else self.intrinsics, (h, w))
+        camera = as_intrinsics(intrinsics if intrinsics is not None else self.intrinsics, (h, w))
         sigma = smoothing_for(depth) if self.smoothing_sigma == "auto" else self.smoothing_sigma
-        cues = boundary_cues(depth, camera, sigma, self.crease_radius)
+        cues = boundary_cues(depth, camera, sigma, CREASE_RADIUS_PX)
         warnings_: list[str] = []
         if cues.holes.all():
             warnings_.append("no depth measured in this frame: no proposals")
         # Superpixels follow the ridges of the finest cue set, so every level's borders exist.
         finest = np.maximum.reduce([boundary_strength(cues, g) for g in self.granularities])
-        sp = oversegment(finest, cues.holes, self.superpixel_spacing)
-        if self.hole_px:
-            sp = expand_labels(sp, self.hole_px)      # holes at object borders take the nearest region
-        ref = boundary_strength(cues, self._granularity(self.quality_reference))
-        clear = border_statistics(sp, ref, self.strength_cap, self.quality_margin).clear
+        sp = oversegment(finest, cues.holes, SUPERPIXEL_SPACING_PX)
+        sp = expand_labels(sp, HOLE_PX)      # holes at object borders take the nearest region
+        ref = boundary_strength(cues, self._granularity("object"))
+        clear = border_statistics(sp, ref, STRENGTH_CAP, QUALITY_MARGIN).clear
         return FrameGeometry(depth, camera, cues, sp, clear, warnings_, sigma)
 
     def _level_candidates(self, frame: FrameGeometry, g: Granularity, grid: np.ndarray,
@@ -353,6 +392,8 @@ class DepthProposalGenerator:
         tight_s, nominal_s, loose_s = maps.snapshots
         px = np.clip(np.floor(grid[:, 0]).astype(int), 0, w - 1)
         py = np.clip(np.floor(grid[:, 1]).astype(int), 0, h - 1)
+        boxes = ndimage.find_objects(maps.loose)
+        scores: dict[tuple[int, int], float] = {}
         best: dict[int, PointDetail] = {}
         for x, y, gx, gy in zip(px, py, grid[:, 0], grid[:, 1]):
             s = int(sp[y, x])
@@ -363,11 +404,10 @@ class DepthProposalGenerator:
             if s == HOLE:
                 d.status = "hole"
                 continue
-            # Stability (SAM's definition on the tolerance-margin logit): IoU of the regions
-            # holding the seed at tolerance 1 - offset and 1 + offset. They are nested, so
-            # the IoU is the ratio of their areas.
-            d.area = nominal_s.area[region]
-            d.stability = tight_s.area[int(tight_s.root[s])] / loose_s.area[int(loose_s.root[s])]
+            key = (int(tight_s.root[s]), int(loose_s.root[s]))
+            if key not in scores:
+                scores[key] = self._stability(maps, key, boxes[key[1] - 1])
+            d.area, d.stability = nominal_s.area[region], scores[key]
             d.quality = nominal_s.quality[region] * g.prior
             prev = best.get(region)
             if prev is None or d.stability > prev.stability:
@@ -380,6 +420,17 @@ class DepthProposalGenerator:
         candidates = [c for c in (self._candidate(maps, objects, region, d) for region, d in best.items())
                       if c is not None]
         return maps, candidates
+
+    def _stability(self, maps: LevelMaps, key: tuple[int, int], box) -> float:
+        """SAM's stability score of the soft mask of the regions ``key`` = (tight, loose) ids,
+        computed on the loose region's box plus the blur's reach (the logits are -1 beyond)."""
+        reach = int(4.0 * MASK_SIGMA_PX + 0.5) + 1
+        h, w = maps.loose.shape
+        ys, xs = box
+        crop = (slice(max(ys.start - reach, 0), min(ys.stop + reach, h)),
+                slice(max(xs.start - reach, 0), min(xs.stop + reach, w)))
+        logits = soft_mask_logits(maps.tight[crop] == key[0], maps.loose[crop] == key[1])
+        return stability_score(logits, self.stability_offset)
 
     def _candidate(self, maps: LevelMaps, objects, region: int, d: PointDetail):
         """SAM's per-mask filters (quality, stability, thin slivers, small regions) on one region."""
@@ -411,18 +462,12 @@ class DepthProposalGenerator:
         # XYXY with inclusive maxima, as SAM's batched_mask_to_box (its NMS input).
         return mask, [xs.start, ys.start, xs.stop - 1, ys.stop - 1], d.quality, d.stability, d
 
-    def soft_logits(self, point: tuple[float, float], granularity: str | int = "object",
-                    ladder=None) -> np.ndarray:
-        """The soft "mask logit" of one seed at one granularity, for the notebook.
+    def soft_logits(self, point: tuple[float, float], granularity: str | int = "object") -> np.ndarray:
+        """The soft "mask logit" of one seed at one granularity (:func:`soft_mask_logits`).
 
-        logit(p) = 1 - t*(p), where t*(p) is the tolerance at which p joins the seed's
-        region, located on ``ladder`` (default 0.5 .. 2.0 plus 1 -/+ offset): between the
-        last ladder tolerance at which p is outside and the first at which it is inside;
-        the midpoint of the two is used. Pixels never reached, and holes, get
-        1 - 2 * max(ladder). Thresholding at +offset and -offset gives the regions at
-        tolerance 1 - offset and 1 + offset (both are on the ladder), so
-        ``segment_anything.utils.amg.calculate_stability_score(logits, 0.0, offset)`` equals
-        the stability score :meth:`generate` reports. Requires a previous :meth:`generate`.
+        ``segment_anything.utils.amg.calculate_stability_score(logits, 0.0, stability_offset)``
+        on it equals the stability score :meth:`generate` reports. Requires a previous
+        :meth:`generate`.
 
         Parameters
         ----------
@@ -430,34 +475,19 @@ class DepthProposalGenerator:
             The seed, in pixels.
         granularity : str or int
             Name or index of a granularity.
-        ladder : array_like or None
-            The tolerances tried (default 0.5 .. 2.0 plus 1 -/+ offset).
 
         Returns
         -------
         numpy.ndarray
-            (H, W) float64 logits.
+            (H, W) float64 logits in [-1, 1].
         """
-        frame = self.last_frame
-        if frame is None:
+        if self.last_frame is None:
             raise ValueError("soft_logits: call generate() first")
-        g = self._granularity(granularity)
-        off = self.stability_offset
-        if ladder is None:
-            ladder = np.concatenate([np.linspace(0.5, 2.0, 16), [1.0 - off, 1.0, 1.0 + off]])
-        ladder = np.unique(np.asarray(ladder, dtype=np.float64))
-        sp = frame.superpixels
+        maps = self.last_levels[self._granularity(granularity).name]
         x, y = int(point[0]), int(point[1])
-        seed = sp[y, x]
-        barrier = np.full(sp.shape, 2.0 * ladder[-1])
-        if seed == HOLE:
-            return 1.0 - barrier
-        snaps = self._merge(frame, self._strength(frame, g), ladder)
-        lower = np.concatenate([[0.0], ladder[:-1]])
-        for snap, below in zip(reversed(snaps), reversed(lower)):
-            barrier[snap.root[sp] == snap.root[seed]] = 0.5 * (below + snap.tolerance)
-        barrier[sp == HOLE] = 2.0 * ladder[-1]
-        return 1.0 - barrier
+        if maps.labels[y, x] == HOLE:
+            return np.full(maps.labels.shape, -1.0)
+        return soft_mask_logits(maps.tight == maps.tight[y, x], maps.loose == maps.loose[y, x])
 
     # ----------------------------------------------------------------- main
     def generate(self, colorized_depth: np.ndarray, depth_mm: np.ndarray | None = None,

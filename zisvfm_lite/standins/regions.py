@@ -206,15 +206,20 @@ def agglomerate(n: int, stats: BorderStats, areas: np.ndarray, tolerances) -> li
             adj[gone] = {}
             parent[gone] = keep
             area[keep] += area.pop(gone)
-        root = parent.copy()
-        while True:                 # path compression, vectorised
-            nxt = root[root]
-            if np.array_equal(nxt, root):
-                break
-            root = nxt
-        quality = {}
-        for r in area:
-            c = sum(v[1] for v in adj[r].values())
-            quality[r] = (sum(v[2] for v in adj[r].values()) / c) if c else 1.0
-        snapshots.append(Snapshot(tolerance, root, dict(area), quality))
+        snapshots.append(_snapshot(tolerance, parent, area, adj))
     return snapshots
+
+
+def _snapshot(tolerance: float, parent: np.ndarray, area: dict, adj: list) -> Snapshot:
+    """The partition of :func:`agglomerate` now: every superpixel's region, areas, qualities."""
+    root = parent.copy()
+    while True:                 # path compression, vectorised
+        nxt = root[root]
+        if np.array_equal(nxt, root):
+            break
+        root = nxt
+    quality = {}
+    for r in area:
+        c = sum(v[1] for v in adj[r].values())
+        quality[r] = (sum(v[2] for v in adj[r].values()) / c) if c else 1.0
+    return Snapshot(tolerance, root, dict(area), quality)

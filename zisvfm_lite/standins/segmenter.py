@@ -6,16 +6,16 @@ of the RGB image; ZISVFM uses it to repair the ragged borders of depth-based pro
 (Rother et al., SIGGRAPH 2004: colour GMMs for foreground and background plus a graph
 cut that prefers boundaries on colour edges), run in a crop around each object:
 
-* points -> sure foreground (small discs of ``point_radius`` px);
-* the proposal -> probable foreground, its core (eroded by ``core_px``) sure foreground;
-* a ring of ``band_px`` px around the proposal -> probable background, so the cut may
-  move the border by up to ``band_px`` px in either direction to snap it to colour edges;
+* points -> sure foreground (small discs of :data:`POINT_RADIUS_PX` px);
+* the proposal -> probable foreground, its core (eroded by :data:`CORE_PX`) sure foreground;
+* a ring of :data:`BAND_PX` px around the proposal -> probable background, so the cut may
+  move the border by up to :data:`BAND_PX` px in either direction to snap it to colour edges;
 * further out -> sure background; so are the other objects' proposal cores, so one
   object's mask cannot swallow its neighbour.
 
 Box prompts (the Table V ablation) initialise GrabCut from the rectangle
 (``GC_INIT_WITH_RECT``), as the paper does with SAM's box prompt; the proposal is not used.
-Points without a proposal use a square of ``2 * band_px`` px around the points as the
+Points without a proposal use a square of ``2 * BAND_PX`` px around the points as the
 probable-foreground region.
 
 Guard against collapse: GrabCut can shrink a mask to the seeds or flood the whole crop
@@ -36,8 +36,24 @@ from scipy import ndimage
 from ..validation import as_mask_stack, as_rgb_image, check_positive_int, to_numpy
 
 
+#: The unsure band around a proposal (px), its sure-foreground core is eroded by (px), the
+#: radius of a point prompt's sure-foreground disc (px), the crop's margin (px).
+BAND_PX, CORE_PX, POINT_RADIUS_PX, MARGIN_PX = 6, 6, 3, 20
+
+
 def _disc(radius: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+
+
+def _points_square(pts: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """The prior of points without a proposal: a square reaching ``2 * BAND_PX`` beyond them."""
+    h, w = shape
+    prior = np.zeros((h, w), bool)
+    if len(pts):
+        x0, y0 = np.clip(pts.min(0) - 2 * BAND_PX, 0, None).astype(int)
+        x1, y1 = np.minimum(pts.max(0) + 2 * BAND_PX, [w - 1, h - 1]).astype(int)
+        prior[y0:y1 + 1, x0:x1 + 1] = True
+    return prior
 
 
 class GrabCutPromptedSegmenter:
@@ -46,13 +62,8 @@ class GrabCutPromptedSegmenter:
     name = "stand-in: GrabCut (colour GMM + graph cut) seeded by the prompts, not SAM"
     is_standin = True
 
-    def __init__(self, iterations: int = 3, band_px: int = 6, core_px: int = 6, point_radius: int = 3,
-                 margin_px: int = 20, min_keep: float = 0.5, max_grow: float = 1.6, seed: int = 0):
+    def __init__(self, iterations: int = 3, min_keep: float = 0.5, max_grow: float = 1.6, seed: int = 0):
         self.iterations = check_positive_int(iterations, "iterations")
-        self.band_px = check_positive_int(band_px, "band_px")
-        self.core_px = check_positive_int(core_px, "core_px", minimum=0)
-        self.point_radius = check_positive_int(point_radius, "point_radius", minimum=0)
-        self.margin_px = check_positive_int(margin_px, "margin_px")
         if not (0.0 <= min_keep <= 1.0 <= max_grow):
             raise ValueError(f"min_keep, max_grow: expected 0 <= min_keep <= 1 <= max_grow, got {min_keep}, {max_grow}")
         self.min_keep, self.max_grow = float(min_keep), float(max_grow)
@@ -106,22 +117,22 @@ class GrabCutPromptedSegmenter:
     def _segment_prior(self, prior: np.ndarray, pts: np.ndarray, others: np.ndarray | None) -> tuple[np.ndarray, bool]:
         """One object from a prior region (the proposal, or a square around the points)."""
         h, w = prior.shape
-        sl = self._crop(prior, self.band_px + self.margin_px)
+        sl = self._crop(prior, BAND_PX + MARGIN_PX)
         p = prior[sl].astype(np.uint8)
         labels = np.full(p.shape, cv2.GC_BGD, np.uint8)
-        ring = cv2.dilate(p, _disc(self.band_px)).astype(bool)
+        ring = cv2.dilate(p, _disc(BAND_PX)).astype(bool)
         labels[ring] = cv2.GC_PR_BGD
         labels[p.astype(bool)] = cv2.GC_PR_FGD
-        core = cv2.erode(p, _disc(self.core_px)).astype(bool) if self.core_px else p.astype(bool)
+        core = cv2.erode(p, _disc(CORE_PX)).astype(bool)
         labels[core] = cv2.GC_FGD
         if others is not None:
-            other_core = cv2.erode(others[sl].astype(np.uint8), _disc(max(self.core_px, 1))).astype(bool)
+            other_core = cv2.erode(others[sl].astype(np.uint8), _disc(CORE_PX)).astype(bool)
             labels[other_core & ~p.astype(bool)] = cv2.GC_BGD
         seeds = np.zeros(p.shape, bool)
         for x, y in pts:
             cx, cy = int(round(x)) - sl[1].start, int(round(y)) - sl[0].start
             if 0 <= cy < p.shape[0] and 0 <= cx < p.shape[1]:
-                cv2.circle(labels, (cx, cy), self.point_radius, int(cv2.GC_FGD), -1)
+                cv2.circle(labels, (cx, cy), POINT_RADIUS_PX, int(cv2.GC_FGD), -1)
                 seeds[cy, cx] = True
         seeds |= labels == cv2.GC_FGD
         prior_area = int(p.sum())
@@ -145,7 +156,7 @@ class GrabCutPromptedSegmenter:
             return out, True
         box_mask = np.zeros((h, w), bool)
         box_mask[y0:y1 + 1, x0:x1 + 1] = True
-        sl = self._crop(box_mask, self.margin_px)
+        sl = self._crop(box_mask, MARGIN_PX)
         rect = (x0 - sl[1].start, y0 - sl[0].start, x1 - x0 + 1, y1 - y0 + 1)
         cut = self._grabcut(self._image[sl], None, rect)
         box_area = (x1 - x0 + 1) * (y1 - y0 + 1)
@@ -189,21 +200,9 @@ class GrabCutPromptedSegmenter:
             union = props.any(axis=0) if props is not None and len(props) else None
             for i, pts in enumerate(points):
                 pts = to_numpy(pts, f"points[{i}]").astype(np.float64).reshape(-1, 2) if len(pts) else np.zeros((0, 2))
-                if props is not None:
-                    prior = props[i]
-                    others = union & ~prior if union is not None else None
-                else:
-                    others = None
-                    prior = np.zeros((h, w), bool)
-                    if len(pts):
-                        x0, y0 = np.clip(pts.min(0) - 2 * self.band_px, 0, None).astype(int)
-                        x1, y1 = np.minimum(pts.max(0) + 2 * self.band_px, [w - 1, h - 1]).astype(int)
-                        prior[y0:y1 + 1, x0:x1 + 1] = True
-                if not prior.any():
-                    masks.append(prior)
-                    fallbacks.append(True)
-                    continue
-                mask, fell_back = self._segment_prior(prior, pts, others)
+                prior = props[i] if props is not None else _points_square(pts, (h, w))
+                others = union & ~prior if union is not None else None
+                mask, fell_back = self._segment_prior(prior, pts, others) if prior.any() else (prior, True)
                 masks.append(mask)
                 fallbacks.append(fell_back)
         elif boxes is not None:

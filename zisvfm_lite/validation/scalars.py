@@ -4,12 +4,12 @@ from __future__ import annotations
 import numpy as np
 
 
-def check_probability(value: float, name: str, low: float = 0.0, high: float = 1.0) -> float:
-    """Check that ``value`` is a number (not a bool) in ``[low, high]``.
+def check_probability(value, name: str, low: float = 0.0, high: float = 1.0) -> float:
+    """A number in ``[low, high]``, by default a share in [0, 1] (:func:`check_number`'s rules).
 
     Parameters
     ----------
-    value : float
+    value : object
         What was given.
     name : str
         The argument's name, used in the error.
@@ -20,27 +20,17 @@ def check_probability(value: float, name: str, low: float = 0.0, high: float = 1
     -------
     float
         ``value`` as a float.
-
-    Raises
-    ------
-    ValueError
-        If ``value`` is not a number, is NaN, or lies outside ``[low, high]``.
     """
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name}: expected a number in [{low}, {high}], got {type(value).__name__} {value!r}")
-    value = float(value)
-    if not (low <= value <= high) or np.isnan(value):
-        raise ValueError(f"{name}: expected a number in [{low}, {high}], got {value}")
-    return value
+    return check_number(value, name, low, high)
 
 
 def check_positive_int(value, name: str, minimum: int = 1) -> int:
-    """Check that ``value`` is an integer (not a bool) >= ``minimum``.
+    """A whole number >= ``minimum``, by default >= 1 (:func:`check_int`'s rules).
 
     Parameters
     ----------
-    value : int
-        What was given (int or numpy integer).
+    value : object
+        What was given.
     name : str
         The argument's name, used in the error.
     minimum : int, default 1
@@ -50,20 +40,13 @@ def check_positive_int(value, name: str, minimum: int = 1) -> int:
     -------
     int
         ``value`` as an int.
-
-    Raises
-    ------
-    ValueError
-        If ``value`` is not an integer or is below ``minimum``.
     """
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name}: expected an integer >= {minimum}, got {value!r}")
-    return int(value)
+    return check_int(value, name, minimum)
 
 
 def check_number(value, name: str, low: float | None = None, high: float | None = None,
-                 high_open: bool = False, hint: str = "") -> float:
-    """A real number (not a bool, string or None), finite, in ``[low, high]`` (``high`` excluded if ``high_open``).
+                 high_open: bool = False, hint: str = "", low_open: bool = False) -> float:
+    """A real number (not a bool, string or None), finite, in ``[low, high]`` (an end excluded when open).
 
     Parameters
     ----------
@@ -77,6 +60,8 @@ def check_number(value, name: str, low: float | None = None, high: float | None 
         Exclude ``high`` itself.
     hint : str, default ""
         Appended to the error (e.g. what the setting means).
+    low_open : bool, default False
+        Exclude ``low`` itself.
 
     Returns
     -------
@@ -92,12 +77,12 @@ def check_number(value, name: str, low: float | None = None, high: float | None 
     """
     lo = "-inf" if low is None else f"{low:g}"
     hi = "inf" if high is None else f"{high:g}"
-    wanted = f"a number in [{lo}, {hi}{')' if high_open else ']'}"
+    wanted = f"a number in {'(' if low_open else '['}{lo}, {hi}{')' if high_open else ']'}"
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise TypeError(f"{name}: expected {wanted}{hint}, got {type(value).__name__} {value!r}")
     number = float(value)
-    if (not np.isfinite(number) or (low is not None and number < low) or (high is not None and number > high)
-            or (high_open and high is not None and number >= high)):
+    if (not np.isfinite(number) or (low is not None and (number <= low if low_open else number < low))
+            or (high is not None and (number >= high if high_open else number > high))):
         raise ValueError(f"{name}: expected {wanted}{hint}, got {value!r}")
     return number
 
@@ -179,10 +164,14 @@ def check_choice(value, name: str, choices) -> str:
 
     Raises
     ------
+    TypeError
+        If ``value`` is not a str.
     ValueError
-        If ``value`` is not a str in ``choices``.
+        If ``value`` is not in ``choices``.
     """
-    if not isinstance(value, str) or value not in choices:
+    if not isinstance(value, str):
+        raise TypeError(f"{name}: expected one of {tuple(choices)}, got {type(value).__name__} {value!r}")
+    if value not in choices:
         raise ValueError(f"{name}: expected one of {tuple(choices)}, got {value!r}")
     return value
 
@@ -217,7 +206,7 @@ _AMG_RULES = {
 }
 
 
-def check_amg_settings(overrides, accepted: dict) -> dict:
+def check_amg_settings(overrides, accepted: dict, ranges: bool = True) -> dict:
     """Validate overrides of SAM's automatic mask generator by name and by value.
 
     Parameters
@@ -225,9 +214,12 @@ def check_amg_settings(overrides, accepted: dict) -> dict:
     overrides : dict
         The settings to change (``PipelineConfig.amg_settings``).
     accepted : dict
-        Every name the generator takes, with its default
-        (:func:`zisvfm_lite.models.sam.amg_accepted_settings`); the effective settings
-        are these defaults, the paper's values and ``overrides``, in that order.
+        Every name the generator takes, at the paper's value
+        (:data:`~zisvfm_lite.constants.PAPER_AMG_SETTINGS`, or SAM 2.1's); the effective
+        settings are these values with ``overrides`` applied.
+    ranges : bool, default True
+        Also check the numbers' types and ranges (``PipelineConfig`` does; the model classes
+        take any number, e.g. a negative ``pred_iou_thresh`` that keeps every mask of a test model).
 
     Returns
     -------
@@ -256,7 +248,7 @@ def check_amg_settings(overrides, accepted: dict) -> dict:
     for key, value in overrides.items():
         name = f"amg_settings.{key}"
         kind, low, high = _AMG_RULES.get(key, (None, None, None))
-        if key == "points_per_side" and value is None:
+        if (key == "points_per_side" and value is None) or (kind is not None and not ranges):
             continue
         if kind == "int":
             check_int(value, name, low)

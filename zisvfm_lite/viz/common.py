@@ -1,4 +1,5 @@
-"""Shared helpers of the figure functions: notebook set-up, colours, overlays, titles, saving.
+"""Shared helpers of the figure functions: notebook set-up, the label palette, overlays, titles,
+layout, saving and tables.
 
 Every figure function in :mod:`zisvfm_lite.viz` returns a matplotlib ``Figure`` and prints
 nothing that can vary between runs (no timings, paths or addresses), so the notebooks'
@@ -6,32 +7,48 @@ text outputs are stable under ``pytest --nbval``.
 """
 from __future__ import annotations
 
+import html
 import random
 import re
+import textwrap
 from pathlib import Path
 
+import cv2
+import matplotlib.pyplot as plt
 import numpy as np
+import torch
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import Normalize
+from matplotlib.layout_engine import ConstrainedLayoutEngine
+from skimage.segmentation import find_boundaries
+from threadpoolctl import threadpool_limits
 
 from ..validation import as_mask_stack, as_rgb_image
-from .style import FIGURE_DPI, apply_style, stable_format
+from .style import FIGURE_DPI, MAX_FIGURE_WIDTH_IN, MIN_FONT_PT, apply_style, stable_format
 
 #: Added to the title of every figure that shows an output of the weight-free stand-ins.
 STANDIN_TAG = "[STAND-IN models, not SAM/DINOv2]"
 #: Added to figures from the foundation models, so a saved PNG always says which produced it.
 FOUNDATION_TAG = "[SAM + DINOv2]"
+#: The kit's one palette for instance labels (label k >= 1 gets entry (k - 1) mod 20; 0 is black):
+#: twenty colours chosen to be told apart (after Sasha Trubetskoy's "20 distinct colours"), in an
+#: order where neighbours differ in hue and lightness.
+LABEL_PALETTE = np.array([
+    (230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (145, 30, 180),
+    (70, 240, 240), (240, 50, 230), (210, 245, 60), (250, 190, 212), (0, 128, 128), (220, 190, 255),
+    (170, 110, 40), (255, 250, 200), (128, 0, 0), (170, 255, 195), (128, 128, 0), (255, 215, 180),
+    (0, 0, 128), (128, 128, 128),
+], dtype=np.uint8)
+#: Longest line of any text viz prints or tabulates (JupyterLab cuts longer ones at 1280 px).
+MAX_LINE_CHARS = 100
 
-#: Default figure resolution (see :mod:`zisvfm_lite.viz.style`: every text >= 10 px at 100 % zoom).
-DEFAULT_DPI = FIGURE_DPI
 
-
-def setup_notebook(seed: int = 0, output_dir=None, threads: int = 1, dpi: int = DEFAULT_DPI) -> "FigureSaver":
+def setup_notebook(seed: int = 0, output_dir=None, threads: int = 1, dpi: int = FIGURE_DPI) -> "FigureSaver":
     """Make a notebook's run reproducible and return the :class:`FigureSaver` for ``output_dir``.
 
-    Seeds Python's, NumPy's and (when installed) torch's generators with ``seed``, fixes
-    OpenCV's, torch's and (with threadpoolctl) BLAS's thread counts to ``threads`` (parallel
-    reductions may otherwise round differently from run to run), and sets the kit's figure style
-    (:func:`zisvfm_lite.viz.style.apply_style`: ``dpi``, fonts) so figures look the same headless
-    and interactive. Prints nothing.
+    Seeds Python's, NumPy's and torch's generators with ``seed``, fixes OpenCV's, torch's and
+    BLAS's thread counts to ``threads`` (parallel reductions may otherwise round differently from run
+    to run) and sets the kit's figure style (:func:`~zisvfm_lite.viz.style.apply_style`).
 
     Parameters
     ----------
@@ -41,33 +58,20 @@ def setup_notebook(seed: int = 0, output_dir=None, threads: int = 1, dpi: int = 
         Folder the returned saver writes figures to (None or "": figures are not saved).
     threads : int, default 1
         Thread count of OpenCV, torch and BLAS.
-    dpi : int, default DEFAULT_DPI
-        Figure resolution passed to :func:`~zisvfm_lite.viz.style.apply_style`.
+    dpi : int, default FIGURE_DPI
+        Layout resolution passed to :func:`~zisvfm_lite.viz.style.apply_style`.
 
     Returns
     -------
     FigureSaver
         The saver for ``output_dir``.
     """
-    seed = int(seed)
-    random.seed(seed)
-    np.random.seed(seed)
-    import cv2
-
+    random.seed(int(seed))
+    np.random.seed(int(seed))
+    torch.manual_seed(int(seed))
     cv2.setNumThreads(int(threads))
-    try:
-        import torch
-
-        torch.manual_seed(seed)
-        torch.set_num_threads(int(threads))
-    except ImportError:  # pragma: no cover - torch is a dependency, but the figures do not need it
-        pass
-    try:  # BLAS threads too, where threadpoolctl is installed (it is not a requirement)
-        from threadpoolctl import threadpool_limits
-
-        threadpool_limits(int(threads))
-    except ImportError:  # pragma: no cover
-        pass
+    torch.set_num_threads(int(threads))
+    threadpool_limits(int(threads))
     apply_style(dpi)
     np.set_printoptions(precision=3, suppress=True)
     return FigureSaver(output_dir)
@@ -78,6 +82,11 @@ class FigureSaver:
 
     The notebooks receive ``output_dir`` from their ``parameters`` cell (``./kit run`` sets
     it to ``runs/.../figures/<notebook>``). ``saved`` lists the files written so far.
+
+    Parameters
+    ----------
+    output_dir : str or pathlib.Path, optional
+        Where the figures go.
     """
 
     def __init__(self, output_dir=None):
@@ -87,13 +96,10 @@ class FigureSaver:
     def save(self, fig, name: str) -> None:
         """Write ``fig`` to ``<output_dir>/<name>.png`` (``name`` may only hold [A-Za-z0-9_.-]).
 
-        Does nothing (after checking ``name``) when the saver has no ``output_dir``; the path
-        written is appended to ``saved``.
-
         Parameters
         ----------
         fig : matplotlib.figure.Figure
-            The figure to save (``bbox_inches="tight"``).
+            The figure to save (``bbox_inches="tight"``, at the style's ``savefig.dpi``).
         name : str
             File stem of letters, digits, ``_``, ``.`` and ``-``.
 
@@ -128,16 +134,14 @@ def backend_tag(source) -> str:
 
     Raises
     ------
-    ValueError
+    TypeError
         If ``source`` is neither a bool nor has an ``is_standin`` attribute.
     """
     if isinstance(source, (bool, np.bool_)):
-        standin = bool(source)
-    elif hasattr(source, "is_standin"):
-        standin = bool(source.is_standin)
-    else:
-        raise ValueError(f"source: expected a result, pipeline, Backends or bool, got {type(source).__name__}")
-    return STANDIN_TAG if standin else FOUNDATION_TAG
+        return STANDIN_TAG if source else FOUNDATION_TAG
+    if hasattr(source, "is_standin"):
+        return STANDIN_TAG if source.is_standin else FOUNDATION_TAG
+    raise TypeError(f"source: expected a result, pipeline, Backends or bool, got {type(source).__name__}")
 
 
 def titled(text: str, source=None) -> str:
@@ -159,10 +163,8 @@ def titled(text: str, source=None) -> str:
 
 
 def instance_colors(n: int, seed: int = 0) -> np.ndarray:
-    """(n, 3) float RGB colours in [0, 1] for n instances, distinct for the first 20.
-
-    The kit's one label palette (``zisvfm_lite.scenes.gallery.LABEL_PALETTE``, also used by the
-    scene gallery and ``colorize_labels``), repeated with a small deterministic jitter beyond 20.
+    """(n, 3) float RGB colours in [0, 1] for instances 1..n: :data:`LABEL_PALETTE`, then the
+    palette again with a small deterministic jitter (so label 21 is not label 1's colour).
 
     Parameters
     ----------
@@ -175,19 +177,26 @@ def instance_colors(n: int, seed: int = 0) -> np.ndarray:
     -------
     numpy.ndarray of float64, shape (n, 3)
         Entry i is the colour of instance i + 1.
-    """
-    from ..scenes.gallery import label_palette
 
-    return label_palette(n, seed)
+    Raises
+    ------
+    ValueError
+        If ``n`` is not a whole number >= 0.
+    """
+    if int(n) != n or n < 0:
+        raise ValueError(f"n: expected a whole number >= 0, got {n!r}")
+    base = LABEL_PALETTE / 255.0
+    rng = np.random.default_rng(seed)
+    reps = [base] + [np.clip(base + rng.uniform(-0.15, 0.15, base.shape), 0, 1)
+                     for _ in range(int(np.ceil(int(n) / len(base))) - 1)]
+    return np.concatenate(reps)[:int(n)]
 
 
 def overlay_masks(image, masks, alpha: float = 0.55, colors=None, outline: bool = True,
                   dim: float = 0.0) -> np.ndarray:
     """RGB image (H, W, 3) uint8 with every mask of (M, H, W) tinted in its colour.
 
-    Overlapping masks are painted in order (later on top). ``outline`` draws each mask's
-    border (``skimage.segmentation.find_boundaries``) in its full colour; ``dim`` darkens
-    the image first (0 = not at all, 1 = black) so the masks stand out.
+    Overlapping masks are painted in order (later on top).
 
     Parameters
     ----------
@@ -209,9 +218,13 @@ def overlay_masks(image, masks, alpha: float = 0.55, colors=None, outline: bool 
     numpy.ndarray of uint8, shape (H, W, 3)
         The overlay.
     """
-    from skimage.segmentation import find_boundaries
-
-    rgb = _as_display_image(image)
+    rgb = np.asarray(image)
+    if rgb.ndim == 2:
+        if rgb.dtype != np.uint8:
+            lo, hi = float(rgb.min()), float(rgb.max())
+            rgb = ((rgb - lo) / (hi - lo if hi > lo else 1.0) * 255).astype(np.uint8)
+        rgb = np.repeat(rgb[..., None], 3, axis=2)
+    rgb = as_rgb_image(rgb, "image")
     m = as_mask_stack(masks, "masks", image_shape=rgb.shape[:2])
     colors = instance_colors(len(m)) if colors is None else np.asarray(colors, float).reshape(-1, 3)
     out = rgb.astype(np.float64) / 255.0 * (1.0 - float(dim))
@@ -223,10 +236,8 @@ def overlay_masks(image, masks, alpha: float = 0.55, colors=None, outline: bool 
 
 
 def label_colors(labels, colors: dict | None = None) -> dict:
-    """``{label id: RGB}`` for the objects of a label map.
-
-    Label k gets palette entry k - 1 (so the same id has the same colour in every figure),
-    unless ``colors`` gives it one.
+    """``{label id: RGB}`` for the objects of a label map: label k gets palette entry k - 1 (the
+    same id has the same colour in every figure), unless ``colors`` gives it one.
 
     Parameters
     ----------
@@ -251,9 +262,6 @@ def label_colors(labels, colors: dict | None = None) -> dict:
 def overlay_labels(image, labels, alpha: float = 0.55, outline: bool = True, colors: dict | None = None) -> np.ndarray:
     """Overlay an instance label map (0 = background) on an image, one colour per label.
 
-    Colours come from :func:`label_colors`; ``colors`` maps label ids to RGB, e.g. from
-    ``matched_colors``.
-
     Parameters
     ----------
     image : array_like, shape (H, W, 3) uint8 or (H, W)
@@ -265,7 +273,8 @@ def overlay_labels(image, labels, alpha: float = 0.55, outline: bool = True, col
     outline : bool, default True
         Draw each object's border in its full colour.
     colors : dict, optional
-        ``{label id: RGB}`` overrides of the palette.
+        ``{label id: RGB}`` overrides of the palette (see :func:`label_colors`), e.g. from
+        ``matched_colors``.
 
     Returns
     -------
@@ -295,17 +304,107 @@ def label_image(labels, colors: dict | None = None) -> np.ndarray:
         The picture.
     """
     labels = np.asarray(labels)
-    return overlay_labels(np.zeros(labels.shape + (3,), np.uint8), labels, alpha=1.0, outline=False, colors=colors)
+    lut = np.zeros((int(labels.max(initial=0)) + 1, 3))
+    lut[1:] = instance_colors(len(lut) - 1)
+    for label, colour in label_colors(labels, colors).items():
+        lut[label] = colour
+    return (lut * 255 + 0.5).astype(np.uint8)[labels]
 
 
-def _as_display_image(image) -> np.ndarray:
-    array = np.asarray(image)
-    if array.ndim == 2:
-        array = np.repeat(array[..., None], 3, axis=2)
-        if array.dtype != np.uint8:
-            lo, hi = float(array.min()), float(array.max())
-            array = ((array - lo) / (hi - lo if hi > lo else 1.0) * 255).astype(np.uint8)
-    return as_rgb_image(array, "image")
+def colorbar(ax, image, label: str):
+    """A slim colour bar with units beside an image-valued panel.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The panel.
+    image : matplotlib.cm.ScalarMappable
+        What it shows (an ``AxesImage``).
+    label : str
+        The quantity and its unit, e.g. ``"depth (mm)"``.
+
+    Returns
+    -------
+    matplotlib.colorbar.Colorbar
+        The colour bar.
+    """
+    return ax.figure.colorbar(image, ax=ax, fraction=0.046, pad=0.02, label=label)
+
+
+def depth_colorbar(ax, depth, cmap: str = "viridis", label: str = "depth (mm)"):
+    """The colour bar of a depth map coloured between the 1st and 99th percentile of its measured
+    pixels (``colorize_depth``'s default range).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The panel showing the coloured depth.
+    depth : array_like, shape (H, W)
+        Depth in millimetres, 0 = hole.
+    cmap : str, default "viridis"
+        The colormap the depth was coloured with.
+    label : str, default "depth (mm)"
+        The colour bar's label.
+
+    Returns
+    -------
+    matplotlib.colorbar.Colorbar
+        The colour bar.
+    """
+    depth = np.asarray(depth, np.float64)
+    near, far = np.percentile(depth[depth > 0], (1, 99)) if (depth > 0).any() else (0.0, 1.0)
+    return colorbar(ax, ScalarMappable(Normalize(near, max(far, near + 1e-6)), cmap), label)
+
+
+def subplots(*args, **kwargs):
+    """``matplotlib.pyplot.subplots`` with constrained layout, the lessons' layout (also outside
+    :func:`setup_notebook`: colour bars made without it cannot be laid out later).
+
+    Parameters
+    ----------
+    *args, **kwargs
+        As ``matplotlib.pyplot.subplots`` takes them.
+
+    Returns
+    -------
+    tuple
+        ``(figure, axes)``.
+    """
+    return plt.subplots(*args, layout="constrained", **kwargs)
+
+
+def image_grid(n: int, ncols: int, cell: float = 2.4, aspect: float = 0.75, title_lines: int = 1):
+    """A figure with ``n`` image axes in ``ncols`` columns (unused cells hidden), at most
+    ``MAX_FIGURE_WIDTH_IN`` wide; each row leaves room for ``title_lines`` lines of title.
+
+    Parameters
+    ----------
+    n : int
+        Number of image axes.
+    ncols : int
+        Number of columns (clipped to 1..n).
+    cell : float, default 2.4
+        Width of one cell in inches (reduced to fit ``MAX_FIGURE_WIDTH_IN``).
+    aspect : float, default 0.75
+        Height / width of an image cell.
+    title_lines : int, default 1
+        Lines of axes title each row leaves room for.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+        The figure; all axes are switched off.
+    axes : numpy.ndarray of matplotlib.axes.Axes, shape (n,)
+        The first ``n`` axes, row by row.
+    """
+    ncols = max(1, min(int(ncols), max(n, 1)))
+    nrows = max(1, int(np.ceil(n / ncols)))
+    cell = min(float(cell), MAX_FIGURE_WIDTH_IN / ncols)
+    title_in = title_lines * 1.5 * (MIN_FONT_PT + 1) / 72.0
+    fig, axes = subplots(nrows, ncols, figsize=(cell * ncols, (cell * aspect + title_in) * nrows + 0.8),
+                             squeeze=False)
+    hide_axes(axes)
+    return fig, axes.ravel()[:n]
 
 
 def hide_axes(axes) -> None:
@@ -320,55 +419,49 @@ def hide_axes(axes) -> None:
         ax.set_axis_off()
 
 
-def image_grid(n: int, ncols: int, cell: float = 2.4, aspect: float = 0.75, squeeze_title: bool = True,
-               title_lines: int = 1):
-    """A figure with ``n`` image axes in ``ncols`` columns (unused cells hidden).
+def finish(fig, pad: float = 0.04):
+    """Lay out ``fig`` for the lessons: constrained layout, with every title wrapped to its width.
 
-    The figure is no wider than ``MAX_FIGURE_WIDTH_IN``; each row leaves room for
-    ``title_lines`` lines of axes title.
+    Constrained layout keeps the figure title, the panel titles and the colour bars apart; the
+    titles are wrapped to the widths of a first layout pass, so none runs into its neighbour.
 
     Parameters
     ----------
-    n : int
-        Number of image axes.
-    ncols : int
-        Number of columns (clipped to 1..n).
-    cell : float, default 2.4
-        Width of one cell in inches (reduced to fit ``MAX_FIGURE_WIDTH_IN``).
-    aspect : float, default 0.75
-        Height / width of an image cell.
-    squeeze_title : bool, default True
-        Add 0.8 in of height for a figure title.
-    title_lines : int, default 1
-        Lines of axes title each row leaves room for.
+    fig : matplotlib.figure.Figure
+        The figure, changed in place.
+    pad : float, default 0.04
+        Padding around each panel, in inches.
 
     Returns
     -------
-    fig : matplotlib.figure.Figure
-        The figure; all axes are switched off.
-    axes : numpy.ndarray of matplotlib.axes.Axes, shape (n,)
-        The first ``n`` axes, row by row.
+    matplotlib.figure.Figure
+        ``fig`` itself.
     """
-    import matplotlib.pyplot as plt
+    if not isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine):
+        fig.set_layout_engine("constrained")
+    fig.get_layout_engine().set(w_pad=pad, h_pad=pad)
+    fig.get_layout_engine().execute(fig)
+    for ax in fig.axes:
+        width = ax.get_position().width * fig.get_figwidth() * fig.dpi
+        for loc, text in (("center", ax.title), ("left", ax._left_title), ("right", ax._right_title)):
+            if text.get_text():
+                ax.set_title(_wrap(text.get_text(), width, text.get_fontsize() * fig.dpi / 72.0), loc=loc)
+    if fig._suptitle is not None and fig._suptitle.get_text():
+        fig._suptitle.set_text(_wrap(fig._suptitle.get_text(), 0.96 * fig.get_figwidth() * fig.dpi,
+                                     fig._suptitle.get_fontsize() * fig.dpi / 72.0))
+    return fig
 
-    from .style import MAX_FIGURE_WIDTH_IN, MIN_FONT_PT
 
-    ncols = max(1, min(int(ncols), max(n, 1)))
-    nrows = max(1, int(np.ceil(n / ncols)))
-    cell = min(float(cell), MAX_FIGURE_WIDTH_IN / ncols)
-    title_in = title_lines * 1.5 * (MIN_FONT_PT + 1) / 72.0
-    fig, axes = plt.subplots(nrows, ncols, figsize=(cell * ncols, (cell * aspect + title_in) * nrows
-                                                    + (0.8 if squeeze_title else 0)), squeeze=False)
-    hide_axes(axes)
-    return fig, axes.ravel()[:n] if n else axes.ravel()[:0]
+def _wrap(text: str, width_px: float, font_px: float) -> str:
+    chars = max(12, int(width_px / (0.56 * font_px)))   # 0.56 em: a generous mean glyph width of DejaVu Sans
+    return "\n".join(textwrap.fill(line, chars) if len(line) > chars else line for line in text.split("\n"))
 
 
 def format_table(rows, columns, header=None, digits: int = 3, index: str | None = None) -> str:
     """A plain-text table: ``rows`` are dicts (or sequences), ``columns`` the keys to show.
 
-    Floats are rounded to ``digits`` decimals (stable text for ``nbval``); ``header`` gives
-    column titles (default: the keys); ``index`` is the key printed first. Numeric columns
-    are right-aligned, text columns left-aligned.
+    Floats are rounded to ``digits`` decimals (stable text for ``nbval``); numeric columns are
+    right-aligned, text columns left-aligned.
 
     Parameters
     ----------
@@ -388,22 +481,20 @@ def format_table(rows, columns, header=None, digits: int = 3, index: str | None 
     str
         The table: a header line, a rule of dashes, one line per row.
     """
-    header = list(header or columns)
     cols = ([index] if index else []) + list(columns)
-    heads = ([index] if index else []) + header
-    raw = [[row[c] for c in cols] if isinstance(row, dict) else list(row) for row in rows]
-    cells = [[_fmt(v, digits) for v in values] for values in raw]
-    numeric = [all(isinstance(r[i], (int, float, np.integer, np.floating)) and not isinstance(r[i], bool)
-                   or r[i] in ("", "-") for r in raw) and bool(raw) for i in range(len(heads))]
-    widths = [max([len(str(h))] + [len(r[i]) for r in cells]) for i, h in enumerate(heads)]
+    heads = [str(h) for h in ([index] if index else []) + list(header or columns)]
+    cells, numeric = _cells(rows, cols, digits)
+    widths = [max([len(h)] + [len(r[i]) for r in cells]) for i, h in enumerate(heads)]
+    lines = [heads, ["-" * w for w in widths]] + cells
+    return "\n".join("  ".join(v.rjust(w) if num else v.ljust(w) for v, w, num in zip(line, widths, numeric)).rstrip()
+                     for line in lines)
 
-    def line(values):
-        return "  ".join(v.rjust(w) if num else v.ljust(w)
-                         for v, w, num in zip(values, widths, numeric)).rstrip()
 
-    out = [line([str(h) for h in heads]), "  ".join("-" * w for w in widths)]
-    out += [line(r) for r in cells]
-    return "\n".join(out)
+def _cells(rows, columns, digits: int):
+    """The formatted cells of ``rows`` and, per column, whether it holds numbers only."""
+    raw = [[row.get(c, "-") for c in columns] if isinstance(row, dict) else list(row) for row in rows]
+    numeric = [bool(raw) and all(_is_number(r[i]) or r[i] in ("", "-", None) for r in raw) for i in range(len(columns))]
+    return [[_fmt(v, digits) for v in values] for values in raw], numeric
 
 
 def _fmt(value, digits: int) -> str:
@@ -413,93 +504,50 @@ def _fmt(value, digits: int) -> str:
         return str(int(value))
     if isinstance(value, (float, np.floating)):
         return stable_format(value, digits)
-    return str(value)
+    return "-" if value is None else str(value)
 
 
-def finish(fig, pad: float = 0.6):
-    """Lay out ``fig`` for the lessons: wrap titles to their width, then ``tight_layout``.
-
-    Every axes title and the figure title are wrapped to the width they have (so no title
-    runs into its neighbour at 10 pt and up).
-
-    Parameters
-    ----------
-    fig : matplotlib.figure.Figure
-        The figure, changed in place.
-    pad : float, default 0.6
-        Padding passed to ``Figure.tight_layout``.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-        ``fig`` itself.
-    """
-    for ax in fig.axes:
-        for loc in ("center", "left", "right"):
-            text = ax.get_title(loc)
-            if text:
-                size = ax.title.get_fontsize() if loc == "center" else ax._left_title.get_fontsize()
-                width = ax.get_position().width * fig.get_figwidth() * fig.dpi
-                ax.set_title(_wrap(text, width, size * fig.dpi / 72.0), loc=loc)
-    suptitle = getattr(fig, "_suptitle", None)
-    if suptitle is not None and suptitle.get_text():
-        suptitle.set_text(_wrap(suptitle.get_text(), 0.96 * fig.get_figwidth() * fig.dpi,
-                                suptitle.get_fontsize() * fig.dpi / 72.0))
-    fig.tight_layout(pad=pad)
-    return fig
-
-
-def _wrap(text: str, width_px: float, font_px: float) -> str:
-    import textwrap
-
-    chars = max(12, int(width_px / (0.56 * font_px)))   # 0.56 em: a generous mean glyph width of DejaVu Sans
-    return "\n".join(textwrap.fill(line, chars) if len(line) > chars else line for line in text.split("\n"))
+def _is_number(value) -> bool:
+    try:                                        # a cell formatted already, e.g. "90.4" or "+1.2", counts
+        float(value)
+    except (TypeError, ValueError):
+        return False
+    return not isinstance(value, (bool, np.bool_))
 
 
 class RichTable:
-    """A table that JupyterLab renders as Markdown (``_repr_markdown_``) and whose plain text
-    (``repr``, the ``text/plain`` that nbval compares) is the same table as aligned text, so the
-    numbers stay under nbval's check.
+    """A table that JupyterLab renders as HTML (``_repr_html_``) and whose plain text (``str``,
+    ``repr`` and the ``text/plain`` that nbval compares) is the same table as aligned text.
 
     Parameters
     ----------
     rows : list of dict
-        One dict per row.
+        One dict per row (a missing cell prints as ``-``).
     columns : list of str
         The keys to show, in order; the first is the row label.
-    digits : int
+    digits : int, default 1
         Decimals of float cells (:func:`~zisvfm_lite.viz.style.stable_format`).
     notes : list of str
-        Lines printed once under the table.
+        Lines shown once under the table.
     """
 
     def __init__(self, rows, columns, digits: int = 1, notes=()):
         self.rows, self.columns, self.digits = list(rows), list(columns), int(digits)
         self.notes = list(dict.fromkeys(n for n in notes if n))   # each note once, in order
 
-    def _cells(self):
-        return [[_fmt(row.get(c, "-"), self.digits) for c in self.columns] for row in self.rows]
+    def _repr_html_(self) -> str:
+        cells, numeric = _cells(self.rows, self.columns, self.digits)
+        numeric[0] = False
 
-    def _repr_markdown_(self) -> str:
-        numeric = [i > 0 and all(_is_number(r.get(c)) or r.get(c) in (None, "", "-") for r in self.rows)
-                   for i, c in enumerate(self.columns)]
-        lines = ["| " + " | ".join(self.columns) + " |",
-                 "|" + "|".join("---:" if n else "---" for n in numeric) + "|"]
-        lines += ["| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |" for cells in self._cells()]
-        if self.notes:
-            lines += [""] + [f"*{note}*  " for note in self.notes]
-        return "\n".join(lines)
+        def row(values, tag):
+            return "<tr>" + "".join(f'<{tag} style="text-align:{"right" if n else "left"}">{html.escape(v)}</{tag}>'
+                                    for v, n in zip(values, numeric)) + "</tr>"
+
+        notes = "".join(f"<p><em>{html.escape(n)}</em></p>" for n in self.notes)
+        return "<table>" + row(self.columns, "th") + "".join(row(c, "td") for c in cells) + "</table>" + notes
 
     def __repr__(self) -> str:
         text = format_table(self.rows, self.columns[1:], index=self.columns[0], digits=self.digits)
-        return "\n".join([text] + self.notes)
+        return "\n".join([text] + [textwrap.fill(n, MAX_LINE_CHARS, break_on_hyphens=False) for n in self.notes])
 
-
-def _is_number(value) -> bool:
-    if isinstance(value, str):                     # a cell formatted already, e.g. "90.4" or "+1.2"
-        try:
-            float(value)
-        except ValueError:
-            return False
-        return True
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+    __str__ = __repr__

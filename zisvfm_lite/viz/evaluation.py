@@ -3,19 +3,19 @@ and the failure cases of Sec. IV-F (over- and under-segmentation)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
+import cv2
 import numpy as np
+from matplotlib.patches import Rectangle
+from skimage.morphology import disk
+from skimage.segmentation import relabel_sequential
 
-from ..evaluation.metrics import (METRIC_KEYS, evaluate_frame, match_objects, pairwise_f_measure,
-                                  pairwise_overlap)
-from ..reproduce.experiments import evaluate_scenes  # noqa: F401 - the lessons' one run per scene, run there
+from ..evaluation import (METRIC_KEYS, boundary_radius, evaluate_frame, match_objects, outer_contour_map,
+                                  pairwise_f_measure, pairwise_overlap)
 from ..validation import as_label_map
-from .common import finish, format_table, hide_axes, label_image, overlay_labels, titled
+from .common import (RichTable, colorbar, finish, hide_axes, instance_colors, label_image, overlay_labels, subplots,
+                     titled)
 from .style import stable_format
-
-if TYPE_CHECKING:
-    from ..reproduce.experiments import SceneEvaluation
 
 #: Short column titles of the seven figures, in the paper's table order.
 METRIC_TITLES = {"overlap_precision": "O-P", "overlap_recall": "O-R", "overlap_f": "O-F",
@@ -81,15 +81,11 @@ def match(prediction, ground_truth) -> Matching:
     Matching
         The ids, intersections, areas, pairwise F and the matched ``(gt index, pred index)`` pairs.
     """
-    from skimage.segmentation import relabel_sequential
-
     pred = as_label_map(prediction, "prediction")
     gt = as_label_map(ground_truth, "ground_truth", pred.shape)
-    p_c, p_fwd, _ = relabel_sequential(pred)
-    g_c, g_fwd, _ = relabel_sequential(gt)
     pred_ids, gt_ids = np.unique(pred[pred > 0]), np.unique(gt[gt > 0])
-    tp, pred_area, gt_area = pairwise_overlap(np.asarray(p_c, np.int64), len(pred_ids), np.asarray(g_c, np.int64),
-                                              len(gt_ids))
+    tp, pred_area, gt_area = pairwise_overlap(np.asarray(relabel_sequential(pred)[0], np.int64), len(pred_ids),
+                                              np.asarray(relabel_sequential(gt)[0], np.int64), len(gt_ids))
     f = pairwise_f_measure(tp, pred_area, gt_area)
     rows, cols = match_objects(f) if f.size else (np.zeros(0, int), np.zeros(0, int))
     return Matching(gt_ids, pred_ids, tp, pred_area, gt_area, f, [(int(r), int(c)) for r, c in zip(rows, cols)])
@@ -110,21 +106,12 @@ def matched_colors(prediction, ground_truth) -> dict:
         overlap F > 0) gets ``g``'s colour in :func:`~zisvfm_lite.viz.common.label_colors`; the
         others get palette colours after the last ground-truth id, so they never look matched.
     """
-    from .common import instance_colors
-
     m = match(prediction, ground_truth)
     top = int(m.gt_ids.max(initial=0))
     palette = instance_colors(top + len(m.pred_ids))
-    out = {}
-    paired = {int(i): int(j) for j, i in m.pairs if m.f[j, i] > 0}
-    spare = top
-    for index, label in enumerate(m.pred_ids):
-        if index in paired:
-            out[int(label)] = palette[int(m.gt_ids[paired[index]]) - 1]
-        else:
-            out[int(label)] = palette[spare]
-            spare += 1
-    return out
+    paired, spare = {i: j for j, i in m.pairs if m.f[j, i] > 0}, iter(palette[top:])
+    return {int(label): palette[int(m.gt_ids[paired[index]]) - 1] if index in paired else next(spare)
+            for index, label in enumerate(m.pred_ids)}
 
 
 def toy_hand_computation(ground_truth, prediction) -> str:
@@ -148,7 +135,7 @@ def toy_hand_computation(ground_truth, prediction) -> str:
     m = match(prediction, ground_truth)
     lines = ["matched pairs (Hungarian, maximising the sum of pairwise F):"]
     for j, i in m.pairs:
-        note = "   (assigned, but no shared pixel: as good as unmatched)" if m.tp[j, i] == 0 else ""
+        note = " (0 px shared: as good as unmatched)" if m.tp[j, i] == 0 else ""
         lines.append(f"  gt {m.gt_ids[j]} <-> pred {m.pred_ids[i]}: |g & p| = {m.tp[j, i]}, |p| = {m.pred_area[i]}, "
                      f"|g| = {m.gt_area[j]}, F = {m.f[j, i]:.3f}{note}")
     unmatched = sorted(set(range(len(m.pred_ids))) - {i for _, i in m.pairs})
@@ -165,7 +152,8 @@ def toy_hand_computation(ground_truth, prediction) -> str:
               f"F = 2PR / (P + R) = {f:.3f}",
               f"F@.75 = objects with matched F > 0.75 / objects = {good}/{len(m.gt_ids)} = {good / len(m.gt_ids):.3f}"]
     result = evaluate_frame(prediction, ground_truth)
-    lines.append("evaluate_frame: " + ", ".join(f"{METRIC_TITLES[k]} {result[k]:.3f}" for k in METRIC_KEYS))
+    lines.append("evaluate_frame: " + ", ".join(f"{METRIC_TITLES[k]} {result[k]:.3f}" for k in METRIC_KEYS[:3]))
+    lines.append("                " + ", ".join(f"{METRIC_TITLES[k]} {result[k]:.3f}" for k in METRIC_KEYS[3:]))
     return "\n".join(lines)
 
 
@@ -189,13 +177,10 @@ def show_matching(ground_truth, prediction, title: str = "Hungarian matching on 
     matplotlib.figure.Figure
         The figure (three panels).
     """
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Rectangle
-
     gt = as_label_map(ground_truth, "ground_truth")
     pred = as_label_map(prediction, "prediction", gt.shape)
     m = match(pred, gt)
-    fig, axes = plt.subplots(1, 3, figsize=(9.6, 3.4), gridspec_kw={"width_ratios": [1, 1, 1.0]})
+    fig, axes = subplots(1, 3, figsize=(9.6, 3.4), gridspec_kw={"width_ratios": [1, 1, 1.0]})
     colors = matched_colors(pred, gt)
     for ax, lab, name, table in ((axes[0], gt, "ground truth", None), (axes[1], pred, "prediction", colors)):
         ax.imshow(label_image(lab, table))
@@ -203,8 +188,7 @@ def show_matching(ground_truth, prediction, title: str = "Hungarian matching on 
             ax.text(c, r, str(v), ha="center", va="center", color="white" if v == 0 else "black")
         ax.set_title(f"{name}: {len(np.unique(lab[lab > 0]))} objects, 0 = background")
         hide_axes(ax)
-    im = axes[2].imshow(m.f, cmap="Greens", vmin=0, vmax=1)
-    fig.colorbar(im, ax=axes[2], fraction=0.046, pad=0.02, label="overlap F")
+    colorbar(axes[2], axes[2].imshow(m.f, cmap="Greens", vmin=0, vmax=1), "overlap F")
     for (j, i), v in np.ndenumerate(m.f):
         axes[2].text(i, j, f"{v:.2f}", ha="center", va="center")
     for j, i in m.pairs:
@@ -217,17 +201,16 @@ def show_matching(ground_truth, prediction, title: str = "Hungarian matching on 
     axes[2].set_yticks(range(len(m.gt_ids)), [f"g{j}" for j in m.gt_ids])
     axes[2].set_title("pairwise overlap F\n(red: matched; grey: F = 0)")
     fig.suptitle(title)
-    finish(fig)
-    return fig
+    return finish(fig)
 
 
-def metrics_table(evaluations, keys=METRIC_KEYS, mean: bool = True) -> str:
+def metrics_table(evaluations, keys=METRIC_KEYS, mean: bool = True) -> RichTable:
     """Per-scene metrics (in %, one decimal, as the paper's tables), the object counts, and the mean over scenes.
 
     Parameters
     ----------
     evaluations : list of SceneEvaluation
-        Evaluations as :func:`~zisvfm_lite.reproduce.experiments.evaluate_scenes` returns them
+        Evaluations as :func:`~zisvfm_lite.lessons.evaluate_scenes` returns them
         (``scene``, ``result``, ``metrics``).
     keys : sequence of str, default METRIC_KEYS
         The metrics to show (keys of :data:`METRIC_TITLES`).
@@ -236,22 +219,16 @@ def metrics_table(evaluations, keys=METRIC_KEYS, mean: bool = True) -> str:
 
     Returns
     -------
-    str
-        The plain-text table (:func:`~zisvfm_lite.viz.common.format_table`).
+    RichTable
+        One row per scene (and the mean).
     """
-    rows = []
-    for e in evaluations:
-        row = {"scene": e.scene.name if hasattr(e.scene, "name") else str(e.scene)}
-        row.update({METRIC_TITLES[k]: 100 * float(e.metrics[k]) for k in keys})
-        row.update({"#pred": int(e.metrics["n_pred"]), "#gt": int(e.metrics["n_gt"])})
-        rows.append(row)
+    columns = [METRIC_TITLES[k] for k in keys]
+    rows = [{"scene": getattr(e.scene, "name", str(e.scene)),
+             **{c: 100 * float(e.metrics[k]) for c, k in zip(columns, keys)},
+             "#pred": int(e.metrics["n_pred"]), "#gt": int(e.metrics["n_gt"])} for e in evaluations]
     if mean and rows:
-        avg = {"scene": "mean"}
-        for col in [METRIC_TITLES[k] for k in keys]:
-            avg[col] = float(np.mean([r[col] for r in rows]))
-        avg.update({"#pred": "", "#gt": ""})
-        rows.append(avg)
-    return format_table(rows, [METRIC_TITLES[k] for k in keys] + ["#pred", "#gt"], index="scene", digits=1)
+        rows.append({"scene": "mean", **{c: float(np.mean([r[c] for r in rows])) for c in columns}})
+    return RichTable(rows, ["scene"] + columns + ["#pred", "#gt"])
 
 
 def show_predictions(evaluations, source=None, max_scenes: int = 6):
@@ -263,7 +240,7 @@ def show_predictions(evaluations, source=None, max_scenes: int = 6):
     Parameters
     ----------
     evaluations : list of SceneEvaluation
-        Evaluations as :func:`~zisvfm_lite.reproduce.experiments.evaluate_scenes` returns them
+        Evaluations as :func:`~zisvfm_lite.lessons.evaluate_scenes` returns them
         (``scene``, ``result``, ``metrics``).
     source : object, optional
         What the backend tag of the title is taken from (default: the first result).
@@ -280,12 +257,10 @@ def show_predictions(evaluations, source=None, max_scenes: int = 6):
     ValueError
         If ``evaluations`` is empty.
     """
-    import matplotlib.pyplot as plt
-
     evaluations = list(evaluations)[:max_scenes]
     if not evaluations:
         raise ValueError("evaluations: expected at least one evaluated scene, got none")
-    fig, axes = plt.subplots(len(evaluations), 3, figsize=(9.6, 2.9 * len(evaluations)), squeeze=False)
+    fig, axes = subplots(len(evaluations), 3, figsize=(9.6, 2.9 * len(evaluations)), squeeze=False)
     for row, e in zip(axes, evaluations):
         s, r, mtr = e.scene, e.result, e.metrics
         row[0].imshow(s.rgb)
@@ -297,8 +272,7 @@ def show_predictions(evaluations, source=None, max_scenes: int = 6):
                          f"F@.75 {stable_format(mtr['f_at_075'], 1, 100)} %")
     hide_axes(axes)
     fig.suptitle(titled("ZISVFM on the scenes", source if source is not None else evaluations[0].result))
-    finish(fig)
-    return fig
+    return finish(fig)
 
 
 # ----------------------------------------------------------------------------- failure cases
@@ -346,7 +320,7 @@ def failure_cases(prediction, ground_truth, share: float = 0.5, min_part: float 
     return {"over": over, "under": under, "missed": missed, "false_positive": false_positive}
 
 
-def failure_table(evaluations) -> str:
+def failure_table(evaluations) -> RichTable:
     """One row per scene of the failure categories of :func:`failure_cases`.
 
     How many objects were over-segmented, under-segmented (merged into one prediction),
@@ -355,22 +329,18 @@ def failure_table(evaluations) -> str:
     Parameters
     ----------
     evaluations : list of SceneEvaluation
-        Evaluations as :func:`~zisvfm_lite.reproduce.experiments.evaluate_scenes` returns them
+        Evaluations as :func:`~zisvfm_lite.lessons.evaluate_scenes` returns them
         (``scene``, ``result``, ``metrics``).
 
     Returns
     -------
-    str
-        The plain-text table.
+    RichTable
+        One row per scene.
     """
-    rows = []
-    for e in evaluations:
-        f = failure_cases(e.result.labels, e.scene.labels)
-        rows.append({"scene": e.scene.name, "over-seg.": len(f["over"]),
-                     "under-seg. (merges)": len(f["under"]), "missed": len(f["missed"]),
-                     "false pos.": len(f["false_positive"]), "gt objects": e.scene.num_objects})
-    return format_table(rows, ["over-seg.", "under-seg. (merges)", "missed", "false pos.", "gt objects"],
-                        index="scene")
+    columns = {"over-seg.": "over", "under-seg. (merges)": "under", "missed": "missed", "false pos.": "false_positive"}
+    rows = [{"scene": e.scene.name, **{c: len(f[k]) for c, k in columns.items()}, "gt objects": e.scene.num_objects}
+            for e, f in ((e, failure_cases(e.result.labels, e.scene.labels)) for e in evaluations)]
+    return RichTable(rows, ["scene", *columns, "gt objects"])
 
 
 def show_failure_cases(evaluation, source=None):
@@ -383,7 +353,7 @@ def show_failure_cases(evaluation, source=None):
     ----------
     evaluation : SceneEvaluation
         One evaluation (``scene``, ``result``, ``metrics``) as
-        :func:`~zisvfm_lite.reproduce.experiments.evaluate_scenes` returns it.
+        :func:`~zisvfm_lite.lessons.evaluate_scenes` returns it.
     source : object, optional
         What the backend tag of the title is taken from (default: the result).
 
@@ -392,38 +362,33 @@ def show_failure_cases(evaluation, source=None):
     matplotlib.figure.Figure
         The figure (2 x 2 panels).
     """
-    import matplotlib.pyplot as plt
-
     s, r = evaluation.scene, evaluation.result
     f = failure_cases(r.labels, s.labels)
-    over_preds = np.isin(r.labels, np.unique(r.labels[np.isin(s.labels, f["over"]) & (r.labels > 0)]))
-    panels = [
-        (f"over-segmented: {len(f['over'])}", np.where(over_preds, r.labels, 0)),
-        (f"under-segmented (merges): {len(f['under'])}", np.where(np.isin(r.labels, [p for p, _ in f["under"]]),
-                                                                 r.labels, 0)),
-        (f"missed objects: {len(f['missed'])}", np.where(np.isin(s.labels, f["missed"]), s.labels, 0)),
-        (f"false positives: {len(f['false_positive'])}", np.where(np.isin(r.labels, f["false_positive"]),
-                                                                  r.labels, 0)),
-    ]
-    fig, axes = plt.subplots(2, 2, figsize=(7.2, 6.4))
+    def only(labels, ids):
+        return np.where(np.isin(labels, ids), labels, 0)
+
+    over_preds = np.unique(r.labels[np.isin(s.labels, f["over"]) & (r.labels > 0)])
+    panels = [(f"over-segmented: {len(f['over'])}", only(r.labels, over_preds)),
+              (f"under-segmented (merges): {len(f['under'])}", only(r.labels, [p for p, _ in f["under"]])),
+              (f"missed objects: {len(f['missed'])}", only(s.labels, f["missed"])),
+              (f"false positives: {len(f['false_positive'])}", only(r.labels, f["false_positive"]))]
+    fig, axes = subplots(2, 2, figsize=(7.2, 6.4))
     colors = matched_colors(r.labels, s.labels)
     for ax, (name, lab), table in zip(axes.ravel(), panels, (colors, colors, None, colors)):
         ax.imshow(overlay_labels(s.rgb, lab, alpha=0.65, colors=table))
         ax.set_title(name)
     hide_axes(axes)
     fig.suptitle(titled(f"{s.name}: failure cases (Sec. IV-F)", source if source is not None else r))
-    finish(fig)
-    return fig
+    return finish(fig)
 
 
-
-def worst_scene(evaluations, key: str = "overlap_f") -> SceneEvaluation:
+def worst_scene(evaluations, key: str = "overlap_f"):
     """The evaluation with the lowest ``key`` (ties: the first).
 
     Parameters
     ----------
     evaluations : list of SceneEvaluation
-        Evaluations as :func:`~zisvfm_lite.reproduce.experiments.evaluate_scenes` returns them
+        Evaluations as :func:`~zisvfm_lite.lessons.evaluate_scenes` returns them
         (``scene``, ``result``, ``metrics``).
     key : str, default "overlap_f"
         The metric to compare.
@@ -465,34 +430,22 @@ def show_boundaries(ground_truth, prediction, title: str = "boundary P / R: cont
     matplotlib.figure.Figure
         The figure (one panel).
     """
-    import cv2
-    import matplotlib.pyplot as plt
-    from skimage.morphology import disk
-
-    from ..evaluation.metrics import boundary_radius, outer_contour_map
-
     gt = as_label_map(ground_truth, "ground_truth")
     pred = as_label_map(prediction, "prediction", gt.shape)
     radius = boundary_radius(gt.shape)
 
-    def contours(lab):
-        out = np.zeros(lab.shape, bool)
-        for v in np.unique(lab[lab > 0]):
-            out |= outer_contour_map(lab == v)
-        return out
-
-    g, p = contours(gt), contours(pred)
+    g, p = (np.logical_or.reduce([np.zeros(gt.shape, bool)] + [outer_contour_map(lab == v)
+                                                               for v in np.unique(lab[lab > 0])]) for lab in (gt, pred))
     band = cv2.dilate(g.astype(np.uint8), disk(radius).astype(np.uint8)).astype(bool)
     picture = np.zeros(gt.shape + (3,))
     picture[band] = (0.25, 0.25, 0.25)
     picture[g] = (1.0, 1.0, 1.0)
     picture[p & band] = (0.1, 0.9, 0.1)
     picture[p & ~band] = (1.0, 0.1, 0.1)
-    fig, ax = plt.subplots(figsize=(6, 4.9))
+    fig, ax = subplots(figsize=(6, 4.9))
     ax.imshow(picture)
     ax.set_title(f"white: gt contour; grey: tolerance {radius} px;\npredicted contour inside (green) / "
                  f"outside (red)")
     hide_axes(ax)
     fig.suptitle(title)
-    finish(fig)
-    return fig
+    return finish(fig)

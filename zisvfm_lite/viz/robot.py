@@ -6,12 +6,15 @@ screen. Point clouds are thinned (every k-th point) so the figures stay light.
 """
 from __future__ import annotations
 
+import matplotlib.pyplot as plt
 import numpy as np
 
-from .common import hide_axes, instance_colors, overlay_labels, titled
+from .common import finish, hide_axes, instance_colors, overlay_labels, subplots, titled
 
 #: Most points drawn per object.
 MAX_POINTS_PER_OBJECT = 1500
+#: Colours of feasible and refused grasp candidates.
+FEASIBLE_COLOUR, REFUSED_COLOUR = "black", "dimgray"
 
 
 def _to_plot(points) -> np.ndarray:
@@ -46,6 +49,25 @@ def _set_equal_3d(ax, points) -> None:
         set_lim(c - radius, c + radius)
 
 
+def _draw_grippers(ax, grasps, shown) -> None:
+    """Each grasp of an object in ``shown`` as a parallel-jaw gripper and its dashed approach line."""
+    for g in [g for g in grasps or [] if g.label in shown]:
+        jaw, approach = _gripper_segments(g)
+        colour = FEASIBLE_COLOUR if g.feasible else REFUSED_COLOUR
+        for segment, width, style in [(s, 3.0, "-") for s in jaw] + [(approach, 1.2, "--")]:
+            seg = _to_plot(segment)
+            ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], color=colour, lw=width, ls=style, zorder=10)
+
+
+def _draw_up_arrow(ax, plane, everything) -> None:
+    """The support plane's normal as a red arrow "up" from a corner of the scene, out of the way."""
+    low, high = everything.min(axis=0), everything.max(axis=0)
+    start = np.array([low[0], 0.5 * (low[1] + high[1]), low[2]])
+    arrow = _to_plot(0.12 * plane.normal)[0]
+    ax.quiver(*start, *arrow, color="tab:red", lw=2.5, zorder=11)
+    ax.text(*(start + 1.1 * arrow), "up", color="tab:red", weight="bold")
+
+
 def show_object_clouds(clouds, grasps=None, plane=None, source=None, title: str = "object point clouds",
                        max_points: int = MAX_POINTS_PER_OBJECT, max_extent_m: float = 0.6, elev: float = 20.0,
                        azim: float = -70.0):
@@ -57,8 +79,7 @@ def show_object_clouds(clouds, grasps=None, plane=None, source=None, title: str 
     Parameters
     ----------
     clouds : list of ObjectCloud
-        The objects' camera-frame point clouds (metres), from
-        :mod:`zisvfm_lite.robot.pointcloud`.
+        The objects' camera-frame point clouds (metres), from :mod:`zisvfm_lite.robot.pointcloud`.
     grasps : list of GraspCandidate, optional
         Drawn as black (feasible) or grey (refused) parallel-jaw grippers with their approach line.
     plane : SupportPlane, optional
@@ -79,46 +100,31 @@ def show_object_clouds(clouds, grasps=None, plane=None, source=None, title: str 
     matplotlib.figure.Figure
         The figure (one 3D axes).
     """
-    import matplotlib.pyplot as plt
-
-    fig = plt.figure(figsize=(7.5, 6.0))
+    fig = plt.figure(figsize=(9.6, 7.2), layout="constrained")
     ax = fig.add_subplot(projection="3d", computed_zorder=False)  # grippers drawn over the points
     colours = instance_colors(max([c.label for c in clouds], default=0))
-    drawn = [np.zeros((0, 3))]
+    drawn, shown = [np.zeros((0, 3))], set()
     for c in clouds:
         if c.valid and float(np.max(c.extent)) > max_extent_m:
             ax.plot([], [], " ", label=f"object {c.label}: {np.max(c.extent):.1f} m across, not drawn")
             continue
         pts = _to_plot(_thin(c.points, max_points))
         drawn.append(pts)
-        ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], s=1.0, color=colours[c.label - 1], depthshade=False,
+        shown.add(c.label)
+        ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], s=2.0, color=colours[c.label - 1], depthshade=False,
                    label=f"object {c.label}")
-    shown = {c.label for c in clouds if not (c.valid and float(np.max(c.extent)) > max_extent_m)}
-    for g in [g for g in grasps or [] if g.label in shown]:
-        jaw, approach = _gripper_segments(g)
-        colour = "black" if g.feasible else "0.55"
-        for segment in jaw:
-            seg = _to_plot(segment)
-            ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], color=colour, lw=3.0, zorder=10)
-        seg = _to_plot(approach)
-        ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], color=colour, lw=1.2, ls="--", zorder=10)
+    _draw_grippers(ax, grasps, shown)
     everything = np.concatenate(drawn)
     if len(everything):
         _set_equal_3d(ax, everything)
-    if plane is not None and len(everything):
-        low, high = everything.min(axis=0), everything.max(axis=0)
-        start = np.array([low[0], 0.5 * (low[1] + high[1]), low[2]])  # a corner of the scene, out of the way
-        arrow = _to_plot(0.12 * plane.normal)[0]
-        ax.quiver(*start, *arrow, color="tab:red", lw=2.5, zorder=11)
-        ax.text(*(start + 1.1 * arrow), "up", color="tab:red", weight="bold")
-    ax.set_xlabel("x (m, right)")
-    ax.set_ylabel("z (m, away from camera)")
-    ax.set_zlabel("-y (m, up in the image)")
+        if plane is not None:
+            _draw_up_arrow(ax, plane, everything)
+    ax.set(xlabel="x (m, right)", ylabel="z (m, away from camera)", zlabel="-y (m, up in the image)")
     ax.view_init(elev=elev, azim=azim)
-    ax.set_box_aspect((1, 1, 1), zoom=0.85)
-    ax.set_title(titled(title + " and grasp candidates (black: feasible, grey: refused)", source))
+    ax.set_box_aspect((1, 1, 1), zoom=0.9)
+    ax.set_title(titled(title + "\nand grasp candidates (black: feasible, grey: refused)", source))
     if clouds:
-        ax.legend(loc="upper left", markerscale=6, ncol=3, fontsize="small", frameon=False)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), markerscale=5, frameon=False)
     return fig
 
 
@@ -169,13 +175,11 @@ def show_grasps_on_image(rgb, labels, grasps, intrinsics, source=None, title: st
     matplotlib.figure.Figure
         The figure.
     """
-    import matplotlib.pyplot as plt
-
     h, w = np.asarray(labels).shape
-    fig, ax = plt.subplots(figsize=(7.0, 7.0 * h / w))
+    fig, ax = subplots(figsize=(7.0, 7.0 * h / w))
     ax.imshow(overlay_labels(rgb, labels, alpha=0.45))
     for g in grasps:
-        colour = "black" if g.feasible else "0.55"
+        colour = FEASIBLE_COLOUR if g.feasible else REFUSED_COLOUR
         jaw, approach = _gripper_segments(g)
         uv = project(approach, intrinsics)
         ax.plot(uv[:, 0], uv[:, 1], color=colour, lw=1.2, ls="--")
@@ -184,13 +188,13 @@ def show_grasps_on_image(rgb, labels, grasps, intrinsics, source=None, title: st
             ax.plot(uv[:, 0], uv[:, 1], color="white", lw=4.5, solid_capstyle="round")
             ax.plot(uv[:, 0], uv[:, 1], color=colour, lw=2.5, solid_capstyle="round")
         u, v = project(g.position, intrinsics)[0]
-        ax.text(u + 6, v - 6, str(g.label), color="white", fontsize=9, weight="bold",
+        ax.text(u + 6, v - 6, str(g.label), color="white", fontsize=10, weight="bold",
                 bbox={"facecolor": colour, "edgecolor": "none", "pad": 1.0})
     ax.set_xlim(0, w - 1)
     ax.set_ylim(h - 1, 0)
     hide_axes(ax)
     ax.set_title(titled(title + " (black: feasible, grey: refused)", source))
-    return fig
+    return finish(fig)
 
 
 def graspnet_file_summary(data: dict) -> str:

@@ -2,11 +2,15 @@
 background similarity (Eq. (1)-(5)) and the masks kept or removed at tau."""
 from __future__ import annotations
 
+import textwrap
+
 import numpy as np
+from matplotlib.colors import PowerNorm
+from matplotlib.patches import Rectangle
 
 from ..algorithms.background import cls_softmax_attention
 from ..validation import as_mask_stack
-from .common import finish, format_table, hide_axes, image_grid, overlay_masks, titled
+from .common import RichTable, colorbar, finish, hide_axes, image_grid, overlay_masks, subplots, titled
 from .style import stable_format
 
 
@@ -30,8 +34,7 @@ def patch_map_to_image(values, features, image_shape) -> np.ndarray:
     """
     grid = np.asarray(values, dtype=np.float64).reshape(features.grid_shape)
     k = int(features.patch_size)
-    full = np.kron(grid, np.ones((k, k)))
-    return full[:image_shape[0], :image_shape[1]]
+    return np.kron(grid, np.ones((k, k)))[:image_shape[0], :image_shape[1]]
 
 
 def head_label(features, i: int) -> str:
@@ -39,7 +42,7 @@ def head_label(features, i: int) -> str:
 
     Parameters
     ----------
-    features : PatchFeatures
+    features : PatchFeatures or None
         The descriptor's output; its ``head_names`` are used when it has them.
     i : int
         The head's index.
@@ -49,13 +52,23 @@ def head_label(features, i: int) -> str:
     str
         ``features.head_names[i]`` (the stand-in's cues), else ``"head i"``.
     """
-    names = features.head_names
+    names = features.head_names if features is not None else None
     return names[i] if names else f"head {i}"
 
 
+def _mark_patch(axes, features, index: int, box: bool = False) -> None:
+    """A cyan cross (and with ``box`` the outline) on patch ``index`` of every axes."""
+    k = features.patch_size
+    r, c = divmod(int(index), features.grid_shape[1])
+    for ax in axes:
+        if box:
+            ax.add_patch(Rectangle((c * k - 0.5, r * k - 0.5), k, k, fill=False, ec="cyan", lw=2))
+        ax.plot(c * k + k / 2, r * k + k / 2, "c+", ms=14, mew=2)
+
+
 def show_attention_heads(rgb, features, entropies=None, weights=None, ncols: int = 3, source=None):
-    """Every head's CLS-to-patch attention a_i on the image (the paper's Fig. 3), with its
-    entropy E(a_i) (Eq. (1)) and weight w_i (Eq. (2)) when given.
+    """Every head's CLS-to-patch attention a_i on the image (the paper's Fig. 3), on one square-root
+    colour scale, with its entropy E(a_i) (Eq. (1)) and weight w_i (Eq. (2)) when given.
 
     Parameters
     ----------
@@ -70,30 +83,29 @@ def show_attention_heads(rgb, features, entropies=None, weights=None, ncols: int
     ncols : int, default 3
         Panels per row.
     source : object or bool, optional
-        What the title's backend tag is for (a ``SegmentationResult``, ``ZISVFM``,
-        ``Backends`` or a bool, see :func:`~zisvfm_lite.viz.common.backend_tag`); no tag when None.
+        What the title's backend tag is for (:func:`~zisvfm_lite.viz.common.backend_tag`).
 
     Returns
     -------
     matplotlib.figure.Figure
-        One panel per head: the attention as an inferno heat map over the image.
+        One panel per head (inferno over the image) and one colour bar.
     """
     rgb = np.asarray(rgb)
-    n_h = features.attention.shape[0]
-    fig, axes = image_grid(n_h, ncols, cell=3.2, title_lines=1 + (entropies is not None))
+    attention = np.asarray(features.attention, np.float64)
+    fig, axes = image_grid(len(attention), ncols, cell=3.0, title_lines=1 + (entropies is not None))
     for i, ax in enumerate(axes):
-        att = patch_map_to_image(features.attention[i], features, rgb.shape[:2])
         ax.imshow(rgb)
-        ax.imshow(att, cmap="inferno", alpha=0.7)
+        image = ax.imshow(patch_map_to_image(attention[i], features, rgb.shape[:2]), cmap="inferno", alpha=0.7,
+                          norm=PowerNorm(0.5, 0.0, float(attention.max())))     # square root: diffuse heads show
         text = head_label(features, i)
         if entropies is not None:
             text += f"\nE = {stable_format(entropies[i], 2)} bits"
         if weights is not None:
             text += f", w = {stable_format(weights[i], 2)}"
         ax.set_title(text)
-    fig.suptitle(titled(f"CLS attention of the {n_h} heads of the last layer", source))
-    finish(fig)
-    return fig
+    fig.colorbar(image, ax=axes, fraction=0.03, pad=0.02, label="attention a_i (share of the patches)")
+    fig.suptitle(titled(f"CLS attention of the {len(attention)} heads of the last layer", source))
+    return finish(fig)
 
 
 def show_entropy_weights(entropies, weights, features=None, source=None):
@@ -106,38 +118,31 @@ def show_entropy_weights(entropies, weights, features=None, source=None):
     weights : array_like, shape (N_h,)
         w_i per head (Eq. (2)).
     features : PatchFeatures, optional
-        Names the heads on the x axis (:func:`head_label`); default ``"head i"``.
+        Names the heads on the x axis (:func:`head_label`).
     source : object or bool, optional
-        What the title's backend tag is for (a ``SegmentationResult``, ``ZISVFM``,
-        ``Backends`` or a bool, see :func:`~zisvfm_lite.viz.common.backend_tag`); no tag when None.
+        What the title's backend tag is for (:func:`~zisvfm_lite.viz.common.backend_tag`).
 
     Returns
     -------
     matplotlib.figure.Figure
         Two bar charts side by side: the entropy and the weight of each head.
     """
-    import matplotlib.pyplot as plt
-
-    e = np.asarray(entropies, float)
-    w = np.asarray(weights, float)
-    labels = [head_label(features, i) if features is not None else f"head {i}" for i in range(len(e))]
-    fig, axes = plt.subplots(1, 2, figsize=(9.6, 3.8))
+    e, w = np.asarray(entropies, float), np.asarray(weights, float)
     order = np.arange(len(e))
+    fig, axes = subplots(1, 2, figsize=(9.6, 3.9))
     axes[0].bar(order, e, color="tab:purple")
-    axes[0].set_ylabel("entropy E(a_i), bits")
-    axes[0].set_title("Eq. (1): entropy of each head's attention")
+    axes[0].set(ylabel="entropy E(a_i), bits", title="Eq. (1): entropy of each head's attention")
     axes[1].bar(order, w, color="tab:green")
-    axes[1].set_ylabel("weight w_i")
-    axes[1].set_title("Eq. (2): w_i = -ln(E_i / sum_j E_j)")
+    axes[1].set(ylabel="weight w_i", title="Eq. (2): w_i = -ln(E_i / sum_j E_j)")
+    names = [textwrap.fill(head_label(features, i), 9) for i in order] if features is not None else order
     for ax in axes:
-        ax.set_xticks(order)
-        ax.set_xticklabels(labels, rotation=35, ha="right")
+        ax.set_xticks(order, names, fontsize="small" if len(order) > 8 else None)
+        ax.set_xlabel("head" if features is None else "")
     fig.suptitle(titled("head weights from attention entropy", source))
-    finish(fig)
-    return fig
+    return finish(fig)
 
 
-def weights_table(entropies, weights, features=None) -> str:
+def weights_table(entropies, weights, features=None) -> RichTable:
     """Entropy and weight per head, to two decimals (the numbers behind :func:`show_entropy_weights`).
 
     Both come from float32 model outputs and move in the third decimal with the CPU's SIMD
@@ -150,16 +155,16 @@ def weights_table(entropies, weights, features=None) -> str:
     weights : array_like, shape (N_h,)
         w_i per head (Eq. (2)).
     features : PatchFeatures, optional
-        Names the rows (:func:`head_label`); default ``"head i"``.
+        Names the rows (:func:`head_label`).
 
     Returns
     -------
-    str
-        A plain-text table, one row per head.
+    RichTable
+        One row per head.
     """
-    rows = [{"head": head_label(features, i) if features is not None else f"head {i}",
-             "entropy (bits)": float(e), "weight": float(w)} for i, (e, w) in enumerate(zip(entropies, weights))]
-    return format_table(rows, ["entropy (bits)", "weight"], index="head", digits=2)
+    rows = [{"head": head_label(features, i), "entropy (bits)": float(e), "weight": float(w)}
+            for i, (e, w) in enumerate(zip(entropies, weights))]
+    return RichTable(rows, ["head", "entropy (bits)", "weight"], digits=2)
 
 
 def show_background_patch(rgb, features, weights, index: int, source=None):
@@ -178,35 +183,27 @@ def show_background_patch(rgb, features, weights, index: int, source=None):
     index : int
         The background patch l (row-major on ``features.grid_shape``).
     source : object or bool, optional
-        What the title's backend tag is for (a ``SegmentationResult``, ``ZISVFM``,
-        ``Backends`` or a bool, see :func:`~zisvfm_lite.viz.common.backend_tag`); no tag when None.
+        What the title's backend tag is for (:func:`~zisvfm_lite.viz.common.backend_tag`).
 
     Returns
     -------
     matplotlib.figure.Figure
-        Two panels: the weighted attention as a heat map with a colour bar, and the image;
-        patch l is outlined and marked on both.
+        Two panels: the weighted attention with a colour bar, and the image; patch l is
+        outlined and marked on both.
     """
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Rectangle
-
     rgb = np.asarray(rgb)
     combined = np.asarray(weights, float) @ cls_softmax_attention(features.attention, features.attention_mass)
-    k = features.patch_size
     r, c = divmod(int(index), features.grid_shape[1])
-    fig, axes = plt.subplots(1, 2, figsize=(8.4, 3.5))
-    im = axes[0].imshow(patch_map_to_image(combined, features, rgb.shape[:2]), cmap="inferno")
-    fig.colorbar(im, ax=axes[0], fraction=0.046, pad=0.02, label="weighted attention")
-    axes[0].set_title("weighted attention  sum_i w_i a_pi")
+    fig, axes = subplots(1, 2, figsize=(8.4, 3.6))
+    colorbar(axes[0], axes[0].imshow(patch_map_to_image(combined, features, rgb.shape[:2]), cmap="inferno"),
+             "weighted attention")
+    axes[0].set_title("weighted attention sum_i w_i a_pi")
     axes[1].imshow(rgb)
     axes[1].set_title(f"background patch l = {int(index)}\n(row {r}, col {c})")
-    for ax in axes:
-        ax.add_patch(Rectangle((c * k - 0.5, r * k - 0.5), k, k, fill=False, ec="cyan", lw=2))
-        ax.plot(c * k + k / 2, r * k + k / 2, "c+", ms=14, mew=2)
+    _mark_patch(axes, features, index, box=True)
     hide_axes(axes)
     fig.suptitle(titled("Eq. (3): the least attended patch is the background reference", source))
-    finish(fig)
-    return fig
+    return finish(fig)
 
 
 def show_similarity_map(rgb, features, similarity, index: int | None = None, tau: float | None = None,
@@ -227,38 +224,28 @@ def show_similarity_map(rgb, features, similarity, index: int | None = None, tau
     tau : float, optional
         When given, a third panel shades the patches with S_cos > tau.
     source : object or bool, optional
-        What the title's backend tag is for (a ``SegmentationResult``, ``ZISVFM``,
-        ``Backends`` or a bool, see :func:`~zisvfm_lite.viz.common.backend_tag`); no tag when None.
+        What the title's backend tag is for (:func:`~zisvfm_lite.viz.common.backend_tag`).
 
     Returns
     -------
     matplotlib.figure.Figure
-        The image, S_cos as a coolwarm heat map in [-1, 1] with a colour bar, and (with
-        ``tau``) the patches above tau.
+        The image, S_cos in [-1, 1] with a colour bar, and (with ``tau``) the patches above tau.
     """
-    import matplotlib.pyplot as plt
-
     rgb = np.asarray(rgb)
     sim = patch_map_to_image(similarity, features, rgb.shape[:2])
-    ncols = 2 if tau is None else 3
-    fig, axes = plt.subplots(1, ncols, figsize=(3.2 * ncols, 3.3))
+    fig, axes = subplots(1, 2 if tau is None else 3, figsize=(6.4 if tau is None else 9.6, 3.4))
     axes[0].imshow(rgb)
     axes[0].set_title("RGB")
-    im = axes[1].imshow(sim, cmap="coolwarm", vmin=-1, vmax=1)
-    fig.colorbar(im, ax=axes[1], fraction=0.046, pad=0.02, label="cosine similarity")
+    colorbar(axes[1], axes[1].imshow(sim, cmap="coolwarm", vmin=-1, vmax=1), "cosine similarity")
     axes[1].set_title("S_cos: similarity to\nthe background patch")
     if tau is not None:
         axes[2].imshow(overlay_masks(rgb, (sim > tau)[None], alpha=0.5, colors=[[0.2, 0.4, 1.0]], outline=False))
         axes[2].set_title(f"patches with\nS_cos > tau = {tau}")
     if index is not None:
-        k = features.patch_size
-        r, c = divmod(int(index), features.grid_shape[1])
-        for ax in axes[1:]:
-            ax.plot(c * k + k / 2, r * k + k / 2, "c+", ms=14, mew=2)
+        _mark_patch(axes[1:], features, index)
     hide_axes(axes)
     fig.suptitle(titled("background similarity matrix (Eq. (4)-(5))", source))
-    finish(fig)
-    return fig
+    return finish(fig)
 
 
 def show_scores_vs_tau(scores, tau: float, keep=None, source=None):
@@ -274,34 +261,26 @@ def show_scores_vs_tau(scores, tau: float, keep=None, source=None):
     keep : array_like of bool, shape (M,), optional
         Which proposals were kept; default ``scores <= tau`` (NaN removed).
     source : object or bool, optional
-        What the title's backend tag is for (a ``SegmentationResult``, ``ZISVFM``,
-        ``Backends`` or a bool, see :func:`~zisvfm_lite.viz.common.backend_tag`); no tag when None.
+        What the title's backend tag is for (:func:`~zisvfm_lite.viz.common.backend_tag`).
 
     Returns
     -------
     matplotlib.figure.Figure
         A bar chart, kept proposals green and removed ones grey, with the counts in the title.
     """
-    import matplotlib.pyplot as plt
-
     s = np.asarray(scores, float)
     keep = (np.nan_to_num(s, nan=np.inf) <= tau) if keep is None else np.asarray(keep, bool)
-    fig, ax = plt.subplots(figsize=(min(max(5.0, 0.32 * len(s) + 2), 9.6), 3.4))
     x = np.arange(len(s))
+    fig, ax = subplots(figsize=(min(max(5.0, 0.32 * len(s) + 2), 9.6), 3.5))
     ax.bar(x, np.nan_to_num(s, nan=0.0), color=np.where(keep, "tab:green", "tab:gray"))
     ax.axhline(tau, color="tab:red", ls="--", label=f"tau = {tau}")
-    ax.set_xlabel("proposal (independent mask) index")
-    ax.set_ylabel("background score")
-    ax.set_xticks(x)
-    if len(s) > 24:
-        ax.set_xticks(x[::5])
-    ax.legend(loc="upper left")
+    ax.set(xlabel="proposal (independent mask) index", ylabel="background score", xticks=x[::5 if len(s) > 24 else 1])
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
     ax.set_title(titled(f"kept (green) {int(keep.sum())} / removed (grey) {int((~keep).sum())}", source))
-    finish(fig)
-    return fig
+    return finish(fig)
 
 
-def score_table(scores, keep, masks) -> str:
+def score_table(scores, keep, masks) -> RichTable:
     """One row per proposal: area, background score (two decimals: a float32 mean that moves in
     the third decimal with the CPU's SIMD kernels) and kept/removed.
 
@@ -316,18 +295,13 @@ def score_table(scores, keep, masks) -> str:
 
     Returns
     -------
-    str
-        A plain-text table.
-
-    Raises
-    ------
-    ValueError
-        If ``masks`` is not a stack of binary masks.
+    RichTable
+        One row per proposal.
     """
     m = as_mask_stack(masks)
     rows = [{"mask": i, "area": int(m[i].sum()), "score": float(s), "kept": bool(k)}
             for i, (s, k) in enumerate(zip(scores, keep))]
-    return format_table(rows, ["area", "score", "kept"], index="mask", digits=2)
+    return RichTable(rows, ["mask", "area", "score", "kept"], digits=2)
 
 
 def show_kept_removed(rgb, masks, keep, source=None):
@@ -342,47 +316,37 @@ def show_kept_removed(rgb, masks, keep, source=None):
     keep : array_like of bool, shape (M,)
         Which masks stage 2 kept.
     source : object or bool, optional
-        What the title's backend tag is for (a ``SegmentationResult``, ``ZISVFM``,
-        ``Backends`` or a bool, see :func:`~zisvfm_lite.viz.common.backend_tag`); no tag when None.
+        What the title's backend tag is for (:func:`~zisvfm_lite.viz.common.backend_tag`).
 
     Returns
     -------
     matplotlib.figure.Figure
         Two panels: the kept masks over the image, and the removed ones over the dimmed image.
-
-    Raises
-    ------
-    ValueError
-        If ``masks`` is not a stack of binary masks.
     """
-    import matplotlib.pyplot as plt
-
-    m = as_mask_stack(masks)
-    keep = np.asarray(keep, bool)
-    fig, axes = plt.subplots(1, 2, figsize=(8.4, 3.6))
+    m, keep = as_mask_stack(masks), np.asarray(keep, bool)
+    fig, axes = subplots(1, 2, figsize=(8.4, 3.7))
     axes[0].imshow(overlay_masks(rgb, m[keep], alpha=0.6))
     axes[0].set_title(f"kept: {int(keep.sum())} object masks M_o")
     axes[1].imshow(overlay_masks(rgb, m[~keep], alpha=0.6, dim=0.2))
     axes[1].set_title(f"removed as background: {int((~keep).sum())}")
     hide_axes(axes)
     fig.suptitle(titled("stage 2 result", source))
-    finish(fig)
-    return fig
+    return finish(fig)
 
 
-def head_weights_table(heads) -> str:
+def head_weights_table(heads):
     """:func:`weights_table` of the real model's heads, or why the real models were not run.
 
     Parameters
     ----------
     heads : HeadWeights
-        What :func:`~zisvfm_lite.reproduce.exercises.foundation_head_weights` returned.
+        What ``foundation_head_weights`` returned (``entropies``, ``weights``, ``features``, ``skipped``).
 
     Returns
     -------
-    str
-        The table, or the reason it is empty.
+    RichTable
+        The table, or no row and the reason as its note.
     """
     if heads.skipped:
-        return heads.skipped
+        return RichTable([], ["head", "entropy (bits)", "weight"], notes=[heads.skipped])
     return weights_table(heads.entropies, heads.weights, heads.features)

@@ -1,93 +1,119 @@
-"""One figure style for every lesson: resolution, font sizes and widths chosen so that every text
-is readable at 100 % zoom in JupyterLab, and the one helper that formats printed numbers.
+"""One figure style for every lesson: sizes, fonts, layout and sharp inline pictures, and the one
+helper that formats printed numbers.
 
-At :data:`FIGURE_DPI` = 100 dots per inch a font of :data:`MIN_FONT_PT` = 10 pt is
-10 / 72 * 100 = 13.9 px high (capitals about 10 px); figures are at most
-:data:`MAX_FIGURE_WIDTH_IN` = 9.6 in (960 px) wide so that JupyterLab's output area, which scales
-wider images down, shows them at their own size on a 1280 px wide screen.
+Figures are laid out at :data:`FIGURE_DPI` = 100 dots per inch: a font of :data:`MIN_FONT_PT` =
+10 pt is 10 / 72 * 100 = 13.9 px high, and a figure is at most :data:`MAX_FIGURE_WIDTH_IN` =
+9.6 in (960 px) wide, so JupyterLab shows it at its own size on a 1280 px wide screen. In a
+notebook, :func:`apply_style` makes the inline pictures :data:`HIDPI_SCALE` times as dense
+(sharp on high-DPI screens, shown at the same size) and quantizes them to 256 colours, so that
+the lessons' saved outputs stay small (PNG only, never JPEG: label maps keep sharp edges).
 """
 from __future__ import annotations
 
+import base64
+import io
 import math
 
-#: Inline (and saved) figure resolution, dots per inch.
+import matplotlib
+import matplotlib.pyplot as plt
+from matplotlib.figure import Figure
+
+#: Layout resolution of every figure, dots per inch.
 FIGURE_DPI = 100
+#: Pixel density of the inline and saved pictures, relative to FIGURE_DPI.
+HIDPI_SCALE = 2
 #: The smallest font any figure of the kit uses, in points (ticks, legends, footnotes).
 MIN_FONT_PT = 10
 #: The widest figure, in inches (960 px at FIGURE_DPI).
 MAX_FIGURE_WIDTH_IN = 9.6
-#: The smallest text height the style guarantees, in pixels at 100 % zoom: the font size in pixels.
+#: The smallest text height the style guarantees, in pixels at 100 % zoom.
 MIN_TEXT_PX = 10
 
 
 def figure_style(dpi: int = FIGURE_DPI) -> dict:
     """The matplotlib settings of every lesson figure (``matplotlib.rcParams`` keys).
 
+    Constrained layout keeps titles, the figure title and colour bars apart; saved files are
+    :data:`HIDPI_SCALE` times denser than the layout.
+
     Parameters
     ----------
     dpi : int, default FIGURE_DPI
-        Figure resolution; fonts are chosen so that ``MIN_FONT_PT`` at this resolution is at
-        least ``MIN_TEXT_PX`` pixels.
+        Layout resolution, >= 72.
 
     Returns
     -------
     dict
         rcParams to ``matplotlib.rcParams.update`` with.
+
+    Raises
+    ------
+    TypeError
+        If ``dpi`` is not a number.
+    ValueError
+        If ``dpi`` is below 72.
     """
-    if not isinstance(dpi, (int, float)) or dpi < 72:
+    if isinstance(dpi, bool) or not isinstance(dpi, (int, float)):
+        raise TypeError(f"dpi: expected a number, got {type(dpi).__name__}")
+    if dpi < 72:
         raise ValueError(f"dpi: expected a resolution >= 72, got {dpi!r}")
     return {
-        "figure.dpi": dpi, "savefig.dpi": dpi, "font.size": MIN_FONT_PT, "axes.titlesize": 11,
+        "figure.dpi": dpi, "savefig.dpi": HIDPI_SCALE * dpi, "font.size": MIN_FONT_PT, "axes.titlesize": 11,
         "axes.labelsize": MIN_FONT_PT, "xtick.labelsize": MIN_FONT_PT, "ytick.labelsize": MIN_FONT_PT,
         "legend.fontsize": MIN_FONT_PT, "legend.title_fontsize": MIN_FONT_PT, "figure.titlesize": 12,
         "image.interpolation": "nearest", "figure.max_open_warning": 0, "axes.titlepad": 4.0,
+        "figure.constrained_layout.use": True,
     }
 
 
 def apply_style(dpi: int = FIGURE_DPI) -> None:
-    """Set :func:`figure_style` in ``matplotlib.rcParams``.
+    """Set :func:`figure_style` in ``matplotlib.rcParams`` and, in IPython, draw figures with :func:`hidpi_png`.
 
     The notebooks call it through ``setup_notebook``.
 
     Parameters
     ----------
     dpi : int, default FIGURE_DPI
-        Figure resolution, >= 72.
-
-    Raises
-    ------
-    ValueError
-        If ``dpi`` is not a number >= 72.
+        Layout resolution, >= 72.
     """
-    import matplotlib
-
     matplotlib.rcParams.update(figure_style(dpi))
+    try:
+        from IPython import get_ipython    # optional: only a notebook has a display to format for
+    except ImportError:                     # pragma: no cover - IPython comes with the lessons' extra
+        return
+    shell = get_ipython()
+    if shell is not None and hasattr(shell, "display_formatter"):
+        plt.switch_backend(plt.get_backend())   # loads the inline backend, which sets its own formatter, first
+        shell.display_formatter.formatters["image/png"].for_type(Figure, hidpi_png)
 
 
-def text_sizes_px(fig) -> list[tuple[str, float]]:
-    """Every visible, non-empty text of ``fig`` with its font size in pixels at the figure's dpi.
+def hidpi_png(fig, scale: int = HIDPI_SCALE, colours: int = 256):
+    """A figure as a dense, palette-compressed PNG with its display size, for IPython's ``image/png``.
 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
-        A drawn figure (titles, labels, tick labels, legends and annotations are all found).
+        The figure.
+    scale : int, default HIDPI_SCALE
+        Pixels per layout pixel.
+    colours : int, default 256
+        Palette size (fast octree, no dithering: deterministic; at 2x it is smaller than a plain
+        100 dpi PNG).
 
     Returns
     -------
-    list of (str, float)
-        ``(text, font size in px)`` pairs.
+    tuple of (str, dict)
+        The base64 PNG and ``{"width", "height"}`` in layout pixels.
     """
-    from matplotlib.text import Text
+    from PIL import Image
 
-    fig.canvas.draw()
-    return [(t.get_text(), t.get_fontsize() * fig.dpi / 72.0) for t in fig.findobj(Text)
-            if t.get_visible() and t.get_text().strip() and _axes_visible(t)]
-
-
-def _axes_visible(text) -> bool:
-    axes = text.axes
-    return axes is None or axes.get_visible() and (axes.axison or text in axes.texts or text in
-                                                   (axes.title, axes._left_title, axes._right_title))
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=scale * fig.dpi, bbox_inches="tight", facecolor=fig.get_facecolor())
+    image = Image.open(buffer).convert("RGB").quantize(colours, Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
+    out = io.BytesIO()
+    image.save(out, format="png", optimize=True)
+    return (base64.b64encode(out.getvalue()).decode("ascii"),
+            {"width": image.width // scale, "height": image.height // scale})
 
 
 def stable_format(value, digits: int = 1, scale: float = 1.0) -> str:
@@ -111,6 +137,11 @@ def stable_format(value, digits: int = 1, scale: float = 1.0) -> str:
     -------
     str
         The formatted number.
+
+    Raises
+    ------
+    ValueError
+        If ``digits`` is not a whole number >= 0.
     """
     if not isinstance(digits, int) or digits < 0:
         raise ValueError(f"digits: expected a whole number >= 0, got {digits!r}")
@@ -119,29 +150,3 @@ def stable_format(value, digits: int = 1, scale: float = 1.0) -> str:
         return "nan"
     text = f"{number:.{digits}f}"
     return text[1:] if text.startswith("-") and float(text) == 0 else text
-
-
-def rounding_margin(value, digits: int = 1, scale: float = 1.0) -> float:
-    """How far ``value * scale`` lies from the nearest rounding boundary of :func:`stable_format`.
-
-    The margin is in units of its last printed digit (0 = on a boundary, 0.5 = as far as
-    possible). A printed digit is stable against a numerical change ``e`` when the margin exceeds
-    ``e / 10**-digits``; the tests use this to check that the lessons' printed values do not sit
-    on a knife edge.
-
-    Parameters
-    ----------
-    value : float or int
-        The number.
-    digits : int, default 1
-        Decimals that :func:`stable_format` keeps.
-    scale : float, default 1.0
-        Factor applied first (100 for a fraction printed as a percentage).
-
-    Returns
-    -------
-    float
-        The margin, in [0, 0.5].
-    """
-    number = float(value) * float(scale) * 10 ** int(digits)
-    return abs(abs(number - math.floor(number)) - 0.5)

@@ -28,16 +28,16 @@ Not bundled, the stand-ins' tuning set ``STRESS`` (:mod:`.stress`): ``household_
 
 Regenerate them (bit for bit) with::
 
-    python -m zisvfm_lite.scenes.synthetic --regenerate            # rewrites data/
-    python -m zisvfm_lite.scenes.synthetic --check                 # regenerates in memory, compares
-    python -m zisvfm_lite.scenes.synthetic --recipe floor_clutter --seed 7 --out /tmp/mine
+    python -m zisvfm_lite scenes --regenerate            # rewrites data/
+    python -m zisvfm_lite scenes --check-bundled         # regenerates in memory, compares
+    python -m zisvfm_lite scenes --recipe floor_clutter --seed 7 --out /tmp/mine
 
 or call :func:`regenerate_bundled` / :func:`generate_scene`.
 
 Modules: :mod:`.numerics` (platform-independent maths and random numbers),
 :mod:`.primitives` (materials, primitives, :class:`SceneSpec`), :mod:`.raycast`
 (:func:`render`, the sensor model), :mod:`.recipes` (the seeded scene recipes) and
-:mod:`.bundled` (the scenes in ``data/``: regenerate / check, the command line).
+:mod:`.bundled` (the scenes in ``data/``: regenerate / check).
 
 Reproducibility: the per-pixel arithmetic uses only +, -, *, /, sqrt, floor, min and max
 (IEEE-exact in numpy on every platform), never sin / cos / exp / pow (whose last bit can
@@ -47,7 +47,7 @@ output of numpy's PCG64 bit generator, whose stream is stable across numpy versi
 converted with exact integer and float operations. Depth is quantised to whole millimetres
 and colours to uint8 before writing.
 """
-from .bundled import array_digest, bundled_arrays, check_bundled, main, regenerate_bundled
+from .bundled import array_digest, bundled_arrays, check_bundled, regenerate_bundled
 from .numerics import _cos_sin_deg, value_noise
 from .primitives import (CX, CY, FX, FY, HEIGHT, PALETTE, TEXTURES, WIDTH, Box, Cylinder, Ellipsoid, Material, Plane,
                          SceneObject, SceneSpec, Sphere)
@@ -57,4 +57,4 @@ from .recipes import BUNDLED, GENERATOR_VERSION, RECIPES, STRESS, generate_scene
 __all__ = ["BUNDLED", "RECIPES", "STRESS", "GENERATOR_VERSION", "WIDTH", "HEIGHT", "FX", "FY", "CX", "CY", "PALETTE",
            "TEXTURES", "Material", "Plane", "Box", "Cylinder", "Ellipsoid", "Sphere", "SceneObject", "SceneSpec",
            "camera_frame", "render", "make_spec", "generate_scene", "array_digest", "bundled_arrays",
-           "regenerate_bundled", "check_bundled", "main", "value_noise"]
+           "regenerate_bundled", "check_bundled", "value_noise"]

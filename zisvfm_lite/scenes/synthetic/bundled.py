@@ -1,7 +1,6 @@
 """The bundled scenes in ``data/``: regenerate them from their seeds, or check them bit for bit."""
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import time
@@ -13,7 +12,7 @@ from ...paths import data_dir
 from ..scene import Scene, read_depth, read_label, read_rgb, save_scene
 from .primitives import CX, CY, FX, FY, HEIGHT, WIDTH
 from .raycast import render
-from .recipes import BUNDLED, GENERATOR_VERSION, RECIPES, generate_scene, make_spec
+from .recipes import BUNDLED, GENERATOR_VERSION, make_spec
 
 
 def _default_data_dir() -> Path:
@@ -58,6 +57,19 @@ def bundled_arrays(name: str) -> dict[str, np.ndarray]:
     return {"rgb": out["rgb"], "depth": out["depth"], "label": out["labels"].astype(np.uint8)}
 
 
+def _manifest_entry(spec, scene: Scene, arrays: dict, paths: dict) -> dict:
+    """The ``scenes.json`` entry of one written scene (seed, counts, files, array digests)."""
+    return {
+        "name": scene.name, "recipe": spec.recipe, "seed": spec.seed, "width": spec.width, "height": spec.height,
+        "num_objects": scene.num_objects, "designed_objects": spec.designed_objects,
+        "description": spec.description, "exercises": spec.exercises, "sensor": spec.sensor,
+        "holes_percent": round(100.0 * float(np.mean(arrays["depth"] == 0)), 2),
+        "files": {key: path.name for key, path in paths.items()},
+        "bytes": {key: path.stat().st_size for key, path in paths.items()},
+        "sha256": {key: array_digest(arrays[key]) for key in ("rgb", "depth", "label")},
+    }
+
+
 def regenerate_bundled(out_dir=None, names=None, verbose: bool = False) -> dict:
     """Render the bundled scenes and write ``<name>_{rgb,depth,label}.png`` and ``scenes.json``.
 
@@ -92,16 +104,7 @@ def regenerate_bundled(out_dir=None, names=None, verbose: bool = False) -> dict:
         seconds = time.perf_counter() - start
         scene = Scene(rgb=arrays["rgb"], depth=arrays["depth"].astype(np.float32), labels=arrays["label"],
                       intrinsics=spec.intrinsics, name=name)
-        paths = save_scene(scene, out_dir, name)
-        entry = {
-            "name": name, "recipe": recipe, "seed": seed, "width": spec.width, "height": spec.height,
-            "num_objects": scene.num_objects, "designed_objects": spec.designed_objects,
-            "description": spec.description, "exercises": spec.exercises, "sensor": spec.sensor,
-            "holes_percent": round(100.0 * float(np.mean(arrays["depth"] == 0)), 2),
-            "files": {key: path.name for key, path in paths.items()},
-            "bytes": {key: path.stat().st_size for key, path in paths.items()},
-            "sha256": {key: array_digest(arrays[key]) for key in ("rgb", "depth", "label")},
-        }
+        entry = _manifest_entry(spec, scene, arrays, save_scene(scene, out_dir, name))
         entries.append(entry)
         if verbose:
             total = sum(entry["bytes"].values()) / 1024
@@ -113,7 +116,7 @@ def regenerate_bundled(out_dir=None, names=None, verbose: bool = False) -> dict:
     merged = {**previous, **{e["name"]: e for e in entries}}
     manifest = {
         "generator": "zisvfm_lite.scenes.synthetic", "generator_version": GENERATOR_VERSION,
-        "regenerate": "python -m zisvfm_lite.scenes.synthetic --regenerate",
+        "regenerate": "python -m zisvfm_lite scenes --regenerate",
         "camera": {"fx": FX, "fy": FY, "cx": CX, "cy": CY, "width": WIDTH, "height": HEIGHT},
         "conventions": {"depth": "uint16 millimetres, 0 = hole", "label": "uint8, 0 = not an object, 1..K objects",
                         "rgb": "8-bit RGB"},
@@ -154,46 +157,3 @@ def check_bundled(data_dir=None, names=None) -> list[str]:
                              if stored[key].shape == arrays[key].shape else "shape")
                 problems.append(f"{name}: {key} differs from the regenerated array ({differing} pixels)")
     return problems
-
-
-def main(argv=None) -> int:
-    """Command line of ``python -m zisvfm_lite.scenes.synthetic`` (``--regenerate``, ``--check``, ``--recipe``).
-
-    Parameters
-    ----------
-    argv : list of str or None
-        The arguments (default: ``sys.argv[1:]``).
-
-    Returns
-    -------
-    int
-        The exit status (0 = success).
-    """
-    parser = argparse.ArgumentParser(prog="python -m zisvfm_lite.scenes.synthetic",
-                                     description="Render the seeded synthetic RGB-D scenes with exact labels.")
-    parser.add_argument("--regenerate", action="store_true", help="rewrite the bundled scenes (default: data/)")
-    parser.add_argument("--check", action="store_true", help="regenerate in memory and compare with data/")
-    parser.add_argument("--out", type=Path, default=None, help="output folder")
-    parser.add_argument("--recipe", choices=sorted(RECIPES), help="render one recipe instead")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--size", type=int, nargs=2, metavar=("W", "H"), default=None)
-    args = parser.parse_args(argv)
-    if args.recipe:
-        start = time.perf_counter()
-        scene = generate_scene(args.recipe, args.seed, args.size, name=f"{args.recipe}_{args.seed}")
-        out = args.out or Path(".")
-        save_scene(scene, out)
-        print(f"{scene!r} written to {out} in {time.perf_counter() - start:.2f} s")
-        return 0
-    if args.check:
-        problems = check_bundled(args.out)
-        print("\n".join(problems) if problems else "all bundled scenes regenerate bit for bit")
-        return 1 if problems else 0
-    if args.regenerate:
-        start = time.perf_counter()
-        regenerate_bundled(args.out, verbose=True)
-        print(f"done in {time.perf_counter() - start:.1f} s")
-        return 0
-    parser.print_help()
-    return 2
-

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...constants import DEFAULT_CX, DEFAULT_CY, DEFAULT_FX, DEFAULT_FY
-from ..scene import Intrinsics
+from ...camera import Intrinsics
 from .numerics import _cos_sin_deg, _cross, _normalize, _Rand, value_noise
 
 

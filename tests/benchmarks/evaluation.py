@@ -1,26 +1,20 @@
 """Speed of the UOIS evaluation protocol: ``evaluate_frame`` vs. the pair-by-pair reference.
 
-Run ``python -m zisvfm_lite.benchmarks.evaluation``. On a seeded 480x640 frame with 20
+Run ``./kit bench evaluation``. On a seeded 480x640 frame with 20
 ground-truth objects and a perturbed prediction it prints the median time of
 :func:`zisvfm_lite.evaluation.evaluate_frame` over several runs and that of the reference
-transcription of the standard UOIS-Net code (:mod:`zisvfm_lite.reference.uois_reference`),
+transcription of the standard UOIS-Net code (:mod:`tests.support.uois_reference`),
 their ratio, and the largest difference between the two results; one thread.
 """
 from __future__ import annotations
 
-import os
+import time
 
-for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")  # effective only if numpy is not imported yet
+import cv2
+import numpy as np
 
-import contextlib  # noqa: E402
-import time  # noqa: E402
-
-import cv2  # noqa: E402
-import numpy as np  # noqa: E402
-
-from zisvfm_lite.evaluation import METRIC_KEYS, evaluate_frame  # noqa: E402
-from zisvfm_lite.reference import uois_reference  # noqa: E402
+from zisvfm_lite.evaluation import METRIC_KEYS, evaluate_frame
+from tests.support import uois_reference
 
 IMAGE_SHAPE = (480, 640)
 N_OBJECTS = 20
@@ -88,18 +82,8 @@ def _median_time(fn, repeats: int) -> float:
     return float(np.median(times))
 
 
-def _thread_limit():
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1)
-
-
 def run(print_fn=print, seed: int = 0, repeats: int = 21, reference_repeats: int = 3) -> dict:
     """Print (and return) the median times of ``evaluate_frame`` and of the reference.
-
-    Runs on one thread (OpenCV's setting is restored afterwards).
 
     Parameters
     ----------
@@ -119,29 +103,19 @@ def run(print_fn=print, seed: int = 0, repeats: int = 21, reference_repeats: int
         largest difference between the two results' metrics).
     """
     pred, gt = benchmark_frame(seed)
-    reference = uois_reference
-    previous_threads = cv2.getNumThreads()
-    cv2.setNumThreads(1)
-    try:
-        with _thread_limit():
-            evaluate_frame(pred, gt)  # warm-up (imports, caches)
-            fast_s = _median_time(lambda: evaluate_frame(pred, gt), repeats)
-            result = evaluate_frame(pred, gt)
-            row = {"fast_s": fast_s, "n_gt": result["n_gt"], "n_pred": result["n_pred"]}
-            print_fn(f"UOIS evaluation on a {IMAGE_SHAPE[0]}x{IMAGE_SHAPE[1]} frame, "
-                     f"{result['n_gt']} ground-truth / {result['n_pred']} predicted objects, one thread")
-            print_fn(f"evaluate_frame: median {fast_s * 1e3:8.2f} ms over {repeats} runs")
-            ref_s = _median_time(lambda: reference.reference_metrics(pred, gt), reference_repeats)
-            expected = reference.reference_metrics(pred, gt)
-            diff = max(abs(result[k] - expected[k]) for k in METRIC_KEYS)
-            row.update(reference_s=ref_s, ratio=ref_s / fast_s, max_abs_diff=diff)
-            print_fn(f"reference (pair by pair): median {ref_s * 1e3:8.2f} ms over {reference_repeats} "
-                     f"runs; ratio {ref_s / fast_s:,.1f}x; largest metric difference {diff:.2e}")
-            print_fn("figures: " + ", ".join(f"{k}={result[k]:.4f}" for k in METRIC_KEYS))
-    finally:
-        cv2.setNumThreads(previous_threads)
+    evaluate_frame(pred, gt)  # warm-up (imports, caches)
+    fast_s = _median_time(lambda: evaluate_frame(pred, gt), repeats)
+    result = evaluate_frame(pred, gt)
+    row = {"fast_s": fast_s, "n_gt": result["n_gt"], "n_pred": result["n_pred"]}
+    print_fn(f"UOIS evaluation on a {IMAGE_SHAPE[0]}x{IMAGE_SHAPE[1]} frame, "
+             f"{result['n_gt']} ground-truth / {result['n_pred']} predicted objects, one thread")
+    print_fn(f"evaluate_frame: median {fast_s * 1e3:8.2f} ms over {repeats} runs")
+    ref_s = _median_time(lambda: uois_reference.reference_metrics(pred, gt), reference_repeats)
+    expected = uois_reference.reference_metrics(pred, gt)
+    diff = max(abs(result[k] - expected[k]) for k in METRIC_KEYS)
+    row.update(reference_s=ref_s, ratio=ref_s / fast_s, max_abs_diff=diff)
+    print_fn(f"reference (pair by pair): median {ref_s * 1e3:8.2f} ms over {reference_repeats} "
+             f"runs; ratio {ref_s / fast_s:,.1f}x; largest metric difference {diff:.2e}")
+    print_fn("figures: " + ", ".join(f"{k}={result[k]:.4f}" for k in METRIC_KEYS))
     return row
 
-
-if __name__ == "__main__":
-    run()

@@ -1,7 +1,7 @@
 """Speed of the foundation-model wrappers on one 480x640 frame, with tiny random models on the CPU.
 
-Run ``python -m zisvfm_lite.benchmarks.models`` (or ``python -m zisvfm_lite.bench models``).
-It builds the tiny random SAM / DINOv2 of :mod:`zisvfm_lite.reference.tiny_models` (no
+Run ``./kit bench models`` (``./kit bench models --help`` lists the options).
+It builds the tiny random SAM / DINOv2 of :mod:`tests.support.tiny_models` (no
 weights) and times, on the CPU:
 
 * stage 1: ``SamProposalGenerator`` (the kit's generator, its default) with the paper's settings
@@ -22,15 +22,32 @@ weights) and times, on the CPU:
   well when present; then with SAM's real 256-wide decoder (:func:`compare_real_decoder`,
   8 x 8 points by default) at torch's default thread count and at one thread.
 
-Options (``python -m zisvfm_lite.benchmarks.models --help``): ``--amg-only`` (comparisons only),
+Options (``./kit bench models --help``): ``--amg-only`` (comparisons only),
 ``--real-points N`` / ``--tiny-points N`` (grids; 0 skips), ``--threads default,1`` and
 ``--thresholds permissive,paper``. The paper's grid with the real decoder, as in issue 17:
-``python -m zisvfm_lite.benchmarks.models --amg-only --tiny-points 0 --real-points 32``.
+``./kit bench models --amg-only --tiny-points 0 --real-points 32``.
 
 The tiny models measure the wrappers' own overhead (resizing, padding, post-processing, the
 per-prompt decoding loop), not SAM ViT-H or DINOv2 ViT-B: their compute is in the encoders,
 which ``full_size=True`` times with randomly initialised full-size architectures (SAM
 ``vit_b`` by default, DINOv2 ``vitb14_reg``); the weights do not change the time.
+
+Measured once (moved here from the README), 640 x 480 frame, on the kit's shared 2-core x86-64
+CPU machine (other jobs running; absolute seconds vary from run to run, each ratio is one run);
+the records were identical in every row::
+
+    decoder, thresholds                  points   threads  official   kit       ratio
+    real 256-wide, permissive (quiet)    32 x 32  2        280.5 s    113.3 s   x2.48
+    real 256-wide, paper (0.88 / 0.95)   32 x 32  2        107.5 s    102.3 s   x1.05
+    real 256-wide, permissive            16 x 16  1        101.1 s     52.9 s   x1.91
+    real 256-wide, paper                 16 x 16  1         55.2 s     46.4 s   x1.19
+    tiny 32-wide, permissive             32 x 32  1        421.7 s     28.9 s   x14.6
+    tiny 32-wide, paper                  32 x 32  1         94.5 s     16.4 s   x5.7
+
+Where the time goes at 32 x 32, permissive, real decoder: official decoder 62 %,
+``mask_to_rle_pytorch`` 21 %, ``MaskData.cat`` deep copies 11 %; kit decoder 94 %. Both make the
+same decoder calls (about 60 ms per prompt here), so with SAM's real decoder on a CPU the ratio
+cannot pass x2.2-2.6; with the tiny decoder the post-processing dominates and the kit gains most.
 """
 from __future__ import annotations
 
@@ -39,7 +56,8 @@ import os
 import time
 
 import numpy as np
-from ..reference import tiny_models
+
+from tests.support import tiny_models
 
 FRAME_SHAPE = (480, 640)
 
@@ -303,7 +321,7 @@ def _compare_one(sam, rgb, print_fn, name: str, points_per_side: int, device: st
 
 
 def default_threads() -> int:
-    """The CPUs this process may run on: torch's default thread count (before ``bench`` pins 1).
+    """The CPUs this process may run on: torch's default thread count (before ``./kit bench`` pins 1).
 
     Returns
     -------
@@ -412,7 +430,7 @@ def run(print_fn=print, points_per_side: int = 8, full_size: bool = False, full_
 
 
 def main(argv=None) -> int:
-    """``python -m zisvfm_lite.benchmarks.models [options]``: the benchmark with chosen comparisons.
+    """``./kit bench models [options]``: the benchmark with chosen comparisons.
 
     Parameters
     ----------
@@ -426,7 +444,7 @@ def main(argv=None) -> int:
     """
     import argparse
 
-    parser = argparse.ArgumentParser(prog="python -m zisvfm_lite.benchmarks.models",
+    parser = argparse.ArgumentParser(prog="./kit bench models",
                                      description="Official vs kit stage-1 generator (and the per-stage timings).")
     parser.add_argument("--amg-only", action="store_true", help="only the official-vs-kit stage-1 comparisons")
     parser.add_argument("--real-points", type=int, default=8, metavar="N",

@@ -8,7 +8,7 @@ function returns a value.
 Public means: a module-level function, or a method of a module-level class, whose name (and whose
 class's name) does not start with ``_``; properties, overloads and dunder methods are left out.
 
-Run ``python tests/docstyle.py [PATH ...]`` to list what is missing (default: the package).
+Run ``python -m tests.support.docstyle [PATH ...]`` to list what is missing (default: the package).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import re
 import sys
 from pathlib import Path
 
-PACKAGE_DIR = Path(__file__).resolve().parents[1] / "zisvfm_lite"
+PACKAGE_DIR = Path(__file__).resolve().parents[2] / "zisvfm_lite"
 _UNDERLINE = re.compile(r"^\s*-{3,}\s*$")
 _SKIP_DECORATORS = {"property", "overload", "cached_property", "setter", "deleter"}
 

@@ -37,36 +37,11 @@ from scipy import ndimage
 from scipy.optimize import linear_sum_assignment
 from skimage.morphology import disk
 
-from zisvfm_lite.validation import as_label_map
-
-__all__ = [
-    "METRIC_KEYS",
-    "RESULT_KEYS",
-    "F_THRESHOLD",
-    "BOUNDARY_FRACTION",
-    "evaluate_frame",
-    "evaluate_dataset",
-    "summarize",
-    "f_measure",
-    "pairwise_overlap",
-    "match_objects",
-    "overlap_prf",
-    "boundary_radius",
-    "outer_contour_map",
-    "boundary_prf",
-    "f_at_threshold",
-]
+from .validation import as_label_map
 
 #: The seven figures of the paper's tables, in table order (values in [0, 1]).
-METRIC_KEYS = (
-    "overlap_precision",
-    "overlap_recall",
-    "overlap_f",
-    "boundary_precision",
-    "boundary_recall",
-    "boundary_f",
-    "f_at_075",
-)
+METRIC_KEYS = ("overlap_precision", "overlap_recall", "overlap_f", "boundary_precision", "boundary_recall",
+               "boundary_f", "f_at_075")
 #: Everything ``evaluate_frame`` returns: the metrics plus the object counts.
 RESULT_KEYS = METRIC_KEYS + ("n_pred", "n_gt")
 

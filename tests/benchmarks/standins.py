@@ -1,6 +1,6 @@
 """Speed and quality of the weight-free STAND-IN pipeline (not the paper's SAM / DINOv2).
 
-Run ``python -m zisvfm_lite bench standins``. On every bundled synthetic scene, on the
+Run ``./kit bench standins``. On every bundled synthetic scene, on the
 stand-ins' tuning set (``zisvfm_lite.scenes.synthetic.STRESS``: the seeded
 ``household_clutter`` recipe with touching, thin, dark and reflective objects and a far
 wall, and ``fruit_on_dark_table`` with a pile of touching fruit, balls on a box, dark
@@ -25,18 +25,16 @@ Every number printed is stand-in output; the paper's figures come from SAM + DIN
 """
 from __future__ import annotations
 
-import os
+import time
+import warnings
 
-for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")  # effective only if numpy is not imported yet
+import numpy as np
 
-import time  # noqa: E402
-import warnings  # noqa: E402
-
-import numpy as np  # noqa: E402
-
-from zisvfm_lite.algorithms.label_maps import masks_to_labels  # noqa: E402
-from zisvfm_lite.evaluation.metrics import evaluate_frame  # noqa: E402
+from zisvfm_lite.algorithms.label_maps import masks_to_labels
+from zisvfm_lite.evaluation import evaluate_frame
+from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
+from zisvfm_lite.scenes import bundled_scenes, shared_sample_scenes
+from zisvfm_lite.scenes.synthetic import STRESS, generate_scene
 
 STAGES = ("raw", "- bg", "+ prompts")
 STAGE_TITLES = {"raw": "raw (stage 1 + Alg. 1)", "- bg": "- bg (after stage 2)", "+ prompts": "+ prompts (stage 3)"}
@@ -45,24 +43,6 @@ METRICS = ("overlap_precision", "overlap_recall", "overlap_f", "boundary_precisi
 SHORT = ("OP", "OR", "OF", "BP", "BR", "BF", "F@.75")
 TIMING_KEYS = ("stage1_proposals", "algorithm1", "stage2_descriptor", "stage2_scoring", "stage3_prompts", "total",
                "cpu")
-
-
-def _one_thread():
-    try:
-        import torch
-
-        torch.set_num_threads(1)
-    except ImportError:  # pragma: no cover - torch is a dependency
-        pass
-    import cv2
-
-    cv2.setNumThreads(1)
-    try:    # numpy may be imported (and its BLAS started with several threads) before this module
-        from threadpoolctl import threadpool_limits
-
-        threadpool_limits(1)
-    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
-        pass
 
 
 def evaluate_scene(model, scene) -> tuple[dict, dict]:
@@ -97,11 +77,8 @@ def evaluate_scene(model, scene) -> tuple[dict, dict]:
     return metrics, {**result.timings, "cpu": cpu}
 
 
-def _scene_groups():
-    from zisvfm_lite.scenes import bundled_scenes, shared_sample_scenes
-
-    from zisvfm_lite.scenes.synthetic import STRESS, generate_scene
-
+def scene_groups():
+    """[(title, scenes)]: the bundled scenes, the synthetic tuning set and the real samples when present."""
     groups = [("bundled (synthetic)", bundled_scenes()),
               ("tuning set (synthetic, household_clutter 0-3, fruit_on_dark_table 0-2)",
                [generate_scene(recipe, seed, name=name) for name, (recipe, seed) in STRESS.items()])]
@@ -130,17 +107,14 @@ def run(print_fn=print, groups=None) -> dict:
     dict
         {group: {scene: {stage: metrics}}}.
     """
-    from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
-
-    _one_thread()
     model = ZISVFM(PipelineConfig(backend="standin"), verbose=False)
     print_fn("STAND-IN pipeline (weight-free classical models, NOT the paper's SAM/DINOv2)")
-    print_fn(model.backends.describe())
+    print_fn(model.backends.label())
     c = model.config
     print_fn(f"config: tau = {c.tau}, patch_assignment = {c.patch_assignment!r} (coverage > {c.coverage_threshold}), "
              f"entropy_weighting = {c.entropy_weighting}, prompt_type = {c.prompt_type!r}, "
              f"standin_options = {c.standin_options or 'defaults'}")
-    groups = groups if groups is not None else _scene_groups()
+    groups = groups if groups is not None else scene_groups()
     if groups and groups[0][1]:
         model.segment(groups[0][1][0].rgb, groups[0][1][0].depth)     # warm-up: imports, caches
     results: dict = {}
@@ -176,6 +150,3 @@ def run(print_fn=print, groups=None) -> dict:
 def _mean(records: list[dict]) -> dict:
     return {k: float(np.mean([r[k] for r in records])) for k in METRICS}
 
-
-if __name__ == "__main__":
-    run()

@@ -9,7 +9,7 @@ import json
 import re
 from pathlib import Path
 
-NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
+NOTEBOOKS = Path(__file__).resolve().parents[2] / "notebooks"
 _ID = re.compile(r"#\s*exercise\s+(\d\d\.\d+)")
 
 

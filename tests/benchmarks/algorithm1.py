@@ -1,30 +1,23 @@
 """Speed of Algorithm 1 ("Make Masks Independent"): literal oracle vs. the atom-based version.
 
-Run ``python -m zisvfm_lite.benchmarks.algorithm1`` (or ``python -m zisvfm_lite.bench
-algorithm1``). For N = 20, 40, 80 SAM-like proposals on a 480x640 image it prints the time
-of the literal transcription (:mod:`zisvfm_lite.reference.algorithm1_oracle`),
-of :func:`zisvfm_lite.algorithms.independent_masks.make_masks_independent`, and their
-ratio, on one thread. The oracle is skipped when its estimated time (combinations it
+Run ``./kit bench algorithm1``. For N = 20, 40, 80 SAM-like proposals on a 480x640 image it
+prints the time of the literal transcription (:mod:`tests.support.algorithm1_oracle`), of
+:func:`zisvfm_lite.algorithms.independent_masks.make_masks_independent`, and their ratio, on one
+thread. The oracle is skipped when its estimated time (combinations it
 would evaluate x measured time per combination) exceeds ``ORACLE_BUDGET_S``; the
 estimate is printed instead.
 """
 from __future__ import annotations
 
-import os
+import itertools
+import time
 
-for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")  # effective only if numpy is not imported yet
+import numpy as np
+from scipy import ndimage
 
-import contextlib  # noqa: E402
-import itertools  # noqa: E402
-import time  # noqa: E402
-
-import numpy as np  # noqa: E402
-from scipy import ndimage  # noqa: E402
-
-from zisvfm_lite.algorithms.independent_masks import find_union_masks, make_masks_independent  # noqa: E402
-from zisvfm_lite.constants import ALGORITHM1_K_MAX, ALGORITHM1_THETA  # noqa: E402
-from zisvfm_lite.reference import algorithm1_oracle  # noqa: E402
+from zisvfm_lite.algorithms.independent_masks import find_union_masks, make_masks_independent
+from zisvfm_lite.constants import ALGORITHM1_K_MAX, ALGORITHM1_THETA
+from tests.support import algorithm1_oracle
 
 ORACLE_BUDGET_S = 60.0
 SIZES = (20, 40, 80)
@@ -164,16 +157,6 @@ def _best_of(fn, repeats: int) -> float:
     return best
 
 
-def _thread_limit():
-    """One BLAS thread: threadpoolctl when installed, else the environment variables set
-    at import (which only work if numpy was not imported before this module)."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:
-        return contextlib.nullcontext(), "OMP/MKL/OPENBLAS_NUM_THREADS=1 at import, threadpoolctl not installed"
-    return threadpool_limits(limits=1), "threadpoolctl limit 1"
-
-
 def _oracle_part(masks, report, fast_s: float, oracle_budget_s: float, row: dict) -> str:
     """Time the literal oracle on ``masks`` when its estimate fits the budget; the line's tail."""
     estimate = report.oracle_combination_count * _seconds_per_combination(masks, algorithm1_oracle)
@@ -212,23 +195,18 @@ def run(print_fn=print, sizes=SIZES, oracle_budget_s: float = ORACLE_BUDGET_S, s
         and, when it ran, ``oracle_s``, ``ratio`` and ``identical``.
     """
     results = []
-    limit, how = _thread_limit()
-    with limit:
-        print_fn(f"Algorithm 1 on {IMAGE_SHAPE[0]}x{IMAGE_SHAPE[1]}, theta={ALGORITHM1_THETA}, "
-                 f"k_max={ALGORITHM1_K_MAX}, one thread ({how}); fast = best of 5 runs, "
-                 "oracle (zisvfm_lite/reference/algorithm1_oracle.py) = one run")
-        for n in sizes:
-            masks = sam_like_proposals(n, IMAGE_SHAPE, seed=seed + n)
-            report = find_union_masks(masks)
-            fast_s = _best_of(lambda: make_masks_independent(masks), repeats=5)
-            row = {"n": n, "fast_s": fast_s, "n_union": len(report.union_indices),
-                   "oracle_combinations": report.oracle_combination_count}
-            line = (f"N={n:3d}: union masks {len(report.union_indices):2d}, oracle evaluates "
-                    f"{report.oracle_combination_count:,} combinations; fast {fast_s * 1e3:8.2f} ms")
-            print_fn(line + _oracle_part(masks, report, fast_s, oracle_budget_s, row))
-            results.append(row)
+    print_fn(f"Algorithm 1 on {IMAGE_SHAPE[0]}x{IMAGE_SHAPE[1]}, theta={ALGORITHM1_THETA}, "
+             f"k_max={ALGORITHM1_K_MAX}, one thread; fast = best of 5 runs, "
+             "oracle (tests/support/algorithm1_oracle.py) = one run")
+    for n in sizes:
+        masks = sam_like_proposals(n, IMAGE_SHAPE, seed=seed + n)
+        report = find_union_masks(masks)
+        fast_s = _best_of(lambda: make_masks_independent(masks), repeats=5)
+        row = {"n": n, "fast_s": fast_s, "n_union": len(report.union_indices),
+               "oracle_combinations": report.oracle_combination_count}
+        line = (f"N={n:3d}: union masks {len(report.union_indices):2d}, oracle evaluates "
+                f"{report.oracle_combination_count:,} combinations; fast {fast_s * 1e3:8.2f} ms")
+        print_fn(line + _oracle_part(masks, report, fast_s, oracle_budget_s, row))
+        results.append(row)
     return results
 
-
-if __name__ == "__main__":
-    run()

@@ -1,4 +1,4 @@
-"""What one 640x480 frame costs with the real architectures: ``python -m zisvfm_lite bench models --full-size``.
+"""What one 640x480 frame costs with the real architectures: ``./kit bench models --full-size``.
 
 Each model is built at full size with **random weights** (no download: the compute does not
 depend on the weight values) and timed per stage on one frame of the bundled scenes, in its
@@ -37,10 +37,13 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from .measure import PeakMemory, measure
+
+ROOT = Path(__file__).resolve().parents[2]
 
 #: Benchmark key -> (family, registry key).
 MODELS: dict[str, tuple[str, str]] = {
@@ -51,7 +54,7 @@ MODELS: dict[str, tuple[str, str]] = {
     **{v: ("dinov3", v) for v in ("dinov3_vits16", "dinov3_vitb16", "dinov3_vitl16")},
 }
 
-#: The models of the README table.
+#: The models of the cost table in lesson 06 ("What a frame costs").
 DEFAULT_MODELS = ("sam_vit_b", "sam_vit_h", "sam2.1_hiera_tiny", "sam2.1_hiera_large", "dinov2_vits14_reg",
                   "dinov2_vitb14_reg", "dinov3_vits16", "dinov3_vitb16")
 
@@ -327,11 +330,11 @@ def run_one(key: str, device: str, threads: int, repeat: int = 1, survive_all: b
 
 def _child(key, device, threads, repeat, survive_all, points_per_side, official_amg) -> dict:
     """``run_one`` in a fresh interpreter, so the model's peak memory is its own."""
-    command = [sys.executable, "-m", "zisvfm_lite.benchmarks.full_size", "--child", key, "--devices", device,
+    command = [sys.executable, "-m", "tests.benchmarks.full_size", "--child", key, "--devices", device,
                "--threads", str(threads), "--repeat", str(repeat), "--points-per-side", str(points_per_side)]
     command += (["--survive-all"] if survive_all else []) + (["--official-amg"] if official_amg else [])
     env = dict(os.environ, OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
-    done = subprocess.run(command, capture_output=True, text=True, env=env)
+    done = subprocess.run(command, capture_output=True, text=True, env=env, cwd=ROOT)  # ROOT: `tests` importable
     for line in done.stdout.splitlines():
         if line.startswith("RESULT "):
             return json.loads(line[len("RESULT "):])
@@ -407,7 +410,7 @@ TABLE_HEADER = ["| model | device | threads | stage | seconds | peak MiB | masks
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m zisvfm_lite bench models --full-size",
+    p = argparse.ArgumentParser(prog="./kit bench models --full-size",
                                 description="Per-stage cost of one 640x480 frame with the real architectures "
                                             "(random weights, no download).")
     p.add_argument("--models", nargs="+", default=list(DEFAULT_MODELS), choices=list(MODELS), metavar="MODEL",
@@ -482,7 +485,7 @@ def main(argv=None, print_fn=print) -> int:
 
 
 def run(print_fn=print, **options) -> int:
-    """Entry point for ``zisvfm_lite.bench`` (all default models).
+    """Entry point of ``./kit bench models --full-size`` (all default models).
 
     Parameters
     ----------

@@ -3,7 +3,7 @@
 A deliberately plain transcription of what the standard evaluation code (UOIS-Net,
 ``multilabel_metrics`` / ``boundary_overlap`` / ``seg2bmap``; Dave et al. 2019 P/R/F) does,
 written from its behaviour and used only as a test oracle for
-``zisvfm_lite.evaluation.metrics``. It does nothing clever: full-image masks, every pair
+``zisvfm_lite.evaluation``. It does nothing clever: full-image masks, every pair
 evaluated separately. Two deliberate departures, both from the task's protocol:
 
 * only label 0 is background (the UOIS-Net code also drops label 1, the "table", of its own
@@ -94,7 +94,7 @@ def reference_metrics(prediction: np.ndarray, gt: np.ndarray, threshold: float =
     -------
     dict
         The seven metrics and ``n_pred`` / ``n_gt``, keyed as
-        :data:`zisvfm_lite.evaluation.metrics.RESULT_KEYS`.
+        :data:`zisvfm_lite.evaluation.RESULT_KEYS`.
     """
     solver = solver or linear_sum_assignment
     labels_gt = [v for v in np.unique(gt) if v != BACKGROUND]
