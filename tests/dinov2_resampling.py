@@ -7,7 +7,7 @@ many of 8 frames Eq. (3)'s background patch agrees with the released code, for t
 """
 import sys
 
-from tests import test_models_dinov2 as t
+from tests.models import test_models_dinov2 as t
 from zisvfm_lite import background_patch_index, cls_softmax_attention, entropy_weights
 
 

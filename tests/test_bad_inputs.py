@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 import pytest
 
-from tests.test_reproduce import N_FRAMES, fake_backends, make_scene
+from tests.reproduce.test_reproduce import N_FRAMES, fake_backends, make_scene
 
 from zisvfm_lite import ZISVFM, PipelineConfig
 from zisvfm_lite.evaluation import evaluate_frame
@@ -452,7 +452,7 @@ def test_disk_full_gives_one_sentence_and_the_rerun_completes(root, tmp_path, re
     with pytest.raises(RunWriteError, match="the disk is full"):
         _run(root, out)
     argv = ["--dataset", "folder", "--root", str(root), "--method", "zisvfm-", "--out", str(out), "--no-progress",
-            "--no-plots", "--backends-factory", "tests.test_reproduce:fake_backends"]
+            "--no-plots", "--backends-factory", "tests.reproduce.test_reproduce:fake_backends"]
     assert reproduce_main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "the disk is full (no space left on device); the frames recorded so far " \
@@ -477,7 +477,7 @@ def test_on_error_skip_records_the_failed_frame(root, tmp_path, capsys):
     assert [r.get("failed", False) for r in records] == [False, False, True, False, False]
     argv = ["--dataset", "folder", "--root", str(broken), "--method", "zisvfm-", "--out", str(tmp_path / "cli"),
             "--no-progress", "--no-plots", "--on-error", "skip", "--backends-factory",
-            "tests.test_reproduce:fake_backends"]
+            "tests.reproduce.test_reproduce:fake_backends"]
     capsys.readouterr()
     assert reproduce_main(argv) == 0
     printed = capsys.readouterr().out
@@ -490,7 +490,7 @@ def test_on_error_skip_records_the_failed_frame(root, tmp_path, capsys):
 
 def _cli_args(root, out, *extra):
     return ["--dataset", "folder", "--root", str(root), "--method", "zisvfm-", "--out", str(out), "--no-progress",
-            "--no-plots", "--backends-factory", "tests.test_reproduce:fake_backends", *extra]
+            "--no-plots", "--backends-factory", "tests.reproduce.test_reproduce:fake_backends", *extra]
 
 
 def _edit_record(line: int, **changes):
@@ -706,7 +706,7 @@ def interrupting_backends(config=None):
 def test_ctrl_c_gives_a_resume_hint_and_the_rerun_resumes(root, tmp_path, capsys, reference):
     out = tmp_path / "run"
     argv = _cli_args(root, out)
-    argv[argv.index("tests.test_reproduce:fake_backends")] = "tests.test_bad_inputs:interrupting_backends"
+    argv[argv.index("tests.reproduce.test_reproduce:fake_backends")] = "tests.test_bad_inputs:interrupting_backends"
     _INTERRUPT["calls"] = 0
     try:
         status = reproduce_main(argv)

@@ -129,6 +129,17 @@ def test_tests_are_one_package_without_path_edits():
     assert not (ROOT / "zisvfm_lite" / "reference").exists() and not (ROOT / "zisvfm_lite" / "benchmarks").exists()
 
 
+def test_tests_mirror_the_package():
+    """Each folder of tests/ (besides support/ and benchmarks/) is a subpackage of zisvfm_lite, and each
+    test module in it is collected under its folder's package (issue 26: a layout that mirrors the package)."""
+    folders = sorted(p.name for p in (ROOT / "tests").iterdir() if p.is_dir() and p.name != "__pycache__")
+    assert {"support", "benchmarks"} <= set(folders)
+    for name in set(folders) - {"support", "benchmarks"}:
+        assert (ROOT / "zisvfm_lite" / name / "__init__.py").exists(), f"tests/{name}/ mirrors no subpackage"
+        assert (ROOT / "tests" / name / "__init__.py").exists(), f"tests/{name}/ is not a package"
+        assert list((ROOT / "tests" / name).glob("test_*.py")), f"tests/{name}/ holds no tests"
+
+
 def test_kit_test_runs_only_the_paths_it_is_given():
     """``./kit test PATH [pytest options]`` collects PATH only (here one test, collected not run)."""
     target = "tests/test_project.py::test_cli_lists_commands_and_rejects_unknown"

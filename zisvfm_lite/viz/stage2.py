@@ -146,7 +146,7 @@ def weights_table(entropies, weights, features=None) -> RichTable:
     """Entropy and weight per head, to two decimals (the numbers behind :func:`show_entropy_weights`).
 
     Both come from float32 model outputs and move in the third decimal with the CPU's SIMD
-    kernels, so the lesson prints two; ``tests/test_viz.py`` checks them with a tolerance.
+    kernels, so the lesson prints two; ``tests/viz/test_viz.py`` checks them with a tolerance.
 
     Parameters
     ----------

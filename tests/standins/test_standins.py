@@ -17,7 +17,7 @@ from zisvfm_lite.standins import (DepthProposalGenerator, GrabCutPromptedSegment
                                   build_standin_backends)
 from zisvfm_lite.standins.regions import BorderStats, agglomerate
 
-SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
+SAMPLES = Path(__file__).resolve().parents[2].parent / "shared" / "samples"
 H, W = 240, 320
 
 

@@ -31,13 +31,13 @@ from zisvfm_lite.reproduce.shards import frame_indices
 from zisvfm_lite.scenes.datasets import open_dataset
 from zisvfm_lite.scenes.scene import Scene, save_scene
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SLEEP_ENV = "ZISVFM_TEST_FRAME_SLEEP"
 N_FRAMES = 5
 
 
 # ------------------------------------------------------------------------------------------------
-# Fake model roles: tiny, deterministic, fast (importable by the subprocess as tests.test_reproduce:...)
+# Fake model roles: tiny, deterministic, fast (importable by the subprocess as tests.reproduce.test_reproduce:...)
 # ------------------------------------------------------------------------------------------------
 
 class FakeProposals:
@@ -230,8 +230,8 @@ def test_sigkilled_subprocess_resumes_to_the_same_summary(scenes_root, tmp_path)
     out = tmp_path / "killed"
     env = dict(os.environ, PYTHONPATH=str(REPO), **{SLEEP_ENV: "0.4"})
     command = [sys.executable, "-m", "zisvfm_lite", "reproduce", "--dataset", "folder", "--root", str(scenes_root),
-               "--method", "zisvfm-", "--out", str(out), "--backends-factory", "tests.test_reproduce:fake_backends",
-               "--no-progress", "--no-plots"]
+               "--method", "zisvfm-", "--out", str(out), "--backends-factory",
+               "tests.reproduce.test_reproduce:fake_backends", "--no-progress", "--no-plots"]
     process = subprocess.Popen(command, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
         deadline = time.monotonic() + 60
@@ -363,7 +363,8 @@ def test_cli_refuses_other_software_and_names_the_flag(scenes_root, tmp_path, mo
     run(scenes_root, out, limit=2)
     monkeypatch.setattr(runner, "code_digest", lambda: "fedcba9876543210")
     argv = ["--dataset", "folder", "--root", str(scenes_root), "--method", "zisvfm-", "--out", str(out),
-            "--limit", "3", "--no-progress", "--no-plots", "--backends-factory", "tests.test_reproduce:fake_backends"]
+            "--limit", "3", "--no-progress", "--no-plots", "--backends-factory",
+            "tests.reproduce.test_reproduce:fake_backends"]
     assert reproduce_main(argv) == 2
     err = capsys.readouterr().err
     assert "made by other software" in err and "--allow-software-change" in err
@@ -390,7 +391,7 @@ def test_changed_configuration_is_refused(scenes_root, tmp_path, capsys):
     before = (out / "frames.jsonl").read_bytes()
     code = reproduce_main(["--dataset", "folder", "--root", str(scenes_root), "--method", "zisvfm-",
                            "--out", str(out), "--no-entropy-weighting", "--no-progress",
-                           "--backends-factory", "tests.test_reproduce:fake_backends"])
+                           "--backends-factory", "tests.reproduce.test_reproduce:fake_backends"])
     assert code == 2
     assert "config.entropy_weighting: True (stored) vs False (now)" in capsys.readouterr().err
     assert (out / "frames.jsonl").read_bytes() == before

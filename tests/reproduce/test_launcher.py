@@ -30,15 +30,15 @@ from zisvfm_lite.reproduce.launcher import (ClusterOptions, ShardJob, launch_sha
 from zisvfm_lite.reproduce.records import FrameLog, read_json  # noqa: E402
 from zisvfm_lite.scenes import generate_scene, save_scene  # noqa: E402
 
-REPO = Path(__file__).resolve().parents[1]   # the submitit tasks import tests.test_launcher from here
+REPO = Path(__file__).resolve().parents[2]   # the submitit tasks import tests.reproduce.test_launcher from here
 SLEEP_ENV = "ZISVFM_TEST_LAUNCHER_SLEEP"
 N_FRAMES = 6
-FACTORY = "tests.test_launcher:slow_standin"
+FACTORY = "tests.reproduce.test_launcher:slow_standin"
 
 
 def slow_standin(config):
     """The stand-in backend, with ``$ZISVFM_TEST_LAUNCHER_SLEEP`` seconds per frame (so a shard
-    can be killed mid-run). Imported by the submitit subprocesses as ``tests.test_launcher:slow_standin``."""
+    can be killed mid-run). Imported by the submitit subprocesses as ``tests.reproduce.test_launcher:slow_standin``."""
     backends = resolve_backends(config, verbose=False)
     generate = backends.proposals.generate
 

@@ -10,7 +10,7 @@ from zisvfm_lite.algorithms.depth_colormap import HOLE_COLOR
 #: matplotlib's own uint8 table: entry i of the colormap, times 255, truncated
 VIRIDIS = matplotlib.colormaps["viridis"](np.arange(256), bytes=True)[:, :3]
 INFERNO = matplotlib.colormaps["inferno"](np.arange(256), bytes=True)[:, :3]
-SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "samples"
+SAMPLES = Path(__file__).resolve().parents[2].parent / "shared" / "samples"
 
 
 def test_linear_ramp_maps_to_colormap_ends_and_holes_are_black():

@@ -13,7 +13,7 @@ from zisvfm_lite.reproduce.published import published_match, published_results, 
 from zisvfm_lite.reproduce.tables import (STANDIN_NOTE, TableRow, format_console, latex_escape, method_label,
                                           row_from_summary, to_csv, to_latex, to_markdown, write_tables)
 
-PAPER = Path(__file__).resolve().parents[1].parent / "shared" / "paper" / "zisvfm_paper.tex"
+PAPER = Path(__file__).resolve().parents[2].parent / "shared" / "paper" / "zisvfm_paper.tex"
 
 
 def known_rows():
