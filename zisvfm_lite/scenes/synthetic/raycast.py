@@ -144,6 +144,28 @@ def render(spec: SceneSpec) -> dict[str, np.ndarray]:
 
     n, albedo, specular, reflective = _surface_attributes(primitives, index, p, d, h * w)
 
+    rgb, origin, highlight = _shade(spec, primitives, hit, p, d, n, albedo, specular)
+    rgb8 = _colour_sensor(spec, rng, rgb, h, w)
+
+    z = np.where(hit, t, 0.0)
+    depth = z.copy()
+    if spec.sensor == "structured_light":
+        depth = _structured_light(spec, rng, primitives, z, hit, origin, right, reflective, highlight,
+                                  p, index)
+    elif spec.sensor != "clean":
+        raise ValueError(f"sensor: expected 'clean' or 'structured_light', got {spec.sensor!r}")
+    depth16 = np.clip(np.floor(depth + 0.5), 0, 65535).astype(np.uint16).reshape(h, w)
+    labels = relabel_consecutive(labels.reshape(h, w))
+    return {"rgb": rgb8, "depth": depth16, "labels": labels, "depth_clean": z.reshape(h, w)}
+
+
+def _shade(spec: SceneSpec, primitives, hit, p, d, n, albedo, specular):
+    """Lambert shading with hard shadows and a Blinn-Phong highlight, per ray.
+
+    Returns the (h * w, 3) colours in [0, 1] (0 where no ray hits), the shadow rays' origins (each hit
+    point moved off its surface along the normal) and the highlight term, which the depth sensor reuses.
+    """
+    h, w = spec.height, spec.width
     light = _normalize(spec.light_direction)
     lambert = np.maximum(n[0] * light[0] + n[1] * light[1] + n[2] * light[2], 0.0)
     origin = tuple(p[i] + _SHADOW_OFFSET * n[i] for i in range(3))
@@ -169,18 +191,7 @@ def render(spec: SceneSpec) -> dict[str, np.ndarray]:
         linear = albedo[i] * albedo[i] * shade + specular * highlight * lit
         rgb[:, i] = np.sqrt(np.clip(linear, 0.0, 1.0))
     rgb[~hit] = 0.0
-    rgb8 = _colour_sensor(spec, rng, rgb, h, w)
-
-    z = np.where(hit, t, 0.0)
-    depth = z.copy()
-    if spec.sensor == "structured_light":
-        depth = _structured_light(spec, rng, primitives, z, hit, origin, right, reflective, highlight,
-                                  p, index)
-    elif spec.sensor != "clean":
-        raise ValueError(f"sensor: expected 'clean' or 'structured_light', got {spec.sensor!r}")
-    depth16 = np.clip(np.floor(depth + 0.5), 0, 65535).astype(np.uint16).reshape(h, w)
-    labels = relabel_consecutive(labels.reshape(h, w))
-    return {"rgb": rgb8, "depth": depth16, "labels": labels, "depth_clean": z.reshape(h, w)}
+    return rgb, origin, highlight
 
 
 def _colour_sensor(spec: SceneSpec, rng: _Rand, rgb: np.ndarray, h: int, w: int) -> np.ndarray:
