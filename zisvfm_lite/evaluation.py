@@ -55,11 +55,24 @@ BOUNDARY_FRACTION = 0.003
 # Labels and overlap
 # --------------------------------------------------------------------------------------
 
-def _compact_labels(label_map: np.ndarray) -> tuple[np.ndarray, int]:
-    """Relabel objects as ``1..K`` (int32) by ascending id, 0 staying 0; return (map, K).
+def compact_labels(label_map: np.ndarray) -> tuple[np.ndarray, int]:
+    """Relabel objects as ``1..K`` (int32) by ascending id, 0 staying 0.
 
     The order matches ``np.unique``, so the pairwise matrices are laid out as in the standard
-    code (rows: ground-truth objects, columns: predicted objects, both by ascending id).
+    code (rows: ground-truth objects, columns: predicted objects, both by ascending id). The
+    kit's one renumbering: :func:`zisvfm_lite.scenes.relabel_consecutive` is its map alone.
+
+    Parameters
+    ----------
+    label_map : numpy.ndarray of int, shape (H, W)
+        Instance labels, non-negative (0 = not an object).
+
+    Returns
+    -------
+    labels : numpy.ndarray of int32, shape (H, W)
+        The renumbered map.
+    count : int
+        K, the number of objects.
     """
     top = int(label_map.max())
     if top <= 4 * label_map.size + 1024:
@@ -392,8 +405,8 @@ def evaluate_frame(prediction, ground_truth) -> dict:
     """
     prediction = as_label_map(prediction, "prediction")
     ground_truth = as_label_map(ground_truth, "ground_truth", image_shape=prediction.shape)
-    pred_compact, n_pred = _compact_labels(prediction)
-    gt_compact, n_gt = _compact_labels(ground_truth)
+    pred_compact, n_pred = compact_labels(prediction)
+    gt_compact, n_gt = compact_labels(ground_truth)
     if n_pred == 0 or n_gt == 0:
         return _edge_case(n_pred, n_gt)
 

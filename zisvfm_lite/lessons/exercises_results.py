@@ -26,7 +26,7 @@ import numpy as np
 
 from ..camera import backproject
 from ..constants import PAPER_TAU
-from ..evaluation import (METRIC_KEYS, _compact_labels, evaluate_frame, f_measure, pairwise_f_measure,
+from ..evaluation import (METRIC_KEYS, compact_labels, evaluate_frame, f_measure, pairwise_f_measure,
                                   pairwise_overlap)
 from ..reproduce.published import published_row
 from ..reproduce.sweep import best_tau
@@ -101,8 +101,8 @@ def _passed(cases, lesson: str) -> str:
 
 def _pairwise_f(gt: np.ndarray, pred: np.ndarray) -> np.ndarray:
     """The package's pairwise overlap F (n_gt, n_pred) of two label maps."""
-    g, n_gt = _compact_labels(np.asarray(gt, np.int32))
-    p, n_pred = _compact_labels(np.asarray(pred, np.int32))
+    g, n_gt = compact_labels(np.asarray(gt, np.int32))
+    p, n_pred = compact_labels(np.asarray(pred, np.int32))
     return pairwise_f_measure(*pairwise_overlap(p, n_pred, g, n_gt))
 
 

@@ -27,6 +27,7 @@ import numpy as np
 from PIL import Image
 
 from ..camera import Intrinsics, as_intrinsics, point_map
+from ..evaluation import compact_labels
 from ..validation import as_label_map, as_metric_depth, as_rgb_image
 
 
@@ -334,11 +335,7 @@ def relabel_consecutive(labels: np.ndarray) -> np.ndarray:
     numpy.ndarray of int32, shape (H, W)
         The renumbered labels.
     """
-    labels = np.asarray(labels)
-    objects = labels > 0
-    out = np.zeros(labels.shape, np.int32)
-    out[objects] = np.searchsorted(np.unique(labels[objects]), labels[objects]) + 1
-    return out
+    return compact_labels(np.asarray(labels).astype(np.int64, copy=False))[0]
 
 
 def _sized_as(rgb: np.ndarray, rgb_path: Path, array: np.ndarray, what: str) -> np.ndarray:
