@@ -20,7 +20,7 @@ from zisvfm_lite.evaluation import (
     outer_contour_map,
     summarize,
 )
-from zisvfm_lite.paths import shared_samples_dir
+from zisvfm_lite.constants import shared_samples_dir
 from tests.support.uois_reference import reference_metrics
 
 SAMPLES = shared_samples_dir()

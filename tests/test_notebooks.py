@@ -14,13 +14,13 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from zisvfm_lite.notebook_runner import KERNEL_NAME, NOTEBOOK_DIR, notebook_sequence, solution_notebooks
+from zisvfm_lite.notebook_runner import KERNEL_NAME, NOTEBOOK_DIR, SOLUTIONS_DIR, notebook_sequence
 
 REPO = Path(__file__).resolve().parents[1]
 NOTEBOOKS = notebook_sequence(NOTEBOOK_DIR)
 #: The lessons held to the course-material rules: all of them (07 too, since issue 28).
 LESSONS = list(NOTEBOOKS)
-SOLUTIONS = solution_notebooks()
+SOLUTIONS = notebook_sequence(SOLUTIONS_DIR)
 PAPER = Path("/work/shared/paper/zisvfm_paper.tex")
 if not PAPER.is_file():
     PAPER = REPO.parent / "shared" / "paper" / "zisvfm_paper.tex"

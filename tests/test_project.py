@@ -248,13 +248,13 @@ def test_the_package_has_no_import_cycle_counting_imports_inside_functions(tmp_p
 
 
 def test_the_package_does_not_reach_into_the_checkout():
-    """Folders outside the package are found in paths.py only (no ``__file__`` path arithmetic elsewhere),
+    """Folders outside the package are found in constants.py only (no ``__file__`` path arithmetic elsewhere),
     and nothing in the package reads the checkout's tests folder."""
-    offenders = []
+    offenders, home = [], ROOT / "zisvfm_lite" / "constants.py"
     for path in _package_modules().values():
         for i, line in enumerate(path.read_text().splitlines()):
             code = line.split("#")[0]
-            if path.name != "paths.py" and ("__file__" in code or re.search(r"\.parents\[\d", code)):
+            if path != home and ("__file__" in code or re.search(r"\.parents\[\d", code)):
                 offenders.append(f"{path.relative_to(ROOT)}:{i + 1}: {line.strip()}")
             if re.search(r"[\"'/]tests[\"'/]|load_test_module|^\s*(from|import) tests\b", code):
                 offenders.append(f"{path.relative_to(ROOT)}:{i + 1}: names the tests folder: {line.strip()}")

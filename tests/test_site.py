@@ -14,7 +14,7 @@ import nbformat
 import numpy as np
 import pytest
 
-from zisvfm_lite.notebook_runner import build_site, lesson_summary, notebook_sequence, solution_notebooks
+from zisvfm_lite.notebook_runner import SOLUTIONS_DIR, build_site, lesson_summary, notebook_sequence
 
 #: Tag attributes from which a browser loads something (an <a href> is only a link).
 _LOADS = {("script", "src"), ("img", "src"), ("link", "href"), ("iframe", "src"), ("source", "src"),
@@ -62,10 +62,10 @@ def test_the_index_links_every_lesson_and_its_solutions_with_description_and_tim
         summary = lesson_summary(lesson)
         assert summary["minutes"] and summary["description"], f"{lesson.name}: no 'Time: about N min' or no summary"
         assert f"about {summary['minutes']} min" in index and summary["description"] in index, lesson.name
-    for solution in solution_notebooks():
+    for solution in notebook_sequence(SOLUTIONS_DIR):
         assert f"solutions/{solution.stem}.html" in links, solution.name
-    assert {s.name[:2] for s in solution_notebooks()} == {p.name[:2] for p in notebook_sequence()}
-    assert len(pages) == 1 + len(notebook_sequence()) + len(solution_notebooks())
+    assert {s.name[:2] for s in notebook_sequence(SOLUTIONS_DIR)} == {p.name[:2] for p in notebook_sequence()}
+    assert len(pages) == 1 + len(notebook_sequence()) + len(notebook_sequence(SOLUTIONS_DIR))
     assert "<style>" in index
 
 
@@ -106,7 +106,7 @@ def test_no_page_loads_anything_from_another_host(site):
 
 def test_every_page_links_to_the_index_and_its_neighbours(site):
     out, pages = site
-    lessons, solutions = notebook_sequence(), solution_notebooks()
+    lessons, solutions = notebook_sequence(), notebook_sequence(SOLUTIONS_DIR)
     for sequence, folder, up in ((lessons, out, "index.html"), (solutions, out / "solutions", "../index.html")):
         for i, path in enumerate(sequence):
             parsed = _parse(folder / f"{path.stem}.html")

@@ -2,7 +2,7 @@
 segmentation in indoor robot scenes from RGB-D, with SAM and DINOv2).
 
 Layout, lowest layer first (layers import one way: from those listed before them):
-  constants.py validation/ camera.py   the paper's numbers, argument checks, the camera
+  constants.py validation.py camera.py   the paper's numbers and folders, argument checks, the camera
   algorithms/   the weight-free parts of the paper, one function per equation / algorithm
   config.py     PipelineConfig, every setting checked when it is made
   evaluation.py the UOIS protocol (overlap / boundary P, R, F and F@.75)
@@ -15,7 +15,9 @@ Layout, lowest layer first (layers import one way: from those listed before them
   lessons/ viz/ what the notebooks call; viz only draws
   cli.py        the one command line, ``python -m zisvfm_lite COMMAND``
 """
-from ._lazy import lazy_getattr
+from types import ModuleType as _ModuleType
+
+from .validation import lazy_getattr as _lazy_getattr
 from .algorithms.background import (attention_entropy, background_patch_index, background_similarity,
                                     cls_softmax_attention, entropy_weights, mask_background_scores,
                                     remove_background_masks)
@@ -25,25 +27,15 @@ from .algorithms.label_maps import masks_to_labels
 from .algorithms.prompts import box_prompt, kmedoids, sample_point_prompts
 from .evaluation import METRIC_KEYS, evaluate_dataset, evaluate_frame, summarize
 from .config import PipelineConfig
-from .constants import KIT_VERSION
+from .constants import KIT_VERSION as __version__
 from .pipeline import SegmentationResult, ZISVFM
 from .standins import (DepthProposalGenerator, GrabCutPromptedSegmenter, HandcraftedPatchDescriptor,
                        build_standin_backends)
 from .scenes import (BUNDLED_DIR, Intrinsics, Scene, bundled_scenes, generate_scene, list_scenes_report, load_scene,
                      open_dataset, shared_sample_scenes)
 
-__version__ = KIT_VERSION
-
-__all__ = [
-    "colorize_depth", "RELEASED_COLORIZATION", "make_masks_independent", "find_union_masks", "UnionMaskReport",
-    "subtract_overlaps", "attention_entropy", "cls_softmax_attention",
-    "entropy_weights", "background_patch_index", "background_similarity", "mask_background_scores",
-    "remove_background_masks", "kmedoids", "sample_point_prompts", "box_prompt", "masks_to_labels",
-    "evaluate_frame", "evaluate_dataset", "summarize", "METRIC_KEYS", "PipelineConfig", "SegmentationResult", "ZISVFM",
-    "Scene", "Intrinsics", "load_scene", "open_dataset", "bundled_scenes", "shared_sample_scenes",
-    "generate_scene", "list_scenes_report", "BUNDLED_DIR",
-    "build_standin_backends", "DepthProposalGenerator", "HandcraftedPatchDescriptor", "GrabCutPromptedSegmenter",
-]
+#: Every public name: those imported above (not the submodules) and the lazy ones below.
+__all__ = [name for name, value in globals().items() if not name.startswith("_") and not isinstance(value, _ModuleType)]
 
 # The real backends need torch, timm and segment-anything: their names resolve on first use
 # (PEP 562), so `import zisvfm_lite` stays light for the weight-free parts.
@@ -54,5 +46,5 @@ _MODEL_NAMES = ("build_foundation_backends", "fetch_models", "checkpoints_availa
 _RUNNER_NAMES = ("run_reproduction", "merge_runs", "tau_sweep")
 __all__ += list(_MODEL_NAMES) + list(_RUNNER_NAMES)
 
-__getattr__ = lazy_getattr(__name__, {**dict.fromkeys(_MODEL_NAMES, ".models"),
-                                      **dict.fromkeys(_RUNNER_NAMES, ".reproduce")}, globals())
+__getattr__ = _lazy_getattr(__name__, {**dict.fromkeys(_MODEL_NAMES, ".models"),
+                                       **dict.fromkeys(_RUNNER_NAMES, ".reproduce")}, globals())

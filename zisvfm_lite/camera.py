@@ -40,13 +40,11 @@ class Intrinsics:
     defaulted: bool = False
 
     def __post_init__(self):
-        for name in ("fx", "fy"):
+        for name, what in (("fx", "a focal length > 0 in pixels"), ("fy", "a focal length > 0 in pixels"),
+                           ("cx", "a finite principal point"), ("cy", "a finite principal point")):
             value = getattr(self, name)
-            if not np.isfinite(value) or value <= 0:
-                raise ValueError(f"intrinsics.{name}: expected a focal length > 0 in pixels, got {value!r}")
-        for name in ("cx", "cy"):
-            if not np.isfinite(getattr(self, name)):
-                raise ValueError(f"intrinsics.{name}: expected a finite principal point, got {getattr(self, name)!r}")
+            if not np.isfinite(value) or (name in ("fx", "fy") and value <= 0):
+                raise ValueError(f"intrinsics.{name}: expected {what}, got {value!r}")
 
     @classmethod
     def default(cls) -> "Intrinsics":
@@ -140,11 +138,11 @@ def as_intrinsics(value, shape: tuple[int, int] | None = None) -> Intrinsics:
             raise ValueError(f"intrinsics: expected a dict with the keys fx, fy, cx, cy, got {sorted(value)}")
         return Intrinsics(**value)
     try:
-        array = None if isinstance(value, (str, bytes)) else np.asarray(value, dtype=float)
+        if isinstance(value, (str, bytes)):
+            raise TypeError(value)
+        array = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        array = None
-    if array is None:
-        raise TypeError(f"intrinsics: expected {_EXPECTED}, got {value!r}")
+        raise TypeError(f"intrinsics: expected {_EXPECTED}, got {value!r}") from None
     if array.shape == (3, 3):
         return intrinsics_from_matrix(array)
     if array.shape == (4,):
@@ -265,11 +263,7 @@ def parse_intrinsics(text: str) -> Intrinsics:
         text = path.read_text()
     elif re.search(r"[/\\]|\.(json|npy|txt)$", text):
         raise FileNotFoundError(f"--K: {text!r} looks like a file name, but there is no such file")
-    try:
-        numbers = [float(t) for t in re.split(r"[\s,;\[\]()]+", text) if t]
-    except ValueError:
-        raise ValueError(f"{where}: expected numbers fx,fy,cx,cy (or a 3x3 K), got {text!r}") from None
-    return _from_numbers(numbers, where)
+    return _from_numbers([t for t in re.split(r"[\s,;\[\]()]+", text) if t], where)   # numbers as text
 
 
 def _pinhole(u, v, z, k: Intrinsics) -> np.ndarray:
@@ -293,9 +287,8 @@ def point_map(depth, intrinsics) -> np.ndarray:
         (x, y, z) camera-frame points (0 at holes).
     """
     depth = np.asarray(depth, dtype=np.float64)
-    h, w = depth.shape
-    return _pinhole(np.arange(w, dtype=np.float64)[None, :], np.arange(h, dtype=np.float64)[:, None], depth,
-                    as_intrinsics(intrinsics))
+    rows, cols = np.indices(depth.shape)
+    return _pinhole(cols, rows, depth, as_intrinsics(intrinsics))
 
 
 def backproject(depth_mm, intrinsics, mask=None) -> tuple[np.ndarray, np.ndarray]:

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import sys
 
-from ._lazy import MissingExtraError
+from .validation import MissingExtraError
 from .models.fetch import fetch_main
 from .notebook_runner import main as run_notebooks_main
 from .notebook_runner import site_main
@@ -48,7 +48,7 @@ def main(argv=None) -> int:
         missing optional extra (the message names it and the pip line that adds it).
     """
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
+    if not argv or argv[0] not in COMMANDS:
         print(__doc__.strip())
         return 0 if argv and argv[0] in ("-h", "--help") else 2
     try:

@@ -15,7 +15,8 @@ from .algorithms.background import PATCH_ASSIGNMENTS
 from .constants import (ALGORITHM1_K_MAX, ALGORITHM1_THETA, COVERAGE_THRESHOLD, DINOV2_MODELS, DINOV3_MODELS,
                         N_POINTS, PAPER_AMG_SETTINGS, PAPER_PROMPT, PAPER_SAM_MODEL, PAPER_TAU, PAPER_VIT_MODEL,
                         RELEASED_NOISE_FILTER_MM, SAM2_MODELS, SAM2_PAPER_AMG_SETTINGS, SAM_V1_MODELS)
-from .validation import (MIN_IMAGE_SIDE, check_amg_settings, check_bool, check_choice, check_int, check_number)
+from .validation import (MIN_IMAGE_SIDE, check_amg_settings, check_bool, check_choice, check_int, check_number,
+                         check_percentiles)
 
 BACKENDS = ("auto", "foundation", "standin")
 #: The depth colourings' colormaps: the paper's (Sec. III-C-1) and the released code's.
@@ -175,8 +176,8 @@ class PipelineConfig:
 
     def __post_init__(self):
         _check_config_values(self)
-        if self.depth_percentiles is not None:  # a tuple, also when read back from JSON (a list there)
-            self.depth_percentiles = tuple(float(v) for v in self.depth_percentiles)
+        # a tuple of floats, also when read back from JSON (a list there)
+        self.depth_percentiles = check_percentiles(self.depth_percentiles, "depth_percentiles")
 
     @classmethod
     def released(cls, **overrides) -> "PipelineConfig":
@@ -196,11 +197,9 @@ class PipelineConfig:
         PipelineConfig
             The configuration; the fields not overridden and not listed above keep their defaults.
         """
-        settings = dict(colormap="inferno", inverse_depth=True, depth_percentiles=None, depth_holes_in_range=True,
-                        unweighted_scope="eq3", patch_assignment="majority",
-                        largest_component=True, noise_filter_mm=RELEASED_NOISE_FILTER_MM)
-        settings.update(overrides)
-        return cls(**settings)
+        return cls(**{**dict(colormap="inferno", inverse_depth=True, depth_percentiles=None, depth_holes_in_range=True,
+                             unweighted_scope="eq3", patch_assignment="majority", largest_component=True,
+                             noise_filter_mm=RELEASED_NOISE_FILTER_MM), **overrides})
 
     @classmethod
     def from_dict(cls, data: dict) -> "PipelineConfig":
@@ -266,9 +265,8 @@ def _check_config_values(c: PipelineConfig) -> None:
         check_bool(getattr(c, name), name)
     check_number(c.iou_threshold, "iou_threshold", 0.0, 1.0, low_open=True)  # theta of Algorithm 1
     check_number(c.coverage_threshold, "coverage_threshold", 0.0, 1.0)
-    check_int(c.max_combination, "max_combination", 1)
-    check_int(c.n_points, "n_points", 1)
-    check_int(c.seed, "seed", 0)
+    for name, minimum in (("max_combination", 1), ("n_points", 1), ("seed", 0)):
+        check_int(getattr(c, name), name, minimum)
     # Stage-2 scores are cosine similarities in [-1, 1]; up to +-2 keeps / drops every mask whatever the rounding.
     check_number(c.tau, "tau", -2.0, 2.0, hint=f" (a cosine-similarity threshold; paper {PAPER_TAU})")
     if c.noise_filter_mm is not None:
@@ -284,16 +282,4 @@ def _check_config_values(c: PipelineConfig) -> None:
     if not isinstance(c.standin_options, dict):
         raise TypeError(f"standin_options: expected a dict, got {type(c.standin_options).__name__}")
     check_amg_settings(c.amg_settings, SAM2_PAPER_AMG_SETTINGS if c.sam_model in SAM2_MODELS else PAPER_AMG_SETTINGS)
-    _check_depth_percentiles(c.depth_percentiles)
 
-
-def _check_depth_percentiles(value) -> None:
-    if value is None:
-        return
-    try:
-        low, high = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise TypeError(f"depth_percentiles: expected None or (low, high) percentiles, got {value!r}") from None
-    if not (0.0 <= low < high <= 100.0):
-        raise ValueError(f"depth_percentiles: expected 0 <= low < high <= 100 (kit default (1, 99), released "
-                         f"code None), got {value!r}")

@@ -2,9 +2,13 @@
 
 Each name cites where its value comes from: the paper (/work/shared/paper, Sec. III / IV and
 Table I), the authors' released code (Yinmlmaoliang/zisvfm), or the kit's own choice. Change a
-value here and every module that uses it follows; docstrings may still quote the number.
+value here and every module that uses it follows; docstrings may still quote the number. The
+kit's folders outside the package (the bundled scenes, the real samples) are found here too.
 """
 from __future__ import annotations
+
+import os
+from pathlib import Path
 
 # ---- The two foundation models (Sec. IV-A) ------------------------------------------------------
 #: SAM with a ViT-H backbone for stages 1 and 3.
@@ -14,7 +18,7 @@ PAPER_VIT_MODEL = "vitb14_reg"
 #: The pair the published tables come from.
 PAPER_PAIR = (PAPER_SAM_MODEL, PAPER_VIT_MODEL)
 #: The models the kit can put in each role (``PipelineConfig.sam_model`` / ``vit_model``); their
-#: files are in :mod:`zisvfm_lite.models.registry`. Stages 1 and 3: SAM v1 (segment-anything) ...
+#: files are in :mod:`zisvfm_lite.models.checkpoints`. Stages 1 and 3: SAM v1 (segment-anything) ...
 SAM_V1_MODELS = ("vit_h", "vit_l", "vit_b")
 #: ... and SAM 2.1 (facebookresearch/sam2).
 SAM2_MODELS = ("sam2.1_hiera_tiny", "sam2.1_hiera_small", "sam2.1_hiera_base_plus", "sam2.1_hiera_large")
@@ -84,3 +88,43 @@ DEFAULT_CY = 239.5
 #: The number of frames the paper evaluates on each dataset (OCID 2,390, OSD 111, HIOD 74); a
 #: dataset root with fewer frames gives figures that are not comparable with the published ones.
 PAPER_FRAME_COUNTS = {"ocid": 2390, "osd": 111, "hiod": 74}
+
+# ---- Where the kit's folders outside the package are --------------------------------------------
+#: The ``zisvfm_lite`` package itself (its source files are fingerprinted by reproduction runs).
+PACKAGE_DIR = Path(__file__).resolve().parent
+#: The folder holding the package: the repository root of a source checkout (``./kit`` installs it editable).
+CHECKOUT_DIR = PACKAGE_DIR.parent
+#: The environment variable naming the bundled-scenes folder (default ``<checkout>/data``) ...
+DATA_DIR_ENV = "ZISVFM_DATA_DIR"
+#: ... and the one naming the real sample frames' folder (default ``<checkout>/../shared/samples``, the
+#: development workspace's; a user's clone has none). Both are read when :mod:`zisvfm_lite.scenes.datasets`
+#: is first imported (``BUNDLED_DIR``, ``SHARED_SAMPLES_DIR``): set them before importing the kit.
+SHARED_SAMPLES_ENV = "ZISVFM_SHARED_SAMPLES"
+
+
+def _from_env(name: str, default: Path) -> Path:
+    value = os.environ.get(name, "").strip()
+    return Path(value).expanduser() if value else default
+
+
+def data_dir() -> Path:
+    """The bundled scenes' folder.
+
+    Returns
+    -------
+    Path
+        ``$ZISVFM_DATA_DIR`` when set (and not empty), otherwise the checkout's ``data/``.
+    """
+    return _from_env(DATA_DIR_ENV, CHECKOUT_DIR / "data")
+
+
+def shared_samples_dir() -> Path:
+    """The real sample frames' folder (it may not exist: a user's clone has none).
+
+    Returns
+    -------
+    Path
+        ``$ZISVFM_SHARED_SAMPLES`` when set (and not empty), otherwise ``../shared/samples``
+        next to the checkout.
+    """
+    return _from_env(SHARED_SAMPLES_ENV, CHECKOUT_DIR.parent / "shared" / "samples")

@@ -79,14 +79,10 @@ def compact_labels(label_map: np.ndarray) -> tuple[np.ndarray, int]:
         # Small ids (the usual case): a bincount lookup table is O(N), unlike np.unique's sort.
         present = np.bincount(label_map.ravel(), minlength=top + 1) > 0
         present[0] = False
-        lookup = np.cumsum(present).astype(np.int32)
-        lookup[0] = 0
-        return lookup[label_map], int(present.sum())
+        return np.cumsum(present).astype(np.int32)[label_map], int(present.sum())
     ids, inverse = np.unique(label_map, return_inverse=True)
-    inverse = inverse.reshape(label_map.shape).astype(np.int32)
-    if ids[0] == 0:
-        return inverse, len(ids) - 1
-    return inverse + 1, len(ids)
+    shift = int(ids[0] != 0)                       # 0 (not an object) keeps label 0
+    return (inverse.reshape(label_map.shape) + shift).astype(np.int32), len(ids) - 1 + shift
 
 
 def f_measure(precision, recall):
@@ -143,11 +139,9 @@ def pairwise_overlap(pred_compact: np.ndarray, n_pred: int, gt_compact: np.ndarr
     gt_area : numpy.ndarray of int64, shape (n_gt,)
         ``|g_j|``.
     """
-    size = (n_pred + 1) * (n_gt + 1)
-    if size >= 2**31:  # the compact maps are int32; keep the joint code from overflowing
-        pred_compact = pred_compact.astype(np.int64)
-    joint = np.bincount((pred_compact * (n_gt + 1) + gt_compact).ravel(),
-                        minlength=size).reshape(n_pred + 1, n_gt + 1)
+    # int64: the joint code of two int32 maps can pass 2**31
+    joint = np.bincount((pred_compact.astype(np.int64) * (n_gt + 1) + gt_compact).ravel(),
+                        minlength=(n_pred + 1) * (n_gt + 1)).reshape(n_pred + 1, n_gt + 1)
     tp = joint[1:, 1:].T
     return tp, joint[1:, :].sum(axis=1), joint[:, 1:].sum(axis=0)
 
@@ -291,13 +285,11 @@ def outer_contour_map(mask: np.ndarray) -> np.ndarray:
 
 
 class _ObjectBoundary(NamedTuple):
-    """One object's boundary and dilated boundary, stored inside a window of the image."""
+    """One object's boundary pixels (image coordinates) and its dilated boundary inside a window."""
 
-    rows: slice
-    cols: slice
-    boundary: np.ndarray   # bool, window-sized
+    pixels: tuple          # (rows, cols) of the boundary pixels
+    origin: tuple          # (top, left) of the window in the image
     dilated: np.ndarray    # bool, window-sized: boundary dilated by the disk
-    length: int            # number of boundary pixels
 
 
 def _object_boundaries(compact: np.ndarray, n_objects: int, radius: int) -> list[_ObjectBoundary]:
@@ -307,30 +299,24 @@ def _object_boundaries(compact: np.ndarray, n_objects: int, radius: int) -> list
     the extra pixel keeps contour tracing identical to tracing in the full image, and the
     ``radius`` margin holds the whole dilation, so nothing outside the window is lost.
     """
-    height, width = compact.shape
     kernel = disk(radius).astype(np.uint8)
-    pad = radius + 1
     objects = []
     for label, box in enumerate(ndimage.find_objects(compact, max_label=n_objects), start=1):
-        rows = slice(max(box[0].start - pad, 0), min(box[0].stop + pad, height))
-        cols = slice(max(box[1].start - pad, 0), min(box[1].stop + pad, width))
-        boundary = outer_contour_map(compact[rows, cols] == label)
-        dilated = cv2.dilate(boundary.view(np.uint8), kernel).astype(bool)
-        objects.append(_ObjectBoundary(rows, cols, boundary, dilated, int(np.count_nonzero(boundary))))
+        top, left = (max(s.start - radius - 1, 0) for s in box)
+        window = compact[top:box[0].stop + radius + 1, left:box[1].stop + radius + 1]
+        boundary = outer_contour_map(window == label)
+        rows, cols = np.nonzero(boundary)
+        objects.append(_ObjectBoundary((rows + top, cols + left), (top, left),
+                                       cv2.dilate(boundary.view(np.uint8), kernel).astype(bool)))
     return objects
 
 
 def _boundary_hits(source: _ObjectBoundary, target: _ObjectBoundary) -> int:
     """Number of ``source`` boundary pixels within the disk of ``target``'s boundary."""
-    r0, r1 = max(source.rows.start, target.rows.start), min(source.rows.stop, target.rows.stop)
-    c0, c1 = max(source.cols.start, target.cols.start), min(source.cols.stop, target.cols.stop)
-    if r0 >= r1 or c0 >= c1:
-        return 0
-    a = source.boundary[r0 - source.rows.start:r1 - source.rows.start,
-                        c0 - source.cols.start:c1 - source.cols.start]
-    b = target.dilated[r0 - target.rows.start:r1 - target.rows.start,
-                       c0 - target.cols.start:c1 - target.cols.start]
-    return int(np.count_nonzero(a & b))
+    rows, cols = source.pixels[0] - target.origin[0], source.pixels[1] - target.origin[1]
+    height, width = target.dilated.shape
+    inside = (rows >= 0) & (rows < height) & (cols >= 0) & (cols < width)
+    return int(np.count_nonzero(target.dilated[rows[inside], cols[inside]]))
 
 
 def boundary_prf(pred_objects, gt_objects, gt_index, pred_index):
@@ -360,8 +346,8 @@ def boundary_prf(pred_objects, gt_objects, gt_index, pred_index):
     for j, i in zip(gt_index, pred_index):
         precision_hits += _boundary_hits(pred_objects[i], gt_objects[j])
         recall_hits += _boundary_hits(gt_objects[j], pred_objects[i])
-    precision = precision_hits / float(sum(o.length for o in pred_objects))
-    recall = recall_hits / float(sum(o.length for o in gt_objects))
+    precision = precision_hits / float(sum(o.pixels[0].size for o in pred_objects))
+    recall = recall_hits / float(sum(o.pixels[0].size for o in gt_objects))
     return precision, recall, f_measure(precision, recall)
 
 
@@ -375,15 +361,8 @@ def _edge_case(n_pred: int, n_gt: int) -> dict:
     No prediction: P = 1, R = 0, F = 0 (overlap and boundary), F@.75 = 0. No ground truth:
     P = 0, R = 1, F = 0, F@.75 = 0. Neither: everything 1.
     """
-    if n_pred == 0 and n_gt == 0:
-        p, r, f, f75 = 1.0, 1.0, 1.0, 1.0
-    elif n_pred == 0:
-        p, r, f, f75 = 1.0, 0.0, 0.0, 0.0
-    else:
-        p, r, f, f75 = 0.0, 1.0, 0.0, 0.0
-    return {"overlap_precision": p, "overlap_recall": r, "overlap_f": f,
-            "boundary_precision": p, "boundary_recall": r, "boundary_f": f,
-            "f_at_075": f75, "n_pred": n_pred, "n_gt": n_gt}
+    p, r, f = (1.0, 1.0, 1.0) if n_pred == n_gt == 0 else (float(n_pred == 0), float(n_gt == 0), 0.0)
+    return dict(zip(RESULT_KEYS, (p, r, f, p, r, f, f, n_pred, n_gt)))
 
 
 def evaluate_frame(prediction, ground_truth) -> dict:
@@ -420,10 +399,8 @@ def evaluate_frame(prediction, ground_truth) -> dict:
     gt_objects = _object_boundaries(gt_compact, n_gt, radius)
     bp, br, bf = boundary_prf(pred_objects, gt_objects, gt_index, pred_index)
 
-    return {"overlap_precision": op, "overlap_recall": orec, "overlap_f": of,
-            "boundary_precision": bp, "boundary_recall": br, "boundary_f": bf,
-            "f_at_075": f_at_threshold(f_matrix, gt_index, pred_index, n_gt),
-            "n_pred": n_pred, "n_gt": n_gt}
+    f75 = f_at_threshold(f_matrix, gt_index, pred_index, n_gt)
+    return dict(zip(RESULT_KEYS, (op, orec, of, bp, br, bf, f75, n_pred, n_gt)))
 
 
 def summarize(records) -> dict:
@@ -450,21 +427,13 @@ def summarize(records) -> dict:
     records = list(records)
     if not records:
         raise ValueError("records: expected at least one per-frame result, got none")
-    keys = list(METRIC_KEYS)
-    for extra in ("n_pred", "n_gt"):
-        if all(isinstance(r, Mapping) and extra in r for r in records):
-            keys.append(extra)
-    table = np.empty((len(records), len(keys)))
     for row, record in enumerate(records):
-        if not isinstance(record, Mapping):
-            raise ValueError(f"records: expected per-frame dicts, got {type(record).__name__} at index {row}")
-        missing = [k for k in METRIC_KEYS if k not in record]
-        if missing:
-            raise ValueError(f"records: frame {row} lacks the metric keys {missing}")
-        table[row] = [float(record[k]) for k in keys]
-    summary = dict(zip(keys, (float(v) for v in table.mean(axis=0))))
-    summary["n_frames"] = len(records)
-    return summary
+        if not isinstance(record, Mapping) or not set(METRIC_KEYS) <= set(record):
+            raise ValueError(f"records: expected per-frame dicts with the metric keys {list(METRIC_KEYS)}, got "
+                             f"{type(record).__name__} {record!r:.200} at index {row}")
+    keys = [*METRIC_KEYS, *(k for k in ("n_pred", "n_gt") if all(k in r for r in records))]
+    table = np.array([[float(record[k]) for k in keys] for record in records])
+    return {**dict(zip(keys, (float(v) for v in table.mean(axis=0)))), "n_frames": len(records)}
 
 
 def evaluate_dataset(frames: Iterable) -> dict:
@@ -492,13 +461,10 @@ def evaluate_dataset(frames: Iterable) -> dict:
         raise ValueError("frames: expected an iterable of (prediction, ground_truth) pairs or per-frame dicts")
     records = []
     for index, frame in enumerate(frames):
-        if isinstance(frame, Mapping):
-            records.append(frame)
-        elif isinstance(frame, (tuple, list)) and len(frame) == 2:
-            records.append(evaluate_frame(frame[0], frame[1]))
-        else:
+        if not isinstance(frame, Mapping) and not (isinstance(frame, (tuple, list)) and len(frame) == 2):
             raise ValueError(f"frames: item {index} is neither a (prediction, ground_truth) pair "
                              f"nor a per-frame dict (got {type(frame).__name__})")
+        records.append(frame if isinstance(frame, Mapping) else evaluate_frame(*frame))
     if not records:
         raise ValueError("frames: expected at least one frame, got none")
     return summarize(records)

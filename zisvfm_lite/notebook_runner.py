@@ -20,15 +20,15 @@ import re
 import sys
 import time
 from datetime import datetime
+from functools import partial
 from pathlib import Path
 
-from ._lazy import import_extra
+from .validation import import_extra
 from .config import PipelineConfig
-from .paths import CHECKOUT_DIR
+from .constants import CHECKOUT_DIR
 
-#: The checkout whose notebooks run (:mod:`zisvfm_lite.paths`, the one place the kit's folders are found).
-REPO_ROOT = CHECKOUT_DIR
-NOTEBOOK_DIR = REPO_ROOT / "notebooks"
+#: The notebooks of the checkout (:mod:`zisvfm_lite.constants`, the one place the kit's folders are found).
+NOTEBOOK_DIR = CHECKOUT_DIR / "notebooks"
 #: The worked solutions of the lessons' exercises, one notebook per lesson.
 SOLUTIONS_DIR = NOTEBOOK_DIR / "solutions"
 #: The kernel the lessons name in their metadata (``./kit`` registers it inside .venv).
@@ -88,41 +88,17 @@ def _parse_parameter(text: str) -> tuple[str, object]:
         return name, value
 
 
-#: How a parameters cell's annotation reads a value (``Optional[...]`` also takes None).
-_ANNOTATION_TYPES = {"float": (int, float), "int": (int,), "str": (str,), "bool": (bool,), "list": (list,),
-                     "dict": (dict,)}
-
-
-def notebook_parameters(path: Path) -> dict:
-    """The parameters a notebook declares in its ``parameters`` cell, with their annotations.
-
-    Parameters
-    ----------
-    path : pathlib.Path
-        The notebook.
-
-    Returns
-    -------
-    dict of str to str
-        Parameter name -> its annotation as written (``"float"``, ``"Optional[int]"``; ``""`` when unannotated).
-    """
-    found = {}
-    for cell in import_extra("nbformat", "lessons").read(str(path), as_version=4).cells:
-        if cell.cell_type == "code" and "parameters" in cell.get("metadata", {}).get("tags", []):
-            for node in ast.parse(cell.source).body:
-                if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
-                    found[node.target.id] = ast.unparse(node.annotation)
-                elif isinstance(node, ast.Assign):
-                    found.update({t.id: "" for t in node.targets if isinstance(t, ast.Name)})
-    return found
+#: The value types (by name) a parameters cell's annotation takes (``Optional[...]`` also takes None).
+_ANNOTATION_TYPES = {"float": ("int", "float"), "int": ("int",), "str": ("str",), "bool": ("bool",), "list": ("list",),
+                     "dict": ("dict",)}
 
 
 def check_parameters(parameters: dict, notebooks) -> None:
     """ValueError (one sentence naming the ``-p`` parameter and the fix) before any notebook runs.
 
-    A parameter must be declared by one of ``notebooks``, its value must fit the annotation
-    there, and a :class:`~zisvfm_lite.config.PipelineConfig` field (``tau``, ``seed``,
-    ``backend``...) must pass that field's own check.
+    A parameter must be declared by one of ``notebooks``, its value must fit the annotation there
+    (unannotated: any value), and a :class:`~zisvfm_lite.config.PipelineConfig` field (``tau``,
+    ``seed``, ``backend``...) must pass that field's own check.
 
     Parameters
     ----------
@@ -132,18 +108,16 @@ def check_parameters(parameters: dict, notebooks) -> None:
         The notebooks that will run.
     """
     declared = {}
-    for path in notebooks:
-        for name, annotation in notebook_parameters(path).items():
-            declared.setdefault(name, (annotation, path.name))
+    for path in notebooks:    # papermill reads the annotations as ``papermill --help-notebook`` shows them
+        for name, found in import_extra("papermill", "lessons").inspect_notebook(str(path)).items():
+            declared.setdefault(name, (found["inferred_type_name"], path.name))
     fields = {f.name for f in dataclasses.fields(PipelineConfig)}
     for name, value in parameters.items():
         if name not in declared:
             raise ValueError(f"-p {name}: no notebook to run has this parameter; they take {sorted(declared)}")
         annotation, where = declared[name]
-        optional = annotation.startswith("Optional[")
-        types = _ANNOTATION_TYPES.get(annotation.removeprefix("Optional[").removesuffix("]"))
-        if types and not (value is None and optional) and (
-                not isinstance(value, types) or (isinstance(value, bool) and bool not in types)):
+        types = _ANNOTATION_TYPES.get(annotation.removeprefix("Optional[").removesuffix("]"), ())
+        if types and type(value).__name__ not in types and not (value is None and annotation.startswith("Optional[")):
             raise ValueError(f"-p {name}={value!r}: {where} expects {annotation}, got {type(value).__name__}; "
                              f"give a value of that type (text is read as a Python literal, e.g. -p {name}=0.5)")
         if name in fields and value is not None:
@@ -182,6 +156,14 @@ def stderr_to(path: Path):
             os.close(saved)
 
 
+def _new_folder(parser, out, kind: str) -> Path:
+    """``--out``, or a new ``runs/<kind>-<timestamp>``; argparse's error (exit 2) when it already holds files."""
+    out = out or CHECKOUT_DIR / "runs" / f"{kind}-{datetime.now():%Y%m%d-%H%M%S}"
+    if out.exists() and any(out.iterdir()):
+        parser.error(f"--out: {out} already holds files; choose a new folder (earlier results are never overwritten)")
+    return out
+
+
 def main(argv=None) -> int:
     """``./kit run``: execute the notebook sequence with papermill into a new folder.
 
@@ -208,9 +190,7 @@ def main(argv=None) -> int:
     parser.add_argument("-p", "--parameter", action="append", type=_parse_parameter, default=[],
                         help="NAME=VALUE passed to every notebook's parameters cell (e.g. backend=standin)")
     args = parser.parse_args(argv)
-    out = args.out or REPO_ROOT / "runs" / f"notebooks-{datetime.now():%Y%m%d-%H%M%S}"
-    if out.exists() and any(out.iterdir()):
-        parser.error(f"--out: {out} already holds files; choose a new folder (earlier results are never overwritten)")
+    out = _new_folder(parser, args.out, "notebooks")
     notebooks = [p for p in notebook_sequence() if not args.only or any(key in p.name for key in args.only)]
     if not notebooks:
         print(f"no notebooks to run in {NOTEBOOK_DIR}")
@@ -263,22 +243,6 @@ def run_sequence(notebooks, out: Path, parameters: dict) -> int:
     return 0
 
 
-def solution_notebooks(folder: Path = SOLUTIONS_DIR) -> list[Path]:
-    """The solution notebooks (``solutions/NN_...ipynb``) in order.
-
-    Parameters
-    ----------
-    folder : pathlib.Path, default SOLUTIONS_DIR
-        Where to look.
-
-    Returns
-    -------
-    list of pathlib.Path
-        The ``NN_*.ipynb`` files of ``folder``, sorted by name.
-    """
-    return notebook_sequence(folder)
-
-
 #: The site's style: the navigation bar, the index's cards, the equations (MathML) a little larger.
 _STYLE = ("<style>.kit-nav { font: 15px sans-serif; margin: 12px 24px; padding: 8px 12px; background: #f3f5f8; "
           "border-radius: 6px; } .kit-nav a { margin-right: 18px; color: #0b57d0; } math { font-size: 1.15em; } "
@@ -317,11 +281,8 @@ def markdown_to_html(source: str) -> str:
     convert = import_extra("latex2mathml.converter", "lessons").convert
 
     class MathML(mistune.IPythonRenderer):
-        def block_math(self, body: str) -> str:
-            return convert(body, display="block")
-
-        def inline_math(self, body: str) -> str:
-            return convert(body)
+        block_math = staticmethod(partial(convert, display="block"))
+        inline_math = staticmethod(convert)
 
         def latex_environment(self, name: str, body: str) -> str:
             return convert(f"\\begin{{{name}}}{body}\\end{{{name}}}", display="block")
@@ -407,7 +368,7 @@ def build_site(out: Path, lessons=None, solutions=None) -> list[Path]:
     if out.exists() and any(out.iterdir()):
         raise ValueError(f"out: {out} already holds files; choose a new folder")
     lessons = notebook_sequence() if lessons is None else [Path(p) for p in lessons]
-    answers = {p.name[:2]: p for p in (solution_notebooks() if solutions is None else map(Path, solutions))}
+    answers = {p.name[:2]: p for p in (notebook_sequence(SOLUTIONS_DIR) if solutions is None else map(Path, solutions))}
     pairs = [(lesson, answers.get(lesson.name[:2])) for lesson in lessons]
     exporter = import_extra("nbconvert", "lessons").HTMLExporter(  # before any folder is made
         template_name="lab", raw_template=_PAGE_TEMPLATE, filters={"markdown2html": markdown_to_html})
@@ -453,11 +414,6 @@ def site_main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="./kit site", description="build the lessons as static HTML with an index")
     parser.add_argument("--out", type=Path, default=None,
                         help="output folder (default: runs/site-<timestamp>); must not hold files yet")
-    args = parser.parse_args(argv)
-    out = args.out or REPO_ROOT / "runs" / f"site-{datetime.now():%Y%m%d-%H%M%S}"
-    try:
-        pages = build_site(out)
-    except ValueError as exc:
-        parser.error(f"--out: {exc}")
+    pages = build_site(_new_folder(parser, parser.parse_args(argv).out, "site"))
     print(f"wrote {len(pages)} pages; open {pages[0]}")
     return 0

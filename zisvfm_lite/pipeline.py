@@ -11,9 +11,9 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from .algorithms.background import (attention_entropy, background_patch_index,
-                                    background_similarity, cls_softmax_attention, entropy_weights,
-                                    mask_background_scores, remove_background_masks)
+from .algorithms.background import (attention_entropy, background_patch_index, background_similarity,
+                                    cls_softmax_attention, entropy_weights, mask_background_scores,
+                                    remove_background_masks)
 from .algorithms.depth_colormap import colorize_depth
 from .algorithms.independent_masks import make_masks_independent
 from .algorithms.label_maps import depth_noise_filter, largest_component, masks_to_labels
@@ -21,7 +21,7 @@ from .algorithms.prompts import box_prompt, sample_point_prompts
 from .camera import as_intrinsics
 from .config import PipelineConfig
 from .models.checkpoints import checkpoints_available
-from .models.foundation import build_foundation_backends
+from .models import build_foundation_backends
 from .models.interfaces import Backends, PatchFeatures
 from .standins import build_standin_backends
 from .validation import MAX_TESTED_SIDE, MIN_IMAGE_SIDE, as_metric_depth, as_rgb_image, check_image_size
@@ -100,25 +100,22 @@ def resolve_backends(config: PipelineConfig, sam=None, vit=None, verbose: bool =
     Backends
         The proposal generator, the patch descriptor and the prompted segmenter.
     """
-    backend = config.backend
-    if backend == "auto":
-        if sam is not None or vit is not None:
-            backend = "foundation"
-        else:
-            found = checkpoints_available(config.sam_model, config.vit_model,
-                                          sam_checkpoint=config.sam_checkpoint,
-                                          vit_checkpoint=config.vit_checkpoint)
-            backend = "foundation" if found else "standin"
-            if verbose:
-                print(f"backend='auto' chose {backend!r}: checkpoints for SAM {config.sam_model} and "
-                      f"DINOv2 {config.vit_model} are {'present' if found else 'not present'}")
+    c, backend = config, config.backend
+    if backend == "auto" and (sam is not None or vit is not None):
+        backend = "foundation"
+    elif backend == "auto":
+        found = checkpoints_available(c.sam_model, c.vit_model, sam_checkpoint=c.sam_checkpoint,
+                                      vit_checkpoint=c.vit_checkpoint)
+        backend = "foundation" if found else "standin"
+        if verbose:
+            print(f"backend='auto' chose {backend!r}: checkpoints for SAM {c.sam_model} and "
+                  f"DINOv2 {c.vit_model} are {'present' if found else 'not present'}")
     if backend == "standin":
-        return build_standin_backends(seed=config.seed, **config.standin_options)
-    return build_foundation_backends(sam_type=config.sam_model, vit_model=config.vit_model,
-                                     sam_checkpoint=config.sam_checkpoint,
-                                     vit_checkpoint=config.vit_checkpoint, device=config.device,
-                                     amg_settings=config.amg_settings or None, sam=sam, vit=vit,
-                                     amg_impl=config.amg_impl, dinov2_interpolation=config.dinov2_interpolation)
+        return build_standin_backends(seed=c.seed, **c.standin_options)
+    return build_foundation_backends(sam_type=c.sam_model, vit_model=c.vit_model, sam_checkpoint=c.sam_checkpoint,
+                                     vit_checkpoint=c.vit_checkpoint, device=c.device, sam=sam, vit=vit,
+                                     amg_settings=c.amg_settings or None, amg_impl=c.amg_impl,
+                                     dinov2_interpolation=c.dinov2_interpolation)
 
 
 class ZISVFM:
@@ -144,13 +141,9 @@ class ZISVFM:
 
     def __init__(self, config: PipelineConfig | None = None, *, backends: Backends | None = None,
                  sam=None, vit=None, verbose: bool = True, **overrides):
-        if config is None:
-            config = PipelineConfig(**overrides)
-        elif overrides:
-            config = dataclasses.replace(config, **overrides)
-        self.config = config
+        self.config = dataclasses.replace(config if config is not None else PipelineConfig(), **overrides)
         self.verbose = verbose
-        self.backends = backends if backends is not None else resolve_backends(config, sam, vit, verbose)
+        self.backends = backends if backends is not None else resolve_backends(self.config, sam, vit, verbose)
         if verbose:
             print(self.backends.label())
 
@@ -185,10 +178,9 @@ class ZISVFM:
         colorized = colorize_depth(depth, c.colormap, inverse=c.inverse_depth, percentiles=c.depth_percentiles,
                                    holes_in_range=c.depth_holes_in_range)
         generator = self.backends.proposals
-        if intrinsics is not None and getattr(generator, "accepts_intrinsics", False):
-            records = generator.generate(colorized, depth_mm=depth, intrinsics=intrinsics)
-        else:
-            records = generator.generate(colorized, depth_mm=depth)
+        camera = {"intrinsics": intrinsics} if intrinsics is not None and getattr(generator, "accepts_intrinsics",
+                                                                                  False) else {}
+        records = generator.generate(colorized, depth_mm=depth, **camera)
         return colorized, records, records_to_masks(records, depth.shape)
 
     def clean_proposals(self, raw: np.ndarray, depth: np.ndarray) -> np.ndarray:
@@ -209,13 +201,10 @@ class ZISVFM:
         numpy.ndarray of bool, shape (M, H, W)
             The proposals left, M <= N.
         """
-        c = self.config
-        masks = raw
-        if c.noise_filter_mm is not None and len(masks):
+        c, masks = self.config, raw
+        if c.noise_filter_mm is not None:
             masks = masks[depth_noise_filter(masks, depth, c.noise_filter_mm)]
-        if c.largest_component and len(masks):
-            masks = largest_component(masks)
-        return masks
+        return largest_component(masks) if c.largest_component else masks
 
     # -- stage 2 -----------------------------------------------------------------------------
     def background_scores(self, features: PatchFeatures, masks: np.ndarray):
@@ -246,10 +235,9 @@ class ZISVFM:
         eq4_weights = weights if c.entropy_weighting or c.unweighted_scope == "eq3" else eq3_weights
         index = background_patch_index(attention, eq3_weights)
         similarity = background_similarity(features.keys, eq4_weights, index)
-        weights = eq3_weights
         scores = mask_background_scores(masks, similarity, features.grid_shape, features.patch_size,
                                         c.patch_assignment, c.coverage_threshold)
-        return BackgroundScores(entropies, weights, index, similarity, scores)
+        return BackgroundScores(entropies, eq3_weights, index, similarity, scores)
 
     # -- frame size ---------------------------------------------------------------------------
     def _working_size(self, rgb, depth, intrinsics):
@@ -295,8 +283,7 @@ class ZISVFM:
         """
         c = self.config
         if c.prompt_type == "box":
-            boxes = np.stack([box_prompt(m) for m in masks]) if len(masks) else np.zeros((0, 4), np.int64)
-            return [], boxes
+            return [], np.array([box_prompt(m) for m in masks], np.int64).reshape(-1, 4)
         points = [sample_point_prompts(m, c.n_points, c.prompt_type, seed=c.seed + i) for i, m in enumerate(masks)]
         return points, None
 
@@ -326,8 +313,7 @@ class ZISVFM:
     def segment(self, rgb, depth, intrinsics=None) -> SegmentationResult:
         """Run one RGB-D frame through the three stages; returns every intermediate.
 
-        Frames above 2048 px per side print their progress; ``config.max_side`` downscales
-        them, and ``labels`` always come back at the input size.
+        Frames above 2048 px per side print their progress; ``config.max_side`` downscales them.
 
         Parameters
         ----------
@@ -337,8 +323,8 @@ class ZISVFM:
             Depth in millimetres, 0 = hole (16-bit or float; 8-bit depth, depth in metres
             and sides under 32 pixels are refused with the fix).
         intrinsics : Intrinsics or array_like, optional
-            The camera (``zisvfm_lite.Intrinsics``, a 3x3 K,
-            (fx, fy, cx, cy) or None for the defaults), passed to the proposal generator.
+            The camera (``zisvfm_lite.Intrinsics``, a 3x3 K, (fx, fy, cx, cy) or None for the
+            defaults), passed to the proposal generator.
 
         Returns
         -------
@@ -348,10 +334,13 @@ class ZISVFM:
         Raises
         ------
         ValueError
-            If ``rgb``, ``depth`` or ``intrinsics`` is malformed, or the sizes of ``rgb`` and
-            ``depth`` differ.
+            If ``rgb``, ``depth`` or ``intrinsics`` is malformed, or their sizes differ.
         """
-        rgb, depth, intrinsics = _checked_frame(rgb, depth, intrinsics)
+        rgb = as_rgb_image(rgb, "rgb")
+        depth = as_metric_depth(depth, "depth", np.float64)
+        intrinsics = None if intrinsics is None else as_intrinsics(intrinsics)
+        if rgb.shape[:2] != depth.shape:
+            raise ValueError(f"depth: expected the RGB image's size {rgb.shape[:2]}, got {depth.shape}")
         input_shape = check_image_size(depth.shape, "rgb")
         rgb, depth, intrinsics = self._working_size(rgb, depth, intrinsics)
         say = self._progress(input_shape, depth.shape)
@@ -372,15 +361,15 @@ class ZISVFM:
             if c.point_prompts and len(kept):
                 say(f"stage 3/3: prompted masks for {len(kept)} objects")
             points, boxes, final = self.refine(rgb, kept)
-            labels = _to_input_size(masks_to_labels(final), input_shape)
+            # back at the input size (an identity when not downscaled), nearest neighbour
+            labels = cv2.resize(masks_to_labels(final), input_shape[::-1], interpolation=cv2.INTER_NEAREST)
         timings["total"] = sum(timings.values())
         return SegmentationResult(
             backend=self.backends.label(), is_standin=self.is_standin, colorized_depth=colorized,
-            proposal_records=records, raw_proposals=raw, filtered_proposals=filtered,
-            independent_proposals=independent, features=features, entropies=entropies, weights=weights,
-            background_patch=index, similarity=similarity, scores=scores, keep=keep, kept_proposals=kept,
-            point_prompts=points, box_prompts=boxes, final_masks=np.asarray(final, bool), labels=labels,
-            timings=timings)
+            proposal_records=records, raw_proposals=raw, filtered_proposals=filtered, independent_proposals=independent,
+            features=features, entropies=entropies, weights=weights, background_patch=index, similarity=similarity,
+            scores=scores, keep=keep, kept_proposals=kept, point_prompts=points, box_prompts=boxes,
+            final_masks=np.asarray(final, bool), labels=labels, timings=timings)
 
 
 @contextmanager
@@ -389,25 +378,6 @@ def _timed(timings: dict, key: str):
     start = time.perf_counter()
     yield
     timings[key] = time.perf_counter() - start
-
-
-def _checked_frame(rgb, depth, intrinsics):
-    """``segment``'s inputs checked: uint8 RGB, depth in millimetres (float64, 0 = hole) of the same
-    size, and the intrinsics as an :class:`~zisvfm_lite.camera.Intrinsics` (or None)."""
-    rgb = as_rgb_image(rgb, "rgb")
-    depth = as_metric_depth(depth, "depth", np.float64)
-    if intrinsics is not None:
-        intrinsics = as_intrinsics(intrinsics)
-    if rgb.shape[:2] != depth.shape:
-        raise ValueError(f"depth: expected the RGB image's size {rgb.shape[:2]}, got {depth.shape}")
-    return rgb, depth, intrinsics
-
-
-def _to_input_size(labels: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """Labels of a downscaled frame (``max_side``) back at the input size, nearest neighbour."""
-    if labels.shape == tuple(shape):
-        return labels
-    return cv2.resize(labels.astype(np.int32), (shape[1], shape[0]), interpolation=cv2.INTER_NEAREST)
 
 
 def records_to_masks(records: list, image_shape: tuple[int, int]) -> np.ndarray:

@@ -292,7 +292,7 @@ def test_new_options_are_validated(field, value):
 def test_table1_area_rule_applies_to_zisvfm_rows():
     from types import SimpleNamespace
 
-    from zisvfm_lite.reproduce.methods import predict_frame
+    from zisvfm_lite.reproduce.runner import predict_frame
 
     labels = np.zeros((40, 50), np.int32)
     labels[:20, :20] = 1        # 400 px: under 500, background under the rule

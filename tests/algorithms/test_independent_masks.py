@@ -7,9 +7,9 @@ import pytest
 
 from zisvfm_lite.algorithms.independent_masks import (
     UnionMaskReport,
+    _atoms,
     find_union_masks,
     make_masks_independent,
-    mask_atoms,
     subtract_overlaps,
 )
 from tests.benchmarks.algorithm1 import sam_like_proposals
@@ -269,7 +269,8 @@ def test_mask_atoms_reproduce_areas_and_intersections():
     rng = np.random.default_rng(5)
     for n, shape in ((5, (13, 17)), (70, (9, 11)), (130, (6, 7))):   # 1, 2 and 3 key words
         masks = rng.random((n,) + shape) < 0.3
-        membership, counts = mask_atoms(masks)
+        atoms = _atoms(masks)
+        membership, counts = atoms.membership, atoms.counts
         assert counts.sum() == shape[0] * shape[1] and (counts >= 1).all()
         assert len({row.tobytes() for row in membership}) == len(membership)          # unique patterns
         patterns = {row.tobytes() for row in masks.reshape(n, -1).T}

@@ -139,9 +139,9 @@ def _generator(family: str, model, overrides: dict, impl: str = "official"):
         return Generator(model, **paper_amg_settings(**overrides))
     from sam2.automatic_mask_generator import SAM2AutomaticMaskGenerator
 
-    from zisvfm_lite.models.sam2 import sam2_paper_amg_settings
+    from zisvfm_lite.models.sam2 import SAM2_PAPER_AMG_SETTINGS, paper_amg_settings
 
-    return SAM2AutomaticMaskGenerator(model, **sam2_paper_amg_settings(**overrides))
+    return SAM2AutomaticMaskGenerator(model, **paper_amg_settings(SAM2_PAPER_AMG_SETTINGS, **overrides))
 
 
 def _decode_with_embedding(gen, image, device, repeat, embedded: dict):

@@ -115,8 +115,9 @@ def test_an_answer_that_raises_becomes_a_hint():
 
 
 def test_the_random_inputs_are_the_same_on_every_call():
-    from zisvfm_lite.lessons.exercises_results import _rng, random_frame
+    from zisvfm_lite.lessons.checking import rng_of
+    from zisvfm_lite.lessons.exercises_results import random_frame
 
-    first, again = random_frame(_rng("04.3")), random_frame(_rng("04.3"))
+    first, again = random_frame(rng_of("04.3")), random_frame(rng_of("04.3"))
     assert all(np.array_equal(a, b) for a, b in zip(first, again))
-    assert not np.array_equal(random_frame(_rng("06.3"))[0], first[0])
+    assert not np.array_equal(random_frame(rng_of("06.3"))[0], first[0])

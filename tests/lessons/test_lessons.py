@@ -5,6 +5,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 import pytest  # noqa: E402
+from collections.abc import Mapping  # noqa: E402
 
 from zisvfm_lite import METRIC_KEYS, evaluate_frame, lessons, viz  # noqa: E402
 from zisvfm_lite.lessons import experiments  # noqa: E402
@@ -46,7 +47,9 @@ def test_tau_sweep_and_weighting_rows_equal_full_pipeline_runs(small_runs):
     assert sweep[0.47] == pytest.approx(_summary_of({"point_prompts": False}, small_runs))
     assert sweep[0.2] == pytest.approx(_summary_of({"point_prompts": False, "tau": 0.2}, small_runs))
     weighting = experiments.entropy_weighting_ablation(model, evaluations)
-    assert list(weighting) == ["w/o", "w"] and weighting["w"] is weighting.weighted
+    assert list(weighting) == ["w/o", "w"] and isinstance(weighting, Mapping)
+    with pytest.raises(TypeError):
+        weighting["w"] = {}                                        # read-only
     assert weighting["w"] == pytest.approx(sweep[0.47])
     assert weighting["w/o"] == pytest.approx(_summary_of({"point_prompts": False, "entropy_weighting": False},
                                                          small_runs))
@@ -131,7 +134,7 @@ def test_run_methods_writes_resumable_runs_and_their_tau_sweep(small_runs, tmp_p
     assert "published, Table I (OCID" in repr(lessons.published_reference("ocid"))
     summary = lessons.sweep_summary(runs)
     assert "best O-F: the largest overlap F, on a tie the smallest tau" in repr(summary) and "0.47" in repr(summary)
-    assert lessons.sweep_summary({}) == lessons.reproduction.NO_SWEEP
+    assert lessons.sweep_summary({}) == experiments.NO_SWEEP
     assert viz.show_runs(lessons.run_rows(runs)).axes and lessons.show_run_sweep(runs).axes
     with pytest.raises(ValueError, match="methods"):
         lessons.run_methods("folder", tmp_path / "data", ["zisvfm+"], tmp_path / "runs", model.config)

@@ -297,7 +297,7 @@ def test_fetch_models_and_command_line(tmp_path, payload, monkeypatch, capsys):
 def test_foundation_backends_from_given_models_and_missing_weights(tmp_path):
     from tests.support.tiny_models import tiny_sam
 
-    from zisvfm_lite.models.foundation import build_foundation_backends
+    from zisvfm_lite.models import build_foundation_backends
     from zisvfm_lite.models.interfaces import Backends
 
     sam, dino = tiny_sam(), tiny_dinov2()

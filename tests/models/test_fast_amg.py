@@ -11,7 +11,7 @@ from segment_anything import SamAutomaticMaskGenerator  # noqa: E402
 from segment_anything.utils.amg import build_point_grid  # noqa: E402
 from tests.support.tiny_models import blob_image, tiny_dinov2, tiny_sam, tiny_sam_official  # noqa: E402
 
-from zisvfm_lite.models.fast_amg import (FastAutomaticMaskGenerator, _pack_on_device, pack_masks,  # noqa: E402
+from zisvfm_lite.models.fast_amg import (FastAutomaticMaskGenerator, _pack_on_device,  # noqa: E402
                                          masks_and_boxes, stability_scores, unpack_mask, upsample_logits,
                                          upsampled_rows)
 from zisvfm_lite.models.sam import AMG_IMPLS, PAPER_AMG_SETTINGS, SamProposalGenerator  # noqa: E402
@@ -99,14 +99,11 @@ def assert_same_records(official, kit):
 def test_pack_unpack_round_trip_and_device_packer_matches_numpy():
     rng = np.random.default_rng(0)
     masks = torch.from_numpy(rng.random((5, 7, 9)) > 0.5)  # 9 columns: rows padded to 2 bytes
-    packed = pack_masks(masks)
+    packed = _pack_on_device(masks)
     assert packed.dtype == torch.uint8 and packed.shape == (5, 7, 2)
     assert torch.equal(packed, torch.from_numpy(np.packbits(masks.numpy(), axis=-1)))
-    assert torch.equal(_pack_on_device(masks), packed)
     for i in range(5):
         assert np.array_equal(unpack_mask(packed[i], (7, 9)), masks[i].numpy())
-    with pytest.raises(ValueError, match="masks"):
-        pack_masks(masks.float())
 
 
 @pytest.mark.parametrize("shape", [(480, 640), (37, 53), (1, 9)])
@@ -135,7 +132,7 @@ def test_stability_masks_and_boxes_are_the_official_helpers(shape):
         assert bool(nan[0]) and stability.dtype == torch.float32 and torch.equal(stability.isnan(), nan), path
         assert torch.equal(stability[~nan], official_stability[~nan]), path
         assert boxes.dtype == official_boxes.dtype and torch.equal(boxes, official_boxes), path
-        assert torch.equal(packed, pack_masks(logits > 0.0)), path
+        assert torch.equal(packed, torch.from_numpy(np.packbits((logits > 0.0).numpy(), axis=-1))), path
     tie = torch.full((1, 2, 3), 0.1)  # float32(0.1) > 0.1 is False in torch: the scalar is cast to float32
     assert stability_scores(tie, 0.0, 0.1).item() == calculate_stability_score(tie, 0.0, 0.1).item() == 0.0
 
@@ -177,7 +174,7 @@ def test_bad_settings_raise_value_errors(sam):
         FastAutomaticMaskGenerator(sam, output_mode="coco_rle")  # the RLE modes serve no stage of the kit
     with pytest.raises(ValueError, match="mask_batch"):
         FastAutomaticMaskGenerator(sam, mask_batch=0)
-    with pytest.raises(ValueError, match="points_per_batch"):
+    with pytest.raises(TypeError, match="points_per_batch"):
         FastAutomaticMaskGenerator(sam, points_per_batch=2.5)
     with pytest.raises(ValueError, match="image"):
         FastAutomaticMaskGenerator(sam, points_per_side=2).generate(np.zeros((8, 8, 3), np.float32))
@@ -287,7 +284,7 @@ def test_proposal_generator_uses_the_fast_generator_by_default(sam, image):
 
 
 def test_pipeline_config_amg_impl_reaches_the_backend(sam):
-    from zisvfm_lite.models.foundation import build_foundation_backends
+    from zisvfm_lite.models import build_foundation_backends
     from zisvfm_lite import pipeline
     from zisvfm_lite.pipeline import PipelineConfig
 

@@ -2,11 +2,12 @@
 import pytest
 
 from zisvfm_lite.constants import PAPER_PAIR
-from zisvfm_lite.models.checkpoints import LESSON_PAIRS, descriptor_patch_size, model_pair_facts
+from zisvfm_lite.models.checkpoints import LESSON_PAIRS, model_pair_facts
 
 
 def test_patch_grid_follows_the_descriptor():
-    assert descriptor_patch_size("vitb14_reg") == 14 and descriptor_patch_size("dinov3_vitb16") == 16
+    assert model_pair_facts("vit_h", "vitb14_reg").patch_size == 14
+    assert model_pair_facts("vit_h", "dinov3_vitb16").patch_size == 16
     paper = model_pair_facts(*PAPER_PAIR)
     assert paper.is_paper_pair and paper.patch_grid == (35, 46)          # ceil(480 / 14), ceil(640 / 14)
     newer = model_pair_facts("sam2.1_hiera_large", "dinov3_vitb16", image_shape=(481, 640))

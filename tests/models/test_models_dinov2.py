@@ -303,12 +303,10 @@ def test_interpolation_choice_is_validated():
     for retired in ("antialias", "timm"):
         with pytest.raises(ValueError, match="pos_embed_interpolation"):
             DinoV2Descriptor(model, pos_embed_interpolation=retired)
-    desc = DinoV2Descriptor(model)
-    assert desc.interpolation_settings() == (False, 0.1)
-    desc.pos_embed_interpolation = "official"
-    assert desc.interpolation_settings() == (True, 0.0)
-    with pytest.raises(ValueError, match="pos_embed_interpolation"):
-        desc.pos_embed_interpolation = None
+    assert DinoV2Descriptor(model).interpolation_settings() == (False, 0.1)
+    assert DinoV2Descriptor(model, pos_embed_interpolation="official").interpolation_settings() == (True, 0.0)
+    with pytest.raises(TypeError, match="pos_embed_interpolation"):
+        DinoV2Descriptor(model, pos_embed_interpolation=None)
     assert DinoV2Descriptor(tiny_dinov2(reg_tokens=0)).interpolation_settings() == (False, 0.1)
 
 

@@ -19,7 +19,7 @@ from zisvfm_lite.models import checkpoints as ck  # noqa: E402
 from zisvfm_lite.models import fetch  # noqa: E402
 from zisvfm_lite.models import dinov3 as d3  # noqa: E402
 from zisvfm_lite.models.interfaces import PatchDescriptor  # noqa: E402
-from zisvfm_lite.models.registry import DINOV3_CHECKPOINTS, DINOV3_VARIANTS  # noqa: E402
+from zisvfm_lite.models.checkpoints import DINOV3_CHECKPOINTS, DINOV3_VARIANTS  # noqa: E402
 
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406])
 IMAGENET_STD = np.array([0.229, 0.224, 0.225])
@@ -202,7 +202,7 @@ def test_pipeline_with_a_loaded_dinov3_follows_patch_16(tmp_path, model, monkeyp
 
 def test_model_pair_labels_tell_pairs_apart():
     from zisvfm_lite.constants import PAPER_PAIR
-    from zisvfm_lite.models.registry import model_pair_label
+    from zisvfm_lite.models.checkpoints import model_pair_label
 
     assert model_pair_label(*PAPER_PAIR) == "SAM vit_h + DINOv2 vitb14_reg"
     assert model_pair_label("sam2.1_hiera_large", "dinov3_vitb16") == "SAM 2.1 hiera_large + DINOv3 vitb16"

@@ -17,7 +17,7 @@ from zisvfm_lite.models import checkpoints as ck  # noqa: E402
 from zisvfm_lite.models import fetch  # noqa: E402
 from zisvfm_lite.models import sam2 as s2  # noqa: E402
 from zisvfm_lite.models.interfaces import PromptedSegmenter, ProposalGenerator  # noqa: E402
-from zisvfm_lite.models.registry import SAM2_CHECKPOINTS, SAM2_URL  # noqa: E402
+from zisvfm_lite.models.checkpoints import SAM2_CHECKPOINTS, SAM2_URL  # noqa: E402
 from zisvfm_lite.models.sam import PAPER_AMG_SETTINGS  # noqa: E402
 
 # No quality thresholds and a coarse grid, so the random model yields records quickly.
@@ -94,7 +94,8 @@ def test_generate_returns_the_official_generators_records(model, image):
 
     records = s2.Sam2ProposalGenerator(model, device="cpu", **TEST_AMG).generate(image)
     with torch.inference_mode():
-        direct = SAM2AutomaticMaskGenerator(model, **s2.sam2_paper_amg_settings(**TEST_AMG)).generate(image)
+        settings = s2.paper_amg_settings(s2.SAM2_PAPER_AMG_SETTINGS, **TEST_AMG)
+        direct = SAM2AutomaticMaskGenerator(model, **settings).generate(image)
     assert len(records) == len(direct) > 0
     for a, b in zip(records, direct):
         assert a["segmentation"].shape == image.shape[:2] and a["segmentation"].dtype == bool
@@ -169,10 +170,10 @@ def test_wrong_type_damaged_and_missing_files(tmp_path, model):
     fake_tiny = {"image_encoder.trunk.patch_embed.proj.weight": torch.zeros(96, 3, 7, 7),
                  **{f"image_encoder.trunk.blocks.{i}.norm1.weight": torch.zeros(96) for i in range(12)}}
     torch.save({"model": fake_tiny}, path)
-    with pytest.raises(ValueError, match="holds SAM 2.1 sam2.1_hiera_tiny weights, not the expected"):
+    with pytest.raises(ValueError, match=r"holds SAM 2.1 sam2.1_hiera_tiny weights \(trunk 96x12\), not the expected"):
         s2.load_sam2("sam2.1_hiera_large", path, device="cpu")
     torch.save(tiny_sam_official().state_dict(), path)  # a SAM v1 file under a SAM 2.1 name
-    with pytest.raises(ValueError, match="not a SAM 2 checkpoint"):
+    with pytest.raises(ValueError, match="not a SAM 2.1 checkpoint"):
         s2.load_sam2("sam2.1_hiera_large", path, device="cpu")
     torch.save(sam2_official_checkpoint(model), path)
     data = path.read_bytes()
@@ -192,7 +193,7 @@ def test_pipeline_config_selects_sam2_and_loads_it(tmp_path, model, monkeypatch)
 
     torch.save(sam2_official_checkpoint(model), tmp_path / "sam2.1_hiera_tiny.pt")
     # the registry type builds the tiny trunk here: same code path, small model
-    monkeypatch.setitem(s2.SAM2_TRUNKS, "sam2.1_hiera_tiny", s2._trunk_of_state(model.state_dict()))
+    monkeypatch.setitem(s2.SAM2_TRUNKS, "sam2.1_hiera_tiny", s2._sam2_signature(model.state_dict()))
     real_create = s2.create_sam2_model
     monkeypatch.setattr(s2, "create_sam2_model", lambda t, d="cpu", o=None: real_create(t, d, TINY_SAM2_OVERRIDES))
     config = PipelineConfig(backend="foundation", sam_model="sam2.1_hiera_tiny", device="cpu",
@@ -216,7 +217,7 @@ def test_foundation_backends_pair_sam2_with_dinov3_objects(model):
     from tests.support.tiny_sam2_dinov3 import tiny_dinov3
 
     from zisvfm_lite.models.dinov3 import DinoV3Descriptor
-    from zisvfm_lite.models.foundation import build_foundation_backends
+    from zisvfm_lite.models import build_foundation_backends
 
     backends = build_foundation_backends(sam=model, vit=tiny_dinov3(), device="cpu",
                                          amg_settings={"points_per_side": 2, "use_m2m": True})

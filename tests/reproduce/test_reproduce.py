@@ -25,9 +25,9 @@ from zisvfm_lite.pipeline import PipelineConfig
 from zisvfm_lite.reproduce import RunMismatchError, merge_runs, run_reproduction, tau_sweep
 from zisvfm_lite.reproduce.cli import merge_main, reproduce_main
 from zisvfm_lite.reproduce.records import FrameLog, proposals_to_label_map, read_label_png
-from zisvfm_lite.reproduce.methods import baseline_labels
+from zisvfm_lite.reproduce.runner import baseline_labels
 from zisvfm_lite.reproduce.runner import parse_shard
-from zisvfm_lite.reproduce.shards import frame_indices
+from zisvfm_lite.reproduce.run_checks import frame_indices
 from zisvfm_lite.scenes.datasets import open_dataset
 from zisvfm_lite.scenes.scene import Scene, save_scene
 
@@ -293,7 +293,7 @@ def test_unparseable_middle_line_is_an_error(scenes_root, tmp_path):
 
 
 def test_code_digest_follows_the_source_and_is_recorded(scenes_root, tmp_path, monkeypatch):
-    from zisvfm_lite import paths
+    from zisvfm_lite import constants
     from zisvfm_lite.reproduce.run_checks import code_digest
 
     digest = code_digest()
@@ -304,7 +304,7 @@ def test_code_digest_follows_the_source_and_is_recorded(scenes_root, tmp_path, m
     (package / "sub").mkdir(parents=True)
     (package / "a.py").write_text("x = 1\n")
     (package / "sub" / "b.py").write_text("y = 2\n")
-    monkeypatch.setattr(paths, "PACKAGE_DIR", package)
+    monkeypatch.setattr(constants, "PACKAGE_DIR", package)
     fresh = code_digest.__wrapped__                      # bypass the per-process cache
     seen = [fresh()]
     (package / "notes.txt").write_text("not code")

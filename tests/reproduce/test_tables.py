@@ -10,7 +10,7 @@ import pytest
 
 from zisvfm_lite.evaluation import METRIC_KEYS
 from zisvfm_lite.reproduce.published import published_match, published_results, published_row
-from zisvfm_lite.reproduce.tables import (STANDIN_NOTE, TableRow, format_console, latex_escape, method_label,
+from zisvfm_lite.reproduce.published import (STANDIN_NOTE, TableRow, format_console, latex_escape, method_label,
                                           row_from_summary, to_csv, to_latex, to_markdown, write_tables)
 
 PAPER = Path(__file__).resolve().parents[2].parent / "shared" / "paper" / "zisvfm_paper.tex"
@@ -142,7 +142,7 @@ def test_row_from_summary_and_labels():
 
 def test_rows_name_their_model_pair_and_only_the_papers_pair_meets_published_numbers():
     from zisvfm_lite.reproduce.published import published_match
-    from zisvfm_lite.reproduce.tables import row_from_summary
+    from zisvfm_lite.reproduce.published import row_from_summary
 
     metrics = {k: 0.5 for k in ("overlap_precision", "overlap_recall", "overlap_f", "boundary_precision",
                                 "boundary_recall", "boundary_f", "f_at_075")}

@@ -91,12 +91,12 @@ def test_ocid_reader_order_ids_and_labels(tmp_path):
     assert table_scene.depth[0, 0] == 710 and table_scene.intrinsics.defaulted
     assert table_scene.name == reader.frame_id(1) and table_scene.source.dataset == "ocid"
     assert reader[-1].name == reader.frame_id(3)
-    assert reader.index_of("ARID20/table/top/seq05/result_b") == 2
     assert [s.name for s in reader[1:3]] == reader.frame_ids()[1:3]
-    with pytest.raises(IndexError):
+    assert [s.name for s in reader] == reader.frame_ids()  # iteration follows the index order
+    with pytest.raises(IndexError, match="ocid reader of 4 frames"):
         reader[4]
-    with pytest.raises(KeyError, match="nope"):
-        reader.index_of("nope")
+    with pytest.raises(TypeError, match="index: expected an integer"):
+        reader["ARID20/table/top/seq05/result_b"]
 
 
 def test_ocid_reader_on_a_sub_folder_and_table_named_root(tmp_path):
@@ -214,19 +214,6 @@ def test_folder_reader_labels_optional_and_errors(tmp_path):
         FolderDataset(tmp_path / "nothing")
 
 
-def test_sharding_covers_every_frame_once(tmp_path):
-    folder = tmp_path / "many"
-    for i in range(7):
-        _folder_frame(folder, f"f{i}", value=i)
-    reader = FolderDataset(folder)
-    shards = [reader.shard_indices(3, k) for k in range(3)]
-    assert sorted(sum(shards, [])) == list(range(7)) and shards[0] == [0, 3, 6]
-    with pytest.raises(ValueError, match="shard"):
-        reader.shard_indices(3, 3)
-    with pytest.raises(ValueError, match="num_shards"):
-        reader.shard_indices(0, 0)
-
-
 def test_open_dataset_kinds_and_errors(tmp_path):
     with pytest.raises(ValueError, match="kind"):
         open_dataset("coco", tmp_path)
@@ -260,17 +247,17 @@ def test_shared_samples_absent_gives_empty_list(tmp_path):
 
 
 def test_data_and_samples_folders_come_from_one_setting(tmp_path, monkeypatch):
-    from zisvfm_lite import paths
+    from zisvfm_lite import constants
 
-    monkeypatch.delenv(paths.DATA_DIR_ENV, raising=False)
-    monkeypatch.delenv(paths.SHARED_SAMPLES_ENV, raising=False)
-    assert paths.data_dir() == paths.CHECKOUT_DIR / "data" and (paths.data_dir() / "scenes.json").is_file()
-    assert paths.shared_samples_dir() == paths.CHECKOUT_DIR.parent / "shared" / "samples"
-    monkeypatch.setenv(paths.DATA_DIR_ENV, str(tmp_path / "elsewhere"))
-    monkeypatch.setenv(paths.SHARED_SAMPLES_ENV, str(tmp_path / "samples"))
-    assert paths.data_dir() == tmp_path / "elsewhere" and paths.shared_samples_dir() == tmp_path / "samples"
-    monkeypatch.setenv(paths.DATA_DIR_ENV, "")      # empty: the default
-    assert paths.data_dir() == paths.CHECKOUT_DIR / "data"
+    monkeypatch.delenv(constants.DATA_DIR_ENV, raising=False)
+    monkeypatch.delenv(constants.SHARED_SAMPLES_ENV, raising=False)
+    assert constants.data_dir() == constants.CHECKOUT_DIR / "data" and (constants.data_dir() / "scenes.json").is_file()
+    assert constants.shared_samples_dir() == constants.CHECKOUT_DIR.parent / "shared" / "samples"
+    monkeypatch.setenv(constants.DATA_DIR_ENV, str(tmp_path / "elsewhere"))
+    monkeypatch.setenv(constants.SHARED_SAMPLES_ENV, str(tmp_path / "samples"))
+    assert constants.data_dir() == tmp_path / "elsewhere" and constants.shared_samples_dir() == tmp_path / "samples"
+    monkeypatch.setenv(constants.DATA_DIR_ENV, "")      # empty: the default
+    assert constants.data_dir() == constants.CHECKOUT_DIR / "data"
 
 
 def test_bundled_dir_follows_the_environment_variable(tmp_path):

@@ -201,7 +201,7 @@ def test_object_pixels_lie_on_their_primitive(stacked):
     dist = np.linalg.norm(pts[sel] - np.asarray(ball.center), axis=1)
     assert sel.sum() > 500 and np.abs(dist - ball.radius).max() < 0.6
     top_box = by_label[2]  # stacked on box 1; the top face is what the camera sees most
-    local = np.stack(top_box.to_local_point(tuple(pts[out["labels"] == 2].T)), axis=1)
+    local = np.stack(top_box.local(tuple(pts[out["labels"] == 2].T)), axis=1)
     ratio = np.max(np.abs(local) / np.asarray(top_box.half), axis=1)
     assert np.abs(ratio - 1.0).max() < 0.03
     # the stack and the touching can are separate labels although they touch in 3-D

@@ -171,6 +171,19 @@ def test_stability_threshold_filters_leaky_regions(scene):
     assert len(strict) <= len(loose)
 
 
+def test_min_mask_region_area_is_sams_post_processing(scene):
+    """SAM's ``min_mask_region_area`` fills holes and drops islands below the area, but keeps a mask's
+    largest island even when it is smaller: the one-piece masks here come back unchanged."""
+    rgb, depth, a, b = scene
+    default = DepthProposalGenerator(points_per_side=8).generate(None, depth)
+    cleaned = DepthProposalGenerator(points_per_side=8, min_mask_region_area=2000).generate(None, depth)
+    assert len(cleaned) == len(default) == 4
+    assert all(np.array_equal(c["segmentation"], d["segmentation"]) for c, d in zip(cleaned, default))
+    # Above the image's area every mask's outside is a "hole": all masks fill the frame, NMS keeps one.
+    whole = DepthProposalGenerator(points_per_side=8, min_mask_region_area=depth.size + 1).generate(None, depth)
+    assert len(whole) == 1 and whole[0]["segmentation"].all()
+
+
 def test_agglomerate_matches_skimage_merge_hierarchical():
     """Oracle: the heap-based merging gives the same partitions as
     skimage.graph.merge_hierarchical with a mean-boundary weight."""
@@ -230,6 +243,8 @@ def test_descriptor_separates_background_from_objects():
     rgb[28:84, 42:112] = (220, 40, 30)
     rgb[140:196, 168:238] = (30, 60, 210)
     objects[28:84, 42:112] = objects[140:196, 168:238] = True
+    from zisvfm_lite.standins.descriptor import KEY_BOUND
+
     f = HandcraftedPatchDescriptor().describe(rgb)
     w = entropy_weights(f.attention)
     index = background_patch_index(f.attention, w)
@@ -238,6 +253,10 @@ def test_descriptor_separates_background_from_objects():
     sim = background_similarity(f.keys, w, index)
     assert np.median(sim[cover == 0]) > 0.9
     assert sim[cover == 1].max() < 0.47
+    # Bounded keys (as DINOv2's): no head's key part is longer than KEY_BOUND, so even these
+    # saturated colours stay near 1 / sqrt(1 + KEY_BOUND^2) ~ 0.2 rather than near 0.
+    assert np.linalg.norm(f.keys[..., 1:], axis=-1).max() <= KEY_BOUND + 1e-9
+    assert 0.15 < sim[cover == 1].min()
     # The weighted attention concentrates on the objects (patches touching them; the
     # local-contrast head looks at their outlines rather than their flat interiors).
     touching = cover > 0
@@ -635,20 +654,24 @@ def test_lesson01_part2_has_overlaps_to_subtract(floor_clutter_proposals):
 
 
 @pytest.mark.xfail(strict=True, reason="issue 29: no union in floor_clutter has its best combination IoU in "
-                                       "(0.5, 0.8); needs scene content (a touching triple, one member unproposed)")
+                                       "(0.6, 0.8). A row of touching boxes whose members were proposed only in part "
+                                       "gave 0.638, but the stand-in's masks there changed with the SIMD kernels "
+                                       "(0.626 with baseline kernels), so the row was taken out again")
 def test_lesson01_theta_changes_the_unions(floor_clutter_proposals):
+    """Lesson 01's slider: the number of union masks Part 1 removes changes for some theta in [0.6, 0.8]."""
     from zisvfm_lite.algorithms.independent_masks import find_union_masks
 
     model, _, raw = floor_clutter_proposals
-    counts = {len(find_union_masks(raw, t, model.config.max_combination).union_indices) for t in (0.5, 0.65, 0.8)}
-    assert len(counts) > 1
+    k_max = model.config.max_combination
+    counts = [len(find_union_masks(raw, t, k_max).union_indices) for t in (0.6, 0.7, 0.8)]
+    assert len(set(counts)) > 1
 
 
-@pytest.mark.xfail(strict=True, reason="issue 29: tabletop_stacked's object scores are 0.02-0.06 and the "
-                                       "background's 0.60 / 0.88; look-alike objects made the stand-in's "
-                                       "background patch unstable in a first try")
 def test_lesson02_tau_changes_the_split_at_three_values():
-    """Lesson 02's slider: the kept / removed split changes at >= 3 tau values in (0.2, 0.7)."""
+    """Lesson 02's slider: the kept / removed split changes at >= 3 tau values in (0.2, 0.7).
+
+    The bounded keys (``KEY_BOUND``) put the objects at 0.22-0.29 and the background at 0.61 / 0.89
+    (measured); with unbounded keys the objects scored 0.02-0.06 and tau changed nothing in (0.07, 0.59)."""
     from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
     from zisvfm_lite.scenes import bundled_scenes
 
@@ -663,7 +686,7 @@ def test_lesson06_sam_rgb_baseline_over_segments():
     lower overlap F than SAM (Depth) (paper Sec. IV-C-1: over-segmentation, lower precision)."""
     from zisvfm_lite.evaluation import evaluate_frame
     from zisvfm_lite.pipeline import PipelineConfig, ZISVFM
-    from zisvfm_lite.reproduce.methods import predict_frame
+    from zisvfm_lite.reproduce.runner import predict_frame
     from zisvfm_lite.scenes import bundled_scenes
 
     model = ZISVFM(PipelineConfig(backend="standin"), verbose=False)

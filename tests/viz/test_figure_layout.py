@@ -17,7 +17,7 @@ import pytest  # noqa: E402
 
 from zisvfm_lite import PipelineConfig, ZISVFM, evaluate_frame, robot, viz  # noqa: E402
 from zisvfm_lite.scenes.datasets import load_scenes, pick_scene  # noqa: E402
-from zisvfm_lite.viz import ablations, style  # noqa: E402
+from zisvfm_lite.viz import ablations, common, interactive  # noqa: E402
 from zisvfm_lite.viz import robot as robot_viz  # noqa: E402
 
 
@@ -150,9 +150,9 @@ def test_a_lesson_figure_reads_cleanly(lesson_inputs, name):
     try:
         clashes = overlapping_texts(fig)
         assert not clashes, f"{name}: overlapping texts {clashes}"
-        small = [(text, round(px, 1)) for text, _, px in drawn_texts(fig) if px < style.MIN_TEXT_PX * 1.35]
+        small = [(text, round(px, 1)) for text, _, px in drawn_texts(fig) if px < common.MIN_TEXT_PX * 1.35]
         assert not small, f"{name}: texts under 13.5 px (10 pt at 100 dpi): {small}"
-        assert fig.get_figwidth() <= style.MAX_FIGURE_WIDTH_IN + 1e-9, f"{name}: {fig.get_figwidth()} in wide"
+        assert fig.get_figwidth() <= common.MAX_FIGURE_WIDTH_IN + 1e-9, f"{name}: {fig.get_figwidth()} in wide"
         bars = [ax for ax in fig.axes if ax.get_label() == "<colorbar>"]
         assert len(bars) >= VALUE_PANELS.get(name, 0), f"{name}: {len(bars)} colour bars"
         assert all(bar.get_ylabel() or bar.get_xlabel() for bar in bars), f"{name}: a colour bar without units"
@@ -163,12 +163,12 @@ def test_a_lesson_figure_reads_cleanly(lesson_inputs, name):
 def test_inline_figures_are_dense_small_pngs_shown_at_their_layout_size():
     fig, ax = plt.subplots(figsize=(4, 3))
     ax.imshow(viz.label_image(np.arange(12).reshape(3, 4)))
-    data, size = style.hidpi_png(fig)
+    data, size = interactive.hidpi_png(fig)
     png = base64.b64decode(data)
     width, height = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")   # the IHDR chunk
     assert png[25] == 3 and abs(width - 2 * size["width"]) <= 1 and abs(height - 2 * size["height"]) <= 1
     assert 300 <= size["width"] <= 450 and 220 <= size["height"] <= 340       # about 4 x 3 in at 100 dpi
-    assert style.figure_style()["savefig.dpi"] == style.HIDPI_SCALE * style.FIGURE_DPI
+    assert interactive.FIGURE_STYLE["savefig.dpi"] == common.HIDPI_SCALE * common.FIGURE_DPI
     plt.close(fig)
 
 

@@ -13,7 +13,7 @@ import pytest  # noqa: E402
 from zisvfm_lite import evaluate_frame  # noqa: E402
 from zisvfm_lite.models.interfaces import PatchFeatures  # noqa: E402
 from zisvfm_lite.lessons import experiments  # noqa: E402
-from zisvfm_lite.viz import common, evaluation, stage1, stage2, stage3  # noqa: E402
+from zisvfm_lite.viz import common, evaluation, interactive, stage1, stage2  # noqa: E402
 
 
 @pytest.fixture(autouse=True)
@@ -40,8 +40,8 @@ def test_format_table_rounds_aligns_and_never_prints_negative_zero():
 
 def test_figure_saver_writes_only_with_an_output_dir(tmp_path):
     fig, _ = plt.subplots()
-    common.FigureSaver(None).save(fig, "nothing")          # no folder: nothing written, no error
-    saver = common.FigureSaver(tmp_path / "figs")
+    interactive.FigureSaver(None).save(fig, "nothing")          # no folder: nothing written, no error
+    saver = interactive.FigureSaver(tmp_path / "figs")
     saver.save(fig, "stage_1.gallery")
     assert (tmp_path / "figs" / "stage_1.gallery.png").stat().st_size > 0
     assert saver.saved == [tmp_path / "figs" / "stage_1.gallery.png"]
@@ -52,9 +52,9 @@ def test_figure_saver_writes_only_with_an_output_dir(tmp_path):
 def test_setup_notebook_fixes_seeds_and_threads():
     import cv2
 
-    common.setup_notebook(seed=5)
+    interactive.setup_notebook(seed=5)
     a = np.random.random(3)
-    common.setup_notebook(seed=5)
+    interactive.setup_notebook(seed=5)
     np.testing.assert_array_equal(a, np.random.random(3))
     assert cv2.getNumThreads() == 1
 
@@ -140,7 +140,9 @@ def test_union_table_names_the_parts_of_a_union_mask():
     assert common.STANDIN_TAG in fig._suptitle.get_text()
     assert [ax.get_title() for ax in fig.axes[1:3]] == ["= #0", "+ #1"]
     counts = stage1.algorithm1_counts(masks, report, masks[:2])
-    assert "union masks removed (Part 1): 1" in counts and "independent masks M':        2" in counts
+    assert counts.splitlines() == ["raw proposals:                3", "union masks removed (Part 1): 1",
+                                   "after Part 1:                 2", "emptied by Part 2:            0",
+                                   "independent masks M':         2"]
 
 
 def test_point_grid_falls_back_to_sams_grid():
@@ -190,24 +192,20 @@ def test_edge_changes_counts_added_and_removed_pixels():
     prop[0, 1:4, 1:4] = True                                   # 9 px
     final = np.zeros((1, 5, 5), bool)
     final[0, 1:4, 2:5] = True                                  # shifted right by one
-    (row,) = stage3.edge_changes(prop, final)
+    (row,) = stage2.edge_change_table(prop, final).rows
     assert row == {"object": 0, "proposal px": 9, "prompted px": 9, "added": 3, "removed": 3, "IoU": 6 / 12}
     with pytest.raises(ValueError, match="final"):
-        stage3.edge_changes(prop, np.zeros((2, 5, 5), bool))
+        stage2.edge_change_table(prop, np.zeros((2, 5, 5), bool))
 
 
 # ----------------------------------------------------------------------------- style: readable figures
 
 def test_the_style_sets_a_resolution_and_fonts_readable_at_100_percent():
-    from zisvfm_lite.viz import style
-
-    rc = style.figure_style()
+    rc = interactive.FIGURE_STYLE
     sizes = [v for k, v in rc.items() if k.endswith("size") and not k.startswith("figure.figsize")]
-    assert min(sizes) * rc["figure.dpi"] / 72 >= style.MIN_TEXT_PX + 3        # 10 pt at 100 dpi = 13.9 px
-    with pytest.raises(ValueError, match="dpi"):
-        style.figure_style(30)
-    with pytest.raises(TypeError, match="dpi"):
-        style.figure_style("100")
+    assert min(sizes) * rc["figure.dpi"] / 72 >= common.MIN_TEXT_PX + 3        # 10 pt at 100 dpi = 13.9 px
+    interactive.setup_notebook(0)
+    assert {k: matplotlib.rcParams[k] for k in rc} == rc
 
 
 def test_the_scene_gallery_draws_one_row_per_scene_and_refuses_none():
@@ -227,10 +225,11 @@ def test_depth_panel_uses_viridis_with_holes_outside_the_colormap_and_a_mm_colou
     depth = np.full((10, 10), 1000.0)
     depth[:, 5:] = 2000.0
     depth[0, 0] = 0.0
-    fig, ax = plt.subplots()
-    image = data.show_depth(ax, depth)
-    assert image.get_cmap().name.startswith("viridis") and "holes (black)" in ax.get_title()
-    assert fig.axes[1].get_ylabel() == "depth (mm)"
+    title, image, options = data.depth_panel(depth)
+    assert options["cmap"].name.startswith("viridis") and "1.0 % holes (black)" in title
+    assert image.mask[0, 0] and not image.mask[0, 1] and (options["vmin"], options["vmax"]) == data.depth_range(depth)
+    fig = common.panels([(title, image, options)])[0]
+    assert fig.axes[0].images[0].get_cmap().name.startswith("viridis") and fig.axes[1].get_ylabel() == "depth (mm)"
 
 
 # ----------------------------------------------------------------------------- one palette, matched colours
@@ -270,15 +269,13 @@ def rounding_margin(value, digits: int = 1, scale: float = 1.0) -> float:
 
 
 def test_stable_format_rounds_and_reports_its_margin():
-    from zisvfm_lite.viz import style
-
-    assert style.stable_format(0.1234, 1, 100) == "12.3"
-    assert style.stable_format(-0.0004, 2) == "0.00"
-    assert style.stable_format(float("nan")) == "nan" and style.stable_format(7, 0) == "7"
+    assert common.stable_format(0.1234, 1, 100) == "12.3"
+    assert common.stable_format(-0.0004, 2) == "0.00"
+    assert common.stable_format(float("nan")) == "nan" and common.stable_format(7, 0) == "7"
     assert rounding_margin(0.125, 2) == pytest.approx(0.0)
     assert rounding_margin(0.1234, 2) == pytest.approx(0.16)
     with pytest.raises(ValueError, match="digits"):
-        style.stable_format(1.0, -1)
+        common.stable_format(1.0, -1)
 
 
 def test_rich_table_renders_html_and_prints_the_same_numbers_as_text():
@@ -362,7 +359,7 @@ def test_prompting_gain_evaluates_both_label_maps_and_the_table_prints_percent()
     without, with_prompts = gain.values()
     assert with_prompts == evaluate_frame(scene.labels, scene.labels) and with_prompts["overlap_f"] == 1.0
     assert without["f_at_075"] == pytest.approx((len(objects) - 1) / len(objects))
-    rows = str(stage3.prompting_gain_table(gain)).splitlines()
+    rows = str(stage2.prompting_gain_table(gain)).splitlines()
     assert rows[2].startswith("ZISVFM- (proposals M_o)") and rows[3].split()[-1] == "100.0"
     unlabelled = SimpleNamespace(name="x", labels=None)
     with pytest.raises(ValueError, match="has no labels"):
@@ -386,7 +383,6 @@ def test_scene_choice_names_what_it_expected(tmp_path):
 
 def test_sliders_redraw_only_when_moved_and_print_a_fixed_sentence():
     pytest.importorskip("ipywidgets")
-    from zisvfm_lite.viz import interactive
 
     masks = np.zeros((3, 6, 6), bool)
     masks[0, :2] = True

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..constants import COVERAGE_THRESHOLD, PAPER_TAU, PATCH_SIZE
-from ..validation import as_mask_stack, check_choice, check_ndim, check_number, check_positive_int, to_numpy
+from ..validation import as_mask_stack, check_choice, check_int, check_number, to_numpy
 
 #: Patch-to-mask assignments offered by :func:`mask_background_scores`; the first is the default.
 PATCH_ASSIGNMENTS = ("majority", "pixel")
@@ -15,12 +15,10 @@ ENTROPY_EPSILON = 1e-10
 
 
 def _as_attention(cls_attention, name: str = "cls_attention") -> np.ndarray:
-    att = to_numpy(cls_attention, name).astype(np.float64)
-    check_ndim(att, 2, name, "(N_h, N_p)")
-    if att.shape[0] == 0:
-        raise ValueError(f"{name}: expected at least one head, got shape {att.shape}")
-    if not np.all(np.isfinite(att)) or (att < 0).any():
-        raise ValueError(f"{name}: expected finite, non-negative attention values")
+    att = to_numpy(cls_attention, name, 2, "(N_h, N_p)").astype(np.float64)
+    if att.shape[0] == 0 or not np.all(np.isfinite(att)) or (att < 0).any():
+        raise ValueError(f"{name}: expected finite, non-negative attention values of at least one head, got shape "
+                         f"{att.shape}")
     return att
 
 
@@ -47,11 +45,7 @@ def cls_softmax_attention(attention, attention_mass=None) -> np.ndarray:
     att = _as_attention(attention, "attention")
     if attention_mass is None:
         return att
-    mass = to_numpy(attention_mass, "attention_mass").astype(np.float64).reshape(-1)
-    if mass.shape != (att.shape[0],) or not np.all(np.isfinite(mass)) or (mass < 0).any():
-        raise ValueError(f"attention_mass: expected {att.shape[0]} finite, non-negative shares (one per head), "
-                         f"got shape {mass.shape}")
-    return att * mass[:, None]
+    return att * _per_head(attention_mass, att.shape[0], "attention_mass", "non-negative shares")[:, None]
 
 
 def attention_entropy(cls_attention, epsilon: float = ENTROPY_EPSILON) -> np.ndarray:
@@ -124,13 +118,12 @@ def entropy_weights(cls_attention) -> np.ndarray:
     return -np.log(np.maximum(entropy / total, 1e-12))
 
 
-def _as_weights(weights, n_heads: int) -> np.ndarray:
-    w = to_numpy(weights, "weights").astype(np.float64).reshape(-1)
-    if w.shape != (n_heads,):
-        raise ValueError(f"weights: expected shape ({n_heads},), one per head, got {w.shape}")
-    if not np.all(np.isfinite(w)):
-        raise ValueError("weights: expected finite head weights")
-    return w
+def _per_head(values, n_heads: int, name: str = "weights", what: str = "head weights") -> np.ndarray:
+    """``values`` as (n_heads,) float64, finite (and >= 0 unless they are weights), else ValueError."""
+    v = to_numpy(values, name).astype(np.float64).reshape(-1)
+    if v.shape != (n_heads,) or not np.all(np.isfinite(v)) or (name != "weights" and (v < 0).any()):
+        raise ValueError(f"{name}: expected {n_heads} finite {what} (one per head), got shape {v.shape}")
+    return v
 
 
 def background_patch_index(cls_attention, weights) -> int:
@@ -155,29 +148,7 @@ def background_patch_index(cls_attention, weights) -> int:
     att = _as_attention(cls_attention)
     if att.shape[1] == 0:
         raise ValueError("cls_attention: expected at least one patch, got N_p = 0")
-    w = _as_weights(weights, att.shape[0])
-    return int(np.argmin(w @ att))
-
-
-def weighted_patch_features(keys, weights) -> np.ndarray:
-    """Eq. (4)'s input: F_w = W (.) F, reshaped from (N_h, N_p, d) to (N_p, N_h * d).
-
-    Parameters
-    ----------
-    keys : array_like, shape (N_h, N_p, d)
-        The per-head patch keys F.
-    weights : array_like, shape (N_h,)
-        The finite head weights w_i.
-
-    Returns
-    -------
-    numpy.ndarray of float64, shape (N_p, N_h * d)
-        Every patch's keys, each head's part multiplied by its weight, heads concatenated.
-    """
-    k = to_numpy(keys, "keys").astype(np.float64)
-    check_ndim(k, 3, "keys", "(N_h, N_p, d)")
-    w = _as_weights(weights, k.shape[0])
-    return (k * w[:, None, None]).transpose(1, 0, 2).reshape(k.shape[1], -1)
+    return int(np.argmin(_per_head(weights, att.shape[0]) @ att))
 
 
 def background_similarity(keys, weights, index: int) -> np.ndarray:
@@ -200,10 +171,11 @@ def background_similarity(keys, weights, index: int) -> np.ndarray:
     numpy.ndarray of float64, shape (N_p,)
         The similarity of every patch to patch l; reshape to the (h, w) grid for S_cos.
     """
-    features = weighted_patch_features(keys, weights)
-    n_p = features.shape[0]
-    if not (0 <= int(index) < n_p):
-        raise ValueError(f"index: expected a patch index in [0, {n_p}), got {index}")
+    k = to_numpy(keys, "keys", 3, "(N_h, N_p, d)").astype(np.float64)
+    if not (0 <= int(index) < k.shape[1]):
+        raise ValueError(f"index: expected a patch index in [0, {k.shape[1]}), got {index}")
+    # Eq. (4)'s F_w = W (.) F, as (N_p, N_h * d): each head's part weighted, heads concatenated
+    features = (k * _per_head(weights, k.shape[0])[:, None, None]).transpose(1, 0, 2).reshape(k.shape[1], -1)
     norms = np.linalg.norm(features, axis=1, keepdims=True)
     unit = np.divide(features, norms, out=np.zeros_like(features), where=norms > 0)
     return unit @ unit[int(index)]
@@ -231,8 +203,8 @@ def patch_coverage(masks, grid_shape: tuple[int, int], patch_size: int = PATCH_S
         The covered fraction of every patch, per mask.
     """
     m = as_mask_stack(masks)
-    h, w = (check_positive_int(v, "grid_shape") for v in grid_shape)
-    k = check_positive_int(patch_size, "patch_size")
+    h, w = (check_int(v, "grid_shape", 1) for v in grid_shape)
+    k = check_int(patch_size, "patch_size", 1)
     height, width = m.shape[1:]
     if height > h * k or width > w * k or height <= (h - 1) * k or width <= (w - 1) * k:
         raise ValueError(f"grid_shape: a {h}x{w} grid of {k}-pixel patches does not tile an image of "

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..validation import as_depth_image, check_probability
+from ..validation import as_depth_image, check_percentiles
 
 #: Colour given to holes (depth 0, no measurement). Black lies outside viridis (whose darkest
 #: entry is (68, 1, 84)), so with the paper's colormap a hole never looks like a real depth.
@@ -28,18 +28,6 @@ def _colormap(colormap: str):
         raise ValueError(f"colormap: expected a matplotlib colormap name such as 'viridis', got {colormap!r}") from exc
 
 
-def _check_percentiles(percentiles) -> None:
-    if percentiles is None:
-        return
-    if not isinstance(percentiles, (tuple, list)) or len(percentiles) != 2:
-        raise TypeError(f"percentiles: expected None or (low, high) percentiles, got {percentiles!r}")
-    low_p, high_p = percentiles
-    check_probability(low_p, "percentiles[0]", 0.0, 100.0)
-    check_probability(high_p, "percentiles[1]", 0.0, 100.0)
-    if low_p >= high_p:
-        raise ValueError(f"percentiles: expected (low, high) with low < high, got {percentiles}")
-
-
 def _value_range(values, valid, inverse, percentiles, depth_range, holes_in_range) -> tuple[float, float]:
     """(low, high) of the normalisation: explicit, percentiles or min-max of the sample."""
     if depth_range is not None:
@@ -53,12 +41,6 @@ def _value_range(values, valid, inverse, percentiles, depth_range, holes_in_rang
     if percentiles is None:
         return float(sample.min()), float(sample.max())
     return float(np.percentile(sample, percentiles[0])), float(np.percentile(sample, percentiles[1]))
-
-
-def _normalised(values, low: float, high: float) -> np.ndarray:
-    """``values`` mapped linearly from [low, high] to [0, 1] and clipped; all 0 when the range is empty."""
-    span = high - low
-    return np.clip((values - low) / span, 0.0, 1.0) if span > 0 else np.zeros_like(values)
 
 
 def colorize_depth(depth, colormap: str = "viridis", *, inverse: bool = False,
@@ -105,18 +87,17 @@ def colorize_depth(depth, colormap: str = "viridis", *, inverse: bool = False,
     """
     d = as_depth_image(depth, "depth")
     valid = d > 0
-    _check_percentiles(percentiles)
+    percentiles = check_percentiles(percentiles, "percentiles")
     cmap = _colormap(colormap)
-    out = np.empty(d.shape + (3,), np.uint8)
-    out[...] = np.asarray(hole_color, np.uint8)
+    out = np.full(d.shape + (3,), hole_color, np.uint8)
     values = np.zeros_like(d)
     values[valid] = 1.0 / (d[valid] + INVERSE_DEPTH_OFFSET) if inverse else d[valid]
-    if not valid.any():
-        if holes_in_range:
-            out[...] = cmap(values, bytes=True)[..., :3]
+    if not (valid.any() or holes_in_range):
         return out
     low, high = _value_range(values, valid, inverse, percentiles, depth_range, holes_in_range)
-    colored = cmap(_normalised(values, low, high), bytes=True)[..., :3]
+    # values mapped linearly from [low, high] to [0, 1] and clipped; all 0 when the range is empty
+    x = np.clip((values - low) / (high - low), 0.0, 1.0) if high > low else np.zeros_like(values)
+    colored = cmap(x, bytes=True)[..., :3]
     region = np.ones_like(valid) if holes_in_range else valid
     out[region] = colored[region]
     return out

@@ -27,9 +27,9 @@ faster, through three exact shortcuts:
    when its bound is below ``theta``. Bounds are compared as correctly rounded float
    divisions, which are monotone, so no combination with a float IoU ``>= theta`` (the
    oracle's test) is ever pruned.
-3. **Vectorised last picks.** The last two (or three) masks of a combination are tried
-   for all pairs (triples) at once with matrix products, by inclusion-exclusion over
-   atoms; only combinations of more than three masks recurse in Python.
+3. **Vectorised last pairs.** The last two masks of a combination are tried for all
+   pairs at once with matrix products, by inclusion-exclusion over atoms; only the masks
+   before them are picked one by one (recursively, in Python).
 
 The search walks combinations in the oracle's order (size ``k`` ascending, then
 lexicographic over ascending indices), so the combination reported for each union mask
@@ -47,44 +47,28 @@ from math import comb
 import numpy as np
 
 from ..constants import ALGORITHM1_K_MAX, ALGORITHM1_THETA
-from ..validation import as_mask_stack, check_number, check_positive_int
+from ..validation import as_mask_stack, check_int, check_number
 
 
 def _validate(masks, iou_threshold, max_combination):
     stack = as_mask_stack(masks, "masks")
     # theta = 0 would make any mask a union of others: (0, 1], as PipelineConfig checks it.
     theta = check_number(iou_threshold, "iou_threshold", 0.0, 1.0, low_open=True, hint=" (theta of Algorithm 1)")
-    return stack, theta, check_positive_int(max_combination, "max_combination")
+    return stack, theta, check_int(max_combination, "max_combination", 1)
 
 
 # --------------------------------------------------------------------------- atoms
 
-def _bytes_to_words(rows: np.ndarray) -> np.ndarray:
-    """(b, r) uint8 -> (r, ceil(b / 8)) uint64: byte row t becomes byte t % 8 of word t // 8."""
-    words = np.zeros((rows.shape[1], (rows.shape[0] + 7) // 8), dtype=np.uint64)
-    for t in range(rows.shape[0]):
-        words[:, t // 8] |= rows[t].astype(np.uint64) << np.uint64(8 * (t % 8))
-    return words
+def _group_equal(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Group equal rows of a 2-D uint8 array: (index of one row per group, group of every row).
 
-
-def _group_equal(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Group equal rows of ``keys`` (r, words) uint64.
-
-    Returns (representative, inverse): the index of one row per group, and the group of
-    every row. Sorting uint64 words (``np.lexsort``) is much faster than
-    ``np.unique(axis=0)``, which compares rows as opaque byte strings.
+    Each row is viewed as one opaque value (``np.void``), which ``np.unique`` sorts much faster
+    than it compares rows with ``axis=0``.
     """
-    n = keys.shape[0]
-    if n == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    order = np.argsort(keys[:, 0], kind="stable") if keys.shape[1] == 1 else np.lexsort(keys.T[::-1])
-    ordered = keys[order]
-    new = np.empty(n, dtype=bool)
-    new[0] = True
-    np.any(ordered[1:] != ordered[:-1], axis=1, out=new[1:])
-    inverse = np.empty(n, dtype=np.int64)
-    inverse[order] = np.cumsum(new) - 1
-    return order[new], inverse
+    rows = np.ascontiguousarray(rows)
+    _, representative, inverse = np.unique(rows.view(np.dtype((np.void, rows.shape[1]))).reshape(-1),
+                                           return_index=True, return_inverse=True)
+    return representative, inverse.reshape(-1)
 
 
 @dataclass
@@ -96,71 +80,33 @@ class _Atoms:
 
 
 def _atoms(masks: np.ndarray) -> _Atoms:
+    """Pixels of ``masks`` (M >= 1) grouped by membership pattern; every area, intersection and union
+    of the masks is a sum of atom counts. The pattern "in no mask" is an atom too, if present."""
     m, h, w = masks.shape
     n_pix = h * w
-    pad = (-n_pix) % 8
     flat = np.ascontiguousarray(masks.reshape(m, n_pix))
-    if pad:
-        flat = np.pad(flat, ((0, 0), (0, pad)))
+    if n_pix % 8:
+        flat = np.pad(flat, ((0, 0), (0, -n_pix % 8)))
     # Bit-pack the membership pattern of every pixel, 8 masks per byte: mask j sets bit
     # j % 8 of byte row j // 8. Hand-written rather than np.packbits(axis=0), which is
-    # several times slower here: a bool byte is 0/1, so shifting 8 pixels at a time (one
+    # many times slower here: a bool byte is 0/1, so shifting 8 pixels at a time (one
     # uint64) by t < 8 never carries into a neighbouring pixel's byte.
     as_words = flat.view(np.uint64)                       # (m, P / 8), 8 pixels per word
-    n_rows = (m + 7) // 8
-    packed = np.empty((n_rows, as_words.shape[1]), dtype=np.uint64)
-    shifted = np.empty(as_words.shape[1], dtype=np.uint64)
+    packed = np.zeros(((m + 7) // 8, as_words.shape[1]), dtype=np.uint64)
     for j in range(m):
-        row, bit = divmod(j, 8)
-        if bit == 0:
-            packed[row] = as_words[j]
-        else:
-            np.left_shift(as_words[j], np.uint64(bit), out=shifted)
-            np.bitwise_or(packed[row], shifted, out=packed[row])
-    pattern = packed.view(np.uint8)[:, :n_pix]            # (n_rows, P): byte = 8 mask bits
+        packed[j // 8] |= as_words[j] << np.uint64(j % 8)
+    pattern = packed.view(np.uint8)[:, :n_pix]            # (bytes, P): byte = 8 mask bits
     # Neighbouring pixels mostly share a pattern: find runs first, so that only the
     # runs (a few per image row and mask border) need sorting.
     change = np.empty(n_pix, dtype=bool)
     change[0] = True
-    np.not_equal(pattern[0, 1:], pattern[0, :-1], out=change[1:])
-    for row in range(1, n_rows):
-        change[1:] |= pattern[row, 1:] != pattern[row, :-1]
+    np.any(pattern[:, 1:] != pattern[:, :-1], axis=0, out=change[1:])
     starts = np.flatnonzero(change)
     lengths = np.diff(np.append(starts, n_pix))
-    run_keys = _bytes_to_words(pattern[:, starts])        # (R, words): each run's pattern
-    n_words = run_keys.shape[1]
-    representative, inverse = _group_equal(run_keys)
-    unique = run_keys[representative]
-    counts = np.bincount(inverse, weights=lengths, minlength=unique.shape[0]).astype(np.int64)
-    shifts = np.arange(64, dtype=np.uint64)
-    bits = [((unique[:, c:c + 1] >> shifts) & np.uint64(1)).astype(bool) for c in range(n_words)]
-    membership = np.concatenate(bits, axis=1)[:, :m]
-    return _Atoms(membership, counts, inverse, lengths)
-
-
-def mask_atoms(masks) -> tuple[np.ndarray, np.ndarray]:
-    """Group pixels by their membership pattern across ``masks``.
-
-    Every area, intersection and union of the masks is a sum of atom counts, which is what
-    makes Algorithm 1 fast here. The pattern "in no mask" is an atom too, if present.
-
-    Parameters
-    ----------
-    masks : array_like of bool, shape (M, H, W)
-        The masks (numpy or torch, bool or 0/1); M may be 0.
-
-    Returns
-    -------
-    membership : numpy.ndarray of bool, shape (A, M)
-        ``membership[a, j]`` tells whether the pixels of atom ``a`` lie in mask ``j``.
-    counts : numpy.ndarray of int64, shape (A,)
-        How many pixels every atom has.
-    """
-    stack = as_mask_stack(masks, "masks")
-    if stack.shape[0] == 0:
-        return np.zeros((0, 0), dtype=bool), np.zeros(0, dtype=np.int64)
-    atoms = _atoms(stack)
-    return atoms.membership, atoms.counts
+    representative, inverse = _group_equal(pattern[:, starts].T)
+    counts = np.bincount(inverse, weights=lengths).astype(np.int64)
+    membership = np.unpackbits(pattern[:, starts[representative]].T, axis=1, count=m, bitorder="little")
+    return _Atoms(membership.astype(bool), counts, inverse, lengths)
 
 
 # --------------------------------------------------------------------------- Part 1
@@ -190,13 +136,7 @@ class UnionMaskReport:
 
 def _lex_rank(combo: tuple[int, ...], n: int) -> int:
     """Position of ``combo`` (ascending positions in range(n)) in itertools.combinations order."""
-    k = len(combo)
-    rank, prev = 0, -1
-    for t, c in enumerate(combo):
-        for skipped in range(prev + 1, c):
-            rank += comb(n - 1 - skipped, k - 1 - t)
-        prev = c
-    return rank
+    return comb(n, len(combo)) - 1 - sum(comb(n - 1 - c, len(combo) - t) for t, c in enumerate(combo))
 
 
 class _UnionSearch:
@@ -211,8 +151,7 @@ class _UnionSearch:
         # sums. Only worth its cost when there are many atoms.
         if sub.shape[1] > 128:
             patterns = np.vstack([inside[None, :], sub])
-            packed = np.packbits(patterns, axis=0, bitorder="little")    # bit j of a column = row j
-            representative, inverse = _group_equal(_bytes_to_words(packed))
+            representative, inverse = _group_equal(np.packbits(patterns, axis=0, bitorder="little").T)
             weights = np.bincount(inverse, weights=weights, minlength=representative.size)
             inside, sub = inside[representative], sub[:, representative]
         self.sub = sub.astype(np.float64)
@@ -220,15 +159,10 @@ class _UnionSearch:
         self.q_out = self.sub * (weights * ~inside)
         self.area = area
         self.theta = theta
-        self.n = sub.shape[0]
-
-    def first(self, k: int):
-        not_covered = np.ones(self.sub.shape[1], dtype=np.float64)
-        return self._node(not_covered, 0.0, 0.0, 0, k)
 
     def _node(self, not_covered, covered_in, covered_out, start, remaining):
-        """First valid completion by ``remaining`` masks taken from positions >= start."""
-        if self.n - start < remaining:
+        """First valid completion by ``remaining`` masks taken from positions >= start: (positions, IoU) or None."""
+        if self.sub.shape[0] - start < remaining:
             return None
         # Gains of every later candidate given the current partial union (exact integers
         # in float64: every sum stays far below 2**53).
@@ -245,9 +179,8 @@ class _UnionSearch:
         if keep.size < remaining:
             return None
         rows = start + keep
-        if remaining <= 3:
-            return self._last_picks(rows, not_covered, covered_in, covered_out,
-                                    gain_in[keep], gain_out[keep], remaining)
+        if remaining == 2:
+            return self._last_pairs(rows, not_covered, covered_in, covered_out, gain_in[keep], gain_out[keep])
         for s in rows[:keep.size - remaining + 1]:
             child = self._node(not_covered * (1.0 - self.sub[s]), covered_in + gain_in[s - start],
                                covered_out + gain_out[s - start], s + 1, remaining - 1)
@@ -256,57 +189,36 @@ class _UnionSearch:
                 return (int(s),) + combo, iou
         return None
 
-    def _last_picks(self, rows, not_covered, covered_in, covered_out, g_in, g_out, remaining):
-        """All pairs or triples of ``rows`` at once, by inclusion-exclusion over atoms."""
-        a, theta = self.area, self.theta
-        n = rows.size
-        # Atoms that are uncovered and in some kept mask (the others add nothing).
-        cols = np.flatnonzero((not_covered > 0) & (self.sub[rows].max(axis=0) > 0))
-        member = self.sub[rows[:, None], cols]                   # (n, r) 0/1
-        x_in = self.q_in[rows[:, None], cols]                    # pixel counts inside m_i
-        x_out = self.q_out[rows[:, None], cols]
-        pair_in = x_in @ member.T                                # |s ∩ t| inside, uncovered
-        pair_out = x_out @ member.T
-        if remaining == 2:
-            inter = covered_in + g_in[:, None] + g_in[None, :] - pair_in
-            union = a + covered_out + g_out[:, None] + g_out[None, :] - pair_out
-            hit = np.flatnonzero(np.triu((inter / union) >= theta, k=1))
-            if hit.size == 0:
-                return None
-            s, t = divmod(int(hit[0]), n)
-            return (int(rows[s]), int(rows[t])), float(inter[s, t] / union[s, t])
-        # Triples (s, t, v), s < t < v. First-element bound: after s, each t > s adds at
-        # most g_in[t] - |s ∩ t| (inside, uncovered), so s needs its two best such gains.
-        index = np.arange(n)
-        later = index[None, :] > index[:, None]
-        after_s = np.where(later, g_in[None, :] - pair_in, 0.0)
-        top2 = np.sort(after_s, axis=1)[:, -2:].sum(axis=1)
-        first_ok = np.minimum(a, covered_in + g_in + top2) / (a + covered_out + g_out) >= theta
-        first_ok[n - 2:] = False
-        firsts = np.flatnonzero(first_ok)
-        # Chunks of first elements, ascending; C-order inside a chunk: lexicographic order.
-        chunk = max(1, int(2 ** 16 // (n * max(n, cols.size))))
-        for c0 in range(0, firsts.size, chunk):
-            s_idx = firsts[c0:c0 + chunk]
-            lo = int(s_idx[0]) + 1                               # t and v lie in lo .. n-1
-            m_rest = member[lo:]
-            triple_in = (x_in[s_idx, None, :] * m_rest[None, :, :]) @ m_rest.T    # (c, n', n')
-            triple_out = (x_out[s_idx, None, :] * m_rest[None, :, :]) @ m_rest.T
-            p_in, p_out = pair_in[lo:, lo:], pair_out[lo:, lo:]
-            gi, go = g_in[lo:], g_out[lo:]
-            inter = (covered_in + g_in[s_idx, None, None] + gi[None, :, None] + gi[None, None, :]
-                     - pair_in[s_idx, lo:, None] - pair_in[s_idx, None, lo:] - p_in[None] + triple_in)
-            union = (a + covered_out + g_out[s_idx, None, None] + go[None, :, None] + go[None, None, :]
-                     - pair_out[s_idx, lo:, None] - pair_out[s_idx, None, lo:] - p_out[None] + triple_out)
-            rest = index[lo:]
-            order_ok = (s_idx[:, None] < rest[None, :])[:, :, None] & (rest[:, None] < rest[None, :])[None]
-            hit = np.flatnonzero(order_ok & ((inter / union) >= theta))
-            if hit.size:
-                c, tv = divmod(int(hit[0]), rest.size * rest.size)
-                t, v = divmod(tv, rest.size)
-                return ((int(rows[s_idx[c]]), int(rows[lo + t]), int(rows[lo + v])),
-                        float(inter[c, t, v] / union[c, t, v]))
+    def _last_pairs(self, rows, not_covered, covered_in, covered_out, g_in, g_out):
+        """All pairs of ``rows`` at once, by inclusion-exclusion over atoms: the first valid one, or None."""
+        member = self.sub[rows].T
+        pair_in = (self.q_in[rows] * not_covered) @ member       # |s ∩ t| inside m_i, not yet covered
+        pair_out = (self.q_out[rows] * not_covered) @ member     # ... and outside it
+        inter = covered_in + g_in[:, None] + g_in[None, :] - pair_in
+        union = self.area + covered_out + g_out[:, None] + g_out[None, :] - pair_out
+        hit = np.flatnonzero(np.triu((inter / union) >= self.theta, k=1))
+        if hit.size == 0:
+            return None
+        s, t = divmod(int(hit[0]), rows.size)
+        return (int(rows[s]), int(rows[t])), float(inter[s, t] / union[s, t])
+
+
+def _first_union(member, weights, areas, inter, available, i: int, theta: float, sizes: range):
+    """The first combination (oracle order) of ``available`` masks whose union has IoU >= theta with
+    non-empty m_i: ``(k, combo, IoU)``, or None."""
+    a = areas[i]
+    # Exact: IoU(m_i, ∪C) <= a / (a + |m_j \ m_i|) for every j in C.
+    candidates = np.flatnonzero(available & (a / (a + areas - inter[i]) >= theta))
+    # Exact: |m_i ∩ ∪C| <= the k_max largest |m_i ∩ m_j|, and IoU <= |m_i ∩ ∪C| / a.
+    if not sizes or candidates.size < 2 or min(a, np.sort(inter[i, candidates])[::-1][:sizes[-1]].sum()) / a < theta:
         return None
+    relevant = member[:, i] | member[:, candidates].any(axis=1)
+    search = _UnionSearch(member[relevant][:, candidates].T, weights[relevant], member[relevant, i], a, theta)
+    for k in sizes:
+        result = search._node(np.ones(search.sub.shape[1]), 0.0, 0.0, 0, k)
+        if result is not None:
+            return k, tuple(int(candidates[p]) for p in result[0]), result[1]
+    return None
 
 
 def _find_union_masks(atoms: _Atoms, n_masks: int, theta: float, k_max: int) -> UnionMaskReport:
@@ -316,48 +228,25 @@ def _find_union_masks(atoms: _Atoms, n_masks: int, theta: float, k_max: int) -> 
     areas = weighted.sum(axis=1)
     inter = weighted @ member.astype(np.float64)               # |m_i ∩ m_j|
     removed = np.zeros(n_masks, dtype=bool)
-    order: list[int] = []
-    combos: dict[int, tuple[int, ...]] = {}
-    ious: dict[int, float] = {}
-    oracle_count = 0
+    order, combos, ious, oracle_count = [], {}, {}, 0
     for i in range(n_masks):
-        n_available = n_masks - 1 - int(removed.sum())   # |S| (i itself is never in U here)
+        available = ~removed
+        available[i] = False                                   # S: i itself is never in U here
+        n_available = int(available.sum())
         sizes = range(2, min(k_max, n_available) + 1)
-        a = areas[i]
-        found = None
-        if a > 0 and len(sizes):                         # empty m_i: IoU is 0 or 0/0 := 0
-            outside = areas - inter[i]
-            available = ~removed
-            available[i] = False
-            # Exact: IoU(m_i, ∪C) <= a / (a + |m_j \ m_i|) for every j in C.
-            candidates = np.flatnonzero(available & (a / (a + outside) >= theta))
-            # Exact: |m_i ∩ ∪C| <= the k_max largest |m_i ∩ m_j|, and IoU <= |m_i ∩ ∪C| / a.
-            top = np.sort(inter[i, candidates])[::-1][:sizes[-1]].sum() if candidates.size else 0.0
-            if candidates.size >= 2 and min(a, top) / a >= theta:
-                relevant = member[:, i] | member[:, candidates].any(axis=1)
-                search = _UnionSearch(member[relevant][:, candidates].T, weights[relevant],
-                                      member[relevant, i], a, theta)
-                for k in sizes:
-                    result = search.first(k)
-                    if result is not None:
-                        positions, iou = result
-                        found = (k, tuple(int(candidates[p]) for p in positions), iou)
-                        break
+        # An empty m_i is never a union mask: its IoU is 0 or 0/0 := 0.
+        found = _first_union(member, weights, areas, inter, available, i, theta, sizes) if areas[i] > 0 else None
         if found is None:
             oracle_count += sum(comb(n_available, k) for k in sizes)
             continue
-        k, combo, iou = found
-        oracle_count += sum(comb(n_available, kk) for kk in range(2, k))
-        s_list = [j for j in range(n_masks) if j != i and not removed[j]]
-        position = {j: p for p, j in enumerate(s_list)}
-        oracle_count += _lex_rank(tuple(position[j] for j in combo), n_available) + 1
+        k, combos[i], ious[i] = found
+        position = np.cumsum(available) - 1                   # of every available mask in S
+        oracle_count += sum(comb(n_available, kk) for kk in range(2, k)) + 1 + \
+            _lex_rank(tuple(int(position[j]) for j in combos[i]), n_available)
         removed[i] = True
         order.append(i)
-        combos[i] = combo
-        ious[i] = iou
     kept = tuple(int(j) for j in np.flatnonzero(~removed))
-    return UnionMaskReport(tuple(order), combos, ious, kept,
-                           tuple(int(x) for x in np.rint(areas)), oracle_count)
+    return UnionMaskReport(tuple(order), combos, ious, kept, tuple(int(x) for x in np.rint(areas)), oracle_count)
 
 
 def find_union_masks(masks, iou_threshold: float = ALGORITHM1_THETA,
@@ -384,10 +273,7 @@ def find_union_masks(masks, iou_threshold: float = ALGORITHM1_THETA,
         notebook can draw "this mask = that + that"), and the kept indices.
     """
     stack, theta, k_max = _validate(masks, iou_threshold, max_combination)
-    n_masks = stack.shape[0]
-    if n_masks == 0:
-        return UnionMaskReport((), {}, {}, (), (), 0)
-    return _find_union_masks(_atoms(stack), n_masks, theta, k_max)
+    return _find_union_masks(_atoms(stack), stack.shape[0], theta, k_max) if len(stack) else UnionMaskReport(())
 
 
 # --------------------------------------------------------------------------- Part 2
@@ -427,14 +313,7 @@ def subtract_overlaps(masks, return_indices: bool = False):
     kept : numpy.ndarray of int64, shape (M',)
         The input index of each output mask; only with ``return_indices``.
     """
-    stack = as_mask_stack(masks, "masks")
-    if stack.shape[0] == 0:
-        out = np.zeros((0,) + stack.shape[1:], dtype=bool)
-        return (out, np.zeros(0, dtype=np.int64)) if return_indices else out
-    atoms = _atoms(stack)
-    areas = atoms.counts @ atoms.membership
-    order = np.argsort(areas, kind="stable")
-    out, kept = _subtract_overlaps_atoms(atoms, order, stack.shape[1:])
+    out, kept, _ = _independent(as_mask_stack(masks, "masks"), 1.0, 1)   # k_max = 1: no union mask
     return (out, kept) if return_indices else out
 
 
@@ -470,17 +349,16 @@ def make_masks_independent(masks, iou_threshold: float = ALGORITHM1_THETA, max_c
     union_indices : list of int
         The masks removed in Part 1, in removal order; only with ``return_indices``.
     """
-    stack, theta, k_max = _validate(masks, iou_threshold, max_combination)
-    n_masks = stack.shape[0]
-    if n_masks == 0:
-        out = np.zeros((0,) + stack.shape[1:], dtype=bool)
-        return (out, np.zeros(0, dtype=np.int64), []) if return_indices else out
+    out, kept, report = _independent(*_validate(masks, iou_threshold, max_combination))
+    return (out, kept, list(report.union_indices)) if return_indices else out
+
+
+def _independent(stack: np.ndarray, theta: float, k_max: int):
+    """Both parts on a checked stack: (disjoint masks, their input indices, Part 1's report)."""
+    if stack.shape[0] == 0:
+        return np.zeros(stack.shape, dtype=bool), np.zeros(0, dtype=np.int64), UnionMaskReport(())
     atoms = _atoms(stack)
-    report = _find_union_masks(atoms, n_masks, theta, k_max)
+    report = _find_union_masks(atoms, stack.shape[0], theta, k_max)
     survivors = np.asarray(report.kept_indices, dtype=np.int64)
-    areas = np.asarray(report.areas, dtype=np.int64)[survivors]
-    order = survivors[np.argsort(areas, kind="stable")]
-    out, kept = _subtract_overlaps_atoms(atoms, order, stack.shape[1:])
-    if return_indices:
-        return out, kept, list(report.union_indices)
-    return out
+    order = survivors[np.argsort(np.asarray(report.areas, dtype=np.int64)[survivors], kind="stable")]
+    return (*_subtract_overlaps_atoms(atoms, order, stack.shape[1:]), report)

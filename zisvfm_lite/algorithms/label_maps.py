@@ -35,9 +35,7 @@ def masks_to_labels(masks, min_area: int = 0, max_fraction: float = 1.0) -> np.n
     """
     m = as_mask_stack(masks)
     labels = np.zeros(m.shape[1:], np.int32)
-    if m.shape[0] == 0:
-        return labels
-    areas = m.reshape(m.shape[0], -1).sum(axis=1)
+    areas = m.sum(axis=(1, 2))
     keep = (areas >= min_area) & (areas <= max_fraction * labels.size) & (areas > 0)
     for i in sorted(np.flatnonzero(keep), key=lambda j: (-areas[j], j)):
         labels[m[i]] = i + 1
@@ -93,9 +91,5 @@ def depth_noise_filter(masks, depth_mm, min_depth_mm: float = RELEASED_NOISE_FIL
     depth = np.asarray(depth_mm, np.float64)
     if depth.shape != m.shape[1:]:
         raise ValueError(f"depth_mm: expected shape {m.shape[1:]}, got {depth.shape}")
-    keep = np.zeros(m.shape[0], bool)
-    for i, mask in enumerate(m):
-        values = np.sort(depth[mask])
-        quarter = values[: int(values.size * 0.25)]
-        keep[i] = quarter.size > 0 and quarter.mean() >= min_depth_mm
-    return keep
+    quarters = [np.sort(depth[mask])[: int(np.count_nonzero(mask) * 0.25)] for mask in m]   # the nearest quarter
+    return np.array([q.size > 0 and q.mean() >= min_depth_mm for q in quarters], bool)

@@ -5,7 +5,7 @@ import numpy as np
 from scipy.spatial.distance import cdist
 
 from ..constants import N_POINTS
-from ..validation import check_choice, check_positive_int, to_numpy
+from ..validation import check_choice, check_int, to_numpy
 
 PROMPT_METHODS = ("kmedoids", "random")
 
@@ -51,10 +51,10 @@ def kmedoids(points, k: int = 3, seed: int = 0, max_points: int | None = DEFAULT
     ValueError
         If ``points`` is not a non-empty 2-D array or ``k`` < 1.
     """
-    pts = to_numpy(points, "points").astype(np.float64)
-    if pts.ndim != 2 or pts.shape[0] == 0:
-        raise ValueError(f"points: expected a non-empty (n, D) array, got shape {pts.shape}")
-    k = check_positive_int(k, "k")
+    pts = to_numpy(points, "points", 2, "(n, D)").astype(np.float64)
+    if pts.shape[0] == 0:
+        raise ValueError("points: expected a non-empty (n, D) array, got no point")
+    k = check_int(k, "k", 1)
     if max_points is not None and pts.shape[0] > max_points:
         rng = np.random.default_rng(seed)
         pts = pts[np.sort(rng.choice(pts.shape[0], size=max_points, replace=False))]
@@ -98,10 +98,7 @@ def _refine_medoids(dist: np.ndarray, medoids: np.ndarray, max_iter: int) -> np.
 
 
 def _mask_pixels(mask) -> np.ndarray:
-    m = to_numpy(mask, "mask")
-    if m.ndim != 2:
-        raise ValueError(f"mask: expected one (H, W) mask, got shape {m.shape}")
-    ys, xs = np.nonzero(m)
+    ys, xs = np.nonzero(to_numpy(mask, "mask", 2, "(H, W)"))
     if ys.size == 0:
         raise ValueError("mask: expected a non-empty mask to place prompts in, got an empty one")
     return np.stack([xs, ys], axis=1)
@@ -131,7 +128,7 @@ def sample_point_prompts(mask, n: int = N_POINTS, method: str = "kmedoids", seed
         (x, y) pixel coordinates, every one inside the mask; n' < n only when the mask has
         fewer than n pixels.
     """
-    n = check_positive_int(n, "n")
+    n = check_int(n, "n", 1)
     check_choice(method, "method", PROMPT_METHODS)
     pixels = _mask_pixels(mask)
     if method == "random":

@@ -35,8 +35,8 @@ import torch.nn.functional as F
 
 from ..config import DINOV2_INTERPOLATIONS as POS_EMBED_INTERPOLATIONS  # one home: PipelineConfig's choices
 from ..validation import as_rgb_image
-from .checkpoints import (DINOV2_VARIANTS, load_checked_state_dict, checkpoint_spec, load_state_dict_file,
-                          resolve_checkpoint, resolve_device)
+from ..validation import check_choice
+from .checkpoints import DINOV2_VARIANTS, load_checked_state_dict, load_official, resolve_device
 from .interfaces import PatchFeatures
 
 #: The official DINOv2 weights are trained at 518 px (a 37 x 37 patch grid); models are built
@@ -44,7 +44,17 @@ from .interfaces import PatchFeatures
 #: ``dynamic_img_size=True`` so timm resamples it to each image's grid at run time.
 DINOV2_PRETRAIN_SIZE = 518
 
-_WIDTHS = {384: "vits14", 768: "vitb14", 1024: "vitl14", 1536: "vitg14"}
+
+def _dinov2_signature(state: dict) -> str:
+    """Embedding width and registers of an official or timm-layout DINOv2 state dict."""
+    registers = "register_tokens" in state or "reg_token" in state
+    return f"width {state['patch_embed.proj.weight'].shape[0]}{' with registers' if registers else ''}"
+
+
+_WIDTHS = {"vits14": 384, "vitb14": 768, "vitl14": 1024, "vitg14": 1536}
+#: What :func:`~zisvfm_lite.models.checkpoints.check_fits` reads of a DINOv2 file: key, signature, variants.
+_FIT = ("patch_embed.proj.weight", _dinov2_signature,
+        {v: f"width {_WIDTHS[v[:6]]}{' with registers' if v.endswith('_reg') else ''}" for v in DINOV2_VARIANTS})
 
 #: (antialias, interpolate_offset) of ``interpolate_pos_encoding`` in the official hub models,
 #: keyed by "the variant has registers" (facebookresearch/dinov2 ``dinov2/hub/backbones.py``).
@@ -81,11 +91,9 @@ def create_dinov2_model(variant: str = "vitb14_reg", **overrides):
     """
     import timm
 
-    if variant not in DINOV2_VARIANTS:
-        raise ValueError(f"vit_model: expected one of {sorted(DINOV2_VARIANTS)}, got {variant!r}")
     settings = dict(pretrained=False, num_classes=0, img_size=DINOV2_PRETRAIN_SIZE, dynamic_img_size=True)
-    settings.update(overrides)
-    return timm.create_model(DINOV2_VARIANTS[variant], **settings)
+    return timm.create_model(DINOV2_VARIANTS[check_choice(variant, "vit_model", DINOV2_VARIANTS)],
+                             **{**settings, **overrides})
 
 
 def interpolate_pos_embed(grid_pos: torch.Tensor, grid_shape: tuple[int, int], antialias: bool,
@@ -121,37 +129,9 @@ def interpolate_pos_embed(grid_pos: torch.Tensor, grid_shape: tuple[int, int], a
     if (h, w) == (side, side):
         return grid_pos
     table = grid_pos.float().reshape(1, side, side, dim).permute(0, 3, 1, 2)
-    if offset:
-        size = {"scale_factor": (float(h + offset) / side, float(w + offset) / side)}
-    else:
-        size = {"size": (h, w)}
+    size = {"scale_factor": (float(h + offset) / side, float(w + offset) / side)} if offset else {"size": (h, w)}
     out = F.interpolate(table, mode="bicubic", antialias=bool(antialias), **size)
-    if tuple(out.shape[-2:]) != (h, w):
-        raise ValueError(f"offset: {offset} gives a {tuple(out.shape[-2:])} grid, not {(h, w)}")
     return out.permute(0, 2, 3, 1).reshape(1, h * w, dim).to(grid_pos.dtype)
-
-
-def _describe_state(state: dict) -> tuple[int | None, bool]:
-    """(embedding width, has registers) of an official or timm-layout DINOv2 state dict."""
-    weight = state.get("patch_embed.proj.weight")
-    width = None if weight is None else int(weight.shape[0])
-    return width, ("register_tokens" in state or "reg_token" in state)
-
-
-def _check_variant(state: dict, own: tuple, file_label: str, expected: str) -> None:
-    """One-sentence ValueError unless ``state`` is a DINOv2 state dict of ``own`` (width, has registers)."""
-    width, regs = _describe_state(state)
-    if width is None:
-        raise ValueError(f"{file_label} is not a DINOv2 checkpoint (no 'patch_embed.proj.weight'); "
-                         f"expected DINOv2 {expected}")
-    if (width, regs) != tuple(own):
-        raise ValueError(f"{file_label} holds DINOv2 {_variant_name(width, regs)} weights, not the expected "
-                         f"DINOv2 {expected}")
-
-
-def _variant_name(width, registers) -> str:
-    base = _WIDTHS.get(width, f"a ViT of width {width}")
-    return base + ("_reg" if registers and width in _WIDTHS else (" with registers" if registers else ""))
 
 
 def load_dinov2_state_dict(model, state: dict, file_label: str = "state dict", expected: str | None = None):
@@ -187,10 +167,7 @@ def load_dinov2_state_dict(model, state: dict, file_label: str = "state dict", e
     """
     from timm.models.vision_transformer import checkpoint_filter_fn
 
-    own = model.embed_dim, getattr(model, "num_reg_tokens", 0) > 0
-    expected = expected or _variant_name(*own)
-    _check_variant(state, own, file_label, expected)
-    return load_checked_state_dict(model, state, file_label, f"DINOv2 {expected}", convert=checkpoint_filter_fn)
+    return load_checked_state_dict(model, state, _FIT, "DINOv2", file_label, expected, convert=checkpoint_filter_fn)
 
 
 def load_dinov2(variant: str = "vitb14_reg", checkpoint=None, device=None, cache_dir=None):
@@ -219,15 +196,11 @@ def load_dinov2(variant: str = "vitb14_reg", checkpoint=None, device=None, cache
     FileNotFoundError
         If no checkpoint is found.
     """
-    spec = checkpoint_spec("vit", variant)
-    path = resolve_checkpoint("vit", variant, checkpoint, cache_dir)
-    state = load_state_dict_file(path, spec.label, spec.fetch_command(cache_dir))
-    state = state.get("model", state)
-    _check_variant(state, ({v: k for k, v in _WIDTHS.items()}[variant.split("_")[0]], variant.endswith("_reg")),
-                   path.name, variant)  # fail before building a big model
-    model = create_dinov2_model(variant)
-    load_dinov2_state_dict(model, state, path.name, variant)
-    return model.to(resolve_device(device)).eval()
+    from timm.models.vision_transformer import checkpoint_filter_fn
+
+    return load_official("vit", check_choice(variant, "vit_model", DINOV2_VARIANTS),
+                         lambda: create_dinov2_model(variant), _FIT, checkpoint, cache_dir, device,
+                         checkpoint_filter_fn)
 
 
 def cls_patch_attention(qkv: torch.Tensor, num_heads: int, scale: float, num_prefix_tokens: int,
@@ -263,18 +236,37 @@ def cls_patch_attention(qkv: torch.Tensor, num_heads: int, scale: float, num_pre
         ``attention * attention_mass[:, None]`` is the raw softmax row that Eq. (3) uses.
     """
     _, n_tokens, width = qkv.shape
-    head_dim = width // (3 * num_heads)
-    q, k, _ = qkv.reshape(1, n_tokens, 3, num_heads, head_dim).permute(2, 0, 3, 1, 4).unbind(0)
-    if q_norm is not None:
-        q = q_norm(q)
-    if k_norm is not None:
-        k = k_norm(k)
-    q, k = q[0].float(), k[0].float()  # (N_h, N, d)
-    logits = torch.einsum("hd,hnd->hn", q[:, 0] * scale, k)
-    full = logits.softmax(dim=-1)  # (N_h, N): the CLS row of the attention matrix of each head
-    patches = full[:, num_prefix_tokens:]
+    q, k, _ = qkv.reshape(1, n_tokens, 3, num_heads, width // (3 * num_heads)).permute(2, 0, 3, 1, 4).unbind(0)
+    q, k = (q if q_norm is None else q_norm(q))[0].float(), (k if k_norm is None else k_norm(k))[0].float()
+    cls_row = torch.einsum("hd,hnd->hn", q[:, 0] * scale, k).softmax(dim=-1)  # the CLS row of each head's matrix
+    return patch_attention(cls_row, k, num_prefix_tokens)
+
+
+def patch_attention(cls_row: torch.Tensor, keys: torch.Tensor, num_prefix_tokens: int):
+    """CLS-to-patch attention and patch keys from the CLS row of the softmax (Sec. III-D, the a_i and F).
+
+    Parameters
+    ----------
+    cls_row : torch.Tensor of float32, shape (N_h, N)
+        The CLS row of each head's attention matrix after the softmax, tokens ordered
+        [CLS, registers..., patches...].
+    keys : torch.Tensor of float32, shape (N_h, N, d)
+        The keys per head.
+    num_prefix_tokens : int
+        How many CLS/register tokens lead the sequence.
+
+    Returns
+    -------
+    attention : torch.Tensor of float32, shape (N_h, N_p)
+        Each head's CLS-to-patch attention, renormalised to sum to one.
+    keys : torch.Tensor of float32, shape (N_h, N_p, d)
+        The patch tokens' keys per head.
+    attention_mass : torch.Tensor of float32, shape (N_h,)
+        The share of each head's CLS attention that fell on patches (``attention * mass`` is the raw row).
+    """
+    patches = cls_row[:, num_prefix_tokens:]
     mass = patches.sum(dim=-1)
-    return patches / mass[:, None], k[:, num_prefix_tokens:], mass
+    return patches / mass[:, None], keys[:, num_prefix_tokens:], mass
 
 
 class PaddedViTInput:
@@ -296,22 +288,6 @@ class PaddedViTInput:
         self._std = torch.tensor(IMAGENET_DEFAULT_STD, device=self.device).view(3, 1, 1)
         return (getattr(model, "pretrained_cfg", None) or {}).get("architecture") or type(model).__name__
 
-    def padded_shape(self, height: int, width: int) -> tuple[int, int]:
-        """(H, W) rounded up to multiples of the patch size.
-
-        Parameters
-        ----------
-        height, width : int
-            The image size in pixels.
-
-        Returns
-        -------
-        tuple of int
-            ``(H_pad, W_pad)``.
-        """
-        k = self.patch_size
-        return -(-height // k) * k, -(-width // k) * k
-
     def preprocess(self, rgb: np.ndarray) -> torch.Tensor:
         """(1, 3, H_pad, W_pad) float tensor: ImageNet-normalised RGB, zero-padded bottom/right.
 
@@ -329,8 +305,26 @@ class PaddedViTInput:
         height, width = image.shape[:2]
         x = torch.from_numpy(np.ascontiguousarray(image)).to(self.device).permute(2, 0, 1).float() / 255.0
         x = (x - self._mean) / self._std
-        pad_h, pad_w = self.padded_shape(height, width)
-        return F.pad(x, (0, pad_w - width, 0, pad_h - height), value=0.0)[None]
+        return F.pad(x, (0, -width % self.patch_size, 0, -height % self.patch_size), value=0.0)[None]
+
+    def _capture(self, x: torch.Tensor, **modules) -> dict:
+        """Run the model up to its last block on ``x``; return each named module's output (forward hooks)."""
+        captured = {}
+        hooks = [module.register_forward_hook(lambda _m, _a, out, key=key: captured.__setitem__(key, out))
+                 for key, module in modules.items()]
+        try:
+            self._run_blocks(x)
+        finally:
+            for hook in hooks:
+                hook.remove()
+        return captured
+
+    def _features(self, x: torch.Tensor, attention, keys, mass) -> PatchFeatures:
+        """The descriptor's output for the padded input ``x`` (float64 attention and mass, float32 keys)."""
+        padded, k = tuple(x.shape[-2:]), self.patch_size
+        return PatchFeatures(attention=attention.cpu().numpy().astype(np.float64),
+                             keys=keys.cpu().numpy().astype(np.float32), grid_shape=(padded[0] // k, padded[1] // k),
+                             patch_size=k, padded_shape=padded, attention_mass=mass.cpu().numpy().astype(np.float64))
 
 
 class DinoV2Descriptor(PaddedViTInput):
@@ -358,29 +352,13 @@ class DinoV2Descriptor(PaddedViTInput):
             raise ValueError(f"model: expected a timm VisionTransformer (DINOv2), got {type(model).__name__}")
         if getattr(model, "cls_token", None) is None:
             raise ValueError("model: expected a ViT with a CLS token (DINOv2), this one has none")
-        attn = model.blocks[-1].attn
-        if not hasattr(attn, "qkv") or not hasattr(attn, "num_heads"):
-            raise ValueError("model: expected the last block's attention to have a fused 'qkv' projection")
-        patch = model.patch_embed.patch_size
-        if patch[0] != patch[1]:
-            raise ValueError(f"model: expected square patches, got {patch}")
         if getattr(model, "pos_embed", None) is None:
             raise ValueError("model: expected a ViT with absolute position embeddings ('pos_embed'), as DINOv2")
-        self.pos_embed_interpolation = pos_embed_interpolation
-        arch = self._bind(model, attn, device)
+        self.pos_embed_interpolation = check_choice(pos_embed_interpolation, "pos_embed_interpolation",
+                                                    POS_EMBED_INTERPOLATIONS)
+        arch = self._bind(model, model.blocks[-1].attn, device)
         self.name = name or (f"DINOv2 {arch} ({self.num_heads} heads, "
                              f"{getattr(model, 'num_reg_tokens', 0)} registers, last block)")
-
-    @property
-    def pos_embed_interpolation(self) -> str:
-        """One of :data:`POS_EMBED_INTERPOLATIONS`."""
-        return self._interpolation
-
-    @pos_embed_interpolation.setter
-    def pos_embed_interpolation(self, value: str):
-        if value not in POS_EMBED_INTERPOLATIONS:
-            raise ValueError(f"pos_embed_interpolation: expected one of {POS_EMBED_INTERPOLATIONS}, got {value!r}")
-        self._interpolation = value
 
     def interpolation_settings(self) -> tuple[bool, float]:
         """(antialias, offset) of the chosen resampling.
@@ -390,7 +368,7 @@ class DinoV2Descriptor(PaddedViTInput):
         tuple of (bool, float)
             What :func:`interpolate_pos_embed` is called with.
         """
-        if self._interpolation == "released":
+        if self.pos_embed_interpolation == "released":
             return RELEASED_INTERPOLATION
         return OFFICIAL_INTERPOLATION[getattr(self.model, "num_reg_tokens", 0) > 0]
 
@@ -422,6 +400,7 @@ class DinoV2Descriptor(PaddedViTInput):
             return
         m.blocks(m.norm_pre(m.patch_drop(self._embed(x))))
 
+    @torch.inference_mode()
     def describe(self, rgb: np.ndarray) -> PatchFeatures:
         """Per-head CLS-to-patch attention and patch keys of the last block for ``rgb`` (H, W, 3) uint8.
 
@@ -447,19 +426,6 @@ class DinoV2Descriptor(PaddedViTInput):
             raise ValueError(f"model: built for {tuple(self.model.patch_embed.img_size)} px input, the padded "
                              f"image is {padded}; build it with timm.create_model(..., dynamic_img_size=True)")
         attn = self.model.blocks[-1].attn
-        captured = {}
-        hook = attn.qkv.register_forward_hook(lambda module, args, output: captured.__setitem__("qkv", output))
-        try:
-            with torch.inference_mode():
-                self._run_blocks(x)
-                attention, keys, mass = cls_patch_attention(
-                    captured["qkv"], self.num_heads, float(attn.scale), self.num_prefix_tokens,
-                    attn.q_norm, attn.k_norm)
-        finally:
-            hook.remove()
-        k = self.patch_size
-        grid = (padded[0] // k, padded[1] // k)
-        return PatchFeatures(attention=attention.cpu().numpy().astype(np.float64),
-                             keys=keys.cpu().numpy().astype(np.float32),
-                             grid_shape=grid, patch_size=k, padded_shape=padded,
-                             attention_mass=mass.cpu().numpy().astype(np.float64))
+        qkv = self._capture(x, qkv=attn.qkv)["qkv"]
+        return self._features(x, *cls_patch_attention(qkv, self.num_heads, float(attn.scale), self.num_prefix_tokens,
+                                                      attn.q_norm, attn.k_norm))

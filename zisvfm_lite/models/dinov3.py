@@ -27,15 +27,24 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .checkpoints import load_checked_state_dict, checkpoint_spec, load_state_dict_file, resolve_checkpoint, \
-    resolve_device
-from .dinov2 import PaddedViTInput
+from ..validation import check_choice
+from .checkpoints import DINOV3_VARIANTS, load_official
+from .dinov2 import PaddedViTInput, patch_attention
 from .interfaces import PatchFeatures
-from .registry import DINOV3_VARIANTS
 
-#: Embedding width -> DINOv3 variant (the official S, S+, B, L, H+ models).
-_WIDTHS = {384: "dinov3_vits16 or dinov3_vits16plus", 768: "dinov3_vitb16", 1024: "dinov3_vitl16",
-           1280: "dinov3_vith16plus"}
+
+def _dinov3_signature(state: dict) -> str:
+    """Embedding width and patch size of an official or timm-layout DINOv3 state dict."""
+    weight = state["patch_embed.proj.weight"]
+    return f"width {weight.shape[0]}, {tuple(weight.shape[-2:])} patches"
+
+
+#: What :func:`~zisvfm_lite.models.checkpoints.check_fits` reads of a DINOv3 file: key, signature, variants
+#: (the official S, S+, B, L, H+ models).
+_FIT = ("patch_embed.proj.weight", _dinov3_signature,
+        {name: f"width {w}, (16, 16) patches" for name, w in (("dinov3_vits16 or dinov3_vits16plus", 384),
+                                                              ("dinov3_vitb16", 768), ("dinov3_vitl16", 1024),
+                                                              ("dinov3_vith16plus", 1280))})
 
 
 def create_dinov3_model(variant: str = "dinov3_vitb16", **overrides):
@@ -61,11 +70,8 @@ def create_dinov3_model(variant: str = "dinov3_vitb16", **overrides):
     """
     import timm
 
-    if variant not in DINOV3_VARIANTS:
-        raise ValueError(f"vit_model: expected a DINOv3 variant {sorted(DINOV3_VARIANTS)}, got {variant!r}")
-    settings = dict(pretrained=False, num_classes=0, dynamic_img_size=True)
-    settings.update(overrides)
-    return timm.create_model(DINOV3_VARIANTS[variant], **settings)
+    return timm.create_model(DINOV3_VARIANTS[check_choice(variant, "vit_model", DINOV3_VARIANTS)],
+                             **{"pretrained": False, "num_classes": 0, "dynamic_img_size": True, **overrides})
 
 
 def _check_eva(model):
@@ -77,44 +83,6 @@ def _check_eva(model):
     return model
 
 
-def load_dinov3_state_dict(model, state: dict, file_label: str = "state dict", expected: str = "DINOv3"):
-    """Load an official DINOv3 checkpoint (facebookresearch/dinov3 layout, or timm's) into ``model``.
-
-    Parameters
-    ----------
-    model : timm.models.eva.Eva
-        The DINOv3 model to fill.
-    state : dict
-        The checkpoint's state dict; keys are mapped by ``timm.models.eva.checkpoint_filter_fn``.
-    file_label : str
-        The file's name, for messages.
-    expected : str
-        What the caller expects, for messages.
-
-    Returns
-    -------
-    timm.models.eva.Eva
-        ``model``, with the weights loaded (``strict=True``).
-
-    Raises
-    ------
-    ValueError
-        A checkpoint that does not fit (another variant, a DINOv2 file, a damaged
-        one) raises a one-sentence ValueError; so does a ``model`` that is not a timm DINOv3 ViT.
-    """
-    from timm.models.eva import checkpoint_filter_fn
-
-    _check_eva(model)
-    weight = state.get("patch_embed.proj.weight")
-    if weight is None:
-        raise ValueError(f"{file_label} is not a DINOv3 checkpoint (no 'patch_embed.proj.weight'); expected {expected}")
-    if tuple(weight.shape[-2:]) != tuple(model.patch_embed.patch_size) or weight.shape[0] != model.embed_dim:
-        found = _WIDTHS.get(int(weight.shape[0]), f"a ViT of width {weight.shape[0]}")
-        raise ValueError(f"{file_label} holds {found} weights with {tuple(weight.shape[-2:])} patches, not the "
-                         f"expected {expected} (width {model.embed_dim}, patch {tuple(model.patch_embed.patch_size)})")
-    return load_checked_state_dict(model, state, file_label, expected, convert=checkpoint_filter_fn)
-
-
 def load_dinov3(variant: str = "dinov3_vitb16", checkpoint=None, device=None, cache_dir=None, **overrides):
     """Build the timm DINOv3 ``variant`` and load an official checkpoint into it.
 
@@ -124,7 +92,7 @@ def load_dinov3(variant: str = "dinov3_vitb16", checkpoint=None, device=None, ca
         A DINOv3 registry key (``"dinov3_vits16"``...).
     checkpoint : str or os.PathLike, optional
         A file (or a folder holding the official file name); default: the cache. The
-        official files are gated (see :mod:`.registry`): download them yourself.
+        official files are gated (see :mod:`.checkpoints`): download them yourself.
     device : str or torch.device, optional
         Where the model goes (CUDA when present).
     cache_dir : str or os.PathLike, optional
@@ -144,39 +112,11 @@ def load_dinov3(variant: str = "dinov3_vitb16", checkpoint=None, device=None, ca
     ValueError
         If ``variant`` is not a DINOv3 variant, or the file is damaged or does not fit it.
     """
-    spec = checkpoint_spec("vit", variant)
-    if variant not in DINOV3_VARIANTS:
-        raise ValueError(f"vit_model: expected a DINOv3 variant {sorted(DINOV3_VARIANTS)}, got {variant!r}")
-    path = resolve_checkpoint("vit", variant, checkpoint, cache_dir)
-    state = load_state_dict_file(path, spec.label, spec.fetch_command(cache_dir))
-    model = create_dinov3_model(variant, **overrides)
-    load_dinov3_state_dict(model, state.get("model", state), path.name, spec.label)
-    return model.to(resolve_device(device)).eval()
+    from timm.models.eva import checkpoint_filter_fn
 
-
-def cls_patch_attention_from_probs(probs: torch.Tensor, keys: torch.Tensor, num_prefix_tokens: int):
-    """CLS-to-patch attention and patch keys from a block's softmax and keys (Sec. III-D, a_i and F).
-
-    Parameters
-    ----------
-    probs : torch.Tensor
-        (1, N_h, N, N), the block's attention after the softmax, tokens ordered
-        [CLS, registers..., patches...].
-    keys : torch.Tensor
-        (1, N_h, N, d), the keys per head.
-    num_prefix_tokens : int
-        How many CLS/register tokens lead the sequence.
-
-    Returns
-    -------
-    tuple of torch.Tensor
-        ``attention`` (N_h, N_p), the CLS row over the patches renormalised to sum to one;
-        ``keys`` (N_h, N_p, d) of the patches; ``attention_mass`` (N_h,), the share of each
-        head's CLS attention that fell on patches (``attention * mass`` is the raw row).
-    """
-    row = probs[0, :, 0, num_prefix_tokens:].float()
-    mass = row.sum(dim=-1)
-    return row / mass[:, None], keys[0, :, num_prefix_tokens:].float(), mass
+    return load_official("vit", check_choice(variant, "vit_model", DINOV3_VARIANTS),
+                         lambda: create_dinov3_model(variant, **overrides), _FIT, checkpoint, cache_dir, device,
+                         checkpoint_filter_fn, early=not overrides)
 
 
 class DinoV3Descriptor(PaddedViTInput):
@@ -205,42 +145,23 @@ class DinoV3Descriptor(PaddedViTInput):
     is_standin = False
 
     def __init__(self, model, device=None, name: str | None = None):
-        _check_eva(model)
-        if getattr(model, "cls_token", None) is None:
-            raise ValueError("model: expected a ViT with a CLS token (DINOv3), this one has none")
-        attn = model.blocks[-1].attn
-        if not hasattr(attn, "k_norm") or not hasattr(attn, "attn_drop") or not hasattr(attn, "fused_attn"):
-            raise ValueError("model: expected the last block to be timm's EvaAttention (k_norm, attn_drop)")
-        patch = tuple(model.patch_embed.patch_size)
-        if patch[0] != patch[1]:
-            raise ValueError(f"model: expected square patches, got {patch}")
-        if not model.dynamic_img_size:
+        if not _check_eva(model).dynamic_img_size:
             raise ValueError("model: expected a model built with dynamic_img_size=True (any padded image size)")
-        arch = self._bind(model, attn, device)
+        arch = self._bind(model, model.blocks[-1].attn, device)
         registers = self.num_prefix_tokens - 1
         self.name = name or f"DINOv3 {arch} ({self.num_heads} heads, {registers} registers, last block)"
 
-    def _last_block_attention(self, x: torch.Tensor):
-        """Run the model; return the last block's softmax (1, N_h, N, N) and pre-RoPE keys (1, N_h, N, d).
-
-        timm's fused attention never forms the matrix, so the last block runs its own unfused
-        branch for this call (same arithmetic); hooks on its ``attn_drop`` (identity in eval,
-        it receives the softmax) and ``k_norm`` (the keys before RoPE) read both.
-        """
+    def _run_blocks(self, x: torch.Tensor) -> None:
+        """The forward pass; the last block runs timm's unfused branch (same arithmetic), whose softmax
+        its ``attn_drop`` receives (an identity in eval), for the hooks of :meth:`describe`."""
         attn = self.model.blocks[-1].attn
-        captured = {}
-        hooks = [attn.attn_drop.register_forward_hook(lambda m, a, out: captured.__setitem__("probs", out)),
-                 attn.k_norm.register_forward_hook(lambda m, a, out: captured.__setitem__("keys", out))]
         fused, attn.fused_attn = attn.fused_attn, False
         try:
-            with torch.inference_mode():
-                self.model.forward_features(x)
+            self.model.forward_features(x)
         finally:
             attn.fused_attn = fused
-            for hook in hooks:
-                hook.remove()
-        return captured["probs"], captured["keys"]
 
+    @torch.inference_mode()
     def describe(self, rgb: np.ndarray) -> PatchFeatures:
         """Per-head CLS-to-patch attention and patch keys of the last block for ``rgb`` (H, W, 3) uint8.
 
@@ -262,11 +183,7 @@ class DinoV3Descriptor(PaddedViTInput):
             If ``rgb`` is not an (H, W, 3) uint8 image.
         """
         x = self.preprocess(rgb)
-        padded = tuple(x.shape[-2:])
-        probs, keys = self._last_block_attention(x)
-        attention, patch_keys, mass = cls_patch_attention_from_probs(probs, keys, self.num_prefix_tokens)
-        k = self.patch_size
-        return PatchFeatures(attention=attention.cpu().numpy().astype(np.float64),
-                             keys=patch_keys.cpu().numpy().astype(np.float32),
-                             grid_shape=(padded[0] // k, padded[1] // k), patch_size=k, padded_shape=padded,
-                             attention_mass=mass.cpu().numpy().astype(np.float64))
+        attn = self.model.blocks[-1].attn
+        out = self._capture(x, probs=attn.attn_drop, keys=attn.k_norm)  # keys: before RoPE rotates them
+        return self._features(x, *patch_attention(out["probs"][0, :, 0].float(), out["keys"][0].float(),
+                                                  self.num_prefix_tokens))

@@ -51,36 +51,21 @@ import time
 import numpy as np
 import torch
 import torch.nn.functional as F
+from segment_anything import SamAutomaticMaskGenerator
+from segment_anything.utils.amg import (batch_iterator, batched_mask_to_box, calculate_stability_score,
+                                        generate_crop_boxes, is_box_near_crop_edge, remove_small_regions)
+from torchvision.ops.boxes import batched_nms, box_area
+
+from ..validation import as_rgb_image, check_int
 
 _BIT_WEIGHTS = (128, 64, 32, 16, 8, 4, 2, 1)  # np.packbits' big-endian bit order
 
 
 # ----------------------------------------------------------------------------- helpers
 
-def pack_masks(masks: torch.Tensor) -> torch.Tensor:
-    """Bit-pack boolean masks row by row, as ``np.packbits(masks, axis=-1)``, on their device.
-
-    Parameters
-    ----------
-    masks : torch.Tensor
-        ``(n, h, w)`` bool.
-
-    Returns
-    -------
-    torch.Tensor
-        ``(n, h, ceil(w / 8))`` uint8 (first pixel of a byte in its highest bit, each row padded
-        to whole bytes, so a row's bytes give the row's and columns' occupancy directly). On the
-        CPU numpy packs (one C loop); elsewhere a weighted sum over groups of eight pixels does.
-    """
-    if masks.dtype != torch.bool or masks.ndim != 3:
-        raise ValueError(f"masks: expected a (n, h, w) bool tensor, got {masks.dtype} of shape {tuple(masks.shape)}")
-    if masks.device.type == "cpu":
-        return torch.from_numpy(np.packbits(masks.numpy(), axis=-1))
-    return _pack_on_device(masks)
-
-
 def _pack_on_device(masks: torch.Tensor) -> torch.Tensor:
-    """:func:`pack_masks` with torch operations only (for GPUs; same bytes as ``np.packbits``)."""
+    """``np.packbits(masks, axis=-1)`` of (n, h, w) bool masks with torch operations (for GPUs; the same bytes:
+    first pixel of a byte in its highest bit, each row padded to whole bytes)."""
     pad = (-masks.shape[-1]) % 8
     if pad:
         masks = torch.cat([masks, masks.new_zeros(*masks.shape[:-1], pad)], dim=-1)
@@ -89,13 +74,13 @@ def _pack_on_device(masks: torch.Tensor) -> torch.Tensor:
     return (grouped * weights).sum(-1, dtype=torch.uint8)
 
 
-def unpack_mask(packed: np.ndarray | torch.Tensor, shape: tuple[int, int]) -> np.ndarray:
-    """One packed mask (an item of :func:`pack_masks`) back to an (h, w) bool array.
+def unpack_mask(packed: torch.Tensor, shape: tuple[int, int]) -> np.ndarray:
+    """One row-packed mask (``np.packbits(mask, axis=-1)``) back to an (h, w) bool array.
 
     Parameters
     ----------
-    packed : numpy.ndarray or torch.Tensor
-        ``(h, ceil(w / 8))`` uint8.
+    packed : torch.Tensor
+        ``(h, ceil(w / 8))`` uint8, on the CPU.
     shape : tuple of int
         ``(h, w)``.
 
@@ -104,9 +89,7 @@ def unpack_mask(packed: np.ndarray | torch.Tensor, shape: tuple[int, int]) -> np
     numpy.ndarray
         ``(h, w)`` bool.
     """
-    if isinstance(packed, torch.Tensor):
-        packed = packed.cpu().numpy()
-    return np.unpackbits(packed, axis=-1, count=shape[1]).reshape(shape).view(bool)
+    return np.unpackbits(packed.numpy(), axis=-1, count=shape[1]).reshape(shape).view(bool)
 
 
 def upsampled_rows(low_res_size: int, img_size: int, input_h: int) -> int:
@@ -205,8 +188,6 @@ def stability_scores(logits: torch.Tensor, mask_threshold: float, offset: float)
         ``(n,)`` float32, on ``logits``' device.
     """
     if logits.device.type != "cpu" or logits.dtype != torch.float32:
-        from segment_anything.utils.amg import calculate_stability_score
-
         return calculate_stability_score(logits, mask_threshold, offset)
     values = logits.numpy()
     counts = [[np.count_nonzero(mask > np.float32(mask_threshold + sign * offset)) for mask in values]
@@ -219,7 +200,7 @@ def masks_and_boxes(logits: torch.Tensor, mask_threshold: float) -> tuple[torch.
     """Bit-packed masks ``logits > mask_threshold`` and their XYXY boxes (``batched_mask_to_box``'s).
 
     A box needs only which rows and which columns of the mask have a pixel set; both are read
-    off the row-packed bytes (:func:`pack_masks`: a row is set where one of its bytes is
+    off the row-packed bytes (:func:`numpy.packbits` by rows: a row is set where one of its bytes is
     non-zero, a column where the OR of its byte over the rows has its bit set). Boxes are
     int64, ``[0, 0, 0, 0]`` for an empty mask, as the official helper gives.
 
@@ -256,38 +237,20 @@ def _boxes(rows: torch.Tensor, cols: torch.Tensor) -> torch.Tensor:
     return boxes * rows.amax(-1, keepdim=True).to(torch.int64)
 
 
-def _check_settings(points_per_side, point_grids, output_mode, min_mask_region_area, points_per_batch,
-                    mask_batch) -> None:
-    """The official constructor's assertions as ValueErrors that name the argument."""
-    if (points_per_side is None) == (point_grids is None):
-        raise ValueError("points_per_side, point_grids: expected exactly one of them, got "
-                         f"points_per_side={points_per_side!r} and point_grids "
-                         f"{'given' if point_grids is not None else 'None'}")
-    if output_mode != "binary_mask":
-        raise ValueError(f"output_mode: expected 'binary_mask' (stage 1 reads (H, W) bool masks), got {output_mode!r}")
-    for name, value in (("points_per_batch", points_per_batch), ("mask_batch", mask_batch)):
-        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
-            raise ValueError(f"{name}: expected a positive integer, got {value!r}")
-    if min_mask_region_area > 0:
-        import cv2  # noqa: F401
-
-
-class FastAutomaticMaskGenerator:
-    """``SamAutomaticMaskGenerator`` with the same arguments and the same records, faster.
+class FastAutomaticMaskGenerator(SamAutomaticMaskGenerator):
+    """``SamAutomaticMaskGenerator`` with the same arguments and the same records, faster (``generate`` replaced).
 
     Parameters
     ----------
     model : segment_anything.modeling.Sam
-    points_per_side, points_per_batch, pred_iou_thresh, stability_score_thresh,
-    stability_score_offset, box_nms_thresh, crop_n_layers, crop_nms_thresh, crop_overlap_ratio,
-    crop_n_points_downscale_factor, point_grids, min_mask_region_area
-        As in ``SamAutomaticMaskGenerator`` (same defaults).
-    output_mode : {"binary_mask"}
-        The only mode kept: the RLE modes of the official class serve no stage of the kit.
     mask_batch : int, optional
         Candidate masks upsampled to full resolution at a time; default 3 on the CPU, 63 on
         other devices (multiples of 3 waste nothing, see :func:`upsample_logits`). Does not
         change the results.
+    **settings
+        The official class's settings (``points_per_side``, ``points_per_batch``, ``pred_iou_thresh``...),
+        same names and defaults, which its constructor stores; ``output_mode`` can only be
+        ``"binary_mask"`` (the RLE modes serve no stage of the kit).
 
     ``self.last_timings`` holds the seconds per step of the last ``generate`` call (encoder,
     decoder: prompt encoder + mask decoder, upsample, filters: stability score, threshold,
@@ -296,35 +259,19 @@ class FastAutomaticMaskGenerator:
     after the per-batch filters (IoU, stability, crop edge) and returned.
     """
 
-    def __init__(self, model, points_per_side: int | None = 32, points_per_batch: int = 64,
-                 pred_iou_thresh: float = 0.88, stability_score_thresh: float = 0.95,
-                 stability_score_offset: float = 1.0, box_nms_thresh: float = 0.7, crop_n_layers: int = 0,
-                 crop_nms_thresh: float = 0.7, crop_overlap_ratio: float = 512 / 1500,
-                 crop_n_points_downscale_factor: int = 1, point_grids: list[np.ndarray] | None = None,
-                 min_mask_region_area: int = 0, output_mode: str = "binary_mask", mask_batch: int | None = None):
-        from segment_anything import SamPredictor
-        from segment_anything.utils.amg import build_all_layer_point_grids
-
-        _check_settings(points_per_side, point_grids, output_mode, min_mask_region_area, points_per_batch,
-                        mask_batch)
-        if points_per_side is not None:
-            point_grids = build_all_layer_point_grids(points_per_side, crop_n_layers, crop_n_points_downscale_factor)
-        self.point_grids = point_grids
-        self.predictor = SamPredictor(model)
-        self.points_per_batch = points_per_batch
-        self.pred_iou_thresh = pred_iou_thresh
-        self.stability_score_thresh = stability_score_thresh
-        self.stability_score_offset = stability_score_offset
-        self.box_nms_thresh = box_nms_thresh
-        self.crop_n_layers = crop_n_layers
-        self.crop_nms_thresh = crop_nms_thresh
-        self.crop_overlap_ratio = crop_overlap_ratio
-        self.crop_n_points_downscale_factor = crop_n_points_downscale_factor
-        self.min_mask_region_area = min_mask_region_area
-        self.mask_batch = mask_batch
+    def __init__(self, model, *, mask_batch: int | None = None, **settings):
+        if (settings.get("points_per_side", 32) is None) == (settings.get("point_grids") is None):
+            raise ValueError("points_per_side, point_grids: expected exactly one of them, got "  # not an assertion
+                             f"points_per_side={settings.get('points_per_side', 32)!r} and point_grids "
+                             f"{'given' if settings.get('point_grids') is not None else 'None'}")
+        if settings.get("output_mode", "binary_mask") != "binary_mask":
+            raise ValueError(f"output_mode: expected 'binary_mask' (stage 1 reads (H, W) bool masks), got "
+                             f"{settings['output_mode']!r}")
+        check_int(settings.get("points_per_batch", 64), "points_per_batch", 1)
+        super().__init__(model, **settings)
+        self.mask_batch = None if mask_batch is None else check_int(mask_batch, "mask_batch", 1)
         self.last_timings: dict[str, float] = {}
         self.last_counts: dict[str, int] = {}
-        self._dense_pe = None
 
     # -- bookkeeping
     def _tick(self, step: str, start: float) -> float:
@@ -333,9 +280,7 @@ class FastAutomaticMaskGenerator:
         return now
 
     def _chunk(self) -> int:
-        if self.mask_batch is not None:
-            return self.mask_batch
-        return 3 if self.predictor.device.type == "cpu" else 63  # whole groups of three (upsample_logits)
+        return self.mask_batch or (3 if self.predictor.device.type == "cpu" else 63)  # whole groups of three
 
     @torch.no_grad()
     def generate(self, image: np.ndarray) -> list[dict]:
@@ -353,10 +298,7 @@ class FastAutomaticMaskGenerator:
             ``predicted_iou``, ``point_coords``,
             ``stability_score``, ``crop_box`` (XYWH), in the official order.
         """
-        if not isinstance(image, np.ndarray) or image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
-            kind = getattr(image, "dtype", type(image).__name__)
-            raise ValueError(f"image: expected an (H, W, 3) uint8 numpy array, got {kind} of shape "
-                             f"{getattr(image, 'shape', None)}")
+        image = as_rgb_image(image, "image")
         self.last_timings = {}
         self.last_counts = {"candidates": 0, "after_filters": 0}
         data = self._generate_candidates(image)
@@ -371,9 +313,6 @@ class FastAutomaticMaskGenerator:
     # -- candidates
     def _generate_candidates(self, image: np.ndarray) -> dict:
         """Every crop's NMS survivors, then the cross-crop NMS of the official ``_generate_masks``."""
-        from segment_anything.utils.amg import generate_crop_boxes
-        from torchvision.ops.boxes import batched_nms, box_area
-
         orig_size = image.shape[:2]
         crop_boxes, layer_idxs = generate_crop_boxes(orig_size, self.crop_n_layers, self.crop_overlap_ratio)
         crops = [self._process_crop(image, box, layer, orig_size, index)
@@ -402,9 +341,6 @@ class FastAutomaticMaskGenerator:
     def _process_crop(self, image: np.ndarray, crop_box: list[int], layer_idx: int,
                       orig_size: tuple[int, int], crop_index: int) -> dict:
         """One crop: embed, decode the grid batch by batch, filter, NMS; boxes and points uncropped."""
-        from segment_anything.utils.amg import batch_iterator
-        from torchvision.ops.boxes import batched_nms
-
         x0, y0, x1, y1 = crop_box
         cropped = image[y0:y1, x0:x1, :]
         crop_size = cropped.shape[:2]
@@ -421,8 +357,7 @@ class FastAutomaticMaskGenerator:
         crop = _cat_parts(parts, self.predictor.device)
         keep = batched_nms(crop["boxes"].float(), crop["iou"], torch.zeros(len(crop["iou"]), device=crop["iou"].device),
                            iou_threshold=self.box_nms_thresh)
-        crop = {key: value[keep.cpu().numpy()] if isinstance(value, np.ndarray) else value[keep.to(value.device)]
-                for key, value in crop.items()}
+        crop = _select(crop, keep)
         offset = torch.tensor([[x0, y0, x0, y0]], device=crop["boxes"].device)
         crop["boxes"] = crop["boxes"] + offset
         crop["points"] = crop["points"] + np.array([[x0, y0]])
@@ -450,8 +385,6 @@ class FastAutomaticMaskGenerator:
     def _process_batch(self, points: np.ndarray, im_size: tuple[int, int], crop_box: list[int],
                        orig_size: tuple[int, int]) -> dict:
         """One prompt batch: IoU filter at low resolution, then survivors upsampled a few at a time."""
-        from segment_anything.utils.amg import is_box_near_crop_edge
-
         start = time.perf_counter()
         low_res, iou = self._decode(points, im_size)
         start = self._tick("decoder", start)
@@ -503,9 +436,6 @@ class FastAutomaticMaskGenerator:
 
     def _postprocess_small_regions(self, data: dict, nms_thresh: float) -> dict:
         """The official ``postprocess_small_regions``: fill small holes, drop small islands, NMS again."""
-        from segment_anything.utils.amg import batched_mask_to_box, remove_small_regions
-        from torchvision.ops.boxes import batched_nms
-
         start = time.perf_counter()
         new_boxes, scores, changed_masks = [], [], {}
         for i in range(len(data["iou"])):
@@ -550,29 +480,19 @@ class FastAutomaticMaskGenerator:
 
 def _cat_parts(parts: list[dict], device) -> dict:
     """One crop's per-batch survivors concatenated once (no per-batch copies of earlier batches)."""
-    shape = parts[0]["packed_shape"] if parts else (0, 0)
-    full = [part for part in parts if "packed" in part]
-    return {
-        "packed": (torch.cat([p["packed"] for p in full]) if full else torch.zeros((0, *shape), dtype=torch.uint8)),
-        "boxes": (torch.cat([p["boxes"] for p in full]) if full
-                  else torch.zeros((0, 4), dtype=torch.int64, device=device)),
-        "stability": torch.cat([p["stability"] for p in full]) if full else torch.zeros(0, device=device),
-        "iou": torch.cat([part["iou"] for part in parts]) if parts else torch.zeros(0, device=device),
-        "points": (np.concatenate([part["points"] for part in parts]) if parts
-                   else np.zeros((0, 2))),
-    }
+    full = [part for part in parts if "packed" in part]  # batches with a survivor
+    empty = {"packed": torch.zeros((0, *parts[0]["packed_shape"]), dtype=torch.uint8),
+             "boxes": torch.zeros((0, 4), dtype=torch.int64, device=device), "stability": torch.zeros(0, device=device)}
+    crop = {key: torch.cat([part[key] for part in full]) if full else value for key, value in empty.items()}
+    return {**crop, "iou": torch.cat([part["iou"] for part in parts]),
+            "points": np.concatenate([part["points"] for part in parts])}
 
 
 def _select(data: dict, keep: torch.Tensor) -> dict:
-    """Candidates ``keep`` (indices, in that order) of the cross-crop candidate table."""
-    out = dict(data)
-    for key in ("boxes", "iou", "stability"):
-        out[key] = data[key][keep.to(data[key].device)]
-    keep_cpu = keep.cpu()
-    for key in ("crop_boxes", "crop_index", "row"):
-        out[key] = data[key][keep_cpu]
-    out["points"] = data["points"][keep_cpu.numpy()]
+    """Candidates ``keep`` (indices, in that order) of a candidate table (its tensors and arrays; the rest as is)."""
+    out = {key: value[keep.to(value.device)] if torch.is_tensor(value) else
+           value[keep.cpu().numpy()] if isinstance(value, np.ndarray) else value for key, value in data.items()}
     if "full_masks" in data:
-        order = keep_cpu.tolist()
+        order = keep.tolist()
         out["full_masks"] = {new: data["full_masks"][old] for new, old in enumerate(order) if old in data["full_masks"]}
     return out

@@ -15,18 +15,17 @@ import zipfile
 from pathlib import Path
 
 from ..constants import PAPER_SAM_MODEL, PAPER_VIT_MODEL
-from .checkpoints import ENV_VAR, checkpoint_dirs, find_checkpoint
-from .registry import FETCH_COMMAND, CheckpointDownloadError, CheckpointSpec, all_checkpoints, checkpoint_spec
+from .checkpoints import (ENV_VAR, FETCH_COMMAND, CheckpointDownloadError, CheckpointSpec, all_checkpoints,
+                          checkpoint_dirs, checkpoint_spec, find_checkpoint)
 
 
-def _check_zip_archive(path: Path) -> None:
-    """Raise ValueError unless ``path`` is a complete ``torch.save`` zip archive with valid CRCs."""
+def _zip_problem(path: Path) -> str | None:
+    """What keeps ``path`` from being a complete ``torch.save`` zip archive with valid CRCs, or None."""
     if not zipfile.is_zipfile(path):
-        raise ValueError(f"{path.name} is not a complete torch checkpoint archive (truncated or not a .pth zip)")
+        return "is not a complete torch checkpoint archive (truncated or not a .pth zip)"
     with zipfile.ZipFile(path) as archive:
         bad = archive.testzip()
-    if bad is not None:
-        raise ValueError(f"{path.name} is damaged (CRC mismatch in member {bad})")
+    return None if bad is None else f"is damaged (CRC mismatch in member {bad})"
 
 
 def checkpoint_problem(spec: CheckpointSpec, path: str | os.PathLike, full: bool = False) -> str | None:
@@ -63,10 +62,7 @@ def checkpoint_problem(spec: CheckpointSpec, path: str | os.PathLike, full: bool
         if digest.hexdigest() != spec.sha256:
             return f"has SHA-256 {digest.hexdigest()[:16]}..., expected {spec.sha256[:16]}... (damaged)"
     elif full:
-        try:
-            _check_zip_archive(path)
-        except ValueError as exc:
-            return str(exc).removeprefix(path.name + " ")
+        return _zip_problem(path)
     return None
 
 
@@ -116,16 +112,16 @@ def download_checkpoint(spec: CheckpointSpec, cache_dir: str | os.PathLike | Non
     tmp = folder / (spec.filename + ".download")
     try:
         torch.hub.download_url_to_file(spec.url, str(tmp), hash_prefix=spec.sha256, progress=progress)
-        if spec.sha256 is None:  # no published digest: at least check the archive is whole
-            _check_zip_archive(tmp)
+        problem = None if spec.sha256 else _zip_problem(tmp)  # no published digest: check the archive is whole
+        if problem:
+            raise ValueError(f"{tmp.name} {problem}")
         os.replace(tmp, dst)
     except Exception as exc:  # any failure: network, truncation, checksum, disk
         raise CheckpointDownloadError(
             f"downloading {spec.label} checkpoint {spec.filename} from {spec.url} failed "
             f"({type(exc).__name__}: {exc}); nothing was kept, run the command again") from exc
     finally:
-        if tmp.exists():
-            tmp.unlink()
+        tmp.unlink(missing_ok=True)
     return dst
 
 
@@ -168,13 +164,8 @@ def fetch_models(sam: str | None = PAPER_SAM_MODEL, vit: str | None = PAPER_VIT_
     ValueError
         If ``sam`` or ``vit`` is not in the registry.
     """
-    specs = []
-    if sam is not None:
-        specs.append(checkpoint_spec("sam", sam))
-    if vit is not None:
-        specs.append(checkpoint_spec("vit", vit))
     paths = {}
-    for spec in specs:
+    for spec in [checkpoint_spec(family, key) for family, key in (("sam", sam), ("vit", vit)) if key is not None]:
         existing = None if force else find_checkpoint(spec, cache_dir=cache_dir)
         problem = None if existing is None else checkpoint_problem(spec, existing, full=verify)
         if existing is not None and problem is None:
@@ -202,20 +193,16 @@ def _list_registry(cache_dir, verify: bool) -> int:
     damaged = 0
     for spec in [*all_checkpoints("sam").values(), *all_checkpoints("vit").values()]:
         here = find_checkpoint(spec, cache_dir=cache_dir)
-        problem = None if here is None else checkpoint_problem(spec, here, full=verify)
         blocking = next((d / spec.filename for d in checkpoint_dirs(cache_dir) if (d / spec.filename).is_dir()), None)
-        if here is None and blocking is not None:
-            damaged += 1
-            state = f"BLOCKED: {_folder_in_the_way(blocking)}"
-        elif here is None:
-            state = "missing"
-        elif problem is None:
-            state = f"present: {here}"
+        if here is not None:
+            problem = checkpoint_problem(spec, here, full=verify)
+            state = f"present: {here}" if problem is None else \
+                f"DAMAGED: {here} {problem}; fix: {spec.fetch_command(cache_dir)} --force"
         else:
-            damaged += 1
-            state = f"DAMAGED: {here} {problem}; fix: {spec.fetch_command(cache_dir)} --force"
+            state = f"BLOCKED: {_folder_in_the_way(blocking)}" if blocking else "missing"
+        damaged += state.startswith(("BLOCKED", "DAMAGED"))
         print(f"--{spec.family} {spec.model_type:<11} {spec.filename:<34} {state}  {spec.description}")
-    return 1 if damaged else 0
+    return int(damaged > 0)
 
 
 def fetch_main(argv: list[str] | None = None) -> int:
@@ -247,10 +234,8 @@ def fetch_main(argv: list[str] | None = None) -> int:
                         help="check the full SHA-256 (or archive CRCs) of files already present, not only their size")
     args = parser.parse_args(argv)
     if args.sam is None and args.vit is None:
-        sam, vit = PAPER_SAM_MODEL, PAPER_VIT_MODEL
-    else:
-        sam = None if args.sam in (None, "none") else args.sam
-        vit = None if args.vit in (None, "none") else args.vit
+        args.sam, args.vit = PAPER_SAM_MODEL, PAPER_VIT_MODEL
+    sam, vit = (None if key in (None, "none") else key for key in (args.sam, args.vit))
     try:
         if args.list:
             return _list_registry(args.cache_dir, args.verify)

@@ -17,12 +17,19 @@ import torch
 from ..config import AMG_IMPLS
 from ..constants import PAPER_AMG_SETTINGS
 from ..validation import as_rgb_image, check_amg_settings, check_choice, check_int, to_numpy
-from .checkpoints import (load_checked_state_dict, checkpoint_spec, load_state_dict_file,
-                          resolve_checkpoint, resolve_device)
+from .checkpoints import known_type, load_checked_state_dict, load_official, resolve_device
 from .fast_amg import FastAutomaticMaskGenerator
 
-#: Encoder width of each official SAM type, used to recognise a checkpoint's type.
-SAM_EMBED_DIMS: dict[str, int] = {"vit_h": 1280, "vit_l": 1024, "vit_b": 768}
+
+def _sam_signature(state: dict) -> str:
+    """The image encoder's width, which tells the official SAM types apart."""
+    return f"encoder width {state['image_encoder.patch_embed.proj.weight'].shape[0]}"
+
+
+#: What :func:`~zisvfm_lite.models.checkpoints.check_fits` reads of a SAM file: key, signature, the
+#: signature of each official type.
+_FIT = ("image_encoder.patch_embed.proj.weight", _sam_signature,
+        {"vit_h": "encoder width 1280", "vit_l": "encoder width 1024", "vit_b": "encoder width 768"})
 
 
 def sam_type_of(sam) -> str:
@@ -43,8 +50,8 @@ def sam_type_of(sam) -> str:
     ValueError
         If ``sam`` is not a segment-anything ``Sam``.
     """
-    dim = _check_sam(sam).image_encoder.patch_embed.proj.out_channels
-    return {v: k for k, v in SAM_EMBED_DIMS.items()}.get(dim, f"custom-{dim}")
+    own = _sam_signature(_check_sam(sam).state_dict())
+    return known_type(_FIT, own, f"custom-{own.split()[-1]}")
 
 
 def _check_sam(sam):
@@ -62,18 +69,6 @@ def _prepare(sam, device):
 
 # ----------------------------------------------------------------------------- loading
 
-def _check_sam_width(state: dict, own_dim: int, file_label: str, expected: str) -> None:
-    """One-sentence ValueError unless ``state`` is a SAM state dict of encoder width ``own_dim``."""
-    weight = state.get("image_encoder.patch_embed.proj.weight")
-    if weight is None:
-        raise ValueError(f"{file_label} is not a SAM checkpoint (no 'image_encoder.patch_embed.proj.weight'); "
-                         f"expected SAM {expected}")
-    if weight.shape[0] != own_dim:
-        found = {v: k for k, v in SAM_EMBED_DIMS.items()}.get(weight.shape[0], f"a model of width {weight.shape[0]}")
-        raise ValueError(f"{file_label} holds SAM {found} weights, not the expected SAM {expected} "
-                         f"(encoder width {weight.shape[0]} instead of {own_dim})")
-
-
 def load_sam_state_dict(sam, state, file_label: str = "state dict", expected: str | None = None):
     """Load a SAM ``state_dict`` (the official layout) into ``sam``; one-sentence ValueError on mismatch.
 
@@ -86,7 +81,7 @@ def load_sam_state_dict(sam, state, file_label: str = "state dict", expected: st
     file_label : str, default "state dict"
         How the error names the source (e.g. the file name).
     expected : str, optional
-        The SAM type the error names (default: :func:`sam_type_of` of ``sam``).
+        The SAM type the error names (default: read from ``sam``'s encoder width).
 
     Returns
     -------
@@ -98,10 +93,7 @@ def load_sam_state_dict(sam, state, file_label: str = "state dict", expected: st
     ValueError
         If ``state`` is not a SAM state dict, has another encoder width, or does not fit ``sam``.
     """
-    _check_sam(sam)
-    expected = expected or sam_type_of(sam)
-    _check_sam_width(state, sam.image_encoder.patch_embed.proj.out_channels, file_label, expected)
-    return load_checked_state_dict(sam, state, file_label, f"SAM {expected}")
+    return load_checked_state_dict(_check_sam(sam), state, _FIT, "SAM", file_label, expected)
 
 
 def load_sam(sam_type: str = "vit_h", checkpoint=None, device=None, cache_dir=None):
@@ -136,22 +128,20 @@ def load_sam(sam_type: str = "vit_h", checkpoint=None, device=None, cache_dir=No
     """
     from segment_anything import sam_model_registry
 
-    spec = checkpoint_spec("sam", sam_type)
-    path = resolve_checkpoint("sam", sam_type, checkpoint, cache_dir)
-    state = load_state_dict_file(path, spec.label, spec.fetch_command(cache_dir))
-    _check_sam_width(state, SAM_EMBED_DIMS[sam_type], path.name, sam_type)  # fail before building a big model
-    sam = sam_model_registry[sam_type](checkpoint=None)
-    load_sam_state_dict(sam, state, path.name, sam_type)
-    return _prepare(sam, device)
+    return load_official("sam", check_choice(sam_type, "sam_model", _FIT[2]),
+                         lambda: sam_model_registry[sam_type](checkpoint=None), _FIT, checkpoint, cache_dir, device)
 
 
 # ----------------------------------------------------------------------------- stage 1
 
-def paper_amg_settings(**overrides) -> dict:
-    """:data:`~zisvfm_lite.constants.PAPER_AMG_SETTINGS` (Sec. IV-A) with ``overrides`` applied.
+def paper_amg_settings(paper: dict = PAPER_AMG_SETTINGS, **overrides) -> dict:
+    """The paper's stage-1 settings (Sec. IV-A) with ``overrides`` applied.
 
     Parameters
     ----------
+    paper : dict, default PAPER_AMG_SETTINGS
+        The paper's settings by the generator's names: SAM v1's, or SAM 2.1's
+        (:data:`~zisvfm_lite.constants.SAM2_PAPER_AMG_SETTINGS`).
     **overrides
         Settings to change, by their ``SamAutomaticMaskGenerator`` names (names and
         ``output_mode`` checked as ``PipelineConfig.amg_settings`` are; any number is taken).
@@ -161,7 +151,7 @@ def paper_amg_settings(**overrides) -> dict:
     dict
         The effective settings (a new dict).
     """
-    return {**PAPER_AMG_SETTINGS, **check_amg_settings(overrides, PAPER_AMG_SETTINGS, ranges=False)}
+    return {**paper, **check_amg_settings(overrides, paper, ranges=False)}
 
 
 class SamProposalGenerator:
@@ -175,6 +165,7 @@ class SamProposalGenerator:
     """
 
     is_standin = False
+    paper = PAPER_AMG_SETTINGS  # what changed_settings compares with
 
     def __init__(self, sam, device=None, amg_impl: str = "fast", **amg_overrides):
         from segment_anything import SamAutomaticMaskGenerator
@@ -183,19 +174,21 @@ class SamProposalGenerator:
         self.sam = _prepare(sam, device)
         self.settings = paper_amg_settings(**amg_overrides)
         self.amg_impl = amg_impl
-        generator_class = FastAutomaticMaskGenerator if amg_impl == "fast" else SamAutomaticMaskGenerator
-        self.generator = generator_class(self.sam, **self.settings)
+        self.generator = (FastAutomaticMaskGenerator if amg_impl == "fast" else SamAutomaticMaskGenerator)(
+            self.sam, **self.settings)
         self.name = f"SAM {sam_type_of(self.sam)} automatic mask generator (colorized depth)"
 
     def changed_settings(self) -> dict:
-        """The settings that differ from the paper's (:data:`PAPER_AMG_SETTINGS`).
+        """The settings that differ from the paper's (``self.paper``).
 
         Returns
         -------
         dict
-            ``{name: value}`` (:func:`changed_amg_settings`).
+            ``{name: value}`` of the differing settings (custom point grids shown as "custom grids").
         """
-        return changed_amg_settings(self.settings, PAPER_AMG_SETTINGS)
+        paper = self.paper
+        return {key: "custom grids" if key == "point_grids" else value for key, value in self.settings.items()
+                if (value is not paper[key] if value is None or paper[key] is None else value != paper[key])}
 
     def generate(self, colorized_depth: np.ndarray, depth_mm: np.ndarray | None = None) -> list[dict]:
         """SAM AMG records for ``colorized_depth`` (H, W, 3) uint8; ``depth_mm`` is not used by SAM.
@@ -211,52 +204,11 @@ class SamProposalGenerator:
         -------
         list of dict
             The generator's records (``segmentation``, ``area``, ``bbox``, ``predicted_iou``,
-            ``point_coords``, ``stability_score``, ``crop_box``).
+            ``point_coords``, ``stability_score``, ``crop_box``), run under ``torch.inference_mode``.
         """
-        return generate_records(self.generator, colorized_depth)
-
-
-def changed_amg_settings(settings: dict, paper: dict) -> dict:
-    """The generator settings in ``settings`` that differ from the paper's ``paper`` (SAM or SAM 2.1).
-
-    Parameters
-    ----------
-    settings, paper : dict
-        The generator's settings and the paper's, by name.
-
-    Returns
-    -------
-    dict
-        {name: value} of the differing settings (custom point grids shown as "custom grids").
-    """
-    changed = {}
-    for key, value in settings.items():
-        reference = paper[key]
-        same = value is reference if reference is None or value is None else value == reference
-        if not same:
-            changed[key] = "custom grids" if key == "point_grids" else value
-    return changed
-
-
-def generate_records(generator, colorized_depth: np.ndarray) -> list[dict]:
-    """A SAM / SAM 2.1 automatic mask generator's records for ``colorized_depth`` (H, W, 3) uint8.
-
-    Parameters
-    ----------
-    generator : object
-        ``SamAutomaticMaskGenerator``, ``FastAutomaticMaskGenerator`` or
-        ``SAM2AutomaticMaskGenerator``.
-    colorized_depth : numpy.ndarray of uint8, shape (H, W, 3)
-        The colorized depth image (validated, made C-contiguous).
-
-    Returns
-    -------
-    list of dict
-        ``generator.generate``'s records, run under ``torch.inference_mode``.
-    """
-    image = as_rgb_image(colorized_depth, "colorized_depth")
-    with torch.inference_mode():
-        return generator.generate(np.ascontiguousarray(image))
+        image = as_rgb_image(colorized_depth, "colorized_depth")
+        with torch.inference_mode():
+            return self.generator.generate(np.ascontiguousarray(image))
 
 
 # ----------------------------------------------------------------------------- stage 3
@@ -345,23 +297,16 @@ class SamPromptedSegmenter:
 
     # -- input checks
     def _check_points(self, points) -> list[np.ndarray]:
-        if isinstance(points, np.ndarray) and points.ndim == 3:
-            points = list(points)
-        if not isinstance(points, (list, tuple)):
-            raise ValueError(f"points: expected a list of (n_i, 2) arrays, got {type(points).__name__}")
+        if not isinstance(points, (list, tuple)) and not (isinstance(points, np.ndarray) and points.ndim == 3):
+            raise TypeError(f"points: expected a list of (n_i, 2) arrays, got {type(points).__name__}")
         height, width = self.image_shape
-        checked = []
-        for i, p in enumerate(points):
-            p = to_numpy(p, f"points[{i}]").astype(np.float64)
+        checked = [to_numpy(p, f"points[{i}]").astype(np.float64) for i, p in enumerate(points)]
+        for i, p in enumerate(checked):
             if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] == 0:
                 raise ValueError(f"points[{i}]: expected shape (n, 2) with n >= 1 (x, y pixels), got {p.shape}")
-            if not np.all(np.isfinite(p)):
-                raise ValueError(f"points[{i}]: expected finite coordinates")
-            if ((p[:, 0] < 0).any() or (p[:, 0] > width - 1).any()
-                    or (p[:, 1] < 0).any() or (p[:, 1] > height - 1).any()):
-                raise ValueError(f"points[{i}]: expected (x, y) inside the {width}x{height} image, got {p.tolist()} "
-                                 "(are the columns swapped?)")
-            checked.append(p)
+            if not (np.isfinite(p).all() and (p >= 0).all() and (p <= [width - 1, height - 1]).all()):
+                raise ValueError(f"points[{i}]: expected finite (x, y) inside the {width}x{height} image, got "
+                                 f"{p.tolist()} (are the columns swapped?)")
         return checked
 
     def _check_boxes(self, boxes) -> np.ndarray:
@@ -375,28 +320,28 @@ class SamPromptedSegmenter:
     # -- decoding
     def _decode(self, coords: np.ndarray | None, boxes: np.ndarray | None, multimask: bool):
         """Decode prompts (B, n, 2) points or (B, 4) boxes in batches; return masks, scores."""
-        device = self.predictor.device
-        original = self.image_shape
-        total = len(coords) if coords is not None else len(boxes)
-        masks = np.zeros((total, *original), dtype=bool)
-        scores = np.zeros(total, dtype=np.float32)
+        prompts = coords if coords is not None else boxes
+        masks = np.zeros((len(prompts), *self.image_shape), dtype=bool)
+        scores = np.zeros(len(prompts), dtype=np.float32)
         with torch.inference_mode():
-            for start in range(0, total, self.batch_size):
-                stop = min(start + self.batch_size, total)
-                point_t = label_t = box_t = None
-                if coords is not None:
-                    point_t = torch.as_tensor(coords[start:stop], dtype=torch.float, device=device)
-                    point_t = self.predictor.transform.apply_coords_torch(point_t, original)
-                    label_t = torch.ones(point_t.shape[:2], dtype=torch.int, device=device)
-                else:
-                    box_t = torch.as_tensor(boxes[start:stop], dtype=torch.float, device=device)
-                    box_t = self.predictor.transform.apply_boxes_torch(box_t, original)
-                out, iou, _ = self.predictor.predict_torch(point_t, label_t, box_t, multimask_output=multimask)
-                best = iou.argmax(dim=1)  # a single column when multimask is False
-                rows = torch.arange(out.shape[0], device=out.device)
-                masks[start:stop] = out[rows, best].cpu().numpy()
-                scores[start:stop] = iou[rows, best].float().cpu().numpy()
+            for start in range(0, len(prompts), self.batch_size):
+                batch = prompts[start:start + self.batch_size]
+                out, iou = self._predict(*((batch, None) if coords is not None else (None, batch)), multimask)
+                best, rows = iou.argmax(axis=1), np.arange(len(batch))  # a single column when multimask is False
+                masks[start:start + len(batch)], scores[start:start + len(batch)] = out[rows, best], iou[rows, best]
         return masks, scores
+
+    def _predict(self, points: np.ndarray | None, boxes: np.ndarray | None, multimask: bool):
+        """One batch through ``SamPredictor.predict_torch``: (B, C, H, W) bool masks and (B, C) IoUs, numpy."""
+        device, transform, size = self.predictor.device, self.predictor.transform, self.image_shape
+        point_t = label_t = box_t = None
+        if points is not None:
+            point_t = transform.apply_coords_torch(torch.as_tensor(points, dtype=torch.float, device=device), size)
+            label_t = torch.ones(point_t.shape[:2], dtype=torch.int, device=device)
+        else:
+            box_t = transform.apply_boxes_torch(torch.as_tensor(boxes, dtype=torch.float, device=device), size)
+        out, iou, _ = self.predictor.predict_torch(point_t, label_t, box_t, multimask_output=multimask)
+        return out.cpu().numpy(), iou.float().cpu().numpy()
 
     def segment(self, points: list[np.ndarray] | None = None, boxes: np.ndarray | None = None,
                 proposals: np.ndarray | None = None) -> np.ndarray:
@@ -429,28 +374,17 @@ class SamPromptedSegmenter:
             raise RuntimeError("SamPromptedSegmenter.segment: call set_image(rgb) first")
         if points is None and boxes is None:
             raise ValueError("points, boxes: expected point prompts or box prompts, got neither")
-        if points is not None:
-            sets = self._check_points(points)
-            count = len(sets)
-        else:
-            box_array = self._check_boxes(boxes)
-            count = len(box_array)
-        masks = np.zeros((count, *self.image_shape), dtype=bool)
-        scores = np.zeros(count, dtype=np.float32)
-        if count == 0:
-            self.last_scores = scores
-            return masks
         if points is None:
-            masks[:], scores[:] = self._decode(None, box_array, multimask=self.multimask_output is True)
-        elif self.multimask_output == "auto":
-            single = np.array([len(np.unique(p, axis=0)) == 1 for p in sets])
-            for flag, multimask in ((True, True), (False, False)):
-                idx = np.flatnonzero(single == flag)
-                if len(idx):
-                    # ambiguous sets: their one distinct point; others: padded to the longest set
-                    group = [sets[i][:1] for i in idx] if flag else [sets[i] for i in idx]
-                    masks[idx], scores[idx] = self._decode(pad_point_sets(group), None, multimask)
+            masks, scores = self._decode(None, self._check_boxes(boxes), multimask=self.multimask_output is True)
         else:
-            masks[:], scores[:] = self._decode(pad_point_sets(sets), None, bool(self.multimask_output))
+            sets = self._check_points(points)
+            masks = np.zeros((len(sets), *self.image_shape), dtype=bool)
+            scores = np.zeros(len(sets), dtype=np.float32)
+            single = np.array([self.multimask_output == "auto" and len(np.unique(p, axis=0)) == 1 for p in sets], bool)
+            for flag in (True, False):
+                idx = np.flatnonzero(single == flag)
+                if len(idx):  # ambiguous sets ("auto"): their one distinct point, best of three; others: padded
+                    group = pad_point_sets([sets[i][:1] if flag else sets[i] for i in idx])
+                    masks[idx], scores[idx] = self._decode(group, None, flag or self.multimask_output is True)
         self.last_scores = scores
         return masks

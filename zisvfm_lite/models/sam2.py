@@ -20,14 +20,11 @@ adds three settings, set to what SAM v1 does: ``mask_threshold`` 0.0 (SAM v1's f
 from __future__ import annotations
 
 import numpy as np
-import torch
 
-from .._lazy import MissingExtraError
 from ..constants import SAM2_PAPER_AMG_SETTINGS
-from ..validation import check_amg_settings, check_choice
-from .checkpoints import load_checked_state_dict, checkpoint_spec, load_state_dict_file, resolve_checkpoint, \
-    resolve_device
-from .sam import SamPromptedSegmenter, changed_amg_settings, generate_records
+from ..validation import MissingExtraError, check_choice
+from .checkpoints import known_type, load_official, resolve_device
+from .sam import SamPromptedSegmenter, SamProposalGenerator, paper_amg_settings
 
 #: The official hydra config (inside the sam2 package) of each SAM 2.1 type.
 SAM2_CONFIGS: dict[str, str] = {f"sam2.1_hiera_{size}": f"configs/sam2.1/sam2.1_hiera_{short}.yaml"
@@ -47,9 +44,9 @@ SAM2_DIFFERENCES: dict[str, str] = {
                            "the three multimask outputs; SAM v1 has no such fallback",
 }
 
-#: Trunk width and number of Hiera blocks of each official SAM 2.1 type (recognises a checkpoint).
-SAM2_TRUNKS: dict[str, tuple[int, int]] = {"sam2.1_hiera_tiny": (96, 12), "sam2.1_hiera_small": (96, 16),
-                                           "sam2.1_hiera_base_plus": (112, 24), "sam2.1_hiera_large": (144, 48)}
+#: Trunk width x number of Hiera blocks of each official SAM 2.1 type (recognises a checkpoint).
+SAM2_TRUNKS: dict[str, str] = {"sam2.1_hiera_tiny": "trunk 96x12", "sam2.1_hiera_small": "trunk 96x16",
+                               "sam2.1_hiera_base_plus": "trunk 112x24", "sam2.1_hiera_large": "trunk 144x48"}
 
 
 #: How to add the kit's [sam2] extra: the official package, built against the torch already installed
@@ -88,12 +85,14 @@ def _check_sam2(model):
     return model
 
 
-def _trunk_of_state(state: dict) -> tuple[int | None, int]:
-    """(trunk width, number of Hiera blocks) of a SAM 2 state dict."""
-    weight = state.get("image_encoder.trunk.patch_embed.proj.weight")
-    width = None if weight is None else int(weight.shape[0])
+def _sam2_signature(state: dict) -> str:
+    """Trunk width and number of Hiera blocks of a SAM 2 state dict."""
     blocks = {k.split(".")[3] for k in state if k.startswith("image_encoder.trunk.blocks.")}
-    return width, len(blocks)
+    return f"trunk {state['image_encoder.trunk.patch_embed.proj.weight'].shape[0]}x{len(blocks)}"
+
+
+#: What :func:`~zisvfm_lite.models.checkpoints.check_fits` reads of a SAM 2.1 file (the types: read when called).
+_FIT = ("image_encoder.trunk.patch_embed.proj.weight", _sam2_signature, SAM2_TRUNKS)
 
 
 def sam2_type_of(model) -> str:
@@ -109,8 +108,8 @@ def sam2_type_of(model) -> str:
     str
         ``"sam2.1_hiera_tiny"`` ... ``"sam2.1_hiera_large"``, else ``"custom-<width>x<blocks>"``.
     """
-    trunk = _trunk_of_state(_check_sam2(model).state_dict())
-    return {v: k for k, v in SAM2_TRUNKS.items()}.get(trunk, f"custom-{trunk[0]}x{trunk[1]}")
+    own = _sam2_signature(_check_sam2(model).state_dict())
+    return known_type(_FIT, own, f"custom-{own.split()[-1]}")
 
 
 def create_sam2_model(sam_type: str = "sam2.1_hiera_large", device="cpu", hydra_overrides: list | None = None):
@@ -139,43 +138,6 @@ def create_sam2_model(sam_type: str = "sam2.1_hiera_large", device="cpu", hydra_
                       mode="eval", hydra_overrides_extra=list(hydra_overrides or []))
 
 
-def load_sam2_state_dict(model, state: dict, file_label: str = "state dict", expected: str | None = None):
-    """Load a SAM 2 checkpoint into ``model``.
-
-    Parameters
-    ----------
-    model : sam2.modeling.sam2_base.SAM2Base
-        The model to fill.
-    state : dict
-        ``{"model": state_dict}`` (the official files) or the state dict itself.
-    file_label : str, default "state dict"
-        The file's name, for messages.
-    expected : str, optional
-        The type the caller expects (default: read from ``model``).
-
-    Returns
-    -------
-    SAM2Base
-        ``model``. A checkpoint of another type or a damaged one raises a one-sentence ValueError.
-    """
-    _check_sam2(model)
-    expected = expected or sam2_type_of(model)
-    state = state.get("model", state)
-    _check_trunk(state, _trunk_of_state(model.state_dict()), file_label, expected)
-    return load_checked_state_dict(model, state, file_label, f"SAM 2.1 {expected}")
-
-
-def _check_trunk(state: dict, own: tuple, file_label: str, expected: str) -> None:
-    """One-sentence ValueError unless ``state`` is a SAM 2 state dict whose trunk is ``own`` (width, blocks)."""
-    width, blocks = _trunk_of_state(state)
-    if width is None:
-        raise ValueError(f"{file_label} is not a SAM 2 checkpoint (no 'image_encoder.trunk.patch_embed.proj.weight'); "
-                         f"expected SAM 2.1 {expected}")
-    if (width, blocks) != own:
-        found = {v: k for k, v in SAM2_TRUNKS.items()}.get((width, blocks), f"a model of trunk {width}x{blocks}")
-        raise ValueError(f"{file_label} holds SAM 2.1 {found} weights, not the expected SAM 2.1 {expected}")
-
-
 def load_sam2(sam_type: str = "sam2.1_hiera_large", checkpoint=None, device=None, cache_dir=None,
               hydra_overrides: list | None = None):
     """Build the official SAM 2.1 ``sam_type`` and load its checkpoint (``weights_only=True``).
@@ -199,36 +161,12 @@ def load_sam2(sam_type: str = "sam2.1_hiera_large", checkpoint=None, device=None
         The model in eval mode. A missing file raises FileNotFoundError with the fetch command,
         a damaged file or one of another type a one-sentence ValueError.
     """
-    check_choice(sam_type, "sam_model", SAM2_CONFIGS)
-    spec = checkpoint_spec("sam", sam_type)
-    path = resolve_checkpoint("sam", sam_type, checkpoint, cache_dir)
-    state = load_state_dict_file(path, spec.label, spec.fetch_command(cache_dir))
-    state = state.get("model", state)
-    if hydra_overrides is None:  # fail before building a big model
-        _check_trunk(state, SAM2_TRUNKS[sam_type], path.name, sam_type)
-    model = create_sam2_model(sam_type, "cpu", hydra_overrides)
-    load_sam2_state_dict(model, state, path.name, sam_type)
-    return model.to(resolve_device(device)).eval()
+    return load_official("sam", check_choice(sam_type, "sam_model", SAM2_CONFIGS),
+                         lambda: create_sam2_model(sam_type, "cpu", hydra_overrides), _FIT, checkpoint, cache_dir,
+                         device, early=hydra_overrides is None)
 
 
-def sam2_paper_amg_settings(**overrides) -> dict:
-    """The paper's stage-1 settings for ``SAM2AutomaticMaskGenerator``, with overrides.
-
-    Parameters
-    ----------
-    **overrides
-        Settings to change, by SAM 2's names (names and ``output_mode`` checked as
-        ``PipelineConfig.amg_settings`` are; any number is taken).
-
-    Returns
-    -------
-    dict
-        :data:`~zisvfm_lite.constants.SAM2_PAPER_AMG_SETTINGS` with ``overrides`` applied.
-    """
-    return {**SAM2_PAPER_AMG_SETTINGS, **check_amg_settings(overrides, SAM2_PAPER_AMG_SETTINGS, ranges=False)}
-
-
-class Sam2ProposalGenerator:
+class Sam2ProposalGenerator(SamProposalGenerator):
     """Stage 1: SAM 2.1's automatic mask generator on the colorized depth (Sec. III-C-2).
 
     ``Sam2ProposalGenerator(model, **overrides)`` builds
@@ -236,42 +174,15 @@ class Sam2ProposalGenerator:
     ``generate`` returns its records (SAM v1's keys plus ``crop_box``).
     """
 
-    is_standin = False
+    paper = SAM2_PAPER_AMG_SETTINGS
 
     def __init__(self, sam, device=None, **amg_overrides):
         from sam2.automatic_mask_generator import SAM2AutomaticMaskGenerator
 
         self.sam = _check_sam2(sam).to(resolve_device(device)).eval()
-        self.settings = sam2_paper_amg_settings(**amg_overrides)
+        self.settings = paper_amg_settings(self.paper, **amg_overrides)
         self.generator = SAM2AutomaticMaskGenerator(self.sam, **self.settings)
         self.name = f"SAM 2.1 {sam2_type_of(self.sam)} automatic mask generator (colorized depth)"
-
-    def changed_settings(self) -> dict:
-        """The settings that differ from the paper's (:data:`SAM2_PAPER_AMG_SETTINGS`).
-
-        Returns
-        -------
-        dict
-            ``{name: value}`` (:func:`~zisvfm_lite.models.sam.changed_amg_settings`).
-        """
-        return changed_amg_settings(self.settings, SAM2_PAPER_AMG_SETTINGS)
-
-    def generate(self, colorized_depth: np.ndarray, depth_mm: np.ndarray | None = None) -> list[dict]:
-        """SAM 2 AMG records for ``colorized_depth`` (H, W, 3) uint8; ``depth_mm`` is not used.
-
-        Parameters
-        ----------
-        colorized_depth : numpy.ndarray of uint8, shape (H, W, 3)
-            The colorized depth image.
-        depth_mm : numpy.ndarray, optional
-            Ignored (part of the :class:`~zisvfm_lite.models.interfaces.ProposalGenerator` interface).
-
-        Returns
-        -------
-        list of dict
-            ``SAM2AutomaticMaskGenerator``'s records (SAM v1's keys plus ``crop_box``).
-        """
-        return generate_records(self.generator, colorized_depth)
 
 
 class Sam2PromptedSegmenter(SamPromptedSegmenter):
@@ -294,24 +205,11 @@ class Sam2PromptedSegmenter(SamPromptedSegmenter):
     def _embed(self, image: np.ndarray) -> None:
         self.predictor.set_image(image)  # SAM2ImagePredictor takes RGB only
 
-    def _decode(self, coords: np.ndarray | None, boxes: np.ndarray | None, multimask: bool):
-        """Decode prompts (B, n, 2) points or (B, 4) boxes in batches; return masks, scores."""
-        total = len(coords) if coords is not None else len(boxes)
-        masks = np.zeros((total, *self.image_shape), dtype=bool)
-        scores = np.zeros(total, dtype=np.float32)
-        with torch.inference_mode():
-            for start in range(0, total, self.batch_size):
-                stop = min(start + self.batch_size, total)
-                if coords is not None:
-                    batch = coords[start:stop]
-                    out, iou, _ = self.predictor.predict(point_coords=batch, point_labels=np.ones(batch.shape[:2]),
-                                                         multimask_output=multimask)
-                else:
-                    out, iou, _ = self.predictor.predict(box=boxes[start:stop], multimask_output=multimask)
-                if out.ndim == 3:  # a batch of one comes back without its batch axis
-                    out, iou = out[None], iou[None]
-                best = iou.argmax(axis=1)
-                rows = np.arange(out.shape[0])
-                masks[start:stop] = out[rows, best] > 0.5
-                scores[start:stop] = iou[rows, best]
-        return masks, scores
+    def _predict(self, points: np.ndarray | None, boxes: np.ndarray | None, multimask: bool):
+        """One batch through ``SAM2ImagePredictor.predict``: (B, C, H, W) bool masks and (B, C) IoUs."""
+        prompts = {"point_coords": points, "point_labels": np.ones(points.shape[:2])} if points is not None else \
+            {"box": boxes}
+        out, iou, _ = self.predictor.predict(**prompts, multimask_output=multimask)
+        if out.ndim == 3:  # a batch of one comes back without its batch axis
+            out, iou = out[None], iou[None]
+        return out > 0.5, iou

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import sys
 from pathlib import Path
@@ -11,13 +12,12 @@ from ..config import BACKENDS, PROMPT_TYPES, PipelineConfig
 from ..constants import PAPER_TAU
 from .launcher import (ClusterOptions, LAUNCH_FILE, expand_launch_folders, is_launch_folder, launch_shards,
                        load_factory, parse_time_limit)
-from .merge import merge_runs
-from .methods import METHODS
+from .summary import merge_runs
 from .records import read_json
 from .run_checks import RunMismatchError
-from .runner import ON_ERROR, run_reproduction
+from .runner import METHODS, ON_ERROR, run_reproduction
 from .sweep import TauSweepResult, best_tau, save_tau_sweep, tau_sweep
-from .tables import format_console, table_for_runs
+from .published import format_console, table_for_runs
 
 DATASET_KINDS = ("ocid", "osd", "hiod", "folder", "bundled")
 
@@ -69,10 +69,7 @@ def _key_value(text: str) -> tuple[str, object]:
     key, sep, value = str(text).partition("=")
     if not sep or not key:
         raise ValueError(f"--slurm-param: expected KEY=VALUE (a submitit SlurmExecutor parameter), got {text!r}")
-    try:
-        return key.replace("-", "_"), json.loads(value)
-    except json.JSONDecodeError:
-        return key.replace("-", "_"), value
+    return key.replace("-", "_"), _json_or_text(value)[0]
 
 
 def add_launcher_arguments(parser) -> None:
@@ -99,10 +96,8 @@ def add_launcher_arguments(parser) -> None:
                        help="any other submitit SlurmExecutor parameter, e.g. account=abc, qos=normal")
     group.add_argument("--slurm-setup", action="append", default=[], metavar="LINE",
                        help="a shell line run before each task, e.g. 'module load cuda'")
-    waiting = group.add_mutually_exclusive_group()
-    waiting.add_argument("--wait", dest="wait", action="store_true", help="wait for the array, then merge")
-    waiting.add_argument("--no-wait", dest="wait", action="store_false", help="return after submitting (default)")
-    parser.set_defaults(wait=False)
+    group.add_argument("--wait", action=argparse.BooleanOptionalAction, default=False,
+                       help="wait for the array, then merge (default: return after submitting)")
 
 
 def launch_main(args, config: PipelineConfig, cluster: str = "slurm") -> int:
@@ -119,32 +114,25 @@ def launch_main(args, config: PipelineConfig, cluster: str = "slurm") -> int:
     Returns
     -------
     int
-        0 when complete (or submitted without ``--wait``), 1 when waited for and incomplete, 2 on bad input.
+        0 when complete (or submitted without ``--wait``), 1 when waited for and incomplete.
     """
-    try:
-        if args.launcher == "local":
-            raise RunMismatchError(f"{args.out}: holds a cluster launch ({LAUNCH_FILE}); continue it with "
-                                   "--launcher slurm, or merge it with `python -m zisvfm_lite merge`")
-        if args.shard not in (None, "0/1"):
-            raise ValueError("--shard: not with --launcher slurm (each array task gets its own shard); use --shards N")
-        stored = read_json(Path(args.out) / LAUNCH_FILE) if is_launch_folder(args.out) else None
-        n = args.shards if args.shards is not None else (stored or {}).get("n_shards")
-        if n is None:
-            raise ValueError("--shards: how many array tasks? (e.g. --shards 8)")
-        options = ClusterOptions(partition=args.partition, gpus_per_task=args.gpus_per_task,
-                                 cpus_per_task=args.cpus_per_task, mem_gb=args.mem_gb,
-                                 time_limit_min=parse_time_limit(args.time_limit),
-                                 array_parallelism=args.array_parallelism,
-                                 slurm_params=dict(_key_value(t) for t in args.slurm_param),
-                                 setup=list(args.slurm_setup))
-        result = launch_shards(args.dataset, args.root, args.method, args.out, n, config=config, limit=args.limit,
-                               backends_factory=args.backends_factory, cluster=cluster, options=options,
-                               wait=args.wait, plots=not args.no_plots, tau_sweep=args.tau_sweep,
-                               on_error=getattr(args, "on_error", "stop"),
-                               allow_software_change=getattr(args, "allow_software_change", False))
-    except USER_ERRORS as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    if args.launcher == "local":
+        raise RunMismatchError(f"{args.out}: holds a cluster launch ({LAUNCH_FILE}); continue it with "
+                               "--launcher slurm, or merge it with `python -m zisvfm_lite merge`")
+    if args.shard not in (None, "0/1"):
+        raise ValueError("--shard: not with --launcher slurm (each array task gets its own shard); use --shards N")
+    stored = read_json(Path(args.out) / LAUNCH_FILE) if is_launch_folder(args.out) else {}
+    n = args.shards if args.shards is not None else stored.get("n_shards")
+    if n is None:
+        raise ValueError("--shards: how many array tasks? (e.g. --shards 8)")
+    options = ClusterOptions(partition=args.partition, gpus_per_task=args.gpus_per_task,
+                             cpus_per_task=args.cpus_per_task, mem_gb=args.mem_gb,
+                             time_limit_min=parse_time_limit(args.time_limit), array_parallelism=args.array_parallelism,
+                             slurm_params=dict(_key_value(t) for t in args.slurm_param), setup=list(args.slurm_setup))
+    result = launch_shards(args.dataset, args.root, args.method, args.out, n, config=config, limit=args.limit,
+                           backends_factory=args.backends_factory, cluster=cluster, options=options, wait=args.wait,
+                           plots=not args.no_plots, tau_sweep=args.tau_sweep, on_error=args.on_error,
+                           allow_software_change=args.allow_software_change)
     return 0 if result["complete"] or (result["jobs"] and not args.wait) else 1
 
 
@@ -207,24 +195,24 @@ def config_from_args(args) -> PipelineConfig:
     ValueError
         If a ``--set`` item is not ``KEY=VALUE`` with KEY a PipelineConfig field.
     """
-    settings = _parse_set(args.set)
-    settings["backend"] = args.backend
-    if args.tau is not None:
-        settings["tau"] = args.tau
-    if args.no_entropy_weighting:
-        settings["entropy_weighting"] = False
-    if args.prompt is not None:
-        settings["prompt_type"] = args.prompt
-    if args.seed is not None:
-        settings["seed"] = args.seed
-    return PipelineConfig(**settings)
+    options = {"backend": args.backend, "tau": args.tau, "prompt_type": args.prompt, "seed": args.seed,
+               "entropy_weighting": False if args.no_entropy_weighting else None}
+    return PipelineConfig(**_parse_set(args.set), **{k: v for k, v in options.items() if v is not None})
 
 
-def _fail(exc: Exception) -> int:
-    print(f"error: {exc}", file=sys.stderr)
-    return 2
+def _user_errors(main):
+    """``main``, with a :data:`USER_ERRORS` printed as one sentence (exit status 2) instead of a traceback."""
+    @functools.wraps(main)
+    def run(argv=None) -> int:
+        try:
+            return main(argv)
+        except USER_ERRORS as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+    return run
 
 
+@_user_errors
 def reproduce_main(argv=None) -> int:
     """Entry point of ``reproduce``: run (or resume) a method over a dataset, or launch its shards.
 
@@ -253,8 +241,6 @@ def reproduce_main(argv=None) -> int:
                                    progress=not args.no_progress, plots=not args.no_plots, verbose=True,
                                    taus=args.tau_sweep, on_error=args.on_error,
                                    allow_software_change=args.allow_software_change)
-    except USER_ERRORS as exc:
-        return _fail(exc)
     except KeyboardInterrupt:
         print(f"\ninterrupted: the frames recorded so far in {args.out} are kept; run the same command again to "
               "resume", file=sys.stderr)
@@ -281,25 +267,7 @@ def _refuse_cluster_options(parser, args) -> None:
                          "slurm, or split a local run with --shard I/N, one command per shard")
 
 
-def merge_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``python -m zisvfm_lite merge``.
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        The parser.
-    """
-    p = argparse.ArgumentParser(prog="python -m zisvfm_lite merge",
-                                description="Combine the shards of one reproduction run and check that every "
-                                            "frame is there exactly once.")
-    p.add_argument("runs", nargs="+", help="the shard folders, or one cluster launch folder (--launcher slurm)")
-    p.add_argument("--out", default=None, help="folder for the merged summary, tables and plots")
-    p.add_argument("--tau-sweep", nargs="?", const="default", default=None, metavar="START:STOP:STEP")
-    p.add_argument("--no-plots", action="store_true")
-    p.add_argument("--no-progress", action="store_true")
-    return p
-
-
+@_user_errors
 def merge_main(argv=None) -> int:
     """Entry point of ``merge``: combine the shards of one run and check that every frame is there once.
 
@@ -314,13 +282,18 @@ def merge_main(argv=None) -> int:
         The exit status: 0 when merged, 1 when every frame failed, 2 on bad input (the error is
         printed to stderr).
     """
-    args = merge_parser().parse_args(argv)
-    try:
-        runs, out = expand_launch_folders(args.runs, args.out)  # a launch folder: its shards, merged into it
-        summary = merge_runs(runs, out=out, plots=not args.no_plots, taus=args.tau_sweep,
-                             progress=not args.no_progress)
-    except USER_ERRORS as exc:
-        return _fail(exc)
+    p = argparse.ArgumentParser(prog="python -m zisvfm_lite merge",
+                                description="Combine the shards of one reproduction run and check that every "
+                                            "frame is there exactly once.")
+    p.add_argument("runs", nargs="+", help="the shard folders, or one cluster launch folder (--launcher slurm)")
+    p.add_argument("--out", default=None, help="folder for the merged summary, tables and plots")
+    p.add_argument("--tau-sweep", nargs="?", const="default", default=None, metavar="START:STOP:STEP")
+    p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--no-progress", action="store_true")
+    args = p.parse_args(argv)
+    runs, out = expand_launch_folders(args.runs, args.out)  # a launch folder: its shards, merged into it
+    summary = merge_runs(runs, out=out, plots=not args.no_plots, taus=args.tau_sweep,
+                         progress=not args.no_progress)
     if summary["n_recorded"] and summary["n_failed"] == summary["n_recorded"]:
         print(f"error: all {summary['n_recorded']} frames of the shards failed (reasons under 'failed' in "
               "summary.json); nothing to tabulate: fix the cause and run the shards again with new --out folders",
@@ -331,6 +304,7 @@ def merge_main(argv=None) -> int:
     return 0
 
 
+@_user_errors
 def table_main(argv=None) -> int:
     """``python -m zisvfm_lite table RUN... --out PREFIX``: one table row per finished run.
 
@@ -348,14 +322,12 @@ def table_main(argv=None) -> int:
     p.add_argument("runs", nargs="+", help="run or merged folders (each with summary.json)")
     p.add_argument("--out", default=None, help="prefix of the .csv/.md/.tex files")
     args = p.parse_args(argv)
-    try:
-        rows = table_for_runs(args.runs, args.out)
-    except USER_ERRORS as exc:
-        return _fail(exc)
+    rows = table_for_runs(args.runs, args.out)
     print(format_console(rows))
     return 0
 
 
+@_user_errors
 def sweep_main(argv=None) -> int:
     """``python -m zisvfm_lite sweep RUN... [--taus START:STOP:STEP] --out DIR``.
 
@@ -377,10 +349,7 @@ def sweep_main(argv=None) -> int:
     p.add_argument("--out", required=True)
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
-    try:
-        sweep = tau_sweep(args.runs, args.taus, progress=not args.no_progress)
-    except USER_ERRORS as exc:
-        return _fail(exc)
+    sweep = tau_sweep(args.runs, args.taus, progress=not args.no_progress)
     paths = save_tau_sweep(sweep, args.out)
     result = TauSweepResult.from_stored(sweep)
     best = best_tau(result)

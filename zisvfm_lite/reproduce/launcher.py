@@ -30,15 +30,13 @@ import socket
 import time
 from pathlib import Path
 
-from .._lazy import import_extra
+from ..validation import check_choice, check_int, import_extra
 from ..config import PipelineConfig
 from ..scenes.datasets import open_dataset
-from .merge import merge_runs
-from .methods import method_config
+from .summary import merge_runs
+from .runner import method_config, run_identity, run_reproduction
 from .records import FRAMES_FILE, FrameLog, RUN_FILE, atomic_write_json, read_json, run_lock
-from .run_checks import RunMismatchError, identity_differences
-from .runner import run_identity, run_reproduction
-from .shards import frame_indices
+from .run_checks import RunMismatchError, frame_indices, identity_differences
 from .sweep import parse_taus
 
 LAUNCH_FILE = "launch.json"
@@ -74,10 +72,8 @@ class ClusterOptions:
 
     def __post_init__(self):
         for name in ("gpus_per_task", "time_limit_min", "cpus_per_task", "array_parallelism"):
-            value = getattr(self, name)
-            low = 0 if name == "gpus_per_task" else 1
-            if value is not None and (isinstance(value, bool) or int(value) != value or value < low):
-                raise ValueError(f"{name}: expected a whole number >= {low}, got {value!r}")
+            if getattr(self, name) is not None:
+                check_int(getattr(self, name), name, minimum=0 if name == "gpus_per_task" else 1)
 
 
 def parse_time_limit(text) -> int:
@@ -92,19 +88,15 @@ def parse_time_limit(text) -> int:
     int
         Minutes, rounded up, at least 1.
     """
-    text = str(text).strip()
-    match = re.fullmatch(r"(?:(\d+)-)?(\d+)(?::(\d{1,2}))?(?::(\d{1,2}))?", text)
+    match = re.fullmatch(r"(?:(\d+)-)?(\d+)(?::(\d{1,2}))?(?::(\d{1,2}))?", str(text).strip())
     if not match:
         raise ValueError(f"--time-limit: expected minutes or [D-]H:MM[:SS], got {text!r}")
-    days, first, second, third = match.groups()
-    if second is None and days is None:
-        minutes = float(first)
-    else:
-        minutes = 60 * float(first) + float(second or 0) + float(third or 0) / 60
-    minutes += 1440 * float(days or 0)
+    days, first, second, third = (int(g or 0) for g in match.groups())
+    plain = match[1] is None and match[3] is None  # "90": minutes; otherwise hours first
+    minutes = 1440 * days + (first if plain else 60 * first + second + third / 60)
     if minutes <= 0:
         raise ValueError(f"--time-limit: expected a positive duration, got {text!r}")
-    return max(1, math.ceil(minutes))
+    return math.ceil(minutes)
 
 
 def shard_folder(out, i: int, n: int) -> Path:
@@ -180,14 +172,11 @@ class ShardJob:
 
     def __call__(self) -> dict:
         self._record_worker()
-        extra = {} if self.on_error == "stop" else {"on_error": self.on_error}  # the runner's default
-        if self.allow_software_change:
-            extra["allow_software_change"] = True
         summary = run_reproduction(self.dataset, self.root, self.method, self.out,
                                    config=PipelineConfig.from_dict(self.config), limit=self.limit,
-                                   shard=tuple(self.shard),
-                                   backends_factory=load_factory(self.backends_factory), progress=False, plots=False,
-                                   verbose=True, **extra)
+                                   shard=tuple(self.shard), backends_factory=load_factory(self.backends_factory),
+                                   progress=False, plots=False, verbose=True, on_error=self.on_error,
+                                   allow_software_change=self.allow_software_change)
         return {"shard": list(self.shard), "n_recorded": summary["n_recorded"], "n_expected": summary["n_expected"],
                 "complete": bool(summary["complete"])}
 
@@ -211,13 +200,12 @@ class ShardJob:
     def _record_worker(self) -> None:
         if not self.workers_dir:
             return
-        job_id = None
         try:
             import submitit
 
             job_id = submitit.JobEnvironment().job_id
         except Exception:  # not inside a submitit task (a direct call): no job id to record
-            pass
+            job_id = None
         i, n = self.shard
         info = {"pid": os.getpid(), "host": socket.gethostname(), "job_id": job_id, "shard": [i, n],
                 "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
@@ -242,8 +230,7 @@ def make_executor(folder, cluster: str = "slurm", options: ClusterOptions | None
     -------
     submitit.AutoExecutor
     """
-    if cluster not in CLUSTERS:
-        raise ValueError(f"cluster: expected one of {CLUSTERS}, got {cluster!r}")
+    check_choice(cluster, "cluster", CLUSTERS)
     submitit = import_extra("submitit", "cluster")
     options = options or ClusterOptions()
     if cluster == "slurm" and (shutil.which("sbatch") is None or shutil.which("srun") is None):
@@ -304,19 +291,16 @@ def shard_statuses(out, info: dict) -> list[dict]:
         ``shard``, ``folder``, ``state``, ``n_recorded``, ``n_expected``, ``job_state``.
     """
     out, n = Path(out), int(info["n_shards"])
-    latest = {}
-    for submission in info.get("submissions", []):
-        for position, shard in enumerate(submission["shards"]):
-            latest[int(shard)] = (submission, position)
+    latest = {int(shard): (submission, position) for submission in info.get("submissions", [])
+              for position, shard in enumerate(submission["shards"])}  # a shard's latest submission wins
     statuses = []
     for i in range(n):
         folder = shard_folder(out, i, n)
         expected = set(frame_indices(int(info["dataset_size"]), info.get("limit"), (i, n)))
-        recorded = set()
-        if (folder / RUN_FILE).is_file():
-            recorded = {r["index"] for r in FrameLog(folder / FRAMES_FILE).load(repair=False)[0]} & expected
+        has_run = (folder / RUN_FILE).is_file()
+        recorded = {r["index"] for r in FrameLog(folder / FRAMES_FILE).load()[0]} & expected if has_run else set()
         job_state = _job_state(*latest.get(i, (None, 0)), out / SUBMITIT_DIR)
-        if recorded == expected and (folder / RUN_FILE).is_file():
+        if recorded == expected and has_run:
             state = "complete"
         elif folder.is_dir() and _locked(folder):
             state = "running"
@@ -355,9 +339,7 @@ def expand_launch_folders(runs, out=None) -> tuple[list, object]:
     statuses = shard_statuses(runs[0], info)
     unfinished = [s for s in statuses if s["state"] != "complete"]
     if unfinished:
-        lines = [f"shard {s['shard']}/{info['n_shards']}: {s['state']} ({s['n_recorded']} of {s['n_expected']} "
-                 "frames)" for s in unfinished]
-        raise ValueError(f"{runs[0]}: not every shard is complete:\n  " + "\n  ".join(lines)
+        raise ValueError(f"{runs[0]}: not every shard is complete:\n" + _status_lines(unfinished, info["n_shards"])
                          + "\nwait for the running ones; rerun the same `reproduce --launcher slurm` command to "
                          "resubmit the stopped ones")
     return [Path(s["folder"]) for s in statuses], (runs[0] if out is None else out)
@@ -380,7 +362,8 @@ def _launch_info(out: Path, identity: dict, n_shards: int, size: int, limit, bac
     stored = read_json(path)
     diffs = identity_differences(stored["identity"], identity)
     for key in ("n_shards", "dataset_size", "limit", "backends_factory"):
-        if stored.get(key) != current[key] and not (key == "limit" and _extends(stored.get(key), limit)):
+        extends = key == "limit" and (limit is None or (stored[key] is not None and limit >= stored[key]))
+        if stored.get(key) != current[key] and not extends:
             diffs.append(f"{key}: {stored.get(key)!r} (stored) vs {current[key]!r} (now)")
     if diffs:
         raise RunMismatchError(f"{out}: this folder holds a different cluster launch; refusing to mix results. "
@@ -390,33 +373,20 @@ def _launch_info(out: Path, identity: dict, n_shards: int, size: int, limit, bac
     return stored
 
 
-def _extends(stored_limit, limit) -> bool:
-    """True when ``limit`` covers every frame ``stored_limit`` did (None = all frames)."""
-    return limit is None or (stored_limit is not None and int(limit) >= int(stored_limit))
-
-
-def _print_statuses(statuses, n: int) -> None:
-    for s in statuses:
-        job = f", SLURM: {s['job_state']}" if s["job_state"] else ""
-        print(f"  shard {s['shard']}/{n}: {s['state']} ({s['n_recorded']} of {s['n_expected']} frames{job})")
+def _status_lines(statuses, n: int) -> str:
+    return "\n".join(f"  shard {s['shard']}/{n}: {s['state']} ({s['n_recorded']} of {s['n_expected']} frames"
+                     + (f", SLURM: {s['job_state']})" if s["job_state"] else ")") for s in statuses)
 
 
 def _wait_for(jobs, shards, n: int, poll_s: float) -> None:
     """Block until every job is done; print each one's outcome as it ends."""
-    pending = dict(zip(shards, jobs))
-    while pending:
-        for shard, job in list(pending.items()):
-            if not job.done():
-                continue
-            del pending[shard]
-            problem = job.exception()
-            if problem is None:
-                print(f"  shard {shard}/{n}: job {job.job_id} finished")
-            else:
-                first = str(problem).strip().splitlines()[0] if str(problem).strip() else type(problem).__name__
-                print(f"  shard {shard}/{n}: job {job.job_id} FAILED: {first}\n    log: {job.paths.stderr}")
-        if pending:
-            time.sleep(poll_s)
+    from submitit.helpers import as_completed
+
+    for job in as_completed(jobs, poll_frequency=poll_s):
+        problem = job.exception()
+        first = str(problem).strip().splitlines()[0] if str(problem).strip() else type(problem).__name__
+        print(f"  shard {shards[jobs.index(job)]}/{n}: job {job.job_id} "
+              + ("finished" if problem is None else f"FAILED: {first}\n    log: {job.paths.stderr}"))
 
 
 def launch_shards(dataset, root, method: str, out, n_shards: int, config: PipelineConfig | None = None,
@@ -451,9 +421,7 @@ def launch_shards(dataset, root, method: str, out, n_shards: int, config: Pipeli
         ``statuses`` (per shard, after waiting), ``submitted`` (shard numbers), ``jobs`` (the
         submitit jobs), ``job_ids``, ``complete`` and ``summary`` (the merge's, or None).
     """
-    if isinstance(n_shards, bool) or int(n_shards) != n_shards or n_shards < 1:
-        raise ValueError(f"n_shards: expected a whole number >= 1, got {n_shards!r}")
-    n = int(n_shards)
+    n = check_int(n_shards, "n_shards", minimum=1)
     config = PipelineConfig() if config is None else config
     tau_sweep = None if tau_sweep is None else parse_taus(tau_sweep)  # a bad sweep fails now, not after the array
     size = len(open_dataset(dataset, root))  # fail here, not in N tasks, when the dataset is not there
@@ -466,7 +434,7 @@ def launch_shards(dataset, root, method: str, out, n_shards: int, config: Pipeli
         todo = [s["shard"] for s in statuses if s["state"] in ("stopped", "not started")]
         print(f"{out}: {n} shard(s) of {method} on {dataset}; {n - len(todo)} complete or queued/running, "
               f"{len(todo)} to submit")
-        _print_statuses([s for s in statuses if s["shard"] not in todo], n)
+        print(_status_lines([s for s in statuses if s["shard"] not in todo], n))
         call = dict(dataset=dataset, root=root_text, method=method, config=config.to_dict(), limit=limit,
                     backends_factory=backends_factory, workers_dir=str(out / WORKERS_DIR), on_error=on_error,
                     allow_software_change=allow_software_change)
@@ -502,7 +470,7 @@ def _merge_if_complete(out: Path, statuses, n: int, plots: bool, tau_sweep, wait
         return summary
     if waited:
         print("not complete yet:")
-        _print_statuses([s for s in statuses if s["state"] != "complete"], n)
+        print(_status_lines([s for s in statuses if s["state"] != "complete"], n))
         print("rerun the same command to resubmit stopped shards (recorded frames are kept)")
     else:
         print(f"when they are done: python -m zisvfm_lite merge {out}  (or rerun this command with --wait)")

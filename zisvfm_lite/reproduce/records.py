@@ -71,10 +71,8 @@ def jsonable(value):
         return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
         return [jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
+    if isinstance(value, (np.ndarray, np.generic)):
         return jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, Path):
@@ -82,20 +80,22 @@ def jsonable(value):
     return value
 
 
-def dumps(value) -> str:
-    """One-line strict JSON of ``value`` (keys sorted, non-finite floats as null).
+def dumps(value, indent: int | None = None) -> str:
+    """Strict JSON of ``value`` (keys sorted, non-finite floats as null), one line unless ``indent``.
 
     Parameters
     ----------
     value : object
         Anything :func:`jsonable` accepts.
+    indent : int or None, default None
+        As for :func:`json.dumps`.
 
     Returns
     -------
     str
-        The JSON text, without a newline.
+        The JSON text, without a trailing newline.
     """
-    return json.dumps(jsonable(value), sort_keys=True, allow_nan=False)
+    return json.dumps(jsonable(value), indent=indent, sort_keys=True, allow_nan=False)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -186,9 +186,8 @@ def atomic_write_bytes(path, data: bytes) -> Path:
                 _write_durably(handle, data)
             os.replace(tmp, path)
         finally:
-            if tmp.exists():
-                with contextlib.suppress(OSError):
-                    tmp.unlink()
+            with contextlib.suppress(OSError):  # gone after the replace; a failed write's leftover
+                tmp.unlink()
         _fsync_dir(path.parent)
     return path
 
@@ -208,8 +207,7 @@ def atomic_write_json(path, value) -> Path:
     pathlib.Path
         ``path``.
     """
-    text = json.dumps(jsonable(value), indent=1, sort_keys=True, allow_nan=False) + "\n"
-    return atomic_write_bytes(path, text.encode())
+    return atomic_write_bytes(path, (dumps(value, indent=1) + "\n").encode())
 
 
 def read_json(path) -> dict:
@@ -264,9 +262,7 @@ def write_label_png(path, labels) -> Path:
     top = int(labels.max(initial=0))
     if top > 65535:
         raise ValueError(f"labels: at most 65535 labels fit a 16-bit PNG, got {top}")
-    ok, buffer = cv2.imencode(".png", labels.astype(np.uint8 if top < 256 else np.uint16))
-    if not ok:  # pragma: no cover - OpenCV failure
-        raise OSError(f"could not encode {path} as PNG")
+    _, buffer = cv2.imencode(".png", labels.astype(np.uint8 if top < 256 else np.uint16))
     return atomic_write_bytes(path, buffer.tobytes())
 
 
@@ -311,10 +307,7 @@ def proposals_to_label_map(masks) -> np.ndarray:
     if m.shape[0] and (m.sum(axis=0) > 1).any():
         raise ValueError("masks: expected disjoint masks (Algorithm 1's output); overlapping masks cannot be "
                          "stored as one label map")
-    labels = np.zeros(m.shape[1:], np.int32)
-    for i, mask in enumerate(m):
-        labels[mask] = i + 1
-    return labels
+    return (m * np.arange(1, len(m) + 1)[:, None, None]).sum(axis=0, dtype=np.int32)
 
 
 def label_map_to_proposals(labels, n_masks: int) -> np.ndarray:
@@ -332,8 +325,7 @@ def label_map_to_proposals(labels, n_masks: int) -> np.ndarray:
     numpy.ndarray of bool, shape (n_masks, H, W)
         The masks; a mask whose label is absent is empty.
     """
-    labels = np.asarray(labels)
-    return labels[None] == np.arange(1, n_masks + 1)[:, None, None]
+    return np.asarray(labels)[None] == np.arange(1, n_masks + 1)[:, None, None]
 
 
 def safe_name(index: int, frame_id: str) -> str:
@@ -388,38 +380,27 @@ class FrameLog:
         if not _not_a_folder(self.path).exists():
             return [], False
         data = self.path.read_bytes()
-        records, good_end, torn = [], 0, False
-        start = 0
-        while start < len(data):
-            newline = data.find(b"\n", start)
-            end = len(data) if newline < 0 else newline + 1
-            line = data[start:end]
-            is_last = end == len(data)
+        records, good_end = [], 0
+        lines = data.split(b"\n")[:-1]  # the complete lines; what follows the last newline is torn
+        for line_no, line in enumerate(lines, 1):
             try:
-                if newline < 0:
-                    raise ValueError("no newline")
                 text = line.decode().strip()
                 record = json.loads(text) if text else None
                 if record is not None and not isinstance(record, dict):
                     raise ValueError("not an object")
             except ValueError as exc:
-                if not is_last:
-                    line_no = data.count(b"\n", 0, start) + 1
+                if line_no < len(lines):
                     raise ValueError(f"{self.path}: line {line_no} is not a JSON record ({exc}); only the last "
                                      "line can be torn by an interrupted run, so the file was changed by "
                                      "something else") from exc
-                torn = True
                 break
             if record is not None:
-                _check_record(record, self.path, data.count(b"\n", 0, start) + 1, text)
+                _check_record(record, self.path, line_no, text)
                 records.append(record)
-            good_end = end
-            start = end
+            good_end += len(line) + 1
+        torn = good_end < len(data)
         if torn and repair:
-            with open(self.path, "r+b") as handle:
-                handle.truncate(good_end)
-                handle.flush()
-                os.fsync(handle.fileno())
+            os.truncate(self.path, good_end)  # the next append's fsync makes the new length durable
         return records, torn
 
     def append(self, record: dict) -> None:
@@ -439,6 +420,35 @@ class FrameLog:
         line = (dumps(record) + "\n").encode()
         with write_errors(self.path), open(self.path, "ab") as handle:
             _write_durably(handle, line)
+
+    def frames(self, repair: bool = False, verbose: bool = True) -> list[dict]:
+        """The records, one per frame: a torn last line noted (and with ``repair`` removed), exact
+        repeats dropped (and with ``repair`` removed from the file), damaged lines refused.
+
+        Parameters
+        ----------
+        repair : bool, default False
+            Remove a torn last line and repeated lines from the file (a run about to continue).
+        verbose : bool, default True
+            Print a line about a torn last line.
+
+        Returns
+        -------
+        list of dict
+            One record per frame, in file order.
+        """
+        records, torn = self.load(repair=repair)
+        if torn and verbose:
+            print(f"{self.path}: the last line was torn (an interrupted write); " + (
+                "it was removed and its frame is redone" if repair else
+                "that frame counts as missing until the run is resumed"))
+        records, repeated = unique_records(records, self.path)
+        if repeated:
+            if repair:
+                self.rewrite(records)
+            print(f"{self.path}: {repeated} repeated record line(s) {'removed' if repair else 'ignored'} (one "
+                  "record per frame is kept)")
+        return records
 
     def rewrite(self, records: list[dict]) -> None:
         """Replace the log by ``records`` atomically (used to drop records whose files are gone).
@@ -498,19 +508,13 @@ def unique_records(records: list[dict], path) -> tuple[list[dict], int]:
         The number of exact duplicate lines left out.
     """
     first: dict[str, dict] = {}
-    kept, dropped = [], 0
     for record in records:
         key = str(record["frame_id"])
-        if key not in first:
-            first[key] = record
-            kept.append(record)
-        elif dumps(first[key]) == dumps(record):
-            dropped += 1
-        else:
+        if first.setdefault(key, record) is not record and dumps(first[key]) != dumps(record):
             raise ValueError(f"{path}: frame {key!r} (index {record['index']}) is recorded twice with different "
                              f"content (sessions {first[key].get('session')} and {record.get('session')}); delete "
                              "one of its lines, or start over with another --out")
-    return kept, dropped
+    return list(first.values()), len(records) - len(first)
 
 
 def missing_files(records: list[dict], folder) -> list[str]:
@@ -559,17 +563,13 @@ def run_lock(folder):
     with write_errors(folder / LOCK_FILE):  # a read-only file system or no permission: one sentence
         folder.mkdir(parents=True, exist_ok=True)
         handle = open(folder / LOCK_FILE, "a+")
-    try:
-        try:
+    with handle:
+        with contextlib.suppress(ImportError):  # Windows has no fcntl: no lock, a single writer assumed
             import fcntl
-        except ImportError:  # pragma: no cover - Windows: no lock, single writer assumed
-            fcntl = None
-        if fcntl is not None:
+
             try:
                 fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 raise RuntimeError(f"{folder}: another process is writing this run folder right now; wait for "
                                    "it or use another --out") from None
         yield
-    finally:
-        handle.close()

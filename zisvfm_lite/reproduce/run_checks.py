@@ -1,12 +1,13 @@
 """Checks of a run folder before it is continued, and what is repaired or refused.
 
 :mod:`.records` stores a run (``run.json``, the per-frame log, the label PNGs); this module
-decides whether a command may continue the run a folder holds: the same identity and shard
-(:func:`check_run_json`, :func:`identity_differences`), records that belong to it
-(:func:`check_records`), the same package versions and code (:func:`check_same_software`),
-a ``limit`` that does not shrink (:func:`check_limit`), a lost
-``run.json`` recreated only when the records fit (:func:`check_stored`), and records whose
-PNGs were deleted moved aside so that their frames are redone (:func:`drop_records_without_files`).
+decides whether a command may continue the run a folder holds: the same identity, shard, dataset
+size and a ``limit`` that does not shrink, or a lost ``run.json`` recreated only when the records
+fit (:func:`check_stored`, :func:`identity_differences`), records that belong to it
+(:func:`check_records`), the same package versions and code (:func:`check_same_software`); the
+runner moves records whose PNGs were deleted aside (:func:`.runner.drop_records_without_files`).
+It also reads the shards of one run back, cross-checked (:func:`load_runs`), for the merge and
+the tau sweep, and says which frames a shard covers (:func:`frame_indices`).
 """
 from __future__ import annotations
 
@@ -15,19 +16,17 @@ import hashlib
 import json
 import platform
 import sys
-import time
+from collections import Counter
 from pathlib import Path
 
+from .. import constants
 from ..constants import KIT_VERSION
-from .. import paths
-from . import records as record_store
-from .records import FRAMES_FILE, FrameLog, RUN_FILE, dumps, missing_files, read_json, unique_records, write_errors
+from ..scenes.datasets import open_dataset
+from .records import FRAMES_FILE, FrameLog, RUN_FILE, dumps, missing_files, read_json
+
+
 class RunMismatchError(ValueError):
     """A run folder holds a run of another identity (method, configuration, dataset, root, shard)."""
-
-
-#: Records whose PNG files were deleted are moved here when their frames are redone.
-DROPPED_FILE = "frames.dropped.jsonl"
 
 
 def limit_text(limit) -> str:
@@ -46,24 +45,12 @@ def limit_text(limit) -> str:
     return "no --limit" if limit is None else f"--limit {limit}"
 
 
-def check_limit(stored_limit, limit, size: int, out) -> None:
-    """A changed ``limit`` may extend a run, never shrink it (a later merge would cover fewer frames).
-
-    Parameters
-    ----------
-    stored_limit, limit : int or None
-        The limit in run.json and the one of this command (None: the whole dataset).
-    size : int
-        The dataset's number of frames.
-    out : path
-        The run folder (named in the error).
-    """
-    old = size if stored_limit is None else min(size, int(stored_limit))
-    new = size if limit is None else min(size, int(limit))
-    if new < old:
-        raise RunMismatchError(f"{out}: this run covers the first {old} frames ({limit_text(stored_limit)}) and "
-                               f"{limit_text(limit)} would shrink it to {new}; repeat {limit_text(stored_limit)} "
-                               "(a larger --limit extends the run), or use another --out")
+def _refuse_outside(records, covered, log_path, what: str, then: str, error=ValueError) -> None:
+    """``error`` naming the log and the first record whose index is not ``covered``: they are ``what``."""
+    outside = [r for r in records if r["index"] not in covered]
+    if outside:
+        raise error(f"{log_path}: {len(outside)} record(s) (e.g. frame {outside[0]['frame_id']!r}, index "
+                    f"{outside[0]['index']}) are {what}; delete their lines, then {then}")
 
 
 def check_records(records: list[dict], identity: dict, frame_ids: dict, log_path, out) -> None:
@@ -86,12 +73,8 @@ def check_records(records: list[dict], identity: dict, frame_ids: dict, log_path
     if foreign:
         raise RunMismatchError(f"{log_path}: {len(foreign)} records belong to another run "
                                f"(identity {foreign[0].get('identity_hash')})")
-    outside = [r for r in records if r["index"] not in frame_ids]
-    if outside:
-        raise RunMismatchError(f"{log_path}: {len(outside)} record(s) (e.g. frame {outside[0]['frame_id']!r}, index "
-                               f"{outside[0]['index']}) are not among the {len(frame_ids)} frames this run covers "
-                               "(copied in from another run or dataset?); delete their lines, then run the same "
-                               "command again")
+    _refuse_outside(records, frame_ids, log_path, f"not among the {len(frame_ids)} frames this run covers (copied "
+                    "in from another run or dataset?)", "run the same command again", RunMismatchError)
     moved = [r["frame_id"] for r in records if frame_ids[r["index"]] != r["frame_id"]]
     if moved:
         raise RunMismatchError(f"{out}: frame ids no longer match their indices (e.g. {moved[0]!r}); the "
@@ -175,7 +158,7 @@ def code_digest() -> str:
     str
         16 hexadecimal digits.
     """
-    package = paths.PACKAGE_DIR  # read at call time: the tests point it at a copy
+    package = constants.PACKAGE_DIR  # read at call time: the tests point it at a copy
     digest = hashlib.sha256()
     for path in sorted(package.rglob("*.py")):
         digest.update(path.relative_to(package).as_posix().encode() + b"\0")
@@ -246,30 +229,6 @@ def check_same_software(stored: dict | None, versions: dict, digest: str, out: P
     return diffs
 
 
-def check_run_json(stored: dict, identity: dict, shard, out: Path) -> None:
-    """RunMismatchError unless run.json holds this run's identity and shard.
-
-    Parameters
-    ----------
-    stored : dict
-        The content of run.json.
-    identity : dict
-        This command's identity.
-    shard : (int, int)
-        This command's (shard, num_shards).
-    out : pathlib.Path
-        The run folder (named in the error, which lists the differences).
-    """
-    diffs = identity_differences(stored["identity"], identity)
-    if diffs:
-        raise RunMismatchError(f"{out}: this folder holds a different run; refusing to mix results. "
-                               "Differences:\n  " + "\n  ".join(diffs)
-                               + "\nUse another --out, or repeat the stored settings.")
-    if tuple(stored["shard"]) != tuple(shard):
-        raise RunMismatchError(f"{out}: this folder holds shard {stored['shard'][0]}/{stored['shard'][1]}, "
-                               f"not {shard[0]}/{shard[1]}; give each shard its own folder")
-
-
 #: What run.json must hold to be continued or merged (``identity`` with the entries listed).
 RUN_JSON_KEYS = {"identity": dict, "shard": list, "dataset_size": int}
 IDENTITY_KEYS = ("method", "config", "config_hash", "dataset", "root", "identity_hash")
@@ -319,35 +278,37 @@ def check_stored(out: Path, records, identity, shard, size, limit, indices):
         The run folder.
     records : list of dict
         The frames already recorded.
-    identity : dict
-        This command's identity.
-    shard : (int, int)
-        This command's (shard, num_shards).
-    size : int
-        The dataset's number of frames now.
-    limit : int or None
-        This command's frame limit.
-    indices : iterable of int
-        The frame indices this command covers.
+    identity, shard, size, limit, indices
+        This command's identity, (shard, num_shards), dataset size, frame limit and frame indices.
 
     Returns
     -------
     dict or None
-        The stored run.json, or None when it is missing (a warning is printed when records exist).
-
-    Raises
-    ------
-    RunMismatchError
-        If the stored run differs from this command, or records lie outside it.
+        The stored run.json, or None when it is missing (a warning is printed when records exist);
+        RunMismatchError when it differs from this command, or records lie outside it.
     """
     run_path = out / RUN_FILE
     if run_path.exists():
         stored = read_run_json(run_path)
-        check_run_json(stored, identity, shard, out)
+        diffs = identity_differences(stored["identity"], identity)
+        if diffs:
+            raise RunMismatchError(f"{out}: this folder holds a different run; refusing to mix results. "
+                                   "Differences:\n  " + "\n  ".join(diffs)
+                                   + "\nUse another --out, or repeat the stored settings.")
+        if tuple(stored["shard"]) != tuple(shard):
+            raise RunMismatchError(f"{out}: this folder holds shard {stored['shard'][0]}/{stored['shard'][1]}, "
+                                   f"not {shard[0]}/{shard[1]}; give each shard its own folder")
         if int(stored["dataset_size"]) != size:
             raise RunMismatchError(f"{out}: the dataset had {stored['dataset_size']} frames when this run "
                                    f"started and has {size} now; the dataset changed, start a new run")
-        check_limit(stored.get("limit"), limit, size, out)
+        # a changed limit may extend a run, never shrink it (a later merge would cover fewer frames)
+        old = size if stored.get("limit") is None else min(size, int(stored["limit"]))
+        new = size if limit is None else min(size, int(limit))
+        if new < old:
+            raise RunMismatchError(f"{out}: this run covers the first {old} frames ({limit_text(stored.get('limit'))}) "
+                                   f"and {limit_text(limit)} would shrink it to {new}; repeat "
+                                   f"{limit_text(stored.get('limit'))} (a larger --limit extends the run), or use "
+                                   "another --out")
         return stored
     if records:
         outside = sorted({r["index"] for r in records} - set(indices))
@@ -361,91 +322,185 @@ def check_stored(out: Path, records, identity, shard, size, limit, indices):
     return None
 
 
-def load_log(log: FrameLog, verbose: bool = True) -> list[dict]:
-    """The records of ``log``: a torn last line repaired, damaged lines refused, exact repeats dropped.
+# ----------------------------------------------------------------------------------------------
+# Which frames a shard covers, and reading the shards of one run back (cross-checked)
+# ----------------------------------------------------------------------------------------------
+
+def frame_indices(size: int, limit: int | None, shard: tuple[int, int]) -> list[int]:
+    """The frames one shard covers: the first ``limit`` frames, then every n-th from the i-th.
 
     Parameters
     ----------
-    log : FrameLog
-        The frame log (rewritten when repeats are dropped).
-    verbose : bool, default True
-        Print a line when a torn last line was removed.
+    size : int
+        The number of frames of the dataset.
+    limit : int or None
+        Only the first ``limit`` frames (before sharding).
+    shard : (int, int)
+        (i, n): this shard takes frames i, i + n, i + 2n, ...
 
     Returns
     -------
-    list of dict
-        One record per frame.
+    list of int
+        The frame indices, ascending.
     """
-    records, torn = log.load(repair=True)
-    if torn and verbose:
-        print(f"{log.path}: the last line was torn (interrupted write); it was removed and its frame is redone")
-    records, repeated = unique_records(records, log.path)
-    if repeated:
-        log.rewrite(records)
-        print(f"{log.path}: {repeated} repeated record line(s) removed (one record per frame is kept)")
-    return records
+    if limit is not None and (isinstance(limit, bool) or int(limit) != limit or limit < 0):
+        raise ValueError(f"limit: expected a whole number >= 0 or None, got {limit!r}")
+    count = size if limit is None else min(size, int(limit))
+    i, n = shard
+    return list(range(i, count, n))
 
 
-def drop_records_without_files(records: list[dict], log: FrameLog, out) -> list[dict]:
-    """Records whose PNGs were deleted move to :data:`DROPPED_FILE` and leave the log (their frames are redone).
+def expected_indices(info: dict) -> list[int]:
+    """Every frame index the whole run (all shards) must cover.
 
     Parameters
     ----------
-    records : list of dict
-        The recorded frames.
-    log : FrameLog
-        The frame log (rewritten when records are dropped).
-    out : str or pathlib.Path
-        The run folder.
+    info : dict
+        A run's ``run.json``.
 
     Returns
     -------
-    list of dict
-        The records whose files all exist.
+    list of int
+        The indices of all shards together.
     """
-    out = Path(out)
-    lost = [r for r in records if missing_files([r], out)]
-    if not lost:
-        return records
-    with write_errors(out / DROPPED_FILE), open(out / DROPPED_FILE, "ab") as handle:
-        record_store._write_durably(handle,  # looked up here, so tests can simulate a full disk
-                                    "".join(dumps(r) + "\n" for r in lost).encode())
-    kept = [r for r in records if not missing_files([r], out)]
-    log.rewrite(kept)
-    print(f"{out}: {len(lost)} recorded frame(s) lost their PNG files (e.g. {missing_files(lost, out)[0]}); they "
-          f"are computed again (the old records are kept in {DROPPED_FILE})")
-    return kept
+    return frame_indices(int(info["dataset_size"]), info.get("limit"), (0, 1))
 
 
-def failed_record(index: int, frame_id: str, exc: BaseException, identity: dict, session: str,
-                  is_standin: bool, timings: dict) -> dict:
-    """The record of a frame that raised under ``on_error="skip"``: no prediction, the reason kept.
+def _read_run_folder(folder: Path) -> tuple[Path, dict, list]:
+    """(folder, run.json, its records, each frame once), warning about torn or repeated lines."""
+    if not (folder / RUN_FILE).exists():
+        raise FileNotFoundError(f"{folder}: no {RUN_FILE}; not a run folder")
+    info = read_run_json(folder / RUN_FILE)
+    records = FrameLog(folder / FRAMES_FILE).frames()
+    shard = tuple(info["shard"])
+    covered = set(frame_indices(int(info["dataset_size"]), info.get("limit"), shard))
+    _refuse_outside(records, covered, folder / FRAMES_FILE, f"not frames of shard {shard[0]}/{shard[1]} of this run "
+                    f"({info['dataset_size']} frames, {limit_text(info.get('limit'))})", "merge again")
+    return folder, info, records
+
+
+def _first_vs_this(diffs: list[str]) -> list[str]:
+    """Differences worded for two shards (the first folder against this one) instead of stored against now."""
+    return [d.replace("(stored)", "(first)").replace("(now)", "(this)") for d in diffs]
+
+
+def _check_runs_agree(runs) -> int:
+    """Refuse runs of different identities, sizes, limits, models or shard counts; returns the count N."""
+    first_dir, first, _ = runs[0]
+    problems = []
+    for folder, info, _ in runs[1:]:
+        diffs = identity_differences(first["identity"], info["identity"])
+        if diffs:
+            problems.append(f"{folder} differs from {first_dir}: " + "; ".join(_first_vs_this(diffs)))
+        for key in ("dataset_size", "limit", "backend"):
+            if info.get(key) != first.get(key):
+                problems.append(f"{folder}: {key} = {info.get(key)!r}, but {first_dir} has {first.get(key)!r}")
+    counts = {tuple(info["shard"])[1] for _, info, _ in runs}
+    if len(counts) > 1:
+        problems.append(f"shards of different counts N: {sorted(counts)}")
+    if problems:
+        raise RunMismatchError("cannot merge, the runs disagree:\n  " + "\n  ".join(problems))
+    return counts.pop()
+
+
+def software_notes(runs) -> list[str]:
+    """Where the shards of a run were made by different software (package versions, code), and
+    the sessions that continued a shard with other software (``--allow-software-change``).
+
+    Shards run on different machines of a cluster may differ in platform (not compared); a
+    merge with notes goes on, prints them as a warning and keeps them in merge.json.
 
     Parameters
     ----------
-    index : int
-        The frame's index.
-    frame_id : str
-        The frame's id.
-    exc : BaseException
-        What the frame raised (its text is cut to 500 characters).
-    identity : dict
-        The run's identity (``method``, ``identity_hash``, ``config_hash``).
-    session : str
-        The session that ran the frame.
-    is_standin : bool
-        Whether the run uses the stand-in models.
-    timings : dict
-        The stage timings measured before the error.
+    runs : list of (folder, run.json, records)
+        As :func:`load_runs` reads them.
 
     Returns
     -------
-    dict
-        The record, with ``failed=True`` and ``prediction`` / ``metrics`` None.
+    list of str
+        One line per difference; empty when every shard had the same software.
     """
-    reason = f"{type(exc).__name__}: {exc}"
-    return {"frame_id": frame_id, "index": int(index), "name": str(frame_id), "method": identity["method"],
-            "identity_hash": identity["identity_hash"], "config_hash": identity["config_hash"],
-            "is_standin": bool(is_standin), "session": session, "failed": True,
-            "error": reason if len(reason) <= 500 else reason[:497] + "...", "prediction": None,
-            "metrics": None, "counts": {}, "timings": timings, "time": time.time()}
+    first_dir, first, _ = runs[0]
+    notes = []
+    for folder, info, _ in runs[1:]:
+        notes += [f"{folder} vs {first_dir}: {d}" for d in _first_vs_this(
+            software_differences(first, info.get("versions") or {}, info.get("code_digest")))]
+    return notes + [f"{folder}: session {session.get('session')} continued with other software: {d}"
+                    for folder, info, _ in runs for session in info.get("sessions", [])
+                    for d in session.get("software_changes", [])]
+
+
+def _check_shard_set(runs, n: int) -> None:
+    """Every shard i/N present exactly once."""
+    seen = Counter(tuple(info["shard"])[0] for _, info, _ in runs)
+    twice = sorted(i for i, c in seen.items() if c > 1)
+    absent = sorted(set(range(n)) - set(seen))
+    if twice:
+        raise ValueError(f"shard(s) {', '.join(f'{i}/{n}' for i in twice)} given more than once: "
+                         + ", ".join(str(f) for f, info, _ in runs if info["shard"][0] in twice))
+    if absent:
+        raise ValueError(f"missing shard(s) {', '.join(f'{i}/{n}' for i in absent)} of {n}")
+
+
+def _collect_records(runs) -> list[dict]:
+    """All records with a ``run_dir`` field; refuses a frame recorded twice or a missing PNG."""
+    all_records = [dict(record, run_dir=str(folder)) for folder, _, records in runs for record in records]
+    where = {}
+    for record in all_records:
+        where.setdefault(record["frame_id"], []).append(f"{record['run_dir']} (index {record['index']})")
+    duplicates = [f"{key!r} in {' and '.join(places)}" for key, places in where.items() if len(places) > 1]
+    if duplicates:
+        raise ValueError(f"{len(duplicates)} frame(s) recorded more than once: " + "; ".join(duplicates[:10]))
+    for folder, _, records in runs:
+        lost = missing_files(records, folder)
+        if lost:
+            raise FileNotFoundError(f"{folder}: {len(lost)} recorded PNG file(s) are missing (e.g. {lost[0]}); run "
+                                    "that shard's command again to recompute those frames, then merge")
+    return all_records
+
+
+def load_runs(run_dirs) -> tuple[dict, list[dict], list[tuple[Path, dict, list]]]:
+    """Read and cross-check run folders that should be shards of one run.
+
+    Checks that every folder holds the same identity (method, configuration, dataset, root),
+    the same dataset size, limit and models, that the shards are i/N for one N with every i
+    present exactly once, and that no frame is recorded twice.
+
+    Parameters
+    ----------
+    run_dirs : iterable of path
+        The shard folders (or one run folder).
+
+    Returns
+    -------
+    tuple
+        (run info of the first, all records with a ``run_dir`` field, [(folder, info, records)]).
+    """
+    run_dirs = [Path(d) for d in run_dirs]
+    if not run_dirs:
+        raise ValueError("run_dirs: expected at least one run folder")
+    runs = [_read_run_folder(folder) for folder in run_dirs]
+    _check_shard_set(runs, _check_runs_agree(runs))
+    return runs[0][1], _collect_records(runs), runs
+
+
+def reopen_dataset(info: dict):
+    """Open the dataset a run was made on.
+
+    Parameters
+    ----------
+    info : dict
+        A run's ``run.json`` (its ``identity`` names the dataset and root).
+
+    Returns
+    -------
+    DatasetReader or None
+        None, with a note, when the dataset is not reachable (it may live elsewhere now).
+    """
+    identity = info["identity"]
+    try:
+        return open_dataset(identity["dataset"], identity["root"])
+    except Exception as exc:  # the dataset may live elsewhere now; only the gallery needs it
+        print(f"note: dataset {identity['dataset']} at {identity['root']} could not be opened ({exc}); "
+              "the gallery of worst frames is skipped")
+        return None

@@ -17,15 +17,15 @@ same command resumes, and a run whose identity (method + pipeline configuration 
 root, and the folder the reader opened with a digest of its frame list) differs from the one
 in the folder is refused, and so is adding frames with other package
 versions or another version of the code (run.json's ``versions`` and ``code_digest``; pass
-``allow_software_change`` to continue anyway, which run.json records). :func:`.merge.merge_runs` combines the
+``allow_software_change`` to continue anyway, which run.json records). :func:`.summary.merge_runs` combines the
 shards of a run and checks that every frame is there exactly once.
 
-A run is a few named steps with their state passed explicitly: :class:`RunRequest` (the
-checked arguments), :func:`plan_run` (:class:`RunPlan`: the dataset, the shard's frames, the
-identity), then, holding the folder's lock, :func:`open_session` (:class:`RunSession`: the
-models, run.json, the log), :func:`pending_frames`, :func:`run_frames` and :func:`finish_run`.
-The methods and one frame of each are :mod:`.methods`; reading shards back is :mod:`.shards`,
-merging them :mod:`.merge`, the summary :mod:`.summary`, the tau sweep :mod:`.sweep`.
+A run is a few named steps with their state passed explicitly: :func:`plan_run` (:class:`RunPlan`:
+the checked arguments, the dataset, the shard's frames, the identity), then, holding the folder's
+lock, :func:`open_session` (:class:`RunSession`: the models, run.json, the log), :func:`run_frames`
+and :func:`finish_run`.
+A method's configuration is :func:`method_config`, one frame of it :func:`predict_frame`; reading shards
+back is :mod:`.run_checks`, the summary and merging them :mod:`.summary`, the tau sweep :mod:`.sweep`.
 """
 from __future__ import annotations
 
@@ -34,25 +34,114 @@ import time
 import uuid
 import warnings
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
+import numpy as np
+
+from ..algorithms.label_maps import masks_to_labels
 from ..config import PipelineConfig
+from ..constants import BASELINE_MAX_FRACTION, BASELINE_MIN_AREA
 from ..evaluation import METRIC_KEYS, evaluate_frame
-from ..pipeline import ZISVFM
+from ..pipeline import ZISVFM, records_to_masks
 from ..scenes.datasets import open_dataset
-from .methods import STAGE2_METHODS, method_config, predict_frame
+from ..validation import check_bool, check_choice, check_image_size
 from .records import (FRAMES_FILE, FrameLog, PRED_DIR, PROPOSALS_DIR, RUN_FILE, RunWriteError, atomic_write_json, dumps,
-                      proposals_to_label_map, run_lock, safe_name, write_errors, write_label_png)
+                      missing_files, proposals_to_label_map, run_lock, safe_name, write_label_png)
 from .run_checks import (RunMismatchError, check_records, check_same_software, check_stored, code_digest,
-                         drop_records_without_files, failed_record, load_log, package_versions)
-from .shards import frame_indices
+                         frame_indices, package_versions)
 from .summary import summarize_records, write_outputs
-from .sweep import parse_taus, save_tau_sweep, tau_sweep
+from .sweep import parse_taus, tqdm
 
 RUN_FORMAT = 1
 #: What a frame that raises does: stop the run, or be recorded as failed (with the reason).
 ON_ERROR = ("stop", "skip")
+#: Records whose PNG files were deleted are moved here when their frames are redone.
+DROPPED_FILE = "frames.dropped.jsonl"
+METHODS = ("zisvfm", "zisvfm-", "sam-rgb", "sam-depth")
+#: Methods whose records carry stage 2's per-mask scores and the independent proposals.
+STAGE2_METHODS = ("zisvfm", "zisvfm-")
+
+
+def method_config(method: str, config: PipelineConfig | None = None) -> PipelineConfig:
+    """The pipeline configuration a method runs with: ZISVFM- is ZISVFM without point prompts.
+
+    Parameters
+    ----------
+    method : str
+        One of :data:`METHODS`.
+    config : PipelineConfig or None
+        The base configuration (default: the paper's).
+
+    Returns
+    -------
+    PipelineConfig
+        ``config`` with ``point_prompts`` set by the method (the baselines' is unchanged).
+    """
+    check_choice(method, "method", METHODS)
+    config = PipelineConfig() if config is None else config
+    if not isinstance(config, PipelineConfig):
+        raise TypeError(f"config: expected a PipelineConfig, got {type(config).__name__}")
+    if method in STAGE2_METHODS:
+        config = replace(config, point_prompts=(method == "zisvfm"))
+    return config
+
+
+def baseline_labels(masks) -> np.ndarray:
+    """Sec. IV-C-1: an automatic-mask-generator output as a label map (masks < 500 px or > 80 % dropped).
+
+    Parameters
+    ----------
+    masks : ndarray (M, H, W) bool
+        The masks.
+
+    Returns
+    -------
+    ndarray (H, W) int32
+        The label map (Table I's rule, :data:`~zisvfm_lite.constants.BASELINE_MIN_AREA`).
+    """
+    return masks_to_labels(masks, min_area=BASELINE_MIN_AREA, max_fraction=BASELINE_MAX_FRACTION)
+
+
+def predict_frame(model: ZISVFM, method: str, scene) -> tuple[np.ndarray, dict]:
+    """Run ``method`` on one scene.
+
+    Parameters
+    ----------
+    model : ZISVFM
+        The pipeline (its configuration is the method's, :func:`method_config`).
+    method : str
+        One of :data:`METHODS`.
+    scene : Scene
+        The frame.
+
+    Returns
+    -------
+    (ndarray, dict)
+        The label map (H, W) int32 and the extras for the record (timings, counts; for
+        ZISVFM / ZISVFM- also the independent proposals, their scores and keep flags).
+    """
+    check_image_size(scene.shape, f"rgb of frame {getattr(scene, 'name', '?')!r}")
+    if method in STAGE2_METHODS:
+        result = model.segment(scene.rgb, scene.depth, scene.intrinsics)
+        extras = {"timings": dict(result.timings), "proposals": result.independent_proposals,
+                  "scores": [float(s) for s in result.scores], "keep": [bool(k) for k in result.keep],
+                  "counts": result.counts()}
+        labels = result.labels
+        if model.config.comparison_area_rule:  # Table I, "both methods": the baselines' 500 px / 80 % rule
+            ids = np.unique(labels[labels > 0])
+            labels = baseline_labels(labels[None] == ids[:, None, None])
+        return labels, extras
+    start = time.perf_counter()
+    if method == "sam-rgb":
+        # The baseline sees the RGB image only; no metric depth is passed.
+        records = model.backends.proposals.generate(scene.rgb, depth_mm=None)
+        masks = records_to_masks(records, scene.shape)
+    else:
+        _, records, masks = model.propose(scene.depth)
+    labels = baseline_labels(masks)
+    return labels, {"timings": {"stage1_proposals": time.perf_counter() - start},
+                    "counts": {"raw": len(masks), "final": len(np.unique(labels)) - 1}}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -74,29 +163,13 @@ def parse_shard(shard) -> tuple[int, int]:
     """
     if shard is None:
         return 0, 1
-    if isinstance(shard, str):
-        parts = shard.split("/")
-        try:
-            i, n = (int(p) for p in parts)
-        except ValueError:
-            raise ValueError(f"shard: expected 'I/N' with whole numbers (e.g. 0/4), got {shard!r}") from None
-    else:
-        try:
-            i, n = shard
-        except (TypeError, ValueError):
-            raise ValueError(f"shard: expected (i, n) or 'i/n', got {shard!r}") from None
-    if isinstance(i, bool) or isinstance(n, bool) or int(i) != i or int(n) != n:
-        raise ValueError(f"shard: expected whole numbers, got {shard!r}")
-    if not (int(n) >= 1 and 0 <= int(i) < int(n)):
-        raise ValueError(f"shard: expected 0 <= i < n (shards count from 0), got {int(i)}/{int(n)}")
+    try:
+        i, n = (int(p) for p in shard.split("/")) if isinstance(shard, str) else shard
+    except (TypeError, ValueError):
+        raise ValueError(f"shard: expected (i, n) or 'I/N' with whole numbers (e.g. 0/4), got {shard!r}") from None
+    if isinstance(i, bool) or isinstance(n, bool) or int(i) != i or int(n) != n or not 0 <= i < n:
+        raise ValueError(f"shard: expected whole numbers 0 <= i < n (shards count from 0), got {shard!r}")
     return int(i), int(n)
-
-
-def _root_string(reader, root) -> str | None:
-    """The resolved root; None stays None for a named dataset that needs none (bundled), so
-    such a run does not depend on where the checkout lives. An injected reader lends its own."""
-    root = getattr(reader, "root", None) if root is None and reader is not None else root
-    return None if root is None else str(Path(root).expanduser().resolve())
 
 
 def run_identity(method: str, config: PipelineConfig, dataset: str, root, reader=None) -> dict:
@@ -123,73 +196,34 @@ def run_identity(method: str, config: PipelineConfig, dataset: str, root, reader
         ``method``, ``config``, ``config_hash``, ``dataset``, ``root``, ``identity_hash`` (and,
         with ``reader``, ``data_root`` and ``frames_digest``).
     """
-    settings = config.to_dict()
-    for name in ("device", "amg_impl"):  # neither changes results (PipelineConfig.hash agrees)
-        settings.pop(name, None)
+    # neither device nor amg_impl changes results (PipelineConfig.hash agrees)
+    settings = {k: v for k, v in config.to_dict().items() if k not in ("device", "amg_impl")}
     identity = {"method": method, "config": settings, "config_hash": config.hash(), "dataset": str(dataset),
                 "root": root}
     if reader is not None:
-        ids = reader.frame_ids() if hasattr(reader, "frame_ids") else [
-            str(reader.frame_id(i)) if hasattr(reader, "frame_id") else str(i) for i in range(len(reader))]
-        identity["frames_digest"] = hashlib.sha256("\n".join(map(str, ids)).encode()).hexdigest()[:16]
-        if getattr(reader, "root", None) is not None:
+        identity["frames_digest"] = hashlib.sha256("\n".join(reader.frame_ids()).encode()).hexdigest()[:16]
+        if reader.root is not None:
             identity["data_root"] = str(Path(reader.root).expanduser().resolve())
-    identity["identity_hash"] = identity_hash(identity)
+    core = {k: identity[k] for k in ("method", "config_hash", "dataset", "root")}
+    identity["identity_hash"] = hashlib.sha256(dumps(core).encode()).hexdigest()[:16]
     return identity
 
 
-def identity_hash(identity: dict) -> str:
-    """sha256 of method + pipeline configuration hash + dataset + root.
-
-    Parameters
-    ----------
-    identity : dict
-        As :func:`run_identity` builds it.
-
-    Returns
-    -------
-    str
-        16 hex digits.
-    """
-    core = {k: identity[k] for k in ("method", "config_hash", "dataset", "root")}
-    return hashlib.sha256(dumps(core).encode()).hexdigest()[:16]
-
-
-def _frame_record(index, frame_id, scene, labels, extras, names, identity, session, is_standin) -> dict:
-    record = {"frame_id": frame_id, "index": int(index), "name": getattr(scene, "name", str(frame_id)),
-              "method": identity["method"], "identity_hash": identity["identity_hash"],
-              "config_hash": identity["config_hash"], "is_standin": bool(is_standin), "session": session,
-              "prediction": names["prediction"], "counts": extras.get("counts", {}),
-              "timings": extras["timings"], "time": time.time()}
-    if "scores" in extras:
-        record.update(proposals=names["proposals"], scores=extras["scores"], keep=extras["keep"])
-    if scene.labels is None:
-        record["metrics"] = None
-    else:
-        t = time.perf_counter()
-        result = evaluate_frame(labels, scene.labels)
-        record["timings"]["evaluate"] = time.perf_counter() - t
-        record["metrics"] = {k: float(result[k]) for k in METRIC_KEYS}
-        record["n_pred"], record["n_gt"] = int(result["n_pred"]), int(result["n_gt"])
-    return record
-
-
-# ----------------------------------------------------------------------------------------------
-# The run: a request, a plan, a session, the frames, the outputs
-# ----------------------------------------------------------------------------------------------
-
 @dataclass(frozen=True)
-class RunRequest:
-    """Everything a caller asks of one run (checked): see :func:`run_reproduction`."""
+class RunPlan:
+    """A checked run (:func:`plan_run`): the arguments of :func:`run_reproduction`, the opened dataset,
+    its size, the shard's ``{index: frame id}`` and the run's identity."""
 
-    dataset: str
-    root: object
     method: str
+    dataset: str
     out: Path
     config: PipelineConfig
-    limit: int | None = None
-    shard: tuple[int, int] = (0, 1)
-    reader: object = None
+    limit: int | None
+    shard: tuple
+    reader: object
+    size: int
+    frame_ids: dict
+    identity: dict
     progress: bool = True
     plots: bool = True
     verbose: bool = True
@@ -197,45 +231,43 @@ class RunRequest:
     on_error: str = "stop"
     allow_software_change: bool = False
 
-    @classmethod
-    def checked(cls, dataset, root, method: str, out, config=None, limit=None, shard=(0, 1), reader=None,
-                progress: bool = True, plots: bool = True, verbose: bool | None = None, taus=None,
-                on_error: str = "stop", allow_software_change: bool = False) -> "RunRequest":
-        """A request with the method's configuration, the parsed shard and every argument checked.
 
-        Parameters
-        ----------
-        dataset, root, method, out, config, limit, shard, reader, progress, plots, verbose, taus, on_error,
-        allow_software_change
-            As for :func:`run_reproduction` (``verbose`` None: as ``progress``).
+def plan_run(dataset, root, method: str, out, config=None, limit=None, shard=(0, 1), reader=None, progress=True,
+             plots=True, verbose=None, taus=None, on_error="stop", allow_software_change=False) -> RunPlan:
+    """Check the arguments, open the dataset and list the frames of the shard (their ids must be unique).
 
-        Returns
-        -------
-        RunRequest
-            The checked request.
-        """
-        config = method_config(method, config)
-        if on_error not in ON_ERROR:
-            raise ValueError(f"on_error: expected one of {ON_ERROR}, got {on_error!r}")
-        if taus is not None and method != "zisvfm-":
-            raise ValueError(f"taus: the Fig. 9 sweep recomputes stage 2 only, which is the final output of "
-                             f"'zisvfm-' alone, not of {method!r}")
-        taus = None if taus is None else parse_taus(taus)  # a bad sweep fails now, not after the last frame
-        if not isinstance(allow_software_change, bool):
-            raise TypeError(f"allow_software_change: expected True or False, got {allow_software_change!r}")
-        return cls(dataset, root, method, Path(out), config, limit, parse_shard(shard), reader, progress, plots,
+    Parameters
+    ----------
+    dataset, root, method, out, config, limit, shard, reader, progress, plots, verbose, taus, on_error
+        As for :func:`run_reproduction` (``verbose`` None: as ``progress``).
+    allow_software_change
+        As for :func:`run_reproduction`.
+
+    Returns
+    -------
+    RunPlan
+        The checked run.
+    """
+    config = method_config(method, config)
+    check_choice(on_error, "on_error", ON_ERROR)
+    if taus is not None and method != "zisvfm-":
+        raise ValueError(f"taus: the Fig. 9 sweep recomputes stage 2 only, which is the final output of "
+                         f"'zisvfm-' alone, not of {method!r}")
+    taus = None if taus is None else parse_taus(taus)  # a bad sweep fails now, not after the last frame
+    check_bool(allow_software_change, "allow_software_change")
+    shard = parse_shard(shard)
+    # The resolved root; None stays None for a dataset that needs none (bundled), so such a run does not
+    # depend on where the checkout lives. An injected reader lends its own.
+    root = reader.root if root is None and reader is not None else root
+    root = None if root is None else str(Path(root).expanduser().resolve())
+    reader = open_dataset(dataset, root) if reader is None else reader
+    frame_ids = {i: str(reader.frame_id(i)) for i in frame_indices(len(reader), limit, shard)}
+    repeated = [f for f, c in Counter(frame_ids.values()).items() if c > 1]
+    if repeated:
+        raise ValueError(f"dataset: frame ids must be unique, {repeated[:5]} occur more than once")
+    return RunPlan(method, dataset, Path(out), config, limit, shard, reader, len(reader), frame_ids,
+                   run_identity(method, config, dataset, root, reader), progress, plots,
                    progress if verbose is None else verbose, taus, on_error, allow_software_change)
-
-
-@dataclass(frozen=True)
-class RunPlan:
-    """What the request covers: the opened dataset, the shard's frames and the run's identity."""
-
-    reader: object
-    size: int
-    indices: list
-    frame_ids: dict
-    identity: dict
 
 
 @dataclass
@@ -247,55 +279,19 @@ class RunSession:
     log: FrameLog
     records: list
 
-    @property
-    def session(self) -> str:
-        """The id of this command's entry in run.json's ``sessions``."""
-        return self.info["sessions"][-1]["session"]
 
-
-def _open_reader(dataset, root, reader):
-    if reader is not None:
-        return reader
-    return open_dataset(dataset, root)
-
-
-def plan_run(request: RunRequest) -> RunPlan:
-    """Open the dataset and list the frames of the request's shard (their ids must be unique).
-
-    Parameters
-    ----------
-    request : RunRequest
-        The checked request.
-
-    Returns
-    -------
-    RunPlan
-        The reader, dataset size, frame indices, ``{index: frame id}`` and the run identity.
-    """
-    reader = _open_reader(request.dataset, request.root, request.reader)
-    size = len(reader)
-    indices = frame_indices(size, request.limit, request.shard)
-    identity = run_identity(request.method, request.config, request.dataset,
-                            _root_string(request.reader, request.root), reader)
-    frame_ids = {i: str(reader.frame_id(i)) if hasattr(reader, "frame_id") else str(i) for i in indices}
-    repeated = [f for f, c in Counter(frame_ids.values()).items() if c > 1]
-    if repeated:
-        raise ValueError(f"dataset: frame ids must be unique, {repeated[:5]} occur more than once")
-    return RunPlan(reader, size, indices, frame_ids, identity)
-
-
-def _run_info(identity, shard, size, limit, model, stored, recreated: bool, software, software_changes=()) -> dict:
+def _run_info(plan: RunPlan, model, stored, recreated: bool, software, software_changes) -> dict:
     """What run.json holds for this session (the earlier sessions' entries kept; the top-level
     ``versions`` and ``code_digest`` are the latest session's, each session keeps its own).
     ``software`` is this command's (package versions, code digest)."""
     now = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     versions, digest = software
-    session = {"session": uuid.uuid4().hex[:12], "started": now, "limit": limit, "versions": versions,
+    session = {"session": uuid.uuid4().hex[:12], "started": now, "limit": plan.limit, "versions": versions,
                "code_digest": digest}
     if software_changes:
         session["software_changes"] = list(software_changes)
-    info = {"format": RUN_FORMAT, "identity": identity, "shard": list(shard), "dataset_size": size,
-            "limit": limit, "backend": model.backends.label(), "is_standin": bool(model.is_standin),
+    info = {"format": RUN_FORMAT, "identity": plan.identity, "shard": list(plan.shard), "dataset_size": plan.size,
+            "limit": plan.limit, "backend": model.backends.label(), "is_standin": bool(model.is_standin),
             "created": stored["created"] if stored else now, "versions": versions, "code_digest": digest,
             "sessions": (stored.get("sessions", []) if stored else []) + [session]}
     if recreated:
@@ -314,17 +310,15 @@ def _check_models_match(out: Path, stored, records, model: ZISVFM) -> None:
                                f"{'other' if model.is_standin else 'stand-in'} models; use another --out")
 
 
-def open_session(request: RunRequest, plan: RunPlan, backends=None, backends_factory=None) -> RunSession:
+def open_session(plan: RunPlan, backends=None, backends_factory=None) -> RunSession:
     """Check the folder's stored run against the plan, build the models and write run.json.
 
     Call it holding the folder's lock (:func:`~.records.run_lock`).
 
     Parameters
     ----------
-    request : RunRequest
-        The checked request.
     plan : RunPlan
-        Its plan.
+        The checked run.
     backends, backends_factory : Backends or callable or None
         Injected model roles, or ``f(config) -> Backends``; default: those ``config.backend`` names.
 
@@ -333,108 +327,115 @@ def open_session(request: RunRequest, plan: RunPlan, backends=None, backends_fac
     RunSession
         The models, run.json's content, the frame log and the records whose files still exist.
     """
-    out = request.out
+    out = plan.out
     log = FrameLog(out / FRAMES_FILE)
-    records = load_log(log, request.verbose)
-    stored = check_stored(out, records, plan.identity, request.shard, plan.size, request.limit, plan.indices)
+    records = log.frames(repair=True, verbose=plan.verbose)
+    stored = check_stored(out, records, plan.identity, plan.shard, plan.size, plan.limit, list(plan.frame_ids))
     check_records(records, plan.identity, plan.frame_ids, log.path, out)
     software = (package_versions(), code_digest())
-    changes = check_same_software(stored if records else None, *software, out, request.allow_software_change)
+    changes = check_same_software(stored if records else None, *software, out, plan.allow_software_change)
     if changes:
         warnings.warn(f"{out}: continuing with other software (allow_software_change); recorded in {RUN_FILE}:"
                       "\n  " + "\n  ".join(changes), UserWarning, stacklevel=3)
     if backends is None and backends_factory is not None:
-        backends = backends_factory(request.config)
-    model = ZISVFM(request.config, backends=backends, verbose=request.verbose)
+        backends = backends_factory(plan.config)
+    model = ZISVFM(plan.config, backends=backends, verbose=plan.verbose)
     _check_models_match(out, stored, records, model)
-    info = _run_info(plan.identity, request.shard, plan.size, request.limit, model, stored,
-                     recreated=stored is None and bool(records), software=software, software_changes=changes)
+    info = _run_info(plan, model, stored, stored is None and bool(records), software, changes)
     atomic_write_json(out / RUN_FILE, info)
     return RunSession(model, info, log, drop_records_without_files(records, log, out))
 
 
-def pending_frames(request: RunRequest, plan: RunPlan, session: RunSession) -> list[int]:
-    """The plan's frames not recorded yet (a rerun resumes); makes the output folders.
+def drop_records_without_files(records: list[dict], log: FrameLog, out) -> list[dict]:
+    """Records whose PNGs were deleted move to :data:`DROPPED_FILE` and leave the log (their frames are redone).
 
     Parameters
     ----------
-    request, plan, session
-        The run's request, plan and open session.
+    records : list of dict
+        The recorded frames.
+    log : FrameLog
+        The frame log (rewritten when records are dropped).
+    out : str or pathlib.Path
+        The run folder.
 
     Returns
     -------
-    list of int
-        The indices still to do, in order.
+    list of dict
+        The records whose files all exist.
     """
-    done = {r["frame_id"] for r in session.records}
-    todo = [i for i in plan.indices if plan.frame_ids[i] not in done]
-    if request.verbose and len(todo) < len(plan.indices):
-        print(f"resuming {request.out}: {len(plan.indices) - len(todo)} of {len(plan.indices)} frames already "
-              "recorded")
-    with write_errors(request.out):
-        (request.out / PRED_DIR).mkdir(exist_ok=True)
-        if request.method in STAGE2_METHODS:
-            (request.out / PROPOSALS_DIR).mkdir(exist_ok=True)
-    return todo
+    out = Path(out)
+    lost = [r for r in records if missing_files([r], out)]
+    if not lost:
+        return records
+    for record in lost:
+        FrameLog(out / DROPPED_FILE).append(record)
+    kept = [r for r in records if r not in lost]
+    log.rewrite(kept)
+    print(f"{out}: {len(lost)} recorded frame(s) lost their PNG files (e.g. {missing_files(lost, out)[0]}); they "
+          f"are computed again (the old records are kept in {DROPPED_FILE})")
+    return kept
 
 
-def _process_frame(request: RunRequest, plan: RunPlan, session: RunSession, index: int) -> dict:
-    """Load, predict, store the PNGs of one frame; returns its record (not yet appended)."""
-    model, out, frame_id = session.model, request.out, plan.frame_ids[index]
-    frame_start = time.perf_counter()
-    t = time.perf_counter()
-    scene = plan.reader[index]
-    load_time = time.perf_counter() - t
-    labels, extras = predict_frame(model, request.method, scene)
-    extras["timings"]["load"] = load_time
-    stem = safe_name(index, frame_id)
-    names = {"prediction": f"{PRED_DIR}/{stem}.png", "proposals": f"{PROPOSALS_DIR}/{stem}.png"}
-    t = time.perf_counter()
-    write_label_png(out / names["prediction"], labels)
-    if "proposals" in extras:
-        write_label_png(out / names["proposals"], proposals_to_label_map(extras["proposals"]))
-    extras["timings"]["save"] = time.perf_counter() - t
-    record = _frame_record(index, frame_id, scene, labels, extras, names, plan.identity, session.session,
-                           model.is_standin)
-    record["timings"]["frame_total"] = time.perf_counter() - frame_start
-    return record
-
-
-def _frame_or_failure(request: RunRequest, plan: RunPlan, session: RunSession, index: int) -> dict:
-    """The frame's record, or (``on_error="skip"``) a failed record with the reason."""
+def _frame_record(plan: RunPlan, session: RunSession, index: int) -> dict:
+    """Load, predict, store the PNGs of one frame; returns its record (not yet appended); on
+    ``on_error="skip"``, a frame that raises gives a failed record with the reason."""
     start = time.perf_counter()
+    frame_id = plan.frame_ids[index]
+    base = {"frame_id": frame_id, "index": int(index), "name": frame_id, "method": plan.method,
+            "identity_hash": plan.identity["identity_hash"], "config_hash": plan.identity["config_hash"],
+            "is_standin": bool(session.model.is_standin), "session": session.info["sessions"][-1]["session"]}
+    record = dict(base)
     try:
-        return _process_frame(request, plan, session, index)
+        scene = plan.reader[index]
+        load_time = time.perf_counter() - start
+        labels, extras = predict_frame(session.model, plan.method, scene)
+        stem = safe_name(index, frame_id)
+        names = {"prediction": f"{PRED_DIR}/{stem}.png", "proposals": f"{PROPOSALS_DIR}/{stem}.png"}
+        t = time.perf_counter()
+        write_label_png(plan.out / names["prediction"], labels)
+        if "proposals" in extras:
+            write_label_png(plan.out / names["proposals"], proposals_to_label_map(extras["proposals"]))
+            record.update(proposals=names["proposals"], scores=extras["scores"], keep=extras["keep"])
+        timings = dict(extras["timings"], load=load_time, save=time.perf_counter() - t)
+        record.update(name=getattr(scene, "name", frame_id), prediction=names["prediction"],
+                      counts=extras.get("counts", {}), timings=timings, metrics=None)
+        if scene.labels is not None:
+            t = time.perf_counter()
+            result = evaluate_frame(labels, scene.labels)
+            timings["evaluate"] = time.perf_counter() - t
+            record["metrics"] = {k: float(result[k]) for k in METRIC_KEYS}
+            record["n_pred"], record["n_gt"] = int(result["n_pred"]), int(result["n_gt"])
     except RunWriteError:
         raise
     except Exception as exc:  # noqa: BLE001 - any failure of one frame, recorded with its reason
-        if request.on_error != "skip":
+        if plan.on_error != "skip":
             raise
-        frame_id = plan.frame_ids[index]
-        record = failed_record(index, frame_id, exc, plan.identity, session.session, session.model.is_standin,
-                               {"frame_total": time.perf_counter() - start})
+        reason = f"{type(exc).__name__}: {exc}"
+        record = dict(base, failed=True, error=reason if len(reason) <= 500 else reason[:497] + "...",
+                      prediction=None, metrics=None, counts={}, timings={})
         print(f"frame {index} ({frame_id!r}) failed and is recorded as failed: {record['error']}")
-        return record
+    record["timings"]["frame_total"] = time.perf_counter() - start
+    record["time"] = time.time()
+    return record
 
 
-def run_frames(request: RunRequest, plan: RunPlan, session: RunSession, todo) -> None:
-    """Predict, store and log every frame of ``todo`` (each appended as it is done), with a progress bar.
+def run_frames(plan: RunPlan, session: RunSession) -> None:
+    """Predict, store and log every frame not recorded yet (a rerun resumes), each appended as it is done.
 
     Parameters
     ----------
-    request, plan, session
-        The run's request, plan and open session (``session.records`` grows).
-    todo : list of int
-        The frame indices to do.
+    plan, session
+        The run's plan and open session (``session.records`` grows).
     """
-    from tqdm.auto import tqdm
-
-    shard = request.shard
-    with tqdm(total=len(plan.indices), initial=len(plan.indices) - len(todo), disable=not request.progress,
-              unit="frame", desc=f"{request.method} {request.dataset} {shard[0]}/{shard[1]}", dynamic_ncols=True,
-              smoothing=0.1) as bar:
+    done = {r["frame_id"] for r in session.records}
+    todo = [i for i, frame_id in plan.frame_ids.items() if frame_id not in done]
+    total, (i, n) = len(plan.frame_ids), plan.shard
+    if plan.verbose and len(todo) < total:
+        print(f"resuming {plan.out}: {total - len(todo)} of {total} frames already recorded")
+    with tqdm(total=total, initial=total - len(todo), disable=not plan.progress, unit="frame",
+              desc=f"{plan.method} {plan.dataset} {i}/{n}", dynamic_ncols=True, smoothing=0.1) as bar:
         for index in todo:
-            record = _frame_or_failure(request, plan, session, index)
+            record = _frame_record(plan, session, index)
             session.log.append(record)  # the commit point of the frame
             session.records.append(record)
             if record.get("metrics") is not None:
@@ -442,30 +443,25 @@ def run_frames(request: RunRequest, plan: RunPlan, session: RunSession, todo) ->
             bar.update(1)
 
 
-def finish_run(request: RunRequest, plan: RunPlan, session: RunSession) -> dict:
+def finish_run(plan: RunPlan, session: RunSession) -> dict:
     """The summary, tables and plots of one run folder (and its tau sweep when asked).
 
     Parameters
     ----------
-    request, plan, session
-        The run's request, plan and session (all frames done).
+    plan, session
+        The run's plan and session (all frames done).
 
     Returns
     -------
     dict
         The run's summary (as ``summary.json``).
     """
-    out, shard = request.out, list(request.shard)
-    summary = summarize_records(session.records, plan.indices, session.info)
-    summary["shards"] = [shard]
-    summary["run_dirs"] = [str(out)]
-    write_outputs(out, summary, session.records, request.plots, reader=plan.reader, run_dirs=[out],
-                   verbose=request.verbose)
-    if request.taus is not None:
-        if shard[1] > 1 and request.verbose:
-            print("note: the tau sweep of one shard covers that shard only; `merge --tau-sweep` covers all")
-        save_tau_sweep(tau_sweep([out], request.taus, reader=plan.reader, progress=request.progress), out)
-    return summary
+    summary = summarize_records(session.records, plan.frame_ids, session.info)
+    summary.update(shards=[list(plan.shard)], run_dirs=[str(plan.out)])
+    if plan.taus is not None and plan.shard[1] > 1 and plan.verbose:
+        print("note: the tau sweep of one shard covers that shard only; `merge --tau-sweep` covers all")
+    return write_outputs(plan.out, summary, session.records, plan.plots, reader=plan.reader, verbose=plan.verbose,
+                         taus=plan.taus, progress=plan.progress)
 
 
 def run_reproduction(dataset, root, method: str, out, config: PipelineConfig | None = None,
@@ -498,7 +494,7 @@ def run_reproduction(dataset, root, method: str, out, config: PipelineConfig | N
     progress, plots, verbose : bool
         A progress bar; the plots; printing (None: as ``progress``).
     reader : DatasetReader or None
-        An opened dataset (``len``, ``reader[i] -> Scene``, ``reader.frame_id(i)``).
+        An opened dataset (a :class:`~zisvfm_lite.scenes.datasets.DatasetReader`).
     taus : str or sequence of float or None
         For ZISVFM-: also compute the Fig. 9 sweep from the stored scores at these taus
         (:func:`.sweep.parse_taus`).
@@ -521,10 +517,9 @@ def run_reproduction(dataset, root, method: str, out, config: PipelineConfig | N
     RunWriteError
         When the disk is full.
     """
-    request = RunRequest.checked(dataset, root, method, out, config, limit, shard, reader, progress, plots,
-                                 verbose, taus, on_error, allow_software_change)
-    plan = plan_run(request)
-    with run_lock(request.out):
-        session = open_session(request, plan, backends, backends_factory)
-        run_frames(request, plan, session, pending_frames(request, plan, session))
-        return finish_run(request, plan, session)
+    plan = plan_run(dataset, root, method, out, config, limit, shard, reader, progress, plots, verbose, taus,
+                    on_error, allow_software_change)
+    with run_lock(plan.out):
+        session = open_session(plan, backends, backends_factory)
+        run_frames(plan, session)
+        return finish_run(plan, session)

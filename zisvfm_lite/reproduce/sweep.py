@@ -10,51 +10,66 @@ numbers (:func:`.published.figure_9_note`).
 """
 from __future__ import annotations
 
+import io
 import warnings
-from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 
 from ..algorithms.background import remove_background_masks
 from ..algorithms.label_maps import masks_to_labels
 from ..evaluation import METRIC_KEYS, evaluate_frame, summarize
 from ..viz.ablations import show_tau_sweep
-from .plots import save_png
-from .published import figure_9_note
+from .published import METRIC_HEADERS, figure_9_note
 from .records import atomic_write_bytes, atomic_write_json, label_map_to_proposals, read_label_png
-from .shards import expected_indices, load_runs, reopen_dataset
-from .tables import METRIC_HEADERS
+from .run_checks import expected_indices, load_runs, reopen_dataset
 
 with warnings.catch_warnings():  # tqdm.auto warns "IProgress not found" in a kernel without ipywidgets
     warnings.simplefilter("ignore")
     from tqdm.auto import tqdm
+
+def save_png(figure, path) -> Path:
+    """Write ``figure`` as a PNG, atomically, and close it (a pyplot figure is then not shown in a notebook).
+
+    Parameters
+    ----------
+    figure : matplotlib.figure.Figure
+        The figure.
+    path : str or pathlib.Path
+        The PNG to write.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png")
+    plt.close(figure)
+    return atomic_write_bytes(path, buffer.getvalue())
+
 
 #: The one tau grid of the kit (lessons 05 and 06, ``--tau-sweep``): 0.00, 0.01, ..., 1.00, the range
 #: Fig. 9's text discusses (tau < 0.15 up to tau > 0.75); it holds the paper's 0.47.
 TAUS = tuple(round(0.01 * i, 2) for i in range(101))
 
 
-@dataclass(frozen=True, eq=False)
-class TauSweepResult(Mapping):
-    """Fig. 9: the data-set means of every metric at each tau, a read-only ``{tau: summary}`` mapping."""
+class TauSweepResult(dict):
+    """Fig. 9: the data-set means of every metric at each tau, a ``{tau: summary}`` dict in tau order.
 
-    taus: tuple
-    summaries: tuple
+    Parameters
+    ----------
+    taus : sequence of float
+        The thresholds.
+    summaries : sequence of dict
+        The means of every metric, one per tau.
+    """
 
-    def __post_init__(self):
-        if len(self.taus) != len(self.summaries):
-            raise ValueError(f"summaries: expected one per tau ({len(self.taus)}), got {len(self.summaries)}")
-
-    def __getitem__(self, tau):
-        return dict(zip(self.taus, self.summaries))[tau]
-
-    def __iter__(self):
-        return iter(self.taus)
-
-    def __len__(self):
-        return len(self.taus)
+    def __init__(self, taus, summaries):
+        if len(taus) != len(summaries):
+            raise ValueError(f"summaries: expected one per tau ({len(taus)}), got {len(summaries)}")
+        super().__init__(zip(taus, summaries))
 
     @classmethod
     def from_stored(cls, data: dict) -> "TauSweepResult":
@@ -184,7 +199,7 @@ def sweep_means(frames, taus, progress: bool = False) -> TauSweepResult:
 def _stored_frames(records, reader):
     """(proposals, scores, labels) of each stored frame, checking that the dataset has not changed."""
     for record in records:
-        frame_id = str(reader.frame_id(record["index"])) if hasattr(reader, "frame_id") else str(record["index"])
+        frame_id = str(reader.frame_id(record["index"]))
         if frame_id != record["frame_id"]:
             raise ValueError(f"reader: frame {record['index']} is {frame_id!r} now but {record['frame_id']!r} "
                              "in the run; the dataset changed")
@@ -198,7 +213,7 @@ def tau_sweep(run_dirs, taus=None, reader=None, progress: bool = True) -> dict:
     Parameters
     ----------
     run_dirs : path or list of path
-        One run folder, or all shards of one run (checked as :func:`.shards.load_runs` does).
+        One run folder, or all shards of one run (checked as :func:`.run_checks.load_runs` does).
     taus : str or sequence of float or None
         As for :func:`parse_taus`.
     reader : DatasetReader or None
@@ -227,8 +242,6 @@ def tau_sweep(run_dirs, taus=None, reader=None, progress: bool = True) -> dict:
     expected = set(expected_indices(info))
     chosen = sorted((r for r in records if r["index"] in expected and r.get("metrics") is not None),
                     key=lambda r: r["index"])
-    if not chosen:
-        raise ValueError("records: no evaluated frame to sweep")
     sweep = sweep_means(_stored_frames(chosen, reader), taus, progress)
     return {"taus": list(taus), "metrics": {k: [sweep[t][k] for t in sweep] for k in METRIC_KEYS},
             "n_frames": len(chosen), "method": method, "dataset": info["identity"]["dataset"],
@@ -254,9 +267,9 @@ def save_tau_sweep(sweep: dict, out) -> dict[str, Path]:
     """
     out = Path(out)
     paths = {"json": atomic_write_json(out / "tau_sweep.json", sweep)}
-    lines = ["tau," + ",".join(METRIC_HEADERS[k] for k in METRIC_KEYS)]
-    for i, tau in enumerate(sweep["taus"]):
-        lines.append(f"{tau:g}," + ",".join(f"{100 * sweep['metrics'][k][i]:.1f}" for k in METRIC_KEYS))
+    lines = ["tau," + ",".join(METRIC_HEADERS[k] for k in METRIC_KEYS)] + [
+        f"{tau:g}," + ",".join(f"{100 * sweep['metrics'][k][i]:.1f}" for k in METRIC_KEYS)
+        for i, tau in enumerate(sweep["taus"])]
     paths["csv"] = atomic_write_bytes(out / "tau_sweep.csv", ("\n".join(lines) + "\n").encode())
     figure = show_tau_sweep(TauSweepResult.from_stored(sweep), tau=sweep["run_tau"], source=sweep["is_standin"],
                             title=f"tau sweep, ZISVFM- on {sweep['dataset']} ({sweep['n_frames']} frames)")

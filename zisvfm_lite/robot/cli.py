@@ -1,6 +1,23 @@
-"""``python -m zisvfm_lite export-grasp-input``: a frame's masks as Contact-GraspNet's input file.
+"""Contact-GraspNet's input file (Sec. IV-G: the masks go to Contact-GraspNet for grasp poses) and
+``python -m zisvfm_lite export-grasp-input``, which writes a frame's masks as that file.
 
-Three sources of a frame and its masks:
+Contact-GraspNet (Sundermeyer et al., ICRA 2021; github.com/NVlabs/contact_graspnet) reads
+``inference.py --np_path FILE.npy`` with ``np.load(FILE, allow_pickle=True).item()``: a dict
+with
+
+* ``depth``  (H, W) float, **metres**, 0 = no measurement;
+* ``K``      (3, 3) camera matrix;
+* ``segmap`` (H, W) int, 0 = background, 1..K = objects (``--local_regions`` /
+  ``--filter_grasps`` crop and filter per object);
+* ``rgb``    (H, W, 3) uint8, optional, used for display only. Its loader converts it with
+  ``cv2.cvtColor(rgb, cv2.COLOR_BGR2RGB)``, i.e. it expects OpenCV's **BGR** channel order,
+  so that is what is written by default (``rgb_order="rgb"`` writes the kit's RGB order for
+  other readers).
+
+Nothing else goes into the ``.npy`` (other readers unpack it too); where the masks came from
+(stand-in or foundation models, which intrinsics) goes into a JSON file beside it.
+
+The command takes the frame and its masks from one of three sources:
 
 * ``--scene NAME``: a bundled scene (or a shared sample), segmented now with ``--backend``;
 * ``--rgb F --depth F``: your own frame (depth in millimetres, or ``--depth-scale``);
@@ -14,29 +31,236 @@ intrinsics are refused unless ``--assume-default-intrinsics``.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from dataclasses import asdict
 from pathlib import Path
 
-from ..camera import DEFAULTS_TEXT, parse_intrinsics, require_intrinsics
+import numpy as np
+
+from ..camera import DEFAULTS_TEXT, MM_PER_M, parse_intrinsics, require_intrinsics
 from ..config import BACKENDS, PipelineConfig
 from ..pipeline import ZISVFM
 from ..reproduce.records import FRAMES_FILE, RUN_FILE, FrameLog, read_json, read_label_png
 from ..reproduce.run_checks import read_run_json
-from ..scenes.datasets import SHARED_SAMPLES_DIR, BundledDataset, FolderDataset, open_dataset
-from ..scenes.scene import load_scene
-from ..viz import format_table
-from .graspnet import RGB_ORDERS, contact_graspnet_input, save_contact_graspnet_input
+from ..scenes.datasets import load_scenes, open_dataset, pick_scene
+from ..scenes.scene import load_scene, relabel_consecutive
+from ..validation import as_label_map, as_metric_depth, as_rgb_image, check_choice
+from ..viz.common import format_table
 from .pointcloud import clouds_table, object_clouds, write_ply
 
+GRASPNET_KEYS = ("rgb", "depth", "K", "segmap")
+RGB_ORDERS = ("bgr", "rgb")
 
-def export_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``export-grasp-input``.
+
+def contact_graspnet_input(rgb, depth_mm, intrinsics, labels, rgb_order: str = "bgr",
+                           allow_default_intrinsics: bool = False) -> dict:
+    """The dict Contact-GraspNet's ``inference.py --np_path`` loads.
+
+    Parameters
+    ----------
+    rgb : array-like, shape (H, W, 3) uint8
+        The colour image in the kit's RGB order.
+    depth_mm : array-like, shape (H, W)
+        Depth in millimetres, 0 = hole (written as metres); depth already in metres is refused
+        (:func:`~zisvfm_lite.validation.as_metric_depth`).
+    intrinsics : Intrinsics
+        The frame's camera; refused when missing or marked ``defaulted`` unless
+        ``allow_default_intrinsics``.
+    labels : array-like, shape (H, W)
+        Instance labels (0 = not an object); renumbered to 1..K.
+    rgb_order : {"bgr", "rgb"}
+        Channel order written under ``rgb`` ("bgr": what Contact-GraspNet's loader expects).
+    allow_default_intrinsics : bool
+        Accept the kit's default intrinsics.
 
     Returns
     -------
-    argparse.ArgumentParser
-        The parser of the command's options (see the module docstring).
+    dict
+        ``rgb`` (H, W, 3) uint8, ``depth`` (H, W) float32 metres, ``K`` (3, 3) float64,
+        ``segmap`` (H, W) int32.
     """
+    check_choice(rgb_order, "rgb_order", RGB_ORDERS)
+    rgb = as_rgb_image(rgb, "rgb")
+    require_intrinsics(intrinsics, allow_default_intrinsics, rgb.shape)  # the principal point in the image
+    depth = (as_metric_depth(depth_mm, "depth_mm", np.float64) / MM_PER_M).astype(np.float32)
+    if depth.shape != rgb.shape[:2]:
+        raise ValueError(f"depth_mm: expected the RGB image's size {rgb.shape[:2]}, got {depth.shape}")
+    segmap = relabel_consecutive(as_label_map(labels, "labels", rgb.shape[:2]))
+    colour = np.ascontiguousarray(rgb[..., ::-1] if rgb_order == "bgr" else rgb)
+    return {"rgb": colour, "depth": depth, "K": np.asarray(intrinsics.matrix, np.float64), "segmap": segmap}
+
+
+def save_contact_graspnet_input(path, data: dict, provenance: dict | None = None) -> Path:
+    """Write the dict as a pickled 0-d ``.npy`` (``np.save``), and ``provenance`` as JSON beside it.
+
+    Parameters
+    ----------
+    path : str or Path
+        Must end in ``.npy`` (``np.save`` would append it otherwise, and Contact-GraspNet picks
+        its loader by the extension).
+    data : dict
+        From :func:`contact_graspnet_input`.
+    provenance : dict, optional
+        Written to ``<path without .npy>.json`` (scene, masks' source, intrinsics, units).
+
+    Returns
+    -------
+    Path
+        The ``.npy`` written.
+    """
+    path = Path(path)
+    if path.suffix != ".npy":
+        raise ValueError(f"path: expected a file name ending in .npy (Contact-GraspNet's --np_path), got {path.name!r}")
+    check_graspnet_dict(data)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.save(path, {k: data[k] for k in GRASPNET_KEYS}, allow_pickle=True)
+    if provenance is not None:
+        path.with_suffix(".json").write_text(json.dumps(provenance, indent=1, sort_keys=True) + "\n")
+    return path
+
+
+def load_contact_graspnet_input(path) -> dict:
+    """Read a file as Contact-GraspNet does (``np.load(path, allow_pickle=True).item()``), checked.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    dict
+        ``rgb``, ``depth``, ``K``, ``segmap`` as stored.
+    """
+    data = np.load(Path(path), allow_pickle=True)
+    if data.shape != ():
+        raise ValueError(f"{path}: expected a pickled dict (a 0-d object array), got an array of shape {data.shape}")
+    return check_graspnet_dict(data.item())
+
+
+def check_graspnet_dict(data) -> dict:
+    """ValueError unless ``data`` has Contact-GraspNet's keys with consistent shapes and dtypes.
+
+    Parameters
+    ----------
+    data : dict
+        The dict to check: ``rgb`` (H, W, 3) uint8, ``depth`` (H, W) float metres,
+        ``segmap`` (H, W) integers and ``K`` 3x3.
+
+    Returns
+    -------
+    dict
+        ``data`` itself.
+
+    Raises
+    ------
+    TypeError
+        If ``data`` is not a dict.
+    ValueError
+        If a key is missing or a shape or dtype is wrong; the message lists every problem.
+    """
+    if not isinstance(data, dict):
+        raise TypeError(f"data: expected a dict with keys {GRASPNET_KEYS}, got {type(data).__name__}")
+    if not set(GRASPNET_KEYS) <= set(data):
+        raise ValueError(f"data: expected a dict with keys {GRASPNET_KEYS}, got {sorted(data)}")
+    depth, rgb, segmap = (np.asarray(data[k]) for k in ("depth", "rgb", "segmap"))
+    expected = {"depth": ("(H, W) float metres", depth.ndim == 2 and depth.dtype.kind == "f"),
+                "rgb": (f"{depth.shape + (3,)} uint8", rgb.shape == depth.shape + (3,) and rgb.dtype == np.uint8),
+                "segmap": (f"{depth.shape} integers", segmap.shape == depth.shape and segmap.dtype.kind in "iu"),
+                "K": ("3x3", np.shape(data["K"]) == (3, 3))}
+    problems = [f"{key}: expected {what}, got {np.shape(data[key])} {np.asarray(data[key]).dtype}"
+                for key, (what, ok) in expected.items() if not ok]
+    if problems:
+        raise ValueError("; ".join(problems))
+    return data
+
+
+def _stored_frame(run_dir, frame):
+    """(scene, stored label map, provenance) of one frame of a reproduction run."""
+    run_dir = Path(run_dir)
+    info_path = next((run_dir / n for n in (RUN_FILE, "merge.json") if (run_dir / n).is_file()), None)
+    if info_path is None:
+        raise FileNotFoundError(f"--run {run_dir}: no {RUN_FILE} or merge.json; expected a run folder, or a cluster "
+                                "launch folder after `python -m zisvfm_lite merge`")
+    info = read_run_json(info_path) if info_path.name == RUN_FILE else read_json(info_path)
+    records, _ = FrameLog(run_dir / FRAMES_FILE).load(repair=False)
+    record = next((r for r in records if str(frame) in (r["frame_id"], str(r["index"]))), None)
+    if frame is None or record is None:
+        raise ValueError(f"--frame: {frame!r} is not recorded in {run_dir} (recorded: "
+                         f"{[r['frame_id'] for r in records[:5]]}{' ...' if len(records) > 5 else ''})")
+    identity = info["identity"]
+    reader = open_dataset(identity["dataset"], identity["root"])
+    if reader.frame_id(record["index"]) != record["frame_id"]:
+        raise ValueError(f"--run: frame {record['index']} of {identity['dataset']} at {identity['root']} is now "
+                         f"{reader.frame_id(record['index'])!r}, not {record['frame_id']!r}; the dataset changed")
+    labels = read_label_png(Path(record.get("run_dir", run_dir)) / record["prediction"])
+    provenance = {k: record.get(k) for k in ("frame_id", "index", "method", "config_hash")}
+    provenance.update(run=str(run_dir), masks=f"stored prediction ({info.get('backend')})",
+                      is_standin=bool(record.get("is_standin")))
+    return reader[record["index"]], labels, provenance
+
+
+def _load_frame(args) -> tuple:
+    """(scene, stored labels or None, provenance) from the command's source arguments."""
+    if args.run is not None:
+        return _stored_frame(args.run, args.frame)
+    if args.rgb is None:
+        scene = pick_scene(load_scenes("bundled+shared"), args.scene, argument="--scene")
+        return scene, None, {"scene": scene.name, "dataset": scene.source.dataset}
+    return load_scene(args.rgb, args.depth, depth_scale=args.depth_scale), None, {"rgb": args.rgb, "depth": args.depth}
+
+
+def _export(args) -> tuple:
+    """Write the command's files; (path, clouds, provenance, intrinsics) for the report."""
+    misuse = {"--frame: only with --run": args.run is None and args.frame is not None,
+              "--depth: only with --rgb (your own frame)": args.rgb is None and args.depth is not None,
+              "--ground-truth: your own frame has no labels here; use --scene or --run": args.rgb and args.ground_truth,
+              "--depth: needed with --rgb (depth in millimetres, 0 = hole)": args.rgb and args.depth is None}
+    problem = next((message for message, wrong in misuse.items() if wrong), None)
+    if problem:
+        raise ValueError(problem)
+    scene, labels, provenance = _load_frame(args)
+    intrinsics = parse_intrinsics(args.K) if args.K else scene.intrinsics
+    require_intrinsics(intrinsics, args.assume_default_intrinsics, scene.rgb.shape)  # before the segmentation
+    if labels is None and args.ground_truth:
+        if scene.labels is None:
+            raise ValueError(f"--ground-truth: scene {scene.name!r} has no labels")
+        labels = scene.labels
+        provenance.update(masks="ground-truth labels", is_standin=False)
+    elif labels is None:
+        model = ZISVFM(PipelineConfig(backend=args.backend))
+        labels = model.segment(scene.rgb, scene.depth).labels
+        provenance.update(masks=f"predicted by ZISVFM: {model.backends.label()}", is_standin=bool(model.is_standin))
+    data = contact_graspnet_input(scene.rgb, scene.depth, intrinsics, labels, rgb_order=args.rgb_order,
+                                  allow_default_intrinsics=args.assume_default_intrinsics)
+    provenance.update(intrinsics=dict(asdict(intrinsics), **{"from": "--K" if args.K else "the scene"}),
+                      depth_unit="m", rgb_channel_order=args.rgb_order, n_objects=int(data["segmap"].max()),
+                      reader="Contact-GraspNet inference.py --np_path (np.load(..., allow_pickle=True).item())")
+    path = save_contact_graspnet_input(args.out, data, provenance)
+    clouds = object_clouds(data["segmap"], scene.depth, intrinsics, rgb=scene.rgb,
+                           allow_default_intrinsics=args.assume_default_intrinsics)
+    if args.ply:
+        write_ply(args.ply, clouds, comment=provenance["masks"].splitlines()[0])
+    return path, clouds, provenance, intrinsics
+
+
+def export_main(argv=None) -> int:
+    """Entry point of ``export-grasp-input`` (its options: see the module docstring and ``--help``).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command-line arguments; None reads ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success, 2 on bad input (the error is printed to stderr).
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "--K" in argv[:-1]:  # --K -570,...: argparse would take the value for an option
+        i = argv.index("--K")
+        argv[i: i + 2] = [f"--K={argv[i + 1]}"]
     p = argparse.ArgumentParser(prog="python -m zisvfm_lite export-grasp-input",
                                 description="Write a frame's object masks, depth (metres), RGB and camera matrix as "
                                             "the .npy file Contact-GraspNet's inference.py --np_path reads.")
@@ -56,123 +280,7 @@ def export_parser() -> argparse.ArgumentParser:
                    help="channel order under 'rgb' (default bgr: Contact-GraspNet's loader converts BGR to RGB)")
     p.add_argument("--ply", default=None, help="also write the object point clouds to this .ply file")
     p.add_argument("--out", required=True, help="the .npy file to write")
-    return p
-
-
-def _named_scene(name: str):
-    readers = [BundledDataset()]
-    if SHARED_SAMPLES_DIR.is_dir() and any(SHARED_SAMPLES_DIR.glob("*_rgb.png")):
-        readers.append(FolderDataset(SHARED_SAMPLES_DIR, kind="samples"))
-    for reader in readers:
-        if name in reader.frame_ids():
-            return reader[reader.index_of(name)]
-    names = [n for r in readers for n in r.frame_ids()]
-    raise ValueError(f"--scene: expected one of {names}, got {name!r}")
-
-
-def _stored_frame(run_dir, frame):
-    """(scene, stored label map, record, run info) of one frame of a reproduction run."""
-    run_dir = Path(run_dir)
-    info_path = next((run_dir / n for n in (RUN_FILE, "merge.json") if (run_dir / n).is_file()), None)
-    if info_path is None:
-        raise FileNotFoundError(f"--run {run_dir}: no {RUN_FILE} or merge.json; expected a run folder, or a cluster "
-                                "launch folder after `python -m zisvfm_lite merge`")
-    info = read_run_json(info_path) if info_path.name == RUN_FILE else read_json(info_path)
-    records, _ = FrameLog(run_dir / FRAMES_FILE).load(repair=False)
-    if frame is None:
-        raise ValueError(f"--frame: which frame? e.g. {[r['frame_id'] for r in records[:5]]}")
-    chosen = [r for r in records if r["frame_id"] == str(frame) or str(r["index"]) == str(frame)]
-    if not chosen:
-        raise ValueError(f"--frame: {frame!r} is not recorded in {run_dir} (recorded: "
-                         f"{[r['frame_id'] for r in records[:5]]}{' ...' if len(records) > 5 else ''})")
-    record = chosen[0]
-    identity = info["identity"]
-    reader = open_dataset(identity["dataset"], identity["root"])
-    if reader.frame_id(record["index"]) != record["frame_id"]:
-        raise ValueError(f"--run: frame {record['index']} of {identity['dataset']} at {identity['root']} is now "
-                         f"{reader.frame_id(record['index'])!r}, not {record['frame_id']!r}; the dataset changed")
-    labels = read_label_png(Path(record.get("run_dir", run_dir)) / record["prediction"])
-    return reader[record["index"]], labels, record, info
-
-
-def _masks(args, scene) -> tuple:
-    """(labels, description, is_standin) for --scene / --rgb: ground truth or the pipeline's masks."""
-    if args.ground_truth:
-        if scene.labels is None:
-            raise ValueError(f"--ground-truth: scene {scene.name!r} has no labels")
-        return scene.labels, "ground-truth labels", False
-    model = ZISVFM(PipelineConfig(backend=args.backend))
-    result = model.segment(scene.rgb, scene.depth)
-    return result.labels, f"predicted by ZISVFM: {model.backends.label()}", model.is_standin
-
-
-def _load_frame(args) -> tuple:
-    """(scene, stored labels or None, provenance) from the command's source arguments."""
-    if args.run is not None:
-        scene, labels, record, info = _stored_frame(args.run, args.frame)
-        source = {"run": str(args.run), "frame_id": record["frame_id"], "index": record["index"],
-                  "method": record.get("method"), "config_hash": record.get("config_hash")}
-        return scene, labels, dict(source, masks=f"stored prediction ({info.get('backend')})",
-                                   is_standin=bool(record.get("is_standin")))
-    if args.ground_truth and args.rgb is not None:
-        raise ValueError("--ground-truth: your own frame has no labels here; use --scene or --run")
-    if args.rgb is not None:
-        if args.depth is None:
-            raise ValueError("--depth: needed with --rgb (depth in millimetres, 0 = hole)")
-        scene = load_scene(args.rgb, args.depth, depth_scale=args.depth_scale)
-        source = {"rgb": str(args.rgb), "depth": str(args.depth)}
-    else:
-        scene = _named_scene(args.scene)
-        source = {"scene": scene.name, "dataset": scene.source.dataset}
-    return scene, None, source
-
-
-def _export(args) -> tuple:
-    """Write the command's files; (path, clouds, provenance, intrinsics) for the report."""
-    if args.run is None and args.frame is not None:
-        raise ValueError("--frame: only with --run")
-    if args.rgb is None and args.depth is not None:
-        raise ValueError("--depth: only with --rgb (your own frame)")
-    scene, labels, provenance = _load_frame(args)
-    intrinsics = parse_intrinsics(args.K) if args.K else scene.intrinsics
-    require_intrinsics(intrinsics, args.assume_default_intrinsics, scene.rgb.shape)  # before the segmentation
-    if labels is None:
-        labels, masks, standin = _masks(args, scene)
-        provenance.update(masks=masks, is_standin=bool(standin))
-    data = contact_graspnet_input(scene.rgb, scene.depth, intrinsics, labels, rgb_order=args.rgb_order,
-                                  allow_default_intrinsics=args.assume_default_intrinsics)
-    provenance.update(intrinsics={"fx": intrinsics.fx, "fy": intrinsics.fy, "cx": intrinsics.cx,
-                                  "cy": intrinsics.cy, "defaulted": bool(intrinsics.defaulted),
-                                  "from": "--K" if args.K else "the scene"},
-                      depth_unit="m", rgb_channel_order=args.rgb_order, n_objects=int(data["segmap"].max()),
-                      reader="Contact-GraspNet inference.py --np_path (np.load(..., allow_pickle=True).item())")
-    path = save_contact_graspnet_input(args.out, data, provenance)
-    clouds = object_clouds(data["segmap"], scene.depth, intrinsics, rgb=scene.rgb,
-                           allow_default_intrinsics=args.assume_default_intrinsics)
-    if args.ply:
-        write_ply(args.ply, clouds, comment=provenance["masks"].splitlines()[0])
-    return path, clouds, provenance, intrinsics
-
-
-def export_main(argv=None) -> int:
-    """Entry point of ``export-grasp-input``.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        The command-line arguments; None reads ``sys.argv[1:]``.
-
-    Returns
-    -------
-    int
-        The exit status: 0 on success, 2 on bad input (the error is printed to stderr).
-    """
-    argv = list(sys.argv[1:] if argv is None else argv)
-    for i, arg in enumerate(argv[:-1]):  # --K -570,...: argparse would take the value for an option
-        if arg == "--K" and argv[i + 1].startswith("-"):
-            argv[i: i + 2] = [f"--K={argv[i + 1]}"]
-            break
-    args = export_parser().parse_args(argv)
+    args = p.parse_args(argv)
     try:
         path, clouds, provenance, intrinsics = _export(args)
     except (ValueError, FileNotFoundError, KeyError) as exc:

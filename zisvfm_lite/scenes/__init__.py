@@ -8,11 +8,3 @@ from .datasets import (BUNDLED_DIR, DATASETS, SHARED_SAMPLES_DIR, BundledDataset
 from .scene import (Scene, SceneSource, load_scene, read_depth, read_label, read_rgb,
                     relabel_consecutive, save_scene)
 from .synthetic import BUNDLED, RECIPES, generate_scene, regenerate_bundled
-
-__all__ = [
-    "Scene", "Intrinsics", "SceneSource", "load_scene", "save_scene", "read_rgb", "read_depth", "read_label",
-    "relabel_consecutive", "DatasetReader", "FrameFiles", "OCIDDataset", "OSDDataset", "HIODDataset",
-    "FolderDataset", "BundledDataset", "DATASETS", "open_dataset", "ocid_instance_labels", "bundled_scenes",
-    "shared_sample_scenes", "BUNDLED_DIR", "SHARED_SAMPLES_DIR", "list_scenes_report",
-    "generate_scene", "regenerate_bundled", "RECIPES", "BUNDLED",
-]

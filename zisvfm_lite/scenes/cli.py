@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -16,26 +17,24 @@ from .scene import read_label, save_scene
 from .synthetic import RECIPES, check_bundled, generate_scene, regenerate_bundled
 
 
-def _object_count(label_path) -> str:
-    if label_path is None:
-        return "unlabelled"
-    labels = read_label(label_path)
-    return f"{int(np.count_nonzero(np.unique(labels)))} objects"
-
-
 def _size(path: Path) -> str:
     try:
-        with Image.open(path) as image:
+        with Image.open(path) as image:  # reads the header only
             return f"{image.width}x{image.height}"
     except Exception:  # a broken file is reported when it is loaded, not here
         return "?"
 
 
-def _folder_section(title: str, reader) -> list[str]:
+def _folder_section(title: str, open_reader) -> list[str]:
+    try:
+        reader = open_reader()
+    except (FileNotFoundError, ValueError) as exc:
+        return [f"{title}: none ({exc})"]
     lines = [f"{title}: {reader.root} ({len(reader)} scenes)"]
-    for i in range(len(reader)):
-        files = reader.frame_files(i)
-        lines.append(f"  {files.frame_id:32s} {_size(files.rgb):>9s}  {_object_count(files.label)}")
+    for files in map(reader.frame_files, range(len(reader))):
+        ids = None if files.label is None else np.unique(read_label(files.label))
+        objects = "unlabelled" if ids is None else f"{np.count_nonzero(ids)} objects"
+        lines.append(f"  {files.frame_id:32s} {_size(files.rgb):>9s}  {objects}")
     return lines
 
 
@@ -55,27 +54,14 @@ def list_scenes_report(folders=()) -> str:
     str
         The report, one line per section title and per scene.
     """
-    if isinstance(folders, (str, Path)):
-        folders = [folders]
-    lines = []
-    try:
-        lines += _folder_section("bundled synthetic scenes (exact labels)", BundledDataset())
-    except FileNotFoundError as exc:
-        lines.append(f"bundled synthetic scenes: none ({exc})")
+    lines = _folder_section("bundled synthetic scenes (exact labels)", BundledDataset)
     if SHARED_SAMPLES_DIR.is_dir():
-        try:
-            lines += _folder_section("shared real samples (approximate labels)", FolderDataset(SHARED_SAMPLES_DIR))
-        except FileNotFoundError as exc:
-            lines.append(f"shared real samples: none ({exc})")
+        lines += _folder_section("shared real samples (approximate labels)", partial(FolderDataset, SHARED_SAMPLES_DIR))
     else:
         lines.append(f"shared real samples: not present (looked for {SHARED_SAMPLES_DIR})")
-    for folder in folders:
-        try:
-            lines += _folder_section("folder", FolderDataset(folder, recursive=True))
-        except (FileNotFoundError, ValueError) as exc:
-            lines.append(f"folder {folder}: {exc}")
-    lines.append(f"(bundled folder: {BUNDLED_DIR}; regenerate with `python -m zisvfm_lite scenes "
-                 "--regenerate`)")
+    for folder in [folders] if isinstance(folders, (str, Path)) else folders:
+        lines += _folder_section(f"folder {folder}", partial(FolderDataset, folder, recursive=True))
+    lines.append(f"(bundled folder: {BUNDLED_DIR}; regenerate with `python -m zisvfm_lite scenes --regenerate`)")
     return "\n".join(lines)
 
 
@@ -97,64 +83,26 @@ def check_dataset_root(root, kind: str | None = None) -> tuple[bool, str]:
     report : str
         One line: the reader, the frame count against the paper's, frames without labels.
     """
-    readers, problems = [], []
+    problems = []
     for name in [kind] if kind else list(PAPER_FRAME_COUNTS):
         try:
-            readers.append(open_dataset(name, root))
+            reader = open_dataset(name, root)
+            break
         except (FileNotFoundError, ValueError) as exc:
             problems.append(str(exc))
-    if not readers:
+    else:
         return False, f"{root}: not a dataset root the kit can read: " + " / ".join(problems)
-    reader = readers[0]
-    unlabelled = sum(reader.frame_files(i).label is None for i in range(len(reader)))
-    paper = PAPER_FRAME_COUNTS.get(reader.kind)
-    shortfall = paper_coverage(reader.kind, len(reader))
-    text = (f"{reader.kind} dataset at {root}: {len(reader):,} frames in the reader's layout"
+    n, paper = len(reader), PAPER_FRAME_COUNTS.get(reader.kind)
+    unlabelled = sum(reader.frame_files(i).label is None for i in range(n))
+    text = (f"{reader.kind} dataset at {root}: {n:,} frames in the reader's layout"
             + (f", the paper used {paper:,}" if paper else " (no published frame count to compare)")
             + (f", {unlabelled:,} of them without a label image" if unlabelled else ""))
-    if shortfall:
-        return False, (f"{text}: INCOMPLETE ({paper - len(reader):,} frames missing, e.g. a half-extracted archive); "
+    if paper_coverage(reader.kind, n):
+        return False, (f"{text}: INCOMPLETE ({paper - n:,} frames missing, e.g. a half-extracted archive); "
                        "extract the whole archive again: runs on this root are marked not comparable with the paper")
     if unlabelled:
         return False, f"{text}: those frames cannot be evaluated; add their label images (<name>_label.png)"
     return True, text + ("; every frame is there" if paper else "")
-
-
-def scenes_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``python -m zisvfm_lite scenes``.
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        Folders to list, ``--check ROOT``, and the bundled scenes' ``--regenerate`` /
-        ``--check-bundled`` / ``--recipe``.
-    """
-    p = argparse.ArgumentParser(prog="python -m zisvfm_lite scenes",
-                                description="List the scenes the kit can see, check a dataset root, or render "
-                                            "the seeded synthetic scenes (bit for bit on every machine).")
-    p.add_argument("folders", nargs="*", help="extra folders of *_rgb.png / *_depth.png / *_label.png")
-    p.add_argument("--check", metavar="ROOT", default=None,
-                   help="compare a dataset root with its reader's layout and the paper's frame counts "
-                        "(OCID 2,390, OSD 111, HIOD 74); exit 1 when frames are missing")
-    p.add_argument("--dataset", choices=("ocid", "osd", "hiod", "folder"), default=None,
-                   help="with --check: the dataset's reader (default: the first whose layout fits)")
-    p.add_argument("--regenerate", action="store_true", help="rewrite the bundled scenes (into --out, default data/)")
-    p.add_argument("--check-bundled", action="store_true",
-                   help="regenerate the bundled scenes in memory and compare them with data/ (or --out)")
-    p.add_argument("--recipe", choices=sorted(RECIPES), help="render one synthetic recipe into --out")
-    p.add_argument("--seed", type=int, default=0, help="with --recipe: the seed")
-    p.add_argument("--size", type=int, nargs=2, metavar=("W", "H"), default=None, help="with --recipe: the size")
-    p.add_argument("--out", type=Path, default=None, help="output (or compared) folder")
-    return p
-
-
-def _render_recipe(args) -> int:
-    start = time.perf_counter()
-    scene = generate_scene(args.recipe, args.seed, args.size, name=f"{args.recipe}_{args.seed}")
-    out = args.out or Path(".")
-    save_scene(scene, out)
-    print(f"{scene!r} written to {out} in {time.perf_counter() - start:.2f} s")
-    return 0
 
 
 def scenes_main(argv=None) -> int:
@@ -170,24 +118,37 @@ def scenes_main(argv=None) -> int:
     int
         0 on success; 1 when ``--check`` / ``--check-bundled`` finds a problem; 2 on misuse.
     """
-    parser = scenes_parser()
-    args = parser.parse_args(argv)
+    p = argparse.ArgumentParser(prog="python -m zisvfm_lite scenes", description="List the scenes the kit can see, "
+                                "check a dataset root, or render the seeded synthetic scenes (bit for bit anywhere).")
+    p.add_argument("folders", nargs="*", help="extra folders of *_rgb.png / *_depth.png / *_label.png")
+    p.add_argument("--check", metavar="ROOT", help="compare a dataset root with its reader's layout and the paper's "
+                   "frame counts (OCID 2,390, OSD 111, HIOD 74); exit 1 when frames are missing")
+    p.add_argument("--dataset", choices=("ocid", "osd", "hiod", "folder"), help="with --check: the reader to use")
+    p.add_argument("--regenerate", action="store_true", help="rewrite the bundled scenes (into --out, default data/)")
+    p.add_argument("--check-bundled", action="store_true", help="compare data/ (or --out) with a regeneration")
+    p.add_argument("--recipe", choices=sorted(RECIPES), help="render one synthetic recipe into --out")
+    p.add_argument("--seed", type=int, default=0, help="with --recipe: the seed")
+    p.add_argument("--size", type=int, nargs=2, metavar=("W", "H"), help="with --recipe: the size")
+    p.add_argument("--out", type=Path, help="output (or compared) folder")
+    args = p.parse_args(argv)
     if args.dataset is not None and args.check is None:
-        parser.error("--dataset: only with --check ROOT")
+        p.error("--dataset: only with --check ROOT")
+    start = time.perf_counter()
     if args.recipe:
-        return _render_recipe(args)
-    if args.check_bundled:
+        scene = generate_scene(args.recipe, args.seed, args.size, name=f"{args.recipe}_{args.seed}")
+        save_scene(scene, args.out or Path("."))
+        print(f"{scene!r} written to {args.out or Path('.')} in {time.perf_counter() - start:.2f} s")
+    elif args.check_bundled:
         problems = check_bundled(args.out)
-        print("\n".join(problems) if problems else "all bundled scenes regenerate bit for bit")
+        print("\n".join(problems) or "all bundled scenes regenerate bit for bit")
         return 1 if problems else 0
-    if args.regenerate:
-        start = time.perf_counter()
+    elif args.regenerate:
         regenerate_bundled(args.out, verbose=True)
         print(f"done in {time.perf_counter() - start:.1f} s")
-        return 0
-    if args.check is None:
+    elif args.check is None:
         print(list_scenes_report(args.folders))
-        return 0
-    ok, report = check_dataset_root(args.check, args.dataset)
-    print(report if ok else f"error: {report}", file=sys.stdout if ok else sys.stderr)
-    return 0 if ok else 1
+    else:
+        ok, report = check_dataset_root(args.check, args.dataset)
+        print(report if ok else f"error: {report}", file=sys.stdout if ok else sys.stderr)
+        return 0 if ok else 1
+    return 0

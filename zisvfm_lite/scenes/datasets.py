@@ -5,7 +5,7 @@ Every reader walks a dataset root laid out as its authors publish it, lists the 
 once in a stable (sorted) order and then gives ``len(reader)``, ``reader[i]`` (a
 :class:`~zisvfm_lite.scenes.scene.Scene`) and ``reader.frame_id(i)`` (a stable string such as
 ``ARID20/table/top/seq05/result_2018-08-20-14-36-02``), so a long evaluation can be sharded
-(``reader.shard_indices(n, k)``) and resumed by frame id.
+by index and resumed by frame id.
 
 Label handling follows the UOIS evaluation code that the ZISVFM authors say they used
 (their README: "The code used to evaluate model performance in this project is from
@@ -35,20 +35,18 @@ occurs, and would turn the first object into background when it does not).
 """
 from __future__ import annotations
 
-import json
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
-from typing import Callable, Iterator
 
 import numpy as np
 
-from ..camera import Intrinsics, as_intrinsics
-from ..constants import DEFAULT_CX, DEFAULT_CY, DEFAULT_FX, DEFAULT_FY, PAPER_FRAME_COUNTS
-from ..paths import DATA_DIR_ENV, data_dir, shared_samples_dir
+from ..camera import Intrinsics, as_intrinsics, parse_intrinsics
+from ..constants import DATA_DIR_ENV, PAPER_FRAME_COUNTS, data_dir, shared_samples_dir
 from .scene import Scene, load_scene
 
-#: The repository's ``data/`` folder (bundled synthetic scenes): ``$ZISVFM_DATA_DIR``, see :mod:`zisvfm_lite.paths`.
+#: The repository's ``data/`` folder (bundled synthetic scenes): ``$ZISVFM_DATA_DIR``, see :mod:`zisvfm_lite.constants`.
 BUNDLED_DIR = data_dir()
 #: The real sample scenes beside the repository (``../shared/samples``, or ``$ZISVFM_SHARED_SAMPLES``),
 #: present only in the development workspace, never in a user's clone.
@@ -59,13 +57,13 @@ OCID_BACKGROUND_LABELS = {"floor": (0, 1), "table": (0, 1, 2)}
 
 @dataclass(frozen=True)
 class FrameFiles:
-    """The files of one frame and what the reader needs to interpret its labels."""
+    """The files of one frame, and for OCID its support ("floor" / "table": which labels are not objects)."""
 
     frame_id: str
     rgb: Path
     depth: Path
     label: Path | None
-    meta: dict = field(default_factory=dict, compare=False, hash=False)
+    support: str | None = None
 
 
 def ocid_instance_labels(raw: np.ndarray, support: str) -> np.ndarray:
@@ -93,9 +91,7 @@ def ocid_instance_labels(raw: np.ndarray, support: str) -> np.ndarray:
     """
     if support not in OCID_BACKGROUND_LABELS:
         raise ValueError(f"support: expected 'floor' or 'table', got {support!r}")
-    out = np.asarray(raw).astype(np.int32, copy=True)
-    out[np.isin(out, OCID_BACKGROUND_LABELS[support])] = 0
-    return out
+    return np.where(np.isin(raw, OCID_BACKGROUND_LABELS[support]), 0, raw).astype(np.int32)
 
 
 def ocid_support(relative_path) -> str:
@@ -111,12 +107,15 @@ def ocid_support(relative_path) -> str:
     str
         ``"table"`` or ``"floor"``.
     """
-    parts = Path(relative_path).parts[:-1]
-    return "table" if "table" in parts else "floor"
+    return "table" if "table" in Path(relative_path).parts[:-1] else "floor"
 
 
 class DatasetReader:
-    """Base class: a sorted list of :class:`FrameFiles`, loaded into scenes on access."""
+    """Base class: a sorted list of :class:`FrameFiles` (``_list_frames``), loaded into scenes on access.
+
+    ``len(reader)``, ``reader[i]`` (negative indices and slices too) and iteration give the
+    scenes in the stable frame order.
+    """
 
     kind = "dataset"
 
@@ -124,37 +123,43 @@ class DatasetReader:
         self.root = Path(root).expanduser()
         self.intrinsics = as_intrinsics(intrinsics)
         self._frames: list[FrameFiles] = self._list_frames()
-        self._index = {f.frame_id: i for i, f in enumerate(self._frames)}
 
-    # subclasses -------------------------------------------------------------------------
-    def _list_frames(self) -> list[FrameFiles]:  # pragma: no cover - interface
-        raise NotImplementedError
-
-    def _label_transform(self, frame: FrameFiles) -> Callable | None:
-        return None
-
-    # sequence protocol ------------------------------------------------------------------
     def __len__(self) -> int:
         return len(self._frames)
-
-    def _check_index(self, i) -> int:
-        if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
-            raise TypeError(f"index: expected an integer, got {type(i).__name__}")
-        n = len(self._frames)
-        if not -n <= i < n:
-            raise IndexError(f"index {i} out of range for {self.kind} reader of {n} frames at {self.root}")
-        return int(i) % n
 
     def __getitem__(self, i):
         if isinstance(i, slice):
             return [self[j] for j in range(*i.indices(len(self)))]
-        frame = self._frames[self._check_index(i)]
+        frame = self.frame_files(i)
+        transform = partial(ocid_instance_labels, support=frame.support) if frame.support else None
         return load_scene(frame.rgb, frame.depth, frame.label, name=frame.frame_id, dataset=self.kind,
-                          intrinsics=self.intrinsics, label_transform=self._label_transform(frame))
+                          intrinsics=self.intrinsics, label_transform=transform)
 
-    def __iter__(self) -> Iterator[Scene]:
-        for i in range(len(self)):
-            yield self[i]
+    def frame_files(self, i) -> FrameFiles:
+        """The files of frame ``i``, without loading them.
+
+        Parameters
+        ----------
+        i : int
+            The frame index; negative counts from the end.
+
+        Returns
+        -------
+        FrameFiles
+            The frame's id, file paths and (OCID) support.
+
+        Raises
+        ------
+        TypeError
+            If ``i`` is not an integer.
+        IndexError
+            If ``i`` is out of range.
+        """
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
+            raise TypeError(f"index: expected an integer, got {type(i).__name__}")
+        if not -len(self) <= i < len(self):
+            raise IndexError(f"index {i} out of range for {self.kind} reader of {len(self)} frames at {self.root}")
+        return self._frames[i]
 
     def frame_id(self, i) -> str:
         """Stable identifier of frame ``i`` (relative path without extension).
@@ -169,22 +174,7 @@ class DatasetReader:
         str
             The frame id.
         """
-        return self._frames[self._check_index(i)].frame_id
-
-    def frame_files(self, i) -> FrameFiles:
-        """The files of frame ``i``, without loading them.
-
-        Parameters
-        ----------
-        i : int
-            The frame index; negative counts from the end.
-
-        Returns
-        -------
-        FrameFiles
-            The frame's id, file paths and label metadata.
-        """
-        return self._frames[self._check_index(i)]
+        return self.frame_files(i).frame_id
 
     def frame_ids(self) -> list[str]:
         """The ids of all frames, in index order.
@@ -196,54 +186,9 @@ class DatasetReader:
         """
         return [f.frame_id for f in self._frames]
 
-    def index_of(self, frame_id: str) -> int:
-        """Index of ``frame_id`` (KeyError naming the reader when it is not there).
-
-        Parameters
-        ----------
-        frame_id : str
-            A frame id, as :meth:`frame_id` gives it.
-
-        Returns
-        -------
-        int
-            The frame's index.
-        """
-        try:
-            return self._index[frame_id]
-        except KeyError:
-            raise KeyError(f"frame {frame_id!r} is not in the {self.kind} reader at {self.root}") from None
-
-    def shard_indices(self, num_shards: int, shard: int) -> list[int]:
-        """Indices of shard ``shard`` of ``num_shards`` (round robin, stable).
-
-        Parameters
-        ----------
-        num_shards : int
-            The number of shards, >= 1.
-        shard : int
-            This shard, in [0, num_shards).
-
-        Returns
-        -------
-        list of int
-            The frame indices ``shard, shard + num_shards, ...``.
-
-        Raises
-        ------
-        ValueError
-            If ``num_shards`` or ``shard`` is not an integer in its range.
-        """
-        if isinstance(num_shards, bool) or not isinstance(num_shards, (int, np.integer)) or num_shards < 1:
-            raise ValueError(f"num_shards: expected an integer >= 1, got {num_shards!r}")
-        if isinstance(shard, bool) or not isinstance(shard, (int, np.integer)) or not 0 <= shard < num_shards:
-            raise ValueError(f"shard: expected an integer in [0, {num_shards}), got {shard!r}")
-        return list(range(int(shard), len(self), int(num_shards)))
-
     def __repr__(self) -> str:
         return f"{type(self).__name__}(root={str(self.root)!r}, frames={len(self)})"
 
-    # helpers ----------------------------------------------------------------------------
     def _require_files(self, rgb: Path, *files: tuple[Path, str]) -> None:
         for path, what in files:
             if not path.is_file():
@@ -251,17 +196,22 @@ class DatasetReader:
                                         "but it does not exist")
 
     def _require_dir(self, path: Path, expected: str) -> Path:
-        if path.exists() and not path.is_dir():
-            raise FileNotFoundError(f"{self.kind} dataset: expected a folder at {path} ({expected}), but it is a "
-                                    f"file; give the dataset's folder{' (--root)' if path == self.root else ''}")
         if not path.is_dir():
-            raise FileNotFoundError(f"{self.kind} dataset: expected a folder at {path} ({expected}), "
-                                    "but it does not exist")
+            problem = (f"it is a file; give the dataset's folder{' (--root)' if path == self.root else ''}"
+                       if path.exists() else "it does not exist")
+            raise FileNotFoundError(f"{self.kind} dataset: expected a folder at {path} ({expected}), but {problem}")
         return path
 
 
-def _sorted_pngs(folder: Path) -> list[Path]:
-    return sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() == ".png")
+def _same_name_frames(reader: DatasetReader, rel: Path, folders, support=None) -> list[FrameFiles]:
+    """The frames of ``rel`` (below the root) whose rgb / depth / label folders hold PNGs of the same names."""
+    rgb_dir, depth_dir, label_dir = (reader._require_dir(reader.root / rel / name, f"{what} PNGs of {rel}")
+                                     for name, what in zip(folders, ("8-bit RGB", "16-bit depth (mm)", "label")))
+    frames = []
+    for rgb in sorted(p for p in rgb_dir.iterdir() if p.is_file() and p.suffix.lower() == ".png"):
+        reader._require_files(rgb, (depth_dir / rgb.name, "depth"), (label_dir / rgb.name, "label"))
+        frames.append(FrameFiles((rel / rgb.stem).as_posix(), rgb, depth_dir / rgb.name, label_dir / rgb.name, support))
+    return frames
 
 
 class OCIDDataset(DatasetReader):
@@ -277,32 +227,17 @@ class OCIDDataset(DatasetReader):
     kind = "ocid"
 
     def _list_frames(self):
-        self._require_dir(self.root, "the OCID-dataset folder with ARID10/, ARID20/, YCB10/ sequences, each "
-                                     "holding rgb/, depth/ and label/")
+        self._require_dir(self.root, "the OCID-dataset folder: ARID10/, ARID20/, YCB10/ of rgb/, depth/, label/")
         sequences = []
-        for dirpath, dirnames, _ in os.walk(self.root, followlinks=True):
-            dirnames.sort()
+        for dirpath, dirnames, _ in os.walk(self.root, followlinks=True):  # datasets are often symlinked
             if "rgb" in dirnames:
-                sequences.append(Path(dirpath))
+                sequences.append(Path(dirpath).relative_to(self.root))
                 dirnames[:] = [d for d in dirnames if d not in ("rgb", "depth", "label", "pcd")]
         if not sequences:
-            raise FileNotFoundError(f"ocid dataset: no sequence folder (one holding rgb/, depth/, label/) found under "
-                                    f"{self.root}; expected e.g. {self.root}/ARID20/table/top/seq05/rgb/*.png")
-        frames = []
-        for seq in sorted(sequences, key=lambda p: p.relative_to(self.root).as_posix()):
-            rel_seq = seq.relative_to(self.root)
-            depth_dir = self._require_dir(seq / "depth", f"16-bit depth PNGs of sequence {rel_seq}")
-            label_dir = self._require_dir(seq / "label", f"label PNGs of sequence {rel_seq}")
-            for rgb in _sorted_pngs(seq / "rgb"):
-                depth, label = depth_dir / rgb.name, label_dir / rgb.name
-                self._require_files(rgb, (depth, "depth"), (label, "label"))
-                rel = (rel_seq / rgb.stem).as_posix()
-                frames.append(FrameFiles(rel, rgb, depth, label, {"support": ocid_support(rel_seq / rgb.name)}))
-        return frames
-
-    def _label_transform(self, frame):
-        support = frame.meta["support"]
-        return lambda raw: ocid_instance_labels(raw, support)
+            raise FileNotFoundError(f"ocid dataset: no sequence folder found under {self.root}; expected e.g. "
+                                    f"{self.root}/ARID20/table/top/seq05/{{rgb,depth,label}}/*.png")
+        return [frame for rel in sorted(sequences, key=lambda p: p.as_posix())
+                for frame in _same_name_frames(self, rel, ("rgb", "depth", "label"), ocid_support(rel / "rgb"))]
 
 
 class OSDDataset(DatasetReader):
@@ -316,16 +251,9 @@ class OSDDataset(DatasetReader):
 
     def _list_frames(self):
         self._require_dir(self.root, "the OSD folder holding image_color/, disparity/ and annotation/")
-        color = self._require_dir(self.root / "image_color", "8-bit RGB PNGs")
-        disparity = self._require_dir(self.root / "disparity", "16-bit depth PNGs in millimetres")
-        annotation = self._require_dir(self.root / "annotation", "8-bit instance label PNGs")
-        frames = []
-        for rgb in _sorted_pngs(color):
-            depth, label = disparity / rgb.name, annotation / rgb.name
-            self._require_files(rgb, (depth, "depth (disparity/)"), (label, "annotation"))
-            frames.append(FrameFiles(rgb.stem, rgb, depth, label))
+        frames = _same_name_frames(self, Path(), ("image_color", "disparity", "annotation"))
         if not frames:
-            raise FileNotFoundError(f"osd dataset: no PNG found in {color}")
+            raise FileNotFoundError(f"osd dataset: no PNG found in {self.root / 'image_color'}")
         return frames
 
 
@@ -341,9 +269,7 @@ class FolderDataset(DatasetReader):
 
     def __init__(self, root, intrinsics=None, recursive: bool = False, require_labels: bool = False,
                  kind: str | None = None):
-        self.recursive, self.require_labels = recursive, require_labels
-        if kind is not None:
-            self.kind = kind
+        self.recursive, self.require_labels, self.kind = recursive, require_labels, kind or self.kind
         super().__init__(root, intrinsics)
 
     def _list_frames(self):
@@ -351,16 +277,14 @@ class FolderDataset(DatasetReader):
         pattern = "**/*_rgb.png" if self.recursive else "*_rgb.png"
         frames = []
         for rgb in sorted(self.root.glob(pattern), key=lambda p: p.relative_to(self.root).as_posix()):
-            stem = rgb.name[: -len("_rgb.png")]
+            stem = rgb.name.removesuffix("_rgb.png")
             depth, label = rgb.with_name(f"{stem}_depth.png"), rgb.with_name(f"{stem}_label.png")
             self._require_files(rgb, (depth, "depth"), *([(label, "label")] if self.require_labels else []))
-            label = label if label.is_file() else None
-            frame_id = (rgb.parent.relative_to(self.root) / stem).as_posix()
-            frames.append(FrameFiles(frame_id, rgb, depth, label))
+            frames.append(FrameFiles((rgb.parent.relative_to(self.root) / stem).as_posix(), rgb, depth,
+                                     label if label.is_file() else None))
         if not frames:
-            raise FileNotFoundError(f"{self.kind} dataset: no *_rgb.png file found in {self.root}"
-                                    f"{' or its sub-folders' if self.recursive else ''}; expected "
-                                    "<name>_rgb.png with <name>_depth.png (and <name>_label.png)")
+            raise FileNotFoundError(f"{self.kind} dataset: no *_rgb.png in {self.root}{' or below' * self.recursive}; "
+                                    "expected <name>_rgb.png with <name>_depth.png (and <name>_label.png)")
         return frames
 
 
@@ -380,17 +304,8 @@ class HIODDataset(FolderDataset):
         super().__init__(root, intrinsics, recursive=True, require_labels=require_labels)
 
 
-def _bundled_intrinsics(root: Path) -> Intrinsics:
-    manifest = root / "scenes.json"
-    if manifest.is_file():
-        camera = json.loads(manifest.read_text()).get("camera", {})
-        if {"fx", "fy", "cx", "cy"} <= set(camera):
-            return Intrinsics(camera["fx"], camera["fy"], camera["cx"], camera["cy"], defaulted=False)
-    return Intrinsics(DEFAULT_FX, DEFAULT_FY, DEFAULT_CX, DEFAULT_CY)  # the synthetic camera's
-
-
 class BundledDataset(FolderDataset):
-    """The synthetic scenes committed under ``data/`` (exact labels, known intrinsics)."""
+    """The synthetic scenes committed under ``data/`` (exact labels, the intrinsics of its ``scenes.json``)."""
 
     kind = "bundled"
 
@@ -398,13 +313,14 @@ class BundledDataset(FolderDataset):
         from_env = f" (named by ${DATA_DIR_ENV})" if root is None and os.environ.get(DATA_DIR_ENV, "").strip() else ""
         root = Path(root) if root is not None else BUNDLED_DIR
         if not root.is_dir():
+            fix = (f"point ${DATA_DIR_ENV} at the folder of the bundled scenes, or unset it" if from_env
+                   else "recreate it with `python -m zisvfm_lite scenes --regenerate`")
             raise FileNotFoundError(f"bundled scenes: expected the folder {root}{from_env}"
-                                    f"{', which is a file' if root.exists() else ''}; "
-                                    + (f"point ${DATA_DIR_ENV} at the folder of the bundled scenes, or unset it"
-                                       if from_env else "recreate it with `python -m zisvfm_lite scenes "
-                                       "--regenerate`"))
-        super().__init__(root, intrinsics if intrinsics is not None else _bundled_intrinsics(root),
-                         require_labels=True)
+                                    f"{', which is a file' if root.exists() else ''}; {fix}")
+        if intrinsics is None:  # without scenes.json: the synthetic camera, the kit's defaults (known, not assumed)
+            manifest = root / "scenes.json"
+            intrinsics = parse_intrinsics(str(manifest)) if manifest.is_file() else Intrinsics()
+        super().__init__(root, intrinsics, require_labels=True)
 
 
 DATASETS = {"ocid": OCIDDataset, "osd": OSDDataset, "hiod": HIODDataset, "folder": FolderDataset,
@@ -420,7 +336,7 @@ def open_dataset(kind: str, root=None, **kwargs) -> DatasetReader:
         The reader's name (case-insensitive), a key of :data:`DATASETS`.
     root : str or pathlib.Path, optional
         The dataset folder; required except for ``"bundled"`` (default: the repository's
-        ``data/``, see :mod:`zisvfm_lite.paths`).
+        ``data/``, see :mod:`zisvfm_lite.constants`).
     **kwargs
         Passed to the reader (e.g. ``intrinsics=``).
 
@@ -461,7 +377,7 @@ def shared_sample_scenes(root=None) -> list[Scene]:
     Parameters
     ----------
     root : str or pathlib.Path, optional
-        The samples folder; default :data:`SHARED_SAMPLES_DIR` (see :mod:`zisvfm_lite.paths`).
+        The samples folder; default :data:`SHARED_SAMPLES_DIR` (see :mod:`zisvfm_lite.constants`).
 
     Returns
     -------
@@ -469,9 +385,7 @@ def shared_sample_scenes(root=None) -> list[Scene]:
         The loaded scenes, empty when the folder is absent or holds no ``*_rgb.png``.
     """
     root = Path(root) if root is not None else SHARED_SAMPLES_DIR
-    if not root.is_dir() or not any(root.glob("*_rgb.png")):
-        return []
-    return list(FolderDataset(root, kind="samples"))
+    return list(FolderDataset(root, kind="samples")) if root.is_dir() and any(root.glob("*_rgb.png")) else []
 
 
 def paper_coverage(kind: str, n_dataset: int, n_run: int | None = None) -> str | None:
@@ -492,18 +406,12 @@ def paper_coverage(kind: str, n_dataset: int, n_run: int | None = None) -> str |
         E.g. "1,200 of the 2,390 ocid frames the paper used (incomplete dataset root)"; None
         when the run covers every frame the paper used (or the dataset has no published count).
     """
-    paper = PAPER_FRAME_COUNTS.get(str(kind).lower())
-    if paper is None:
-        return None
+    paper = PAPER_FRAME_COUNTS.get(str(kind).lower(), 0)
     if n_dataset < paper:
         return f"{n_dataset:,} of the {paper:,} {kind} frames the paper used (incomplete dataset root)"
     if n_run is not None and n_run < paper:
         return f"{n_run:,} of the {paper:,} {kind} frames the paper used (--limit)"
     return None
-
-
-#: The names :func:`load_scenes` accepts besides a folder path.
-SCENE_SETS = ("bundled", "shared", "bundled+shared")
 
 
 def load_scenes(which="bundled") -> list:
@@ -513,7 +421,7 @@ def load_scenes(which="bundled") -> list:
     ----------
     which : str or path, default "bundled"
         ``"bundled"`` (the repository's synthetic scenes, always present), ``"shared"`` (the
-        real samples, :func:`zisvfm_lite.paths.shared_samples_dir`; an empty list when that
+        real samples, :func:`zisvfm_lite.constants.shared_samples_dir`; an empty list when that
         folder is absent), ``"bundled+shared"``, or the path of a folder of ``*_rgb.png`` /
         ``*_depth.png`` / ``*_label.png`` files.
 
@@ -525,20 +433,18 @@ def load_scenes(which="bundled") -> list:
     Raises
     ------
     ValueError
-        If ``which`` is neither one of :data:`SCENE_SETS` nor an existing folder.
+        If ``which`` is neither a name above nor an existing folder.
     """
-    if which == "bundled":
-        return bundled_scenes()
-    if which == "shared":
-        return shared_sample_scenes()
-    if which == "bundled+shared":
-        return bundled_scenes() + shared_sample_scenes()
+    named = {"bundled": bundled_scenes, "shared": shared_sample_scenes,
+             "bundled+shared": lambda: bundled_scenes() + shared_sample_scenes()}
+    if isinstance(which, str) and which in named:
+        return named[which]()
     if not Path(str(which)).is_dir():
         raise ValueError(f"scenes: expected 'bundled', 'shared', 'bundled+shared' or a folder, got {which!r}")
     return list(open_dataset("folder", which))
 
 
-def pick_scene(scenes, name: str | None = None):
+def pick_scene(scenes, name: str | None = None, argument: str = "scene_name"):
     """The scene called ``name`` among ``scenes``.
 
     Parameters
@@ -547,6 +453,8 @@ def pick_scene(scenes, name: str | None = None):
         The scenes to choose from.
     name : str or None, optional
         The scene's name; None picks the first.
+    argument : str, default "scene_name"
+        The name that gave ``name`` (a notebook parameter, a command's option), used in the error.
 
     Returns
     -------
@@ -561,9 +469,7 @@ def pick_scene(scenes, name: str | None = None):
     scenes = list(scenes)
     if not scenes:
         raise ValueError("scenes: expected at least one scene, got none (is ../shared/samples absent?)")
-    if name is None:
-        return scenes[0]
-    for s in scenes:
-        if s.name == name:
-            return s
-    raise ValueError(f"scene_name: expected one of {[s.name for s in scenes]}, got {name!r}")
+    found = [s for s in scenes if name in (None, s.name)]
+    if not found:
+        raise ValueError(f"{argument}: expected one of {[s.name for s in scenes]}, got {name!r}")
+    return found[0]

@@ -56,15 +56,11 @@ class Scene:
     def __post_init__(self):
         self.rgb = as_rgb_image(self.rgb, "rgb")
         self.depth = as_metric_depth(self.depth, f"depth of scene {self.name!r}")
-        if self.depth.shape != self.rgb.shape[:2]:
-            raise ValueError(f"depth: expected the RGB image size {self.rgb.shape[:2]} (H, W) in scene "
-                             f"{self.name!r}, got {self.depth.shape}")
+        if self.depth.shape != self.shape:
+            raise ValueError(f"depth: expected the RGB image size {self.shape}, got {self.depth.shape} ({self.name})")
         if self.labels is not None:
-            self.labels = as_label_map(self.labels, "labels", self.rgb.shape[:2]).astype(np.int32)
+            self.labels = as_label_map(self.labels, "labels", self.shape).astype(np.int32)
         self.intrinsics = as_intrinsics(self.intrinsics)
-        if isinstance(self.source, str):
-            dataset, _, path = self.source.partition(":")
-            self.source = SceneSource(dataset, path)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -74,9 +70,7 @@ class Scene:
     @property
     def object_ids(self) -> np.ndarray:
         """Sorted object labels present in ``labels`` (0 left out); empty when unlabelled."""
-        if self.labels is None:
-            return np.zeros(0, np.int32)
-        ids = np.unique(self.labels)
+        ids = np.zeros(0, np.int32) if self.labels is None else np.unique(self.labels)
         return ids[ids > 0]
 
     @property
@@ -97,10 +91,8 @@ class Scene:
         numpy.ndarray of bool, shape (K, H, W)
             The object masks; K = 0 for an unlabelled frame.
         """
-        ids = self.object_ids
-        if self.labels is None:
-            return np.zeros((0,) + self.shape, bool)
-        return self.labels[None] == ids[:, None, None]
+        labels = np.zeros(self.shape, np.int32) if self.labels is None else self.labels
+        return labels[None] == self.object_ids[:, None, None]
 
     def points(self) -> np.ndarray:
         """Every pixel back-projected through ``intrinsics`` into the camera frame.
@@ -113,8 +105,7 @@ class Scene:
         return point_map(self.depth, self.intrinsics).astype(np.float32)
 
     def __repr__(self) -> str:
-        h, w = self.shape
-        holes = 100.0 * float(np.mean(self.depth == 0))
+        (h, w), holes = self.shape, 100.0 * float(np.mean(self.depth == 0))
         objects = "unlabelled" if self.labels is None else f"{self.num_objects} objects"
         return (f"Scene(name={self.name!r}, {w}x{h}, {objects}, holes={holes:.1f}%, "
                 f"source={str(self.source)!r}, intrinsics={'default' if self.intrinsics.defaulted else 'known'})")
@@ -131,37 +122,27 @@ def _require_file(path, what: str) -> Path:
     return path
 
 
-def _png_header(path: Path) -> tuple[int, int, int | None] | None:
-    """(bit depth, colour type, significant bits from sBIT or None) of a PNG, None for other files.
+def _png_sbit(path: Path) -> int | None:
+    """The significant bits of a PNG's sBIT chunk (e.g. 12 for many 16-bit cameras), None without one.
 
-    Written by hand because neither Pillow nor OpenCV reports a PNG's sBIT chunk (the number
-    of bits a 16-bit file really uses, e.g. 12 for many cameras); only the chunk headers
+    Written by hand because neither Pillow nor OpenCV reports the chunk; only the chunks
     before the image data are read.
     """
     with open(path, "rb") as handle:
         if handle.read(8) != b"\x89PNG\r\n\x1a\n":
             return None
-        depth = colour = sbit = None
-        while True:
-            head = handle.read(8)
-            if len(head) < 8:
-                break
+        while len(head := handle.read(8)) == 8:
             length, kind = struct.unpack(">I4s", head)
-            data = handle.read(length)
-            handle.read(4)  # CRC
-            if kind == b"IHDR":
-                depth, colour = data[8], data[9]
-            elif kind == b"sBIT" and data:
-                sbit = max(data[:3])
-            elif kind in (b"IDAT", b"IEND"):
-                break
-    return None if depth is None else (depth, colour, sbit)
+            data = handle.read(length + 4)[:length]  # the chunk and its CRC
+            if kind == b"sBIT" and data:
+                return max(data[:3])
+            if kind in (b"IDAT", b"IEND"):
+                return None
+    return None
 
 
-def _rgb16_to_uint8(array: np.ndarray, path: Path, sbit: int | None, bits: int | None) -> np.ndarray:
-    """Scale 16-bit RGB to 0..255 by the bits it uses: ``bits``, else the PNG's sBIT, else the data's range."""
-    if bits is None:
-        bits = sbit
+def _rgb16_to_uint8(array: np.ndarray, path: Path, bits: int | None) -> np.ndarray:
+    """Scale 16-bit RGB to 0..255 by the bits it uses: ``bits`` (given or the PNG's sBIT), else the data's range."""
     if bits is None:
         top = int(array.max(initial=0))
         bits = next(b for b in (10, 12, 14, 16) if top < 2 ** b)
@@ -203,26 +184,14 @@ def read_rgb(path, bits: int | None = None) -> np.ndarray:
         If the file cannot be decoded or is not a 3-channel colour image, or ``bits`` is out of range.
     """
     path = _require_file(path, "rgb image")
-    header = _png_header(path)
-    if header is not None and header[0] == 16 and header[1] in (2, 6):  # 16-bit truecolour (+ alpha)
-        array = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-        if array is None:
-            raise ValueError(f"rgb image {path}: could not be decoded by OpenCV")
-        rgb = cv2.cvtColor(array[..., :3], cv2.COLOR_BGR2RGB)
-        return _rgb16_to_uint8(rgb, path, header[2], bits)
-    try:
-        with Image.open(path) as image:
-            mode = image.mode
-            if mode in ("P", "PA", "RGBA", "CMYK", "YCbCr", "LA"):
-                image = image.convert("RGB")
-                mode = "RGB"
-            array = np.array(image)
-    except OSError as exc:
-        raise ValueError(f"rgb image {path}: could not be decoded ({exc})") from exc
-    if mode != "RGB" or array.ndim != 3 or array.shape[2] != 3 or array.dtype != np.uint8:
-        raise ValueError(f"rgb image {path}: expected an 8-bit or 16-bit 3-channel colour image, got PIL mode "
-                         f"{mode!r} with shape {array.shape} and dtype {array.dtype}")
-    return array
+    array = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)  # palette images expanded, alpha a 4th channel
+    if array is None:
+        raise ValueError(f"rgb image {path}: could not be decoded by OpenCV")
+    if array.ndim != 3 or array.shape[2] not in (3, 4) or array.dtype not in (np.uint8, np.uint16):
+        raise ValueError(f"rgb image {path}: expected an 8-bit or 16-bit 3-channel colour image, got shape "
+                         f"{array.shape} and dtype {array.dtype}")
+    rgb = cv2.cvtColor(array[..., :3], cv2.COLOR_BGR2RGB)
+    return rgb if rgb.dtype == np.uint8 else _rgb16_to_uint8(rgb, path, _png_sbit(path) if bits is None else bits)
 
 
 def read_depth(path, depth_scale: float = 1.0) -> np.ndarray:
@@ -255,26 +224,19 @@ def read_depth(path, depth_scale: float = 1.0) -> np.ndarray:
         implausible in millimetres, or ``depth_scale`` is not a number > 0.
     """
     path = _require_file(path, "depth image")
-    if path.suffix.lower() == ".npy":
-        array = np.load(path)
-    else:
-        array = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-        if array is None:
-            raise ValueError(f"depth image {path}: could not be decoded by OpenCV")
-    if array.ndim == 3:
-        raise ValueError(f"depth image {path}: expected a single-channel 16-bit or float image in millimetres, "
-                         f"got {array.shape[2]} channels (a colorized depth picture is not depth)")
+    array = np.load(path) if path.suffix.lower() == ".npy" else cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if array is None:
+        raise ValueError(f"depth image {path}: could not be decoded by OpenCV")
+    if array.ndim == 3:  # a colourised picture of depth
+        raise ValueError(f"depth image {path}: expected one channel of depth (mm), got {array.shape[2]} channels")
     if array.dtype not in (np.uint16, np.int16, np.int32, np.uint32) and array.dtype.kind != "f":
-        raise ValueError(f"depth image {path}: expected 16-bit integer (millimetres) or float depth, got dtype "
-                         f"{array.dtype}; an 8-bit image cannot hold metric depth")
+        raise ValueError(f"depth image {path}: expected 16-bit integer or float depth (mm), got {array.dtype}")
     if isinstance(depth_scale, bool) or not isinstance(depth_scale, (int, float, np.number)) \
             or not np.isfinite(depth_scale) or depth_scale <= 0:
         raise ValueError(f"depth_scale: expected millimetres per stored unit (> 0; 1000 for metres), "
                          f"got {depth_scale!r}")
-    array = array.astype(np.float32)
-    if depth_scale != 1.0:  # scaled before the unit check, which is on millimetres
-        array = (array * np.float32(depth_scale)).astype(np.float32)
-    return as_metric_depth(array, f"depth image {path}")
+    # scaled before the unit check, which is on millimetres (a scale of 1 changes no value)
+    return as_metric_depth(array.astype(np.float32) * np.float32(depth_scale), f"depth image {path}")
 
 
 def read_label(path) -> np.ndarray:
@@ -303,23 +265,15 @@ def read_label(path) -> np.ndarray:
     path = _require_file(path, "label image")
     try:
         with Image.open(path) as image:
-            mode = image.mode
             array = np.array(image)  # mode 'P' gives palette indices, 'I;16' gives uint16
     except OSError as exc:
         raise ValueError(f"label image {path}: could not be decoded ({exc})") from exc
-    if array.ndim == 3:
-        channels = array[..., :3]
-        if channels.shape[2] == 3 and (channels == channels[..., :1]).all():
-            array = channels[..., 0]
-        else:
-            raise ValueError(f"label image {path}: expected a single-channel index image (0 = not an object, "
-                             f"1..K = objects), got a {array.shape[2]}-channel colour image (PIL mode {mode!r}); "
-                             "convert colour-coded masks to indices first")
-    if array.dtype.kind not in "iub":
-        raise ValueError(f"label image {path}: expected integer indices, got dtype {array.dtype}")
-    if array.dtype.kind == "i" and array.size and array.min() < 0:
-        raise ValueError(f"label image {path}: expected indices >= 0, found {array.min()}")
-    return array.astype(np.int32)
+    if array.ndim == 3 and array.shape[2] >= 3 and (array[..., :3] == array[..., :1]).all():
+        array = array[..., 0]  # a grey picture of the indices
+    if array.ndim != 2:
+        raise ValueError(f"label image {path}: expected a single-channel index image (0 = not an object, 1..K = "
+                         f"objects), got a colour image of shape {array.shape}; convert colour masks to indices first")
+    return as_label_map(array, f"label image {path}").astype(np.int32)  # whole, non-negative indices
 
 
 def relabel_consecutive(labels: np.ndarray) -> np.ndarray:
@@ -396,9 +350,8 @@ def load_scene(rgb_path, depth_path, label_path=None, *, name: str | None = None
     if label_path is not None:
         labels = _sized_as(rgb, rgb_path, read_label(label_path), f"label image {label_path}")
         labels = relabel_consecutive(labels if label_transform is None else label_transform(labels))
-    if name is None:
-        name = rgb_path.stem[:-4] if rgb_path.stem.endswith("_rgb") else rgb_path.stem
-    return Scene(rgb=rgb, depth=depth, labels=labels, intrinsics=as_intrinsics(intrinsics), name=name,
+    return Scene(rgb=rgb, depth=depth, labels=labels, intrinsics=as_intrinsics(intrinsics),
+                 name=rgb_path.stem.removesuffix("_rgb") if name is None else name,
                  source=SceneSource(dataset, str(rgb_path)))
 
 
@@ -427,12 +380,10 @@ def save_scene(scene: Scene, folder, name: str | None = None) -> dict[str, Path]
     name = name or scene.name
     paths = {"rgb": folder / f"{name}_rgb.png", "depth": folder / f"{name}_depth.png"}
     _imwrite(paths["rgb"], cv2.cvtColor(scene.rgb, cv2.COLOR_RGB2BGR))
-    depth = np.clip(np.floor(scene.depth.astype(np.float64) + 0.5), 0, 65535).astype(np.uint16)
-    _imwrite(paths["depth"], depth)
+    _imwrite(paths["depth"], np.clip(np.floor(scene.depth.astype(np.float64) + 0.5), 0, 65535).astype(np.uint16))
     if scene.labels is not None:
         paths["label"] = folder / f"{name}_label.png"
-        dtype = np.uint8 if scene.labels.max(initial=0) < 256 else np.uint16
-        _imwrite(paths["label"], scene.labels.astype(dtype))
+        _imwrite(paths["label"], scene.labels.astype(np.uint8 if scene.labels.max(initial=0) < 256 else np.uint16))
     return paths
 
 

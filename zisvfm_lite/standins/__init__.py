@@ -12,14 +12,10 @@ They share the interfaces of ``zisvfm_lite.models.interfaces`` with the real mod
 the pipeline cannot tell them apart; every one says "stand-in" in its ``name`` and has
 ``is_standin = True``. Their results are NOT the paper's.
 """
-from ..camera import Intrinsics
 from .backends import build_standin_backends
-from .descriptor import HEAD_NAMES, HandcraftedPatchDescriptor
-from .geometry import boundary_cues
-from .proposals import DEFAULT_GRANULARITIES, DepthProposalGenerator, FrameGeometry, Granularity, StandinWarning
+from .descriptor import HandcraftedPatchDescriptor
+from .proposals import DepthProposalGenerator, StandinWarning
 from .segmenter import GrabCutPromptedSegmenter
 
 __all__ = ["DepthProposalGenerator", "HandcraftedPatchDescriptor", "GrabCutPromptedSegmenter",
-           "build_standin_backends", "Granularity", "DEFAULT_GRANULARITIES", "HEAD_NAMES", "Intrinsics",
-           "boundary_cues", "FrameGeometry",
-           "StandinWarning"]
+           "build_standin_backends", "StandinWarning"]

@@ -29,21 +29,18 @@ def build_standin_backends(seed: int = 0, **options) -> Backends:
     Backends
         The three stand-ins.
     """
-    kwargs = {cls: {} for cls in _PREFIXES.values()}
+    kwargs = {prefix: {} for prefix in _PREFIXES}
     for key, value in options.items():
-        for prefix, cls in _PREFIXES.items():
-            if key.startswith(prefix):
-                kwargs[cls][key[len(prefix):]] = value
-                break
-        else:
+        prefix = key.split("_", 1)[0] + "_"
+        if prefix not in kwargs:
             raise ValueError(f"{key}: expected an option prefixed by one of {sorted(_PREFIXES)}, "
                              "e.g. proposals_points_per_side=16")
+        kwargs[prefix][key[len(prefix):]] = value
     try:
-        proposals = DepthProposalGenerator(**kwargs[DepthProposalGenerator])
-        descriptor = HandcraftedPatchDescriptor(**kwargs[HandcraftedPatchDescriptor])
-        segmenter = GrabCutPromptedSegmenter(seed=seed, **kwargs[GrabCutPromptedSegmenter])
+        proposals, descriptor = (_PREFIXES[p](**kwargs[p]) for p in ("proposals_", "descriptor_"))
+        segmenter = GrabCutPromptedSegmenter(seed=seed, **kwargs["segmenter_"])
     except TypeError as exc:
         raise ValueError(f"options: {exc}") from exc
-    notes = ["STAND-IN backends: classical, weight-free teaching models with the interfaces of SAM and "
-             "DINOv2; their numbers are not the paper's."]
-    return Backends(proposals=proposals, descriptor=descriptor, segmenter=segmenter, notes=notes)
+    return Backends(proposals=proposals, descriptor=descriptor, segmenter=segmenter,
+                    notes=["STAND-IN backends: classical, weight-free teaching models with the interfaces of SAM and "
+                           "DINOv2; their numbers are not the paper's."])

@@ -35,10 +35,15 @@ nearest to the median, :func:`robust_z`; with 50 % this would be 1.4826 x the me
 absolute deviation, which a frame of table, wall and floor inflates, so that a dark box
 on a grey table would sit only a deviation or two from the median), the head's z-vector is
 divided by :data:`SPREAD` * sqrt(#features), and a constant 1 is prepended:
-``key = [1, z / (SPREAD sqrt(D))]``. The median patch (the background, which covers most
-of a tabletop image) has key ~ [1, 0], so its cosine similarity to another patch is
+``key = [1, u]``, ``u = z / (SPREAD sqrt(D))``. The median patch (the background, which covers
+most of a tabletop image) has key ~ [1, 0], so its cosine similarity to another patch is
 1 / |key|: about 0.9 for other background patches, whose z-scores are of order 1, and
-well below tau = 0.47 for objects, which sit many deviations away from the median.
+below tau = 0.47 for objects, which sit many deviations away from the median.
+
+Keys are bounded: ``u`` is shortened to length :data:`KEY_BOUND` = 5 where it is longer, so no
+head's cosine to the background falls below 1 / sqrt(26) ~ 0.2. DINOv2's keys, computed after a
+layer norm, are bounded too and share a large common part; unbounded z-scores, which grow without
+limit on clean synthetic colours, would put every distinct object at ~0.03, where tau changes nothing.
 
 Frequent appearances count as background: a patch's z-vector is multiplied by a rarity
 gain that is ~1 when few patches look like it and falls to 0 when more than twice
@@ -78,35 +83,15 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from scipy.special import softmax
 
 from ..models.interfaces import PatchFeatures
-from ..validation import as_rgb_image, check_positive_int
+from ..validation import as_rgb_image, check_bool, check_int, check_number
 
 HEAD_NAMES = ("colour", "chroma", "texture", "gradient energy", "local contrast", "layout")
 #: The diffuse, not object-centric head (module docstring).
 LAYOUT_HEAD = "layout"
 N_ORIENTATION_BINS = 8
-
-
-def pad_to_patches(image: np.ndarray, patch_size: int) -> np.ndarray:
-    """Pad at the bottom and right to a multiple of ``patch_size`` (edge replication, so the
-    padding adds no artificial edge; DINOv2 pads its normalised input with zeros).
-
-    Parameters
-    ----------
-    image : numpy.ndarray
-        (H, W) or (H, W, C) image.
-    patch_size : int
-        The patch side K.
-
-    Returns
-    -------
-    numpy.ndarray
-        The padded image, (ceil(H / K) K, ceil(W / K) K[, C]).
-    """
-    h, w = image.shape[:2]
-    ph, pw = -h % patch_size, -w % patch_size
-    return cv2.copyMakeBorder(image, 0, ph, 0, pw, cv2.BORDER_REPLICATE)
 
 
 def _blocks(channel: np.ndarray, k: int) -> np.ndarray:
@@ -131,78 +116,38 @@ def patch_cues(rgb: np.ndarray, patch_size: int = 14) -> dict[str, np.ndarray]:
         Head name -> (h, w, D_head) float64 cue vectors.
     """
     k = patch_size
-    img = pad_to_patches(rgb, k)
-    lab = cv2.cvtColor(img.astype(np.float32) / 255.0, cv2.COLOR_RGB2LAB)
-    # float64 from here on: the gradients and their angles must not depend on which SIMD
+    # Edge replication to a multiple of k at the bottom and right adds no artificial edge
+    # (DINOv2 pads its normalised input with zeros).
+    img = cv2.copyMakeBorder(rgb, 0, -rgb.shape[0] % k, 0, -rgb.shape[1] % k, cv2.BORDER_REPLICATE)
+    # float64 after the conversion: the gradients and their angles must not depend on which SIMD
     # kernels numpy / OpenCV dispatch (float32 arctan2 differs in the last bit between them).
-    lab = lab.astype(np.float64)
+    lab = cv2.cvtColor(img.astype(np.float32) / 255.0, cv2.COLOR_RGB2LAB).astype(np.float64)
     L, a, b = lab[..., 0], lab[..., 1], lab[..., 2]
     gx = cv2.Sobel(L, cv2.CV_64F, 1, 0, ksize=3)
     gy = cv2.Sobel(L, cv2.CV_64F, 0, 1, ksize=3)
     mag = np.hypot(gx, gy)
-    chroma_grad = (np.abs(cv2.Sobel(a, cv2.CV_64F, 1, 0)) + np.abs(cv2.Sobel(a, cv2.CV_64F, 0, 1))
-                   + np.abs(cv2.Sobel(b, cv2.CV_64F, 1, 0)) + np.abs(cv2.Sobel(b, cv2.CV_64F, 0, 1)))
-    bins = orientation_bins(gx, gy)
+    chroma_grad = sum(np.abs(cv2.Sobel(c, cv2.CV_64F, dx, 1 - dx)) for c in (a, b) for dx in (1, 0))
+    # Unsigned orientation bins centred on multiples of 180 / 8 degrees, so the orientations
+    # drawn and man-made edges take most often (0, 45, 90, 135) fall mid-bin, never on an
+    # edge where the last bit of arctan2 would decide.
+    bins = np.floor(np.arctan2(gy, gx) % np.pi / np.pi * N_ORIENTATION_BINS + 0.5).astype(int) % N_ORIENTATION_BINS
 
-    Lb, ab, bb = _blocks(L, k), _blocks(a, k), _blocks(b, k)
-    Mb = _blocks(mag, k)
+    Lb, ab, bb, Mb = (_blocks(c, k) for c in (L, a, b, mag))
     hist = np.stack([(Mb * (_blocks(bins, k) == i)).mean(axis=-1) for i in range(N_ORIENTATION_BINS)], axis=-1)
     p10, p90 = np.percentile(Lb, [10, 90], axis=-1)
+    # layout: patch row and column in [0, 1] and the large-scale illumination (L* low-passed
+    # with sigma = 1/8 of the longer side: a lamp's fall-off, a shadowed half of the table).
+    h, w = L.shape[0] // k, L.shape[1] // k
+    rows, cols = np.mgrid[0:h, 0:w].astype(np.float32)
+    shading = _blocks(cv2.GaussianBlur(L, (0, 0), max(L.shape) / 8.0), k).mean(-1)
     return {
         "colour": np.stack([Lb.mean(-1), ab.mean(-1), bb.mean(-1)], -1),
         "chroma": np.stack([ab.mean(-1), bb.mean(-1), ab.std(-1), bb.std(-1)], -1),
         "texture": np.sqrt(hist),
         "gradient energy": np.stack([Mb.mean(-1), Mb.std(-1), _blocks(chroma_grad, k).mean(-1)], -1),
         "local contrast": np.stack([Lb.std(-1), p90 - p10], -1),
-        "layout": layout_cue(L, k),
+        "layout": np.stack([rows / max(h - 1, 1), cols / max(w - 1, 1), shading], -1),
     }
-
-
-def orientation_bins(gx: np.ndarray, gy: np.ndarray, n_bins: int = N_ORIENTATION_BINS) -> np.ndarray:
-    """Unsigned gradient orientation (mod 180 degrees) as a bin index in [0, n_bins).
-
-    The bins are centred on multiples of 180 / n_bins degrees, so the orientations that
-    drawn and man-made edges take most often (0, 45, 90, 135 degrees with 8 bins) fall in
-    the middle of a bin, never on an edge where the last bit of arctan2 would decide.
-
-    Parameters
-    ----------
-    gx, gy : numpy.ndarray
-        Image gradients (float64).
-    n_bins : int
-        Number of orientation bins.
-
-    Returns
-    -------
-    numpy.ndarray of int
-        The bin of every pixel.
-    """
-    angle = np.arctan2(gy, gx) % np.pi
-    return np.floor(angle / np.pi * n_bins + 0.5).astype(int) % n_bins
-
-
-def layout_cue(lightness: np.ndarray, patch_size: int) -> np.ndarray:
-    """The ``layout`` head's descriptor, (h, w, 3): patch row and column in [0, 1] and the
-    mean of L* low-passed with a Gaussian of sigma = 1/8 of the longer image side (the
-    large-scale illumination: a lamp's fall-off, a shadowed half of the table).
-
-    Parameters
-    ----------
-    lightness : (H_pad, W_pad) float64
-        CIELAB L* of the padded image.
-    patch_size : int
-        Patch side.
-
-    Returns
-    -------
-    numpy.ndarray
-        (h, w, 3) row, column, large-scale shading.
-    """
-    k = patch_size
-    h, w = lightness.shape[0] // k, lightness.shape[1] // k
-    shading = cv2.GaussianBlur(lightness, (0, 0), max(lightness.shape) / 8.0)
-    rows, cols = np.mgrid[0:h, 0:w].astype(np.float32)
-    return np.stack([rows / max(h - 1, 1), cols / max(w - 1, 1), _blocks(shading, k).mean(-1)], -1)
 
 
 def robust_trend(features: np.ndarray, grid_shape: tuple[int, int], iterations: int = 8,
@@ -241,11 +186,9 @@ def robust_trend(features: np.ndarray, grid_shape: tuple[int, int], iterations: 
         y = features[:, j]
         fit = np.full_like(y, np.median(y))
         for _ in range(iterations):
-            residual = y - fit
-            u = residual / (cutoff * 1.4826 * np.median(np.abs(residual)) + 1e-12)
+            u = (y - fit) / (cutoff * 1.4826 * np.median(np.abs(y - fit)) + 1e-12)
             root_weight = np.where(np.abs(u) < 1.0, 1.0 - u * u, 0.0)   # sqrt of the biweight
-            coef = np.linalg.lstsq(design * root_weight[:, None], y * root_weight, rcond=None)[0]
-            fit = design @ coef
+            fit = design @ np.linalg.lstsq(design * root_weight[:, None], y * root_weight, rcond=None)[0]
         trend[:, j] = fit
     return trend
 
@@ -279,34 +222,9 @@ def robust_z(features: np.ndarray, floor: float = 1e-3, core_share: float = 0.5)
 
     med = np.median(features, axis=0)
     deviation = np.abs(features - med)
-    if core_share == 0.5:
-        spread = 1.4826 * np.median(deviation, axis=0)
-    else:
-        spread = np.quantile(deviation, core_share, axis=0) / norm.ppf(0.5 + 0.5 * core_share)
+    spread = np.quantile(deviation, core_share, axis=0) / norm.ppf(0.5 + 0.5 * core_share)
     scale = np.maximum(spread, floor * (np.abs(features).max(axis=0) + 1e-6))
     return (features - med) / scale
-
-
-def appearance_share(z: np.ndarray, bandwidth: float, far: np.ndarray | None = None) -> np.ndarray:
-    """The share of the image's patches that look like each patch.
-
-    Parameters
-    ----------
-    z : (N_p, D) float64, the patches' robust z-scores.
-    bandwidth : width of the Gaussian kernel in the z-space (RMS deviations).
-    far : (N_p, N_p) bool or None; when given, only the pairs marked True count (the
-        patches far from each patch), still divided by N_p.
-
-    Returns
-    -------
-    (N_p,) float64 in [0, 1]
-    """
-    sq = np.sum(z * z, axis=1)
-    d2 = np.maximum(sq[:, None] + sq[None, :] - 2.0 * z @ z.T, 0.0)
-    kernel = np.exp(-d2 / (2.0 * bandwidth ** 2))
-    if far is not None:
-        kernel = np.where(far, kernel, 0.0)
-    return kernel.mean(axis=1)
 
 
 def far_pairs(grid_shape: tuple[int, int], radius: float) -> np.ndarray:
@@ -329,33 +247,37 @@ def far_pairs(grid_shape: tuple[int, int], radius: float) -> np.ndarray:
 def rarity_gain(z: np.ndarray, bandwidth: float, common_share: float, far: np.ndarray | None = None) -> np.ndarray:
     """The rarity gain of every patch: ~1 for rare appearances, 0 for common ones.
 
-    exp(-share / common_share), cut linearly to 0 between one and two ``common_share``,
-    share = :func:`appearance_share`. This is the global-contrast saliency prior (Cheng et
-    al., CVPR 2011): what covers a large part of the image is background, even when it is
-    not the median. With ``far`` only look-alikes *away* from the patch count, so an
-    appearance is common when it recurs across the frame (a table, a wall), not when one
-    large compact object repeats it within itself.
+    exp(-share / common_share), cut linearly to 0 between one and two ``common_share``, where
+    share is the share of the image's patches that look like the patch (a Gaussian kernel
+    of width ``bandwidth`` in the z-space, summed and divided by N_p). This is the
+    global-contrast saliency prior (Cheng et al., CVPR 2011): what covers a large part of
+    the image is background, even when it is not the median. With ``far`` only look-alikes
+    *away* from the patch count, so an appearance is common when it recurs across the frame
+    (a table, a wall), not when one large compact object repeats it within itself.
 
     Parameters
     ----------
     z : (N_p, D) float64 robust z-scores.
-    bandwidth : kernel width (:func:`appearance_share`).
+    bandwidth : width of the Gaussian kernel in the z-space (RMS deviations).
     common_share : the share at which the gain is exp(-1) (it is 0 from twice that on).
-    far : optional (N_p, N_p) bool pairs that count (:func:`far_pairs`).
+    far : optional (N_p, N_p) bool, the pairs that count (:func:`far_pairs`); None: all pairs.
 
     Returns
     -------
     (N_p,) float64 in [0, 1]
     """
-    share = appearance_share(z, bandwidth, far) / common_share
+    sq = np.sum(z * z, axis=1)
+    kernel = np.exp(-np.maximum(sq[:, None] + sq[None, :] - 2.0 * z @ z.T, 0.0) / (2.0 * bandwidth ** 2))
+    share = (kernel if far is None else np.where(far, kernel, 0.0)).mean(axis=1) / common_share
     return np.exp(-share) * np.clip(2.0 - share, 0.0, 1.0)
 
 
 #: Softmax temperature of the appearance heads' attention rows (smaller = more peaked) and of
 #: the diffuse ``layout`` head (larger = flatter); robust deviations that count as "one unit"
 #: in a key (larger = background patches more similar to each other and to objects); width of
-#: the rarity gain's kernel (:func:`appearance_share`).
-TEMPERATURE, LAYOUT_TEMPERATURE, SPREAD, BANDWIDTH = 0.25, 2.0, 2.0, 0.5
+#: the rarity gain's kernel (:func:`rarity_gain`); the largest length of a head's key part
+#: after the common 1 (module docstring: a head's cosine to the background is >= 1 / sqrt(26)).
+TEMPERATURE, LAYOUT_TEMPERATURE, SPREAD, BANDWIDTH, KEY_BOUND = 0.25, 2.0, 2.0, 0.5, 5.0
 
 
 class HandcraftedPatchDescriptor:
@@ -380,22 +302,14 @@ class HandcraftedPatchDescriptor:
 
     def __init__(self, patch_size: int = 14, common_share: float | None = 0.04, layout_gain: float = 2.4,
                  rarity_radius: float | None = 5.0, core_share: float = 0.3, detrend: bool = True):
-        self.patch_size = check_positive_int(patch_size, "patch_size", minimum=2)
-        if not (layout_gain >= 0 and np.isfinite(layout_gain)):
-            raise ValueError(f"layout_gain: expected a non-negative number, got {layout_gain}")
-        self.layout_gain = float(layout_gain)
-        if common_share is not None and not (0 < common_share <= 1):
-            raise ValueError(f"common_share: expected a share in (0, 1] or None, got {common_share}")
-        self.common_share = common_share
-        if rarity_radius is not None and not (rarity_radius >= 0 and np.isfinite(rarity_radius)):
-            raise ValueError(f"rarity_radius: expected a non-negative number of patches or None, got {rarity_radius}")
-        self.rarity_radius = None if rarity_radius is None else float(rarity_radius)
-        if not (0.0 < core_share < 1.0):
-            raise ValueError(f"core_share: expected a share in (0, 1), got {core_share}")
-        self.core_share = float(core_share)
-        if not isinstance(detrend, (bool, np.bool_)):
-            raise TypeError(f"detrend: expected True or False, got {detrend!r}")
-        self.detrend = bool(detrend)
+        self.patch_size = check_int(patch_size, "patch_size", minimum=2)
+        self.layout_gain = check_number(layout_gain, "layout_gain", 0.0)
+        self.common_share = None if common_share is None else check_number(
+            common_share, "common_share", 0.0, 1.0, low_open=True, hint=" or None")
+        self.rarity_radius = None if rarity_radius is None else check_number(
+            rarity_radius, "rarity_radius", 0.0, hint=" of patches or None")
+        self.core_share = check_number(core_share, "core_share", 0.0, 1.0, low_open=True, high_open=True)
+        self.detrend = check_bool(detrend, "detrend")
         self.head_names = list(HEAD_NAMES)
 
     def describe(self, rgb: np.ndarray) -> PatchFeatures:
@@ -411,9 +325,8 @@ class HandcraftedPatchDescriptor:
         PatchFeatures
             Six heads' attention rows and keys on the 14-pixel patch grid.
         """
-        rgb = as_rgb_image(rgb, "rgb")
         k = self.patch_size
-        cues = patch_cues(rgb, k)
+        cues = patch_cues(as_rgb_image(rgb, "rgb"), k)
         grid = next(iter(cues.values())).shape[:2]
         n_p = grid[0] * grid[1]
         d = 1 + max(c.shape[-1] for c in cues.values())
@@ -429,13 +342,11 @@ class HandcraftedPatchDescriptor:
             dim = f.shape[1]
             if self.common_share is not None and not layout:
                 z = z * rarity_gain(z / np.sqrt(dim), BANDWIDTH, self.common_share, far)[:, None]
+            u = (self.layout_gain if layout else 1.0) * z / (SPREAD * np.sqrt(dim))
             keys[i, :, 0] = 1.0
-            keys[i, :, 1:1 + dim] = (self.layout_gain if layout else 1.0) * z / (SPREAD * np.sqrt(dim))
-            distinct = np.log1p(np.sqrt((z ** 2).mean(axis=1)))
-            logits = distinct / (LAYOUT_TEMPERATURE if layout else TEMPERATURE)
-            logits -= logits.max()
-            e = np.exp(logits)
-            attention[i] = e / e.sum()
+            keys[i, :, 1:1 + dim] = u / np.maximum(1.0, np.linalg.norm(u, axis=1, keepdims=True) / KEY_BOUND)
+            distinct = np.log1p(np.sqrt((z ** 2).mean(axis=1)))     # log(1 + RMS z-score)
+            attention[i] = softmax(distinct / (LAYOUT_TEMPERATURE if layout else TEMPERATURE))
         return PatchFeatures(attention=attention, keys=keys, grid_shape=(int(grid[0]), int(grid[1])),
                              patch_size=k, padded_shape=(grid[0] * k, grid[1] * k),
                              head_names=list(HEAD_NAMES), attention_mass=np.ones(len(HEAD_NAMES)))

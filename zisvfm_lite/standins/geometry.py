@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from ..camera import Intrinsics, as_intrinsics, point_map
+from ..camera import Intrinsics, point_map
 from ..validation import as_depth_image
 
 
@@ -35,7 +35,7 @@ def fill_holes_nearest(depth_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     Parameters
     ----------
-    depth_mm : (H, W) array
+    depth_mm : (H, W) float64
         Depth in mm, 0 = hole.
 
     Returns
@@ -43,14 +43,11 @@ def fill_holes_nearest(depth_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     (filled, holes)
         The filled float64 depth and the bool hole mask.
     """
-    d = as_depth_image(depth_mm, "depth_mm")
-    holes = d <= 0
-    if not holes.any():
-        return d, holes
+    holes = depth_mm <= 0
     if holes.all():
-        return np.ones_like(d), holes
+        return np.ones_like(depth_mm), holes
     _, (iy, ix) = ndimage.distance_transform_edt(holes, return_indices=True)
-    return d[iy, ix], holes
+    return depth_mm[iy, ix], holes
 
 
 def smooth_depth(depth_mm: np.ndarray, sigma: float) -> np.ndarray:
@@ -68,11 +65,10 @@ def smooth_depth(depth_mm: np.ndarray, sigma: float) -> np.ndarray:
     numpy.ndarray
         (H, W) float64 smoothed depth (0 where no valid pixel is near).
     """
-    d = as_depth_image(depth_mm, "depth_mm")
-    valid = (d > 0).astype(np.float64)
     if sigma <= 0:
-        return d
-    num = cv2.GaussianBlur(d * valid, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
+        return depth_mm
+    valid = (depth_mm > 0).astype(np.float64)
+    num = cv2.GaussianBlur(depth_mm * valid, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
     den = cv2.GaussianBlur(valid, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
     return np.divide(num, den, out=np.zeros_like(num), where=den > 1e-6)
 
@@ -152,12 +148,8 @@ def surface_normals(points: np.ndarray) -> np.ndarray:
     numpy.ndarray
         (H, W, 3) unit normals (zero where undefined).
     """
-    pu = np.gradient(points, axis=1)
-    pv = np.gradient(points, axis=0)
-    n = np.cross(pu, pv)
-    # Orient towards the camera (the camera sits at the origin, so n . P < 0).
-    flip = np.sum(n * points, axis=-1) > 0
-    n[flip] *= -1
+    n = np.cross(np.gradient(points, axis=1), np.gradient(points, axis=0))
+    n[np.sum(n * points, axis=-1) > 0] *= -1     # towards the camera at the origin: n . P < 0
     norm = np.linalg.norm(n, axis=-1, keepdims=True)
     return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
 
@@ -171,19 +163,15 @@ class BoundaryCues:
         side of p (max over the horizontal and vertical direction).
     concave: bool, the crease of largest angle at p is a valley (not a ridge).
     holes: bool, no depth measured.
-    depth: the hole-filled depth in mm; normals: (H, W, 3); points: (H, W, 3) mm.
     """
 
     jump: np.ndarray
     crease_deg: np.ndarray
     concave: np.ndarray
     holes: np.ndarray
-    depth: np.ndarray
-    normals: np.ndarray
-    points: np.ndarray
 
 
-def depth_jumps(depth_filled: np.ndarray) -> np.ndarray:
+def depth_jumps(z: np.ndarray) -> np.ndarray:
     """Relative depth jump at each pixel: max over its 4 neighbours of |z_p - z_q| / z_p.
 
     Both pixels on either side of an occlusion edge get the jump, so a wall is two
@@ -191,7 +179,7 @@ def depth_jumps(depth_filled: np.ndarray) -> np.ndarray:
 
     Parameters
     ----------
-    depth_filled : (H, W) float64
+    z : (H, W) float64
         Hole-filled depth in mm.
 
     Returns
@@ -199,12 +187,11 @@ def depth_jumps(depth_filled: np.ndarray) -> np.ndarray:
     numpy.ndarray
         (H, W) float64 relative jumps.
     """
-    z = depth_filled
-    padded = np.pad(z, 1, mode="edge")
-    centre = padded[1:-1, 1:-1]
-    diffs = [np.abs(centre - padded[1:-1, :-2]), np.abs(centre - padded[1:-1, 2:]),
-             np.abs(centre - padded[:-2, 1:-1]), np.abs(centre - padded[2:, 1:-1])]
-    return np.maximum.reduce(diffs) / np.maximum(z, 1e-6)
+    cross = ndimage.generate_binary_structure(2, 1)
+    # max_q |z_p - z_q| = max(max_q z_q - z_p, z_p - min_q z_q), exactly (rounding is monotonic)
+    jump = np.maximum(ndimage.grey_dilation(z, footprint=cross, mode="nearest") - z,
+                      z - ndimage.grey_erosion(z, footprint=cross, mode="nearest"))
+    return jump / np.maximum(z, 1e-6)
 
 
 def crease_cues(points: np.ndarray, normals: np.ndarray, radius: int) -> tuple[np.ndarray, np.ndarray]:
@@ -240,8 +227,7 @@ def crease_cues(points: np.ndarray, normals: np.ndarray, radius: int) -> tuple[n
     for (ay, ax), (by, bx) in (((r, 0), (r, 2 * r)), ((0, r), (2 * r, r))):
         na, nb = pn[ay:ay + h, ax:ax + w], pn[by:by + h, bx:bx + w]
         xa, xb = pp[ay:ay + h, ax:ax + w], pp[by:by + h, bx:bx + w]
-        cos = np.clip(np.sum(na * nb, axis=-1), -1.0, 1.0)
-        angle = np.degrees(np.arccos(cos))
+        angle = np.degrees(np.arccos(np.clip(np.sum(na * nb, axis=-1), -1.0, 1.0)))
         valley = np.sum((nb - na) * (xb - xa), axis=-1) < 0
         take = angle > best_angle
         best_angle = np.where(take, angle, best_angle)
@@ -249,7 +235,7 @@ def crease_cues(points: np.ndarray, normals: np.ndarray, radius: int) -> tuple[n
     return best_angle, concave
 
 
-def boundary_cues(depth_mm, intrinsics: Intrinsics | None = None, smoothing_sigma: float = 2.0,
+def boundary_cues(depth_mm: np.ndarray, intrinsics: Intrinsics, smoothing_sigma: float = 2.0,
                   crease_radius: int = 3) -> BoundaryCues:
     """All cues of one depth image (see :class:`BoundaryCues`).
 
@@ -260,10 +246,10 @@ def boundary_cues(depth_mm, intrinsics: Intrinsics | None = None, smoothing_sigm
 
     Parameters
     ----------
-    depth_mm : (H, W) array
-        Depth in mm, 0 = hole.
-    intrinsics : Intrinsics or None
-        The camera (see :func:`zisvfm_lite.camera.as_intrinsics`).
+    depth_mm : (H, W) float64
+        Depth in mm, 0 = hole (validated by the caller).
+    intrinsics : Intrinsics
+        The camera.
     smoothing_sigma : float
         Smoothing of the depth for the normals, pixels.
     crease_radius : int
@@ -273,18 +259,13 @@ def boundary_cues(depth_mm, intrinsics: Intrinsics | None = None, smoothing_sigm
     -------
     BoundaryCues
     """
-    d = as_depth_image(depth_mm, "depth_mm")
-    intrinsics = as_intrinsics(intrinsics, d.shape)
-    filled, holes = fill_holes_nearest(d)
+    filled, holes = fill_holes_nearest(depth_mm)
     median = cv2.medianBlur(filled.astype(np.float32), 5).astype(np.float64)
-    jump = depth_jumps(median)
     smooth = smooth_depth(np.where(holes, 0.0, median), smoothing_sigma)
     smooth = np.where(smooth > 0, smooth, filled)
     points = point_map(smooth, intrinsics)
-    normals = surface_normals(points)
-    crease, concave = crease_cues(points, normals, crease_radius)
-    return BoundaryCues(jump=jump, crease_deg=crease, concave=concave, holes=holes, depth=filled,
-                        normals=normals, points=points)
+    crease, concave = crease_cues(points, surface_normals(points), crease_radius)
+    return BoundaryCues(jump=depth_jumps(median), crease_deg=crease, concave=concave, holes=holes)
 
 
 def depth_from_colorized(colorized_depth: np.ndarray, colormap: str = "viridis",
@@ -314,8 +295,7 @@ def depth_from_colorized(colorized_depth: np.ndarray, colormap: str = "viridis",
     from scipy.spatial import cKDTree
 
     lut = matplotlib.colormaps[colormap](np.linspace(0.0, 1.0, 256))[:, :3] * 255.0
-    img = np.asarray(colorized_depth, dtype=np.float64).reshape(-1, 3)
-    dist, index = cKDTree(lut).query(img)
+    dist, index = cKDTree(lut).query(np.asarray(colorized_depth, dtype=np.float64).reshape(-1, 3))
     depth = near_mm + index.astype(np.float64) / 255.0 * (far_mm - near_mm)
     depth[dist > 20.0] = 0.0
     return depth.reshape(colorized_depth.shape[:2])

@@ -64,15 +64,16 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from scipy import ndimage
 from skimage.segmentation import expand_labels
 
-from ..validation import as_depth_image, check_number, check_positive_int, check_probability, to_numpy
+from ..validation import as_depth_image, as_rgb_image, check_int, check_number
 from ..camera import Intrinsics, as_intrinsics
 from .geometry import BoundaryCues, boundary_cues, depth_from_colorized, photo_relief, smoothing_for
-from .regions import HOLE, Snapshot, agglomerate, border_statistics, oversegment
+from .regions import HOLE, agglomerate, border_statistics, oversegment
 
 #: SAM's parameters at ZISVFM's values (Sec. IV-A): stability 0.95, box NMS 0.5.
 SAM_STABILITY_SCORE_THRESH = 0.95
@@ -87,7 +88,7 @@ class Granularity:
     """One tolerance set of the region growing (one of SAM's "multimask" outputs).
 
     jump: relative depth jump |dz| / z that makes a wall (0.01 = 1 cm at 1 m).
-    crease_deg: normal angle that makes a wall; ``None`` = creases are no walls.
+    crease_deg: normal angle that makes a wall.
     concave_only: only valleys count as crease walls (ridges are crossed).
     prior: factor on the predicted quality of this level's masks (SAM's IoU head, trained
         on single objects, scores whole objects above sub-parts and unions); it decides
@@ -96,7 +97,7 @@ class Granularity:
 
     name: str
     jump: float
-    crease_deg: float | None
+    crease_deg: float
     concave_only: bool
     prior: float = 1.0
 
@@ -127,13 +128,10 @@ def boundary_strength(cues: BoundaryCues, granularity: Granularity) -> np.ndarra
     numpy.ndarray
         (H, W) float64 strength, ``inf`` on holes.
     """
-    b = cues.jump / granularity.jump
-    if granularity.crease_deg is not None:
-        crease = cues.crease_deg / granularity.crease_deg
-        if granularity.concave_only:
-            crease = np.where(cues.concave, crease, 0.0)
-        b = np.maximum(b, crease)
-    return np.where(cues.holes, np.inf, b)
+    crease = cues.crease_deg / granularity.crease_deg
+    if granularity.concave_only:
+        crease = np.where(cues.concave, crease, 0.0)
+    return np.where(cues.holes, np.inf, np.maximum(cues.jump / granularity.jump, crease))
 
 
 #: Fixed settings: normals compared this far on either side of a crease (px); superpixel seed
@@ -197,18 +195,13 @@ class PointDetail:
     status: str = ""            # "kept", "hole", "duplicate", "low quality", "unstable", "small", "nms"
 
 
-@dataclass
-class LevelMaps:
+class LevelMaps(NamedTuple):
     """One granularity after agglomeration: ``labels`` is the region map at the nominal
     tolerance (0 = hole), ``tight`` / ``loose`` the maps at tolerance 1 -/+ offset."""
 
-    granularity: Granularity
-    strength: np.ndarray
     labels: np.ndarray
     tight: np.ndarray
     loose: np.ndarray
-    snapshots: list
-    details: list = field(default_factory=list)
 
 
 @dataclass
@@ -216,13 +209,12 @@ class FrameGeometry:
     """What :meth:`DepthProposalGenerator.analyse` computes once per frame; every
     granularity reads it (passed explicitly, never kept as hidden state).
 
-    depth: (H, W) mm; intrinsics: the camera used; cues: :class:`BoundaryCues`;
+    intrinsics: the camera used; cues: :class:`BoundaryCues`;
     superpixels: (H, W) int labels (0 = hole); reference_clear: per-border count of clear
     pixel pairs at the quality reference granularity; warnings: what the frame lacks;
     smoothing_sigma: the sigma the normals were smoothed with (px).
     """
 
-    depth: np.ndarray
     intrinsics: Intrinsics
     cues: BoundaryCues
     superpixels: np.ndarray
@@ -252,8 +244,7 @@ class DepthProposalGenerator:
 
     After :meth:`generate`, ``last_frame`` (:class:`FrameGeometry`), ``last_point_grid``
     ((N, 2) pixel x, y), ``last_point_details`` (one :class:`PointDetail` per point and
-    granularity), ``last_cues``, ``last_superpixels``, ``last_levels``
-    (:class:`LevelMaps` per granularity) and ``last_warnings`` are kept for inspection;
+    granularity) and ``last_levels`` (:class:`LevelMaps` per granularity) are kept for inspection;
     the computation itself passes them explicitly.
     """
 
@@ -265,12 +256,12 @@ class DepthProposalGenerator:
                  stability_score_thresh: float = SAM_STABILITY_SCORE_THRESH, stability_offset: float = 0.05,
                  box_nms_thresh: float = ZISVFM_BOX_NMS_THRESH, min_mask_region_area: int = 0,
                  intrinsics=None, smoothing_sigma: float | str = "auto", min_thickness_px: float = 11.0):
-        self.points_per_side = check_positive_int(points_per_side, "points_per_side")
-        self.pred_iou_thresh = check_probability(pred_iou_thresh, "pred_iou_thresh")
-        self.stability_score_thresh = check_probability(stability_score_thresh, "stability_score_thresh")
-        self.stability_offset = check_probability(stability_offset, "stability_offset", 0.0, 0.9)
-        self.box_nms_thresh = check_probability(box_nms_thresh, "box_nms_thresh")
-        self.min_mask_region_area = check_positive_int(min_mask_region_area, "min_mask_region_area", minimum=0)
+        self.points_per_side = check_int(points_per_side, "points_per_side", 1)
+        self.pred_iou_thresh = check_number(pred_iou_thresh, "pred_iou_thresh", 0.0, 1.0)
+        self.stability_score_thresh = check_number(stability_score_thresh, "stability_score_thresh", 0.0, 1.0)
+        self.stability_offset = check_number(stability_offset, "stability_offset", 0.0, 0.9)
+        self.box_nms_thresh = check_number(box_nms_thresh, "box_nms_thresh", 0.0, 1.0)
+        self.min_mask_region_area = check_int(min_mask_region_area, "min_mask_region_area", minimum=0)
         self.granularities = DEFAULT_GRANULARITIES
         self.intrinsics = None if intrinsics is None else as_intrinsics(intrinsics, (480, 640))
         auto = isinstance(smoothing_sigma, str) and smoothing_sigma == "auto"
@@ -280,76 +271,21 @@ class DepthProposalGenerator:
         self.last_frame: FrameGeometry | None = None
         self.last_point_grid: np.ndarray | None = None
         self.last_point_details: list[PointDetail] = []
-        self.last_cues: BoundaryCues | None = None
-        self.last_superpixels: np.ndarray | None = None
         self.last_levels: dict[str, LevelMaps] = {}
-        self.last_warnings: list[str] = []
 
     # ----------------------------------------------------------------- helpers
-    def point_grid(self, shape: tuple[int, int]) -> np.ndarray:
-        """SAM's point grid (``segment_anything.utils.amg.build_point_grid``) in pixels (x, y).
-
-        Parameters
-        ----------
-        shape : (H, W)
-            Image size.
-
-        Returns
-        -------
-        numpy.ndarray
-            (points_per_side ** 2, 2) float64 pixel coordinates (x, y).
-        """
-        from segment_anything.utils.amg import build_point_grid
-
-        h, w = shape
-        return build_point_grid(self.points_per_side) * np.array([w, h], dtype=np.float64)
-
     def _depth(self, colorized_depth, depth_mm) -> np.ndarray:
-        image = None
-        if colorized_depth is not None:
-            image = to_numpy(colorized_depth, "colorized_depth")
-            if image.ndim != 3 or image.shape[2] != 3:
-                raise ValueError(f"colorized_depth: expected (H, W, 3), got shape {image.shape}")
-        if depth_mm is not None:
-            depth = as_depth_image(depth_mm, "depth_mm")
-            if image is not None and image.shape[:2] != depth.shape:
-                raise ValueError(f"colorized_depth: expected size {depth.shape} like depth_mm, got {image.shape[:2]}")
-            return depth
-        if image is None:
-            raise ValueError("colorized_depth: expected an (H, W, 3) image when depth_mm is None, got None")
-        depth = depth_from_colorized(image, "viridis")
-        if 2 * np.count_nonzero((depth == 0) & image.any(axis=2)) > depth.size:   # mostly not the colormap's
-            return photo_relief(image)
+        image = None if colorized_depth is None else as_rgb_image(colorized_depth, "colorized_depth")
+        if depth_mm is None:
+            if image is None:
+                raise ValueError("colorized_depth: expected an (H, W, 3) image when depth_mm is None, got None")
+            depth = depth_from_colorized(image, "viridis")
+            # Mostly not the colormap's colours: a photo, read as relief.
+            return photo_relief(image) if 2 * np.count_nonzero((depth == 0) & image.any(axis=2)) > depth.size else depth
+        depth = as_depth_image(depth_mm, "depth_mm")
+        if image is not None and image.shape[:2] != depth.shape:
+            raise ValueError(f"colorized_depth: expected size {depth.shape} like depth_mm, got {image.shape[:2]}")
         return depth
-
-    def _granularity(self, granularity) -> Granularity:
-        if isinstance(granularity, (int, np.integer)):
-            return self.granularities[int(granularity)]
-        for g in self.granularities:
-            if g.name == granularity:
-                return g
-        raise ValueError(f"granularity: expected one of {[g.name for g in self.granularities]}, got {granularity!r}")
-
-    def _strength(self, frame: FrameGeometry, g: Granularity) -> np.ndarray:
-        return boundary_strength(frame.cues, g)
-
-    def _merge(self, frame: FrameGeometry, strength: np.ndarray, tolerances) -> list[Snapshot]:
-        sp = frame.superpixels
-        stats = border_statistics(sp, strength, STRENGTH_CAP, QUALITY_MARGIN)
-        # Quality is judged against the reference granularity's walls at every level (same
-        # superpixel pairs, same order), so a part whose border with its sibling part is
-        # only a ridge scores low, as SAM scores sub-parts low.
-        stats.clear = frame.reference_clear
-        return agglomerate(int(sp.max()), stats, np.bincount(sp.ravel(), minlength=int(sp.max()) + 1),
-                           tolerances)
-
-    def _level_maps(self, frame: FrameGeometry, g: Granularity) -> LevelMaps:
-        b = self._strength(frame, g)
-        off = self.stability_offset
-        snaps = self._merge(frame, b, (1.0 - off, 1.0, 1.0 + off))
-        sp = frame.superpixels
-        tight, nominal, loose = (s.root[sp] for s in snaps)
-        return LevelMaps(g, b, nominal, tight, loose, snaps)
 
     # ----------------------------------------------------------------- per frame
     def analyse(self, colorized_depth, depth_mm=None, intrinsics=None) -> FrameGeometry:
@@ -367,32 +303,37 @@ class DepthProposalGenerator:
         FrameGeometry
         """
         depth = self._depth(colorized_depth, depth_mm)
-        h, w = depth.shape
-        camera = as_intrinsics(intrinsics if intrinsics is not None else self.intrinsics, (h, w))
+        camera = as_intrinsics(intrinsics if intrinsics is not None else self.intrinsics, depth.shape)
         sigma = smoothing_for(depth) if self.smoothing_sigma == "auto" else self.smoothing_sigma
         cues = boundary_cues(depth, camera, sigma, CREASE_RADIUS_PX)
-        warnings_: list[str] = []
-        if cues.holes.all():
-            warnings_.append("no depth measured in this frame: no proposals")
         # Superpixels follow the ridges of the finest cue set, so every level's borders exist.
         finest = np.maximum.reduce([boundary_strength(cues, g) for g in self.granularities])
-        sp = oversegment(finest, cues.holes, SUPERPIXEL_SPACING_PX)
-        sp = expand_labels(sp, HOLE_PX)      # holes at object borders take the nearest region
-        ref = boundary_strength(cues, self._granularity("object"))
+        # Holes at object borders take the nearest region (expand_labels).
+        sp = expand_labels(oversegment(finest, cues.holes, SUPERPIXEL_SPACING_PX), HOLE_PX)
+        ref = boundary_strength(cues, next(g for g in self.granularities if g.name == "object"))
         clear = border_statistics(sp, ref, STRENGTH_CAP, QUALITY_MARGIN).clear
-        return FrameGeometry(depth, camera, cues, sp, clear, warnings_, sigma)
+        no_depth = ["no depth measured in this frame: no proposals"] if cues.holes.all() else []
+        return FrameGeometry(camera, cues, sp, clear, no_depth, sigma)
 
     def _level_candidates(self, frame: FrameGeometry, g: Granularity, grid: np.ndarray,
                           details: list) -> tuple[LevelMaps, list]:
         """One granularity: every grid point's region, its stability and quality, and the
         masks that pass SAM's filters as (mask, box_xyxy, quality, stability, detail)."""
-        maps = self._level_maps(frame, g)
         sp = frame.superpixels
+        stats = border_statistics(sp, boundary_strength(frame.cues, g), STRENGTH_CAP, QUALITY_MARGIN)
+        # Quality is judged against the reference granularity's walls at every level (same
+        # superpixel pairs, same order), so a part whose border with its sibling part is
+        # only a ridge scores low, as SAM scores sub-parts low.
+        stats.clear = frame.reference_clear
+        off = self.stability_offset
+        tight_s, nominal_s, loose_s = agglomerate(int(sp.max()), stats, np.bincount(sp.ravel()),
+                                                  (1.0 - off, 1.0, 1.0 + off))
+        maps = LevelMaps(nominal_s.root[sp], tight_s.root[sp], loose_s.root[sp])
         h, w = sp.shape
-        tight_s, nominal_s, loose_s = maps.snapshots
         px = np.clip(np.floor(grid[:, 0]).astype(int), 0, w - 1)
         py = np.clip(np.floor(grid[:, 1]).astype(int), 0, h - 1)
         boxes = ndimage.find_objects(maps.loose)
+        reach = int(4.0 * MASK_SIGMA_PX + 0.5) + 1
         scores: dict[tuple[int, int], float] = {}
         best: dict[int, PointDetail] = {}
         for x, y, gx, gy in zip(px, py, grid[:, 0], grid[:, 1]):
@@ -400,49 +341,34 @@ class DepthProposalGenerator:
             region = int(nominal_s.root[s])
             d = PointDetail((float(gx), float(gy)), g.name, region)
             details.append(d)
-            maps.details.append(d)
             if s == HOLE:
                 d.status = "hole"
                 continue
             key = (int(tight_s.root[s]), int(loose_s.root[s]))
-            if key not in scores:
-                scores[key] = self._stability(maps, key, boxes[key[1] - 1])
+            if key not in scores:   # on the loose region's box plus the blur's reach (the logits are -1 beyond)
+                ys, xs = boxes[key[1] - 1]
+                crop = (slice(max(ys.start - reach, 0), min(ys.stop + reach, h)),
+                        slice(max(xs.start - reach, 0), min(xs.stop + reach, w)))
+                logits = soft_mask_logits(maps.tight[crop] == key[0], maps.loose[crop] == key[1])
+                scores[key] = stability_score(logits, self.stability_offset)
             d.area, d.stability = nominal_s.area[region], scores[key]
             d.quality = nominal_s.quality[region] * g.prior
-            prev = best.get(region)
-            if prev is None or d.stability > prev.stability:
-                if prev is not None:
-                    prev.status = "duplicate"
-                best[region] = d
-            else:
-                d.status = "duplicate"
+            prev = best.setdefault(region, d)
+            if prev is not d:       # the same region again: the more stable seed reports it
+                loser, best[region] = (prev, d) if d.stability > prev.stability else (d, prev)
+                loser.status = "duplicate"
         objects = ndimage.find_objects(maps.labels)
         candidates = [c for c in (self._candidate(maps, objects, region, d) for region, d in best.items())
                       if c is not None]
         return maps, candidates
 
-    def _stability(self, maps: LevelMaps, key: tuple[int, int], box) -> float:
-        """SAM's stability score of the soft mask of the regions ``key`` = (tight, loose) ids,
-        computed on the loose region's box plus the blur's reach (the logits are -1 beyond)."""
-        reach = int(4.0 * MASK_SIGMA_PX + 0.5) + 1
-        h, w = maps.loose.shape
-        ys, xs = box
-        crop = (slice(max(ys.start - reach, 0), min(ys.stop + reach, h)),
-                slice(max(xs.start - reach, 0), min(xs.stop + reach, w)))
-        logits = soft_mask_logits(maps.tight[crop] == key[0], maps.loose[crop] == key[1])
-        return stability_score(logits, self.stability_offset)
-
     def _candidate(self, maps: LevelMaps, objects, region: int, d: PointDetail):
         """SAM's per-mask filters (quality, stability, thin slivers, small regions) on one region."""
-        if d.quality < self.pred_iou_thresh:
-            d.status = "low quality"
-            return None
-        if d.stability < self.stability_score_thresh:
-            d.status = "unstable"
+        if d.quality < self.pred_iou_thresh or d.stability < self.stability_score_thresh:
+            d.status = "low quality" if d.quality < self.pred_iou_thresh else "unstable"
             return None
         ys, xs = objects[region - 1]
-        mask = np.zeros(maps.labels.shape, bool)
-        mask[ys, xs] = maps.labels[ys, xs] == region
+        mask = maps.labels == region
         # Thin slivers along an edge are what SAM's quality head scores lowest. The thickness
         # is the region's inradius; 11 px (regions under ~22 px across score lower, and under
         # ~15 px fail the 0.7 threshold) was chosen on the synthetic tuning set, where it
@@ -453,8 +379,11 @@ class DepthProposalGenerator:
             if d.quality < self.pred_iou_thresh:
                 d.status = "low quality"
                 return None
-        if self.min_mask_region_area > 0:
-            mask = drop_small_regions(mask, self.min_mask_region_area)
+        if self.min_mask_region_area > 0:       # SAM's post-processing of small holes and islands
+            from segment_anything.utils.amg import remove_small_regions
+
+            for mode in ("holes", "islands"):
+                mask, _ = remove_small_regions(mask, self.min_mask_region_area, mode=mode)
             if not mask.any():
                 d.status = "small"
                 return None
@@ -462,7 +391,7 @@ class DepthProposalGenerator:
         # XYXY with inclusive maxima, as SAM's batched_mask_to_box (its NMS input).
         return mask, [xs.start, ys.start, xs.stop - 1, ys.stop - 1], d.quality, d.stability, d
 
-    def soft_logits(self, point: tuple[float, float], granularity: str | int = "object") -> np.ndarray:
+    def soft_logits(self, point: tuple[float, float], granularity: str = "object") -> np.ndarray:
         """The soft "mask logit" of one seed at one granularity (:func:`soft_mask_logits`).
 
         ``segment_anything.utils.amg.calculate_stability_score(logits, 0.0, stability_offset)``
@@ -473,8 +402,8 @@ class DepthProposalGenerator:
         ----------
         point : (x, y)
             The seed, in pixels.
-        granularity : str or int
-            Name or index of a granularity.
+        granularity : str
+            Name of a granularity.
 
         Returns
         -------
@@ -483,7 +412,9 @@ class DepthProposalGenerator:
         """
         if self.last_frame is None:
             raise ValueError("soft_logits: call generate() first")
-        maps = self.last_levels[self._granularity(granularity).name]
+        if granularity not in self.last_levels:
+            raise ValueError(f"granularity: expected one of {list(self.last_levels)}, got {granularity!r}")
+        maps = self.last_levels[granularity]
         x, y = int(point[0]), int(point[1])
         if maps.labels[y, x] == HOLE:
             return np.full(maps.labels.shape, -1.0)
@@ -506,22 +437,20 @@ class DepthProposalGenerator:
         list of dict
             SAM's record keys plus ``granularity`` (which tolerance set made it). A frame
             the stand-in cannot handle well issues a :class:`StandinWarning` and lists the
-            reason in ``last_warnings``.
+            reason in ``last_frame.warnings``.
         """
+        from segment_anything.utils.amg import build_point_grid
+
         frame = self.analyse(colorized_depth, depth_mm, intrinsics)
-        h, w = frame.depth.shape
-        grid = self.point_grid((h, w))
-        self.last_frame, self.last_point_grid, self.last_levels = frame, grid, {}
-        self.last_cues, self.last_superpixels, self.last_warnings = frame.cues, frame.superpixels, frame.warnings
+        h, w = frame.superpixels.shape
+        grid = build_point_grid(self.points_per_side) * np.array([w, h], dtype=np.float64)   # SAM's, in pixels
+        self.last_frame, self.last_point_grid, self.last_levels, self.last_point_details = frame, grid, {}, []
         for message in frame.warnings:
             warnings.warn(message, StandinWarning, stacklevel=2)
-        details: list[PointDetail] = []
         candidates = []
         for g in self.granularities:
-            maps, found = self._level_candidates(frame, g, grid, details)
-            self.last_levels[g.name] = maps
+            self.last_levels[g.name], found = self._level_candidates(frame, g, grid, self.last_point_details)
             candidates.extend(found)
-        self.last_point_details = details
         return nms_records(candidates, self.box_nms_thresh, (h, w))
 
 
@@ -547,51 +476,23 @@ def nms_records(candidates: list, box_nms_thresh: float, shape: tuple[int, int])
         SAM's record keys plus ``granularity``, in NMS order.
     """
     import torch
-    from torchvision.ops import batched_nms
+    from torchvision.ops import nms
 
     if not candidates:
         return []
-    h, w = shape
     boxes = torch.tensor([c[1] for c in candidates], dtype=torch.float32)
     scores = torch.tensor([c[2] for c in candidates], dtype=torch.float32)
-    keep = batched_nms(boxes, scores, torch.zeros(len(candidates), dtype=torch.int64), box_nms_thresh).tolist()
+    keep = nms(boxes, scores, box_nms_thresh).tolist()      # SAM's batched_nms with one category
     for c in candidates:
         c[4].status = "nms"
     records = []
     for i in keep:
         mask, box, quality, stability, d = candidates[i]
         d.status = "kept"
-        x0, y0, x1, y1 = box
-        records.append({
-            "segmentation": mask,
-            "area": int(mask.sum()),
-            "bbox": [int(x0), int(y0), int(x1 - x0), int(y1 - y0)],     # XYWH as SAM: w = x1 - x0
-            "predicted_iou": float(quality),
-            "point_coords": [[float(d.point[0]), float(d.point[1])]],
-            "stability_score": float(stability),
-            "crop_box": [0, 0, w, h],
-            "granularity": d.granularity,
-        })
+        x0, y0, x1, y1 = box        # bbox: XYWH as SAM's, w = x1 - x0
+        records.append({"segmentation": mask, "area": int(mask.sum()),
+                        "bbox": [int(x0), int(y0), int(x1 - x0), int(y1 - y0)], "predicted_iou": float(quality),
+                        "point_coords": [[float(d.point[0]), float(d.point[1])]], "stability_score": float(stability),
+                        "crop_box": [0, 0, shape[1], shape[0]], "granularity": d.granularity})
     return records
 
-
-def drop_small_regions(mask: np.ndarray, area: int) -> np.ndarray:
-    """SAM's min_mask_region_area post-processing (``segment_anything.utils.amg.remove_small_regions``).
-
-    Parameters
-    ----------
-    mask : (H, W) bool
-        One mask.
-    area : int
-        Holes and islands smaller than this (pixels) are removed.
-
-    Returns
-    -------
-    numpy.ndarray
-        (H, W) bool.
-    """
-    from segment_anything.utils.amg import remove_small_regions
-
-    mask, _ = remove_small_regions(mask, area, mode="holes")
-    mask, _ = remove_small_regions(mask, area, mode="islands")
-    return mask

@@ -60,21 +60,18 @@ def oversegment(strength: np.ndarray, holes: np.ndarray, spacing: int = 10) -> n
     # pixel is no wall (< 1): cells lying wholly on an edge get no seed, so edges are not
     # split off as thin regions of their own but shared by the regions on either side.
     ch, cw = h // spacing, w // spacing
-    cells = finite[:ch * spacing, :cw * spacing].reshape(ch, spacing, cw, spacing).transpose(0, 2, 1, 3)
-    cells = np.where(holes[:ch * spacing, :cw * spacing].reshape(ch, spacing, cw, spacing).transpose(0, 2, 1, 3),
-                     np.inf, cells).reshape(ch, cw, -1)
+    cells = np.where(holes, np.inf, finite)[:ch * spacing, :cw * spacing]
+    cells = cells.reshape(ch, spacing, cw, spacing).transpose(0, 2, 1, 3).reshape(ch, cw, -1)
     arg = cells.argmin(axis=-1)
-    low = np.take_along_axis(cells, arg[..., None], -1)[..., 0] < 1.0
+    low = cells.min(axis=-1) < 1.0
     ys = (np.arange(ch)[:, None] * spacing + arg // spacing)[low]
     xs = (np.arange(cw)[None, :] * spacing + arg % spacing)[low]
     markers = np.zeros((h, w), np.int32)
     markers[ys, xs] = np.arange(1, ys.size + 1)
-    valid = ~holes
-    labels = watershed(finite, markers, mask=valid).astype(np.int32)
-    orphans = valid & (labels == 0)
-    if orphans.any():
-        extra, _ = ndimage.label(orphans)
-        labels[orphans] = extra[orphans] + labels.max()
+    labels = watershed(finite, markers, mask=~holes).astype(np.int32)
+    orphans = ~holes & (labels == 0)
+    extra, _ = ndimage.label(orphans)
+    labels[orphans] = extra[orphans] + labels.max()
     return labels
 
 
@@ -174,14 +171,15 @@ def agglomerate(n: int, stats: BorderStats, areas: np.ndarray, tolerances) -> li
         One per tolerance, increasing.
     """
     adj: list[dict] = [dict() for _ in range(n + 1)]
+    heap = []
     for a, b, t, c, k in zip(stats.a.tolist(), stats.b.tolist(), stats.total.tolist(),
                              stats.count.tolist(), stats.clear.tolist()):
         adj[a][b] = adj[b][a] = (t, c, k)
+        if a != HOLE:
+            heap.append((t / c, a, b))
+    heapq.heapify(heap)
     parent = np.arange(n + 1)
     area = {i: int(areas[i]) for i in range(1, n + 1)}
-    heap = [(t / c, a, b) for a, b, t, c in zip(stats.a.tolist(), stats.b.tolist(), stats.total.tolist(),
-                                                 stats.count.tolist()) if a != HOLE]
-    heapq.heapify(heap)
     snapshots = []
     for tolerance in sorted(float(t) for t in tolerances):
         while heap and heap[0][0] < tolerance:
@@ -195,31 +193,21 @@ def agglomerate(n: int, stats: BorderStats, areas: np.ndarray, tolerances) -> li
             del adj[keep][gone], adj[gone][keep]
             for nb, (t2, c2, k2) in adj[gone].items():
                 del adj[nb][gone]
-                if nb in adj[keep]:
-                    t1, c1, k1 = adj[keep][nb]
-                    merged = (t1 + t2, c1 + c2, k1 + k2)
-                else:
-                    merged = (t2, c2, k2)
+                t1, c1, k1 = adj[keep].get(nb, (0.0, 0.0, 0.0))     # 0.0 + x == x: exact
+                merged = (t1 + t2, c1 + c2, k1 + k2)
                 adj[keep][nb] = adj[nb][keep] = merged
                 if nb != HOLE:
                     heapq.heappush(heap, (merged[0] / merged[1], min(keep, nb), max(keep, nb)))
             adj[gone] = {}
             parent[gone] = keep
             area[keep] += area.pop(gone)
-        snapshots.append(_snapshot(tolerance, parent, area, adj))
+        root = parent.copy()
+        while not np.array_equal(root[root], root):     # path compression, vectorised
+            root = root[root]
+        quality = {}
+        for r in area:
+            c = sum(v[1] for v in adj[r].values())
+            quality[r] = (sum(v[2] for v in adj[r].values()) / c) if c else 1.0
+        snapshots.append(Snapshot(tolerance, root, dict(area), quality))
     return snapshots
 
-
-def _snapshot(tolerance: float, parent: np.ndarray, area: dict, adj: list) -> Snapshot:
-    """The partition of :func:`agglomerate` now: every superpixel's region, areas, qualities."""
-    root = parent.copy()
-    while True:                 # path compression, vectorised
-        nxt = root[root]
-        if np.array_equal(nxt, root):
-            break
-        root = nxt
-    quality = {}
-    for r in area:
-        c = sum(v[1] for v in adj[r].values())
-        quality[r] = (sum(v[2] for v in adj[r].values()) / c) if c else 1.0
-    return Snapshot(tolerance, root, dict(area), quality)

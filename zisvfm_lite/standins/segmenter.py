@@ -33,7 +33,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from ..validation import as_mask_stack, as_rgb_image, check_positive_int, to_numpy
+from ..validation import as_mask_stack, as_rgb_image, check_int, to_numpy
 
 
 #: The unsure band around a proposal (px), its sure-foreground core is eroded by (px), the
@@ -47,11 +47,10 @@ def _disc(radius: int) -> np.ndarray:
 
 def _points_square(pts: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """The prior of points without a proposal: a square reaching ``2 * BAND_PX`` beyond them."""
-    h, w = shape
-    prior = np.zeros((h, w), bool)
+    prior = np.zeros(shape, bool)
     if len(pts):
         x0, y0 = np.clip(pts.min(0) - 2 * BAND_PX, 0, None).astype(int)
-        x1, y1 = np.minimum(pts.max(0) + 2 * BAND_PX, [w - 1, h - 1]).astype(int)
+        x1, y1 = np.minimum(pts.max(0) + 2 * BAND_PX, [shape[1] - 1, shape[0] - 1]).astype(int)
         prior[y0:y1 + 1, x0:x1 + 1] = True
     return prior
 
@@ -63,7 +62,7 @@ class GrabCutPromptedSegmenter:
     is_standin = True
 
     def __init__(self, iterations: int = 3, min_keep: float = 0.5, max_grow: float = 1.6, seed: int = 0):
-        self.iterations = check_positive_int(iterations, "iterations")
+        self.iterations = check_int(iterations, "iterations", 1)
         if not (0.0 <= min_keep <= 1.0 <= max_grow):
             raise ValueError(f"min_keep, max_grow: expected 0 <= min_keep <= 1 <= max_grow, got {min_keep}, {max_grow}")
         self.min_keep, self.max_grow = float(min_keep), float(max_grow)
@@ -85,14 +84,10 @@ class GrabCutPromptedSegmenter:
     # ---------------------------------------------------------------- helpers
     def _grabcut(self, crop: np.ndarray, labels: np.ndarray | None, rect=None) -> np.ndarray | None:
         cv2.setRNGSeed(self.seed)
-        bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
+        mask = np.zeros(crop.shape[:2], np.uint8) if rect is not None else labels
+        mode = cv2.GC_INIT_WITH_RECT if rect is not None else cv2.GC_INIT_WITH_MASK
         try:
-            if rect is not None:
-                mask = np.zeros(crop.shape[:2], np.uint8)
-                cv2.grabCut(crop, mask, rect, bgd, fgd, self.iterations, cv2.GC_INIT_WITH_RECT)
-            else:
-                mask = labels.copy()
-                cv2.grabCut(crop, mask, None, bgd, fgd, self.iterations, cv2.GC_INIT_WITH_MASK)
+            cv2.grabCut(crop, mask, rect, np.zeros((1, 65)), np.zeros((1, 65)), self.iterations, mode)
         except cv2.error:
             return None             # e.g. no background sample at all: caller falls back
         return (mask == cv2.GC_FGD) | (mask == cv2.GC_PR_FGD)
@@ -100,13 +95,9 @@ class GrabCutPromptedSegmenter:
     @staticmethod
     def _seeded_components(mask: np.ndarray, seeds: np.ndarray) -> np.ndarray:
         labels, n = ndimage.label(mask)
-        if n <= 1:
-            return ndimage.binary_fill_holes(mask)
-        keep = np.unique(labels[seeds & mask])
-        keep = keep[keep > 0]
-        if keep.size == 0:
-            return np.zeros_like(mask)
-        return ndimage.binary_fill_holes(np.isin(labels, keep))
+        if n > 1:               # keep the components holding a seed (none: an empty mask)
+            mask = np.isin(labels, labels[seeds & mask])
+        return ndimage.binary_fill_holes(mask)
 
     def _crop(self, region: np.ndarray, pad: int):
         ys, xs = np.nonzero(region)
@@ -116,15 +107,12 @@ class GrabCutPromptedSegmenter:
 
     def _segment_prior(self, prior: np.ndarray, pts: np.ndarray, others: np.ndarray | None) -> tuple[np.ndarray, bool]:
         """One object from a prior region (the proposal, or a square around the points)."""
-        h, w = prior.shape
         sl = self._crop(prior, BAND_PX + MARGIN_PX)
         p = prior[sl].astype(np.uint8)
         labels = np.full(p.shape, cv2.GC_BGD, np.uint8)
-        ring = cv2.dilate(p, _disc(BAND_PX)).astype(bool)
-        labels[ring] = cv2.GC_PR_BGD
+        labels[cv2.dilate(p, _disc(BAND_PX)).astype(bool)] = cv2.GC_PR_BGD      # the unsure ring
         labels[p.astype(bool)] = cv2.GC_PR_FGD
-        core = cv2.erode(p, _disc(CORE_PX)).astype(bool)
-        labels[core] = cv2.GC_FGD
+        labels[cv2.erode(p, _disc(CORE_PX)).astype(bool)] = cv2.GC_FGD          # the core
         if others is not None:
             other_core = cv2.erode(others[sl].astype(np.uint8), _disc(CORE_PX)).astype(bool)
             labels[other_core & ~p.astype(bool)] = cv2.GC_BGD
@@ -136,14 +124,13 @@ class GrabCutPromptedSegmenter:
                 seeds[cy, cx] = True
         seeds |= labels == cv2.GC_FGD
         prior_area = int(p.sum())
-        cut = None
-        if (labels == cv2.GC_BGD).any() or (labels == cv2.GC_PR_BGD).any():
-            cut = self._grabcut(self._image[sl], labels)
-        if cut is not None:
+        has_background = np.isin(labels, (cv2.GC_BGD, cv2.GC_PR_BGD)).any()
+        cut = self._grabcut(self._image[sl], labels) if has_background else None
+        ok = cut is not None
+        if ok:
             cut = self._seeded_components(cut, seeds)
-        area = int(cut.sum()) if cut is not None else 0
-        ok = cut is not None and self.min_keep * prior_area <= area <= self.max_grow * max(prior_area, 1)
-        out = np.zeros((h, w), bool)
+            ok = self.min_keep * prior_area <= int(cut.sum()) <= self.max_grow * max(prior_area, 1)
+        out = np.zeros_like(prior)
         out[sl] = cut if ok else p.astype(bool)
         return out, not ok
 
@@ -151,18 +138,15 @@ class GrabCutPromptedSegmenter:
         h, w = self._image.shape[:2]
         x0, y0, x1, y1 = (int(round(v)) for v in box)
         x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w - 1), min(y1, h - 1)
-        out = np.zeros((h, w), bool)
+        box = np.zeros((h, w), bool)
         if x1 <= x0 or y1 <= y0:
-            return out, True
-        box_mask = np.zeros((h, w), bool)
-        box_mask[y0:y1 + 1, x0:x1 + 1] = True
-        sl = self._crop(box_mask, MARGIN_PX)
-        rect = (x0 - sl[1].start, y0 - sl[0].start, x1 - x0 + 1, y1 - y0 + 1)
-        cut = self._grabcut(self._image[sl], None, rect)
-        box_area = (x1 - x0 + 1) * (y1 - y0 + 1)
-        if cut is None or cut.sum() < 0.05 * box_area:
-            out[y0:y1 + 1, x0:x1 + 1] = True      # fall back to the box itself
-            return out, True
+            return box, True
+        box[y0:y1 + 1, x0:x1 + 1] = True
+        sl = self._crop(box, MARGIN_PX)
+        cut = self._grabcut(self._image[sl], None, (x0 - sl[1].start, y0 - sl[0].start, x1 - x0 + 1, y1 - y0 + 1))
+        if cut is None or cut.sum() < 0.05 * box.sum():
+            return box, True                # fall back to the box itself
+        out = np.zeros((h, w), bool)
         out[sl] = cut
         return out, False
 
@@ -188,10 +172,8 @@ class GrabCutPromptedSegmenter:
         if self._image is None:
             raise ValueError("segment: call set_image(rgb) first")
         h, w = self._image.shape[:2]
-        props = None
-        if proposals is not None:
-            props = as_mask_stack(proposals, "proposals", image_shape=(h, w))
-        masks, fallbacks = [], []
+        props = None if proposals is None else as_mask_stack(proposals, "proposals", image_shape=(h, w))
+        results = []                # (mask, fell back) per prompt
         if points is not None:
             if not isinstance(points, (list, tuple)):
                 raise ValueError("points: expected a list of (n_i, 2) arrays, one per object")
@@ -202,18 +184,13 @@ class GrabCutPromptedSegmenter:
                 pts = to_numpy(pts, f"points[{i}]").astype(np.float64).reshape(-1, 2) if len(pts) else np.zeros((0, 2))
                 prior = props[i] if props is not None else _points_square(pts, (h, w))
                 others = union & ~prior if union is not None else None
-                mask, fell_back = self._segment_prior(prior, pts, others) if prior.any() else (prior, True)
-                masks.append(mask)
-                fallbacks.append(fell_back)
+                results.append(self._segment_prior(prior, pts, others) if prior.any() else (prior, True))
         elif boxes is not None:
             b = to_numpy(boxes, "boxes").astype(np.float64)
             if b.ndim != 2 or b.shape[1] != 4:
                 raise ValueError(f"boxes: expected (M, 4) XYXY boxes, got shape {b.shape}")
-            for box in b:
-                mask, fell_back = self._segment_box(box)
-                masks.append(mask)
-                fallbacks.append(fell_back)
+            results = [self._segment_box(box) for box in b]
         else:
             raise ValueError("points, boxes: expected point prompts or box prompts, got neither")
-        self.last_fallbacks = fallbacks
-        return np.stack(masks) if masks else np.zeros((0, h, w), bool)
+        self.last_fallbacks = [fell_back for _, fell_back in results]
+        return np.stack([mask for mask, _ in results]) if results else np.zeros((0, h, w), bool)

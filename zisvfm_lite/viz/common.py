@@ -1,30 +1,27 @@
-"""Shared helpers of the figure functions: notebook set-up, the label palette, overlays, titles,
-layout, saving and tables.
+"""Shared helpers of the figure functions: the figure sizes, the label palette, overlays, titles,
+layout and tables.
 
 Every figure function in :mod:`zisvfm_lite.viz` returns a matplotlib ``Figure`` and prints
 nothing that can vary between runs (no timings, paths or addresses), so the notebooks'
-text outputs are stable under ``pytest --nbval``.
+text outputs are stable under ``pytest --nbval``. Figures are laid out at :data:`FIGURE_DPI` =
+100 dots per inch: a font of :data:`MIN_FONT_PT` = 10 pt is 10 / 72 * 100 = 13.9 px high, and a
+figure is at most :data:`MAX_FIGURE_WIDTH_IN` = 9.6 in (960 px) wide, so JupyterLab shows it at
+its own size on a 1280 px wide screen (the style itself is set by
+:func:`~zisvfm_lite.viz.interactive.setup_notebook`).
 """
-from __future__ import annotations
 
 import html
-import random
+import math
 import re
 import textwrap
-from pathlib import Path
 
-import cv2
 import matplotlib.pyplot as plt
 import numpy as np
-import torch
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
-from matplotlib.layout_engine import ConstrainedLayoutEngine
 from skimage.segmentation import find_boundaries
-from threadpoolctl import threadpool_limits
 
 from ..validation import as_mask_stack, as_rgb_image
-from .style import FIGURE_DPI, MAX_FIGURE_WIDTH_IN, MIN_FONT_PT, apply_style, stable_format
 
 #: Added to the title of every figure that shows an output of the weight-free stand-ins.
 STANDIN_TAG = "[STAND-IN models, not SAM/DINOv2]"
@@ -41,81 +38,49 @@ LABEL_PALETTE = np.array([
 ], dtype=np.uint8)
 #: Longest line of any text viz prints or tabulates (JupyterLab cuts longer ones at 1280 px).
 MAX_LINE_CHARS = 100
+#: A table cell of a numeric column: a number (also one formatted already, e.g. "+1.2"), "nan", or empty ("", "-").
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(nan|inf)|-?")
+#: Layout resolution of every figure, dots per inch.
+FIGURE_DPI = 100
+#: Pixel density of the inline and saved pictures, relative to FIGURE_DPI.
+HIDPI_SCALE = 2
+#: The smallest font any figure of the kit uses, in points (ticks, legends, footnotes).
+MIN_FONT_PT = 10
+#: The widest figure, in inches (960 px at FIGURE_DPI).
+MAX_FIGURE_WIDTH_IN = 9.6
+#: The smallest text height the style guarantees, in pixels at 100 % zoom.
+MIN_TEXT_PX = 10
+def stable_format(value, digits: int = 1, scale: float = 1.0) -> str:
+    """``value * scale`` rounded to ``digits`` decimals, the one way the lessons print numbers.
 
-
-def setup_notebook(seed: int = 0, output_dir=None, threads: int = 1, dpi: int = FIGURE_DPI) -> "FigureSaver":
-    """Make a notebook's run reproducible and return the :class:`FigureSaver` for ``output_dir``.
-
-    Seeds Python's, NumPy's and torch's generators with ``seed``, fixes OpenCV's, torch's and
-    BLAS's thread counts to ``threads`` (parallel reductions may otherwise round differently from run
-    to run) and sets the kit's figure style (:func:`~zisvfm_lite.viz.style.apply_style`).
+    Round half to even on the decimal value, and never ``-0.0``. Choose ``digits`` so that the
+    printed digits cannot move with the CPU's SIMD kernels: metrics from pixel counts to one
+    decimal of a percent, values from float32 model outputs (entropies, weights, similarities,
+    scores) to two decimals at most, and check their exact values in pytest with a tolerance.
 
     Parameters
     ----------
-    seed : int, default 0
-        Seed of Python's, NumPy's and torch's random generators.
-    output_dir : str or pathlib.Path, optional
-        Folder the returned saver writes figures to (None or "": figures are not saved).
-    threads : int, default 1
-        Thread count of OpenCV, torch and BLAS.
-    dpi : int, default FIGURE_DPI
-        Layout resolution passed to :func:`~zisvfm_lite.viz.style.apply_style`.
+    value : float or int
+        The number (NaN prints as ``nan``).
+    digits : int, default 1
+        Decimals to keep, >= 0.
+    scale : float, default 1.0
+        Factor applied first (100 for a fraction printed as a percentage).
 
     Returns
     -------
-    FigureSaver
-        The saver for ``output_dir``.
+    str
+        The formatted number.
+
+    Raises
+    ------
+    ValueError
+        If ``digits`` is not a whole number >= 0.
     """
-    random.seed(int(seed))
-    np.random.seed(int(seed))
-    torch.manual_seed(int(seed))
-    cv2.setNumThreads(int(threads))
-    torch.set_num_threads(int(threads))
-    threadpool_limits(int(threads))
-    apply_style(dpi)
-    np.set_printoptions(precision=3, suppress=True)
-    return FigureSaver(output_dir)
-
-
-class FigureSaver:
-    """Saves figures as ``<output_dir>/<name>.png``; does nothing when ``output_dir`` is None/empty.
-
-    The notebooks receive ``output_dir`` from their ``parameters`` cell (``./kit run`` sets
-    it to ``runs/.../figures/<notebook>``). ``saved`` lists the files written so far.
-
-    Parameters
-    ----------
-    output_dir : str or pathlib.Path, optional
-        Where the figures go.
-    """
-
-    def __init__(self, output_dir=None):
-        self.output_dir = Path(output_dir) if output_dir not in (None, "") else None
-        self.saved: list[Path] = []
-
-    def save(self, fig, name: str) -> None:
-        """Write ``fig`` to ``<output_dir>/<name>.png`` (``name`` may only hold [A-Za-z0-9_.-]).
-
-        Parameters
-        ----------
-        fig : matplotlib.figure.Figure
-            The figure to save (``bbox_inches="tight"``, at the style's ``savefig.dpi``).
-        name : str
-            File stem of letters, digits, ``_``, ``.`` and ``-``.
-
-        Raises
-        ------
-        ValueError
-            If ``name`` holds any other character.
-        """
-        if not re.fullmatch(r"[A-Za-z0-9_.-]+", str(name)):
-            raise ValueError(f"name: expected a file stem of letters, digits, '_', '.', '-', got {name!r}")
-        if self.output_dir is None:
-            return
-        self.output_dir.mkdir(parents=True, exist_ok=True)
-        path = self.output_dir / f"{name}.png"
-        fig.savefig(path, bbox_inches="tight")
-        self.saved.append(path)
+    if not isinstance(digits, int) or digits < 0:
+        raise ValueError(f"digits: expected a whole number >= 0, got {digits!r}")
+    text = f"{float(value) * float(scale):.{digits}f}"         # NaN prints as "nan", without a sign
+    return text[1:] if text.startswith("-") and float(text) == 0 else text
 
 
 def backend_tag(source) -> str:
@@ -137,11 +102,9 @@ def backend_tag(source) -> str:
     TypeError
         If ``source`` is neither a bool nor has an ``is_standin`` attribute.
     """
-    if isinstance(source, (bool, np.bool_)):
-        return STANDIN_TAG if source else FOUNDATION_TAG
-    if hasattr(source, "is_standin"):
-        return STANDIN_TAG if source.is_standin else FOUNDATION_TAG
-    raise TypeError(f"source: expected a result, pipeline, Backends or bool, got {type(source).__name__}")
+    if not isinstance(source, (bool, np.bool_)) and not hasattr(source, "is_standin"):
+        raise TypeError(f"source: expected a result, pipeline, Backends or bool, got {type(source).__name__}")
+    return STANDIN_TAG if getattr(source, "is_standin", source) else FOUNDATION_TAG
 
 
 def titled(text: str, source=None) -> str:
@@ -152,7 +115,7 @@ def titled(text: str, source=None) -> str:
     text : str
         The title.
     source : object or bool, optional
-        What :func:`backend_tag` accepts; no tag when None.
+        Anything :func:`backend_tag` accepts; no tag when None.
 
     Returns
     -------
@@ -162,7 +125,7 @@ def titled(text: str, source=None) -> str:
     return text if source is None else f"{text}\n{backend_tag(source)}"
 
 
-def instance_colors(n: int, seed: int = 0) -> np.ndarray:
+def instance_colors(n: int) -> np.ndarray:
     """(n, 3) float RGB colours in [0, 1] for instances 1..n: :data:`LABEL_PALETTE`, then the
     palette again with a small deterministic jitter (so label 21 is not label 1's colour).
 
@@ -170,26 +133,15 @@ def instance_colors(n: int, seed: int = 0) -> np.ndarray:
     ----------
     n : int
         Number of colours, >= 0.
-    seed : int, default 0
-        Seed of the jitter of the repeats.
 
     Returns
     -------
     numpy.ndarray of float64, shape (n, 3)
         Entry i is the colour of instance i + 1.
-
-    Raises
-    ------
-    ValueError
-        If ``n`` is not a whole number >= 0.
     """
-    if int(n) != n or n < 0:
-        raise ValueError(f"n: expected a whole number >= 0, got {n!r}")
-    base = LABEL_PALETTE / 255.0
-    rng = np.random.default_rng(seed)
-    reps = [base] + [np.clip(base + rng.uniform(-0.15, 0.15, base.shape), 0, 1)
-                     for _ in range(int(np.ceil(int(n) / len(base))) - 1)]
-    return np.concatenate(reps)[:int(n)]
+    base, rng = LABEL_PALETTE / 255.0, np.random.default_rng(0)
+    jittered = [np.clip(base + rng.uniform(-0.15, 0.15, base.shape), 0, 1) for _ in range(math.ceil(n / len(base)) - 1)]
+    return np.concatenate([base] + jittered)[:int(n)]
 
 
 def overlay_masks(image, masks, alpha: float = 0.55, colors=None, outline: bool = True,
@@ -200,8 +152,8 @@ def overlay_masks(image, masks, alpha: float = 0.55, colors=None, outline: bool 
 
     Parameters
     ----------
-    image : array_like, shape (H, W, 3) uint8 or (H, W)
-        The picture; a 2-D image (e.g. depth) is shown as grey, stretched to 0..255 unless uint8.
+    image : array_like of uint8, shape (H, W, 3)
+        The picture (RGB or colorized depth).
     masks : array_like of bool, shape (M, H, W)
         The masks (M may be 0).
     alpha : float, default 0.55
@@ -218,13 +170,7 @@ def overlay_masks(image, masks, alpha: float = 0.55, colors=None, outline: bool 
     numpy.ndarray of uint8, shape (H, W, 3)
         The overlay.
     """
-    rgb = np.asarray(image)
-    if rgb.ndim == 2:
-        if rgb.dtype != np.uint8:
-            lo, hi = float(rgb.min()), float(rgb.max())
-            rgb = ((rgb - lo) / (hi - lo if hi > lo else 1.0) * 255).astype(np.uint8)
-        rgb = np.repeat(rgb[..., None], 3, axis=2)
-    rgb = as_rgb_image(rgb, "image")
+    rgb = as_rgb_image(image, "image")
     m = as_mask_stack(masks, "masks", image_shape=rgb.shape[:2])
     colors = instance_colors(len(m)) if colors is None else np.asarray(colors, float).reshape(-1, 3)
     out = rgb.astype(np.float64) / 255.0 * (1.0 - float(dim))
@@ -251,10 +197,9 @@ def label_colors(labels, colors: dict | None = None) -> dict:
     dict of int to numpy.ndarray
         RGB colour in [0, 1], shape (3,), of every non-zero label.
     """
-    ids = np.unique(np.asarray(labels))
-    ids = ids[ids > 0]
-    palette = instance_colors(int(ids.max(initial=0)))
-    out = {int(i): palette[int(i) - 1] for i in ids}
+    ids = [int(i) for i in np.unique(labels) if i > 0]
+    palette = instance_colors(max(ids, default=0))
+    out = {i: palette[i - 1] for i in ids}
     out.update({int(k): np.asarray(v, float) for k, v in (colors or {}).items() if int(k) in out})
     return out
 
@@ -264,8 +209,8 @@ def overlay_labels(image, labels, alpha: float = 0.55, outline: bool = True, col
 
     Parameters
     ----------
-    image : array_like, shape (H, W, 3) uint8 or (H, W)
-        The picture (see :func:`overlay_masks`).
+    image : array_like of uint8, shape (H, W, 3)
+        The picture.
     labels : array_like of int, shape (H, W)
         Instance label map, 0 = background.
     alpha : float, default 0.55
@@ -281,11 +226,9 @@ def overlay_labels(image, labels, alpha: float = 0.55, outline: bool = True, col
     numpy.ndarray of uint8, shape (H, W, 3)
         The overlay.
     """
-    labels = np.asarray(labels)
-    table = label_colors(labels, colors)
-    ids = np.array(sorted(table), dtype=labels.dtype)
-    return overlay_masks(image, labels[None] == ids[:, None, None], alpha=alpha, outline=outline,
-                         colors=[table[int(i)] for i in ids] or None)
+    table = label_colors(labels, colors)                  # ids in increasing order
+    return overlay_masks(image, np.asarray(labels)[None] == np.array(list(table), int)[:, None, None], alpha=alpha,
+                         outline=outline, colors=list(table.values()) or None)
 
 
 def label_image(labels, colors: dict | None = None) -> np.ndarray:
@@ -303,12 +246,8 @@ def label_image(labels, colors: dict | None = None) -> np.ndarray:
     numpy.ndarray of uint8, shape (H, W, 3)
         The picture.
     """
-    labels = np.asarray(labels)
-    lut = np.zeros((int(labels.max(initial=0)) + 1, 3))
-    lut[1:] = instance_colors(len(lut) - 1)
-    for label, colour in label_colors(labels, colors).items():
-        lut[label] = colour
-    return (lut * 255 + 0.5).astype(np.uint8)[labels]
+    black = np.zeros(np.shape(labels) + (3,), np.uint8)
+    return overlay_labels(black, labels, alpha=1.0, outline=False, colors=colors)
 
 
 def colorbar(ax, image, label: str):
@@ -331,9 +270,26 @@ def colorbar(ax, image, label: str):
     return ax.figure.colorbar(image, ax=ax, fraction=0.046, pad=0.02, label=label)
 
 
+def depth_range(depth) -> tuple[float, float]:
+    """The 1st and 99th percentile of a depth map's measured pixels (``colorize_depth``'s default range).
+
+    Parameters
+    ----------
+    depth : array_like, shape (H, W)
+        Depth in millimetres, 0 = hole.
+
+    Returns
+    -------
+    tuple of float
+        ``(near, far)``, far > near; (0, 1) when every pixel is a hole.
+    """
+    valid = np.asarray(depth, np.float64)[np.asarray(depth) > 0]
+    near, far = np.percentile(valid, (1, 99)) if valid.size else (0.0, 1.0)
+    return float(near), max(float(far), float(near) + 1e-6)
+
+
 def depth_colorbar(ax, depth, cmap: str = "viridis", label: str = "depth (mm)"):
-    """The colour bar of a depth map coloured between the 1st and 99th percentile of its measured
-    pixels (``colorize_depth``'s default range).
+    """The colour bar of a depth map coloured over its :func:`depth_range`.
 
     Parameters
     ----------
@@ -351,9 +307,7 @@ def depth_colorbar(ax, depth, cmap: str = "viridis", label: str = "depth (mm)"):
     matplotlib.colorbar.Colorbar
         The colour bar.
     """
-    depth = np.asarray(depth, np.float64)
-    near, far = np.percentile(depth[depth > 0], (1, 99)) if (depth > 0).any() else (0.0, 1.0)
-    return colorbar(ax, ScalarMappable(Normalize(near, max(far, near + 1e-6)), cmap), label)
+    return colorbar(ax, ScalarMappable(Normalize(*depth_range(depth)), cmap), label)
 
 
 def subplots(*args, **kwargs):
@@ -373,53 +327,92 @@ def subplots(*args, **kwargs):
     return plt.subplots(*args, layout="constrained", **kwargs)
 
 
-def image_grid(n: int, ncols: int, cell: float = 2.4, aspect: float = 0.75, title_lines: int = 1):
-    """A figure with ``n`` image axes in ``ncols`` columns (unused cells hidden), at most
+def grid_size(n: int, ncols: int, cell: float = 2.4, title_lines: int = 1):
+    """The grid and figure size of ``n`` 4:3 image panels in ``ncols`` columns, at most
     ``MAX_FIGURE_WIDTH_IN`` wide; each row leaves room for ``title_lines`` lines of title.
 
     Parameters
     ----------
     n : int
-        Number of image axes.
+        Number of panels, >= 1.
     ncols : int
         Number of columns (clipped to 1..n).
     cell : float, default 2.4
         Width of one cell in inches (reduced to fit ``MAX_FIGURE_WIDTH_IN``).
-    aspect : float, default 0.75
-        Height / width of an image cell.
     title_lines : int, default 1
         Lines of axes title each row leaves room for.
 
     Returns
     -------
-    fig : matplotlib.figure.Figure
-        The figure; all axes are switched off.
-    axes : numpy.ndarray of matplotlib.axes.Axes, shape (n,)
-        The first ``n`` axes, row by row.
+    grid : tuple of int
+        ``(rows, columns)``.
+    figsize : tuple of float
+        Width and height in inches.
     """
-    ncols = max(1, min(int(ncols), max(n, 1)))
-    nrows = max(1, int(np.ceil(n / ncols)))
+    ncols = max(1, min(int(ncols), n))
     cell = min(float(cell), MAX_FIGURE_WIDTH_IN / ncols)
     title_in = title_lines * 1.5 * (MIN_FONT_PT + 1) / 72.0
-    fig, axes = subplots(nrows, ncols, figsize=(cell * ncols, (cell * aspect + title_in) * nrows + 0.8),
-                             squeeze=False)
-    hide_axes(axes)
-    return fig, axes.ravel()[:n]
+    return (math.ceil(n / ncols), ncols), (cell * ncols, (cell * 0.75 + title_in) * math.ceil(n / ncols) + 0.8)
 
 
-def hide_axes(axes) -> None:
-    """Switch off ticks and frames of one axis or an array of axes.
+def panels(entries, grid=None, figsize=(9.6, 3.4), title: str | None = None):
+    """A figure of image panels with their axes off, filled row by row: the lessons' usual figure.
 
     Parameters
     ----------
-    axes : matplotlib.axes.Axes or array_like of Axes
-        The axes to switch off.
+    entries : list
+        One per cell: ``(title, image)``, ``(title, image, options)`` or None (an empty cell).
+        ``options`` go to ``imshow``, except ``label``, which adds a colour bar with that label;
+        an ``image`` that is a string is written in the middle of the panel instead.
+    grid : tuple of int, optional
+        ``(rows, columns)``; default one row.
+    figsize : tuple of float, default (9.6, 3.4)
+        Width and height in inches.
+    title : str, optional
+        The figure title.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+        The figure (not yet laid out: draw on it, then :func:`finish` it).
+    axes : numpy.ndarray of matplotlib.axes.Axes
+        The axes of the entries, row by row.
     """
-    for ax in np.atleast_1d(axes).ravel():
+    fig, axes = subplots(*(grid or (1, len(entries))), figsize=figsize, squeeze=False)
+    for ax in axes.ravel():
         ax.set_axis_off()
+    for ax, (name, image, *options) in ((ax, e) for ax, e in zip(axes.ravel(), entries) if e is not None):
+        ax.set_title(name)
+        if isinstance(image, str):
+            ax.text(0.5, 0.5, image, ha="center", va="center", transform=ax.transAxes)
+            continue
+        options = dict(*options)
+        label = options.pop("label", None)
+        drawn = ax.imshow(image, **options)
+        if label:
+            colorbar(ax, drawn, label)
+    if title:
+        fig.suptitle(title)
+    return fig, axes.ravel()[:len(entries)]
 
 
-def finish(fig, pad: float = 0.04):
+def note_figure(text: str):
+    """A small figure that only says ``text`` (what a figure shows when it has nothing to draw).
+
+    Parameters
+    ----------
+    text : str
+        The sentence.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
+    return panels([("", text)], figsize=(5, 1.2))[0]
+
+
+def finish(fig):
     """Lay out ``fig`` for the lessons: constrained layout, with every title wrapped to its width.
 
     Constrained layout keeps the figure title, the panel titles and the colour bars apart; the
@@ -429,35 +422,28 @@ def finish(fig, pad: float = 0.04):
     ----------
     fig : matplotlib.figure.Figure
         The figure, changed in place.
-    pad : float, default 0.04
-        Padding around each panel, in inches.
 
     Returns
     -------
     matplotlib.figure.Figure
         ``fig`` itself.
     """
-    if not isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine):
-        fig.set_layout_engine("constrained")
-    fig.get_layout_engine().set(w_pad=pad, h_pad=pad)
+    fig.set_layout_engine("constrained", w_pad=0.04, h_pad=0.04)
     fig.get_layout_engine().execute(fig)
     for ax in fig.axes:
-        width = ax.get_position().width * fig.get_figwidth() * fig.dpi
-        for loc, text in (("center", ax.title), ("left", ax._left_title), ("right", ax._right_title)):
-            if text.get_text():
-                ax.set_title(_wrap(text.get_text(), width, text.get_fontsize() * fig.dpi / 72.0), loc=loc)
-    if fig._suptitle is not None and fig._suptitle.get_text():
-        fig._suptitle.set_text(_wrap(fig._suptitle.get_text(), 0.96 * fig.get_figwidth() * fig.dpi,
-                                     fig._suptitle.get_fontsize() * fig.dpi / 72.0))
+        _wrap(ax.title, ax.get_position().width * fig.get_figwidth() * fig.dpi, fig.dpi)
+    if fig._suptitle is not None:
+        _wrap(fig._suptitle, 0.96 * fig.get_figwidth() * fig.dpi, fig.dpi)
     return fig
 
 
-def _wrap(text: str, width_px: float, font_px: float) -> str:
-    chars = max(12, int(width_px / (0.56 * font_px)))   # 0.56 em: a generous mean glyph width of DejaVu Sans
-    return "\n".join(textwrap.fill(line, chars) if len(line) > chars else line for line in text.split("\n"))
+def _wrap(text, width_px: float, dpi: float) -> None:
+    """Wrap a matplotlib ``Text`` in place to lines that fit ``width_px``."""
+    chars = max(12, int(width_px / (0.56 * text.get_fontsize() * dpi / 72.0)))  # 0.56 em: DejaVu's mean glyph width
+    text.set_text("\n".join(textwrap.fill(line, chars) for line in text.get_text().split("\n")))
 
 
-def format_table(rows, columns, header=None, digits: int = 3, index: str | None = None) -> str:
+def format_table(rows, columns, digits: int = 3, index: str | None = None) -> str:
     """A plain-text table: ``rows`` are dicts (or sequences), ``columns`` the keys to show.
 
     Floats are rounded to ``digits`` decimals (stable text for ``nbval``); numeric columns are
@@ -469,8 +455,6 @@ def format_table(rows, columns, header=None, digits: int = 3, index: str | None 
         One entry per row; a sequence holds the cells in column order (``index`` first).
     columns : sequence of str
         The keys to show.
-    header : sequence of str, optional
-        Column titles (default: ``columns``).
     digits : int, default 3
         Decimals of float cells.
     index : str, optional
@@ -481,38 +465,27 @@ def format_table(rows, columns, header=None, digits: int = 3, index: str | None 
     str
         The table: a header line, a rule of dashes, one line per row.
     """
-    cols = ([index] if index else []) + list(columns)
-    heads = [str(h) for h in ([index] if index else []) + list(header or columns)]
-    cells, numeric = _cells(rows, cols, digits)
+    heads = ([index] if index else []) + list(columns)
+    cells, numeric = _cells(rows, heads, digits)
     widths = [max([len(h)] + [len(r[i]) for r in cells]) for i, h in enumerate(heads)]
-    lines = [heads, ["-" * w for w in widths]] + cells
     return "\n".join("  ".join(v.rjust(w) if num else v.ljust(w) for v, w, num in zip(line, widths, numeric)).rstrip()
-                     for line in lines)
+                     for line in [heads, ["-" * w for w in widths]] + cells)
 
 
 def _cells(rows, columns, digits: int):
     """The formatted cells of ``rows`` and, per column, whether it holds numbers only."""
-    raw = [[row.get(c, "-") for c in columns] if isinstance(row, dict) else list(row) for row in rows]
-    numeric = [bool(raw) and all(_is_number(r[i]) or r[i] in ("", "-", None) for r in raw) for i in range(len(columns))]
-    return [[_fmt(v, digits) for v in values] for values in raw], numeric
+    cells = [[_fmt(v, digits) for v in ([row.get(c, "-") for c in columns] if isinstance(row, dict) else row)]
+             for row in rows]
+    numeric = [bool(cells) and all(_NUMBER.fullmatch(r[i]) for r in cells) for i in range(len(columns))]
+    return cells, numeric
 
 
 def _fmt(value, digits: int) -> str:
     if isinstance(value, (bool, np.bool_)):
         return "yes" if value else "no"
-    if isinstance(value, (int, np.integer)):
-        return str(int(value))
     if isinstance(value, (float, np.floating)):
         return stable_format(value, digits)
     return "-" if value is None else str(value)
-
-
-def _is_number(value) -> bool:
-    try:                                        # a cell formatted already, e.g. "90.4" or "+1.2", counts
-        float(value)
-    except (TypeError, ValueError):
-        return False
-    return not isinstance(value, (bool, np.bool_))
 
 
 class RichTable:
@@ -526,7 +499,7 @@ class RichTable:
     columns : list of str
         The keys to show, in order; the first is the row label.
     digits : int, default 1
-        Decimals of float cells (:func:`~zisvfm_lite.viz.style.stable_format`).
+        Decimals of float cells (:func:`stable_format`).
     notes : list of str
         Lines shown once under the table.
     """
@@ -547,7 +520,7 @@ class RichTable:
         return "<table>" + row(self.columns, "th") + "".join(row(c, "td") for c in cells) + "</table>" + notes
 
     def __repr__(self) -> str:
-        text = format_table(self.rows, self.columns[1:], index=self.columns[0], digits=self.digits)
+        text = format_table(self.rows, self.columns, digits=self.digits)
         return "\n".join([text] + [textwrap.fill(n, MAX_LINE_CHARS, break_on_hyphens=False) for n in self.notes])
 
     __str__ = __repr__

@@ -1,6 +1,5 @@
 """Figures and tables for notebook 00: the scenes (RGB, depth, labels), label conventions and the
 pipeline at a glance."""
-from __future__ import annotations
 
 import matplotlib
 import numpy as np
@@ -8,15 +7,15 @@ from scipy import ndimage
 
 from ..scenes import ocid_instance_labels, relabel_consecutive
 from ..scenes.datasets import OCID_BACKGROUND_LABELS
-from .common import (RichTable, colorbar, depth_colorbar, finish, hide_axes, instance_colors, label_image,
-                     overlay_labels, overlay_masks, subplots, titled)
+from .common import (RichTable, depth_colorbar, depth_range, finish, instance_colors, label_image, overlay_labels,
+                     overlay_masks, panels, titled)
 
 
 def scene_summary(scenes) -> RichTable:
     """A table, one row per scene: size, objects, holes, depth range (mm) and source dataset.
 
-    Depth range is the 1st-99th percentile of the measured (non-hole) pixels, rounded to
-    whole millimetres so the text is stable.
+    Depth range is the 1st-99th percentile of the measured (non-hole) pixels (``depth_range``),
+    rounded to whole millimetres so the text is stable.
 
     Parameters
     ----------
@@ -28,81 +27,59 @@ def scene_summary(scenes) -> RichTable:
     RichTable
         One row per scene.
     """
-    rows = []
-    for s in scenes:
-        valid = s.depth[s.depth > 0]
-        near, far = (np.percentile(valid, [1, 99]) if valid.size else (0.0, 0.0))
-        rows.append({"scene": s.name, "size": f"{s.shape[1]}x{s.shape[0]}", "objects": int(s.num_objects),
-                     "holes %": 100.0 * float(np.mean(s.depth == 0)), "depth mm": f"{near:.0f}-{far:.0f}",
-                     "dataset": getattr(s.source, "dataset", str(s.source))})
+    rows = [{"scene": s.name, "size": f"{s.shape[1]}x{s.shape[0]}", "objects": int(s.num_objects),
+             "holes %": 100.0 * float(np.mean(s.depth == 0)), "depth mm": "{:.0f}-{:.0f}".format(*depth_range(s.depth)),
+             "dataset": getattr(s.source, "dataset", str(s.source))} for s in scenes]
     return RichTable(rows, ["scene", "size", "objects", "holes %", "depth mm", "dataset"])
 
 
-def show_depth(ax, depth, label: str = "depth (mm)"):
-    """Draw a depth map in millimetres on ``ax``: viridis (the paper's colormap) between the 1st
-    and 99th percentile of the measured pixels, holes (0) black, and a colour bar in mm.
+def depth_panel(depth) -> tuple:
+    """A depth map in millimetres as a :func:`~zisvfm_lite.viz.common.panels` entry: viridis (the
+    paper's colormap) over its ``depth_range``, holes (0) black, a colour bar in mm, the share of
+    holes in the title.
 
     Parameters
     ----------
-    ax : matplotlib.axes.Axes
-        Where to draw; its title gets the share of holes.
     depth : array_like, shape (H, W)
         Depth in millimetres, 0 = hole.
-    label : str, default "depth (mm)"
-        The colour bar's label.
 
     Returns
     -------
-    matplotlib.image.AxesImage
-        The image drawn on ``ax``.
+    tuple
+        ``(title, masked depth, imshow options)``.
     """
     depth = np.asarray(depth)
-    valid = depth[depth > 0]
-    vmin, vmax = (np.percentile(valid, [1, 99]) if valid.size else (0, 1))
-    image = ax.imshow(np.ma.masked_equal(depth, 0), cmap=matplotlib.colormaps["viridis"].with_extremes(bad="black"),
-                      vmin=vmin, vmax=vmax)
-    ax.set_title(f"depth, {100.0 * float(np.mean(depth == 0)):.1f} % holes (black)")
-    colorbar(ax, image, label)
-    return image
+    near, far = depth_range(depth)
+    return (f"depth, {100.0 * float(np.mean(depth == 0)):.1f} % holes (black)", np.ma.masked_equal(depth, 0),
+            {"cmap": matplotlib.colormaps["viridis"].with_extremes(bad="black"), "vmin": near, "vmax": far,
+             "label": "depth (mm)"})
 
 
-def show_scene(scene, axes=None):
-    """One scene in three panels: RGB, depth in mm (:func:`show_depth`) and the instance labels.
+def show_scene(scene):
+    """One scene in three panels: RGB, depth in mm (:func:`depth_panel`) and the instance labels.
 
     Parameters
     ----------
     scene : Scene
         The scene; without labels the third panel says "no labels".
-    axes : sequence of matplotlib.axes.Axes, optional
-        Three axes to draw on (RGB, depth, labels); default: a new figure of one row.
 
     Returns
     -------
     matplotlib.figure.Figure
-        The new figure, or the figure ``axes`` belong to.
+        One row of three panels.
     """
-    fig, axes = subplots(1, 3, figsize=(9.6, 2.8)) if axes is None else (None, axes)
-    axes[0].imshow(scene.rgb)
-    axes[0].set_title(f"RGB: {scene.name}")
-    show_depth(axes[1], scene.depth)
-    if scene.labels is None:
-        axes[2].text(0.5, 0.5, "no labels", ha="center", va="center", transform=axes[2].transAxes)
-    else:
-        axes[2].imshow(overlay_labels(scene.rgb, scene.labels, alpha=0.6))
-    axes[2].set_title(f"labels: {scene.num_objects} objects")
-    hide_axes(axes)
-    return finish(fig) if fig is not None else axes[0].figure
+    return show_scenes([scene], title=None)
 
 
-def show_scenes(scenes, title: str = "the scenes: RGB, depth (mm) and instance labels"):
+def show_scenes(scenes, title: str | None = "the scenes: RGB, depth (mm) and instance labels"):
     """The scene gallery: every scene as one row of :func:`show_scene` (RGB | depth | labels).
 
     Parameters
     ----------
     scenes : Scene or iterable of Scene
         The scenes, one row each.
-    title : str, default "the scenes: RGB, depth (mm) and instance labels"
-        The figure's title.
+    title : str, optional
+        The figure's title (default "the scenes: RGB, depth (mm) and instance labels").
 
     Returns
     -------
@@ -117,11 +94,10 @@ def show_scenes(scenes, title: str = "the scenes: RGB, depth (mm) and instance l
     scenes = [scenes] if hasattr(scenes, "rgb") else list(scenes)
     if not scenes:
         raise ValueError("scenes: expected at least one scene to draw, got none")
-    fig, axes = subplots(len(scenes), 3, figsize=(9.6, 2.7 * len(scenes)), squeeze=False)
-    for row, scene in zip(axes, scenes):
-        show_scene(scene, row)
-    fig.suptitle(title)
-    return finish(fig)
+    labels = [overlay_labels(s.rgb, s.labels, 0.6) if s.labels is not None else "no labels" for s in scenes]
+    entries = [e for s, lab in zip(scenes, labels)
+               for e in ((f"RGB: {s.name}", s.rgb), depth_panel(s.depth), (f"labels: {s.num_objects} objects", lab))]
+    return finish(panels(entries, (len(scenes), 3), (9.6, 2.8 * len(scenes)), title)[0])
 
 
 def show_label_convention(scene, title: str | None = None):
@@ -147,21 +123,19 @@ def show_label_convention(scene, title: str | None = None):
     """
     if scene.labels is None:
         raise ValueError(f"scene: {scene.name!r} has no labels to draw")
-    fig, axes = subplots(1, 2, figsize=(8, 3.4))
-    axes[0].imshow(label_image(scene.labels))
+    fig, axes = panels([("label map: 0 = not an object (black)", label_image(scene.labels)), None], figsize=(8, 3.4),
+                       title=title or f"{scene.name}: instance label convention")
     placed, gap = [], 0.08 * scene.shape[1]      # ids closer than this would print over each other: skipped
     for obj, (r, c) in zip(scene.object_ids, ndimage.center_of_mass(np.ones_like(scene.labels), scene.labels,
                                                                      scene.object_ids)):
         if all(np.hypot(r - r0, c - c0) > gap for r0, c0 in placed):
             placed.append((r, c))
             axes[0].text(c, r, str(int(obj)), color="white", ha="center", va="center", weight="bold")
-    axes[0].set_title("label map: 0 = not an object (black)")
-    hide_axes(axes[0])
     counts = np.bincount(scene.labels.ravel())
+    axes[1].set_axis_on()
     axes[1].bar(np.arange(len(counts)), counts, color=np.vstack([[0, 0, 0], instance_colors(len(counts) - 1)]),
                 edgecolor="0.3")
     axes[1].set(yscale="log", xlabel="label id", ylabel="pixels", title="pixels per label")
-    fig.suptitle(title or f"{scene.name}: instance label convention")
     return finish(fig)
 
 
@@ -175,11 +149,9 @@ def label_conventions() -> RichTable:
         One row per dataset, and a note on the renumbering.
     """
     floor, table = (", ".join(map(str, OCID_BACKGROUND_LABELS[k])) for k in ("floor", "table"))
-    rows = [{"dataset": "OCID", "label files": "label/*.png",
-             "set to 0 (not an object)": f"floor sequences: {floor}; table sequences: {table}"},
-            {"dataset": "OSD", "label files": "annotation/*.png", "set to 0 (not an object)": "0 (no table label)"},
-            {"dataset": "HIOD", "label files": "*_label.png", "set to 0 (not an object)": "0"},
-            {"dataset": "bundled / folder", "label files": "*_label.png", "set to 0 (not an object)": "0"}]
+    rows = [("OCID", "label/*.png", f"floor sequences: {floor}; table sequences: {table}"),
+            ("OSD", "annotation/*.png", "0 (no table label)"), ("HIOD", "*_label.png", "0"),
+            ("bundled / folder", "*_label.png", "0")]
     return RichTable(rows, ["dataset", "label files", "set to 0 (not an object)"],
                      notes=["every reader then renumbers the remaining labels to 1..K in increasing order"])
 
@@ -193,11 +165,9 @@ def ocid_label_demo() -> str:
         The raw labels, then the instance labels of a floor and of a table sequence.
     """
     raw = np.array([[0, 1, 1, 2, 2, 2], [1, 1, 3, 3, 2, 5], [1, 1, 3, 3, 2, 5]], np.int32)
-    lines = ["raw OCID labels:", str(raw)]
-    for support in ("floor", "table"):
-        lines += [f"{support} sequence -> instance labels:",
-                  str(relabel_consecutive(ocid_instance_labels(raw, support)))]
-    return "\n".join(lines)
+    return "\n".join(["raw OCID labels:", str(raw)] + [
+        f"{support} sequence -> instance labels:\n{relabel_consecutive(ocid_instance_labels(raw, support))}"
+        for support in ("floor", "table")])
 
 
 def show_pipeline_overview(scene, result):
@@ -216,7 +186,7 @@ def show_pipeline_overview(scene, result):
     matplotlib.figure.Figure
         Six panels in two rows, one per step.
     """
-    panels = [
+    fig, axes = panels([
         ("RGB input", scene.rgb),
         ("stage 1 input: colorized depth", result.colorized_depth),
         (f"stage 1: {len(result.raw_proposals)} raw proposals",
@@ -225,14 +195,8 @@ def show_pipeline_overview(scene, result):
          overlay_masks(scene.rgb, result.independent_proposals, alpha=0.55)),
         (f"stage 2: {len(result.kept_proposals)} object masks", overlay_masks(scene.rgb, result.kept_proposals)),
         (f"stage 3: {len(result.final_masks)} prompted masks", overlay_labels(scene.rgb, result.labels, alpha=0.6)),
-    ]
-    fig, axes = subplots(2, 3, figsize=(9.6, 5.8))
-    for ax, (name, image) in zip(axes.ravel(), panels):
-        ax.imshow(image)
-        ax.set_title(name)
-    depth_colorbar(axes[0, 1], scene.depth)
-    hide_axes(axes)
-    fig.suptitle(titled(f"ZISVFM on {scene.name}", result))
+    ], (2, 3), (9.6, 5.8), titled(f"ZISVFM on {scene.name}", result))
+    depth_colorbar(axes[1], scene.depth)
     return finish(fig)
 
 

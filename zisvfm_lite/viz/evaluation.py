@@ -1,26 +1,21 @@
 """Figures and tables for notebook 04: the UOIS metrics on a toy example, per-scene scores,
 and the failure cases of Sec. IV-F (over- and under-segmentation)."""
-from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections import namedtuple
 
 import cv2
 import numpy as np
 from matplotlib.patches import Rectangle
 from skimage.morphology import disk
-from skimage.segmentation import relabel_sequential
 
-from ..evaluation import (METRIC_KEYS, boundary_radius, evaluate_frame, match_objects, outer_contour_map,
-                                  pairwise_f_measure, pairwise_overlap)
+from ..evaluation import (METRIC_KEYS, boundary_radius, compact_labels, evaluate_frame, f_measure, match_objects,
+                          outer_contour_map, pairwise_f_measure, pairwise_overlap)
 from ..validation import as_label_map
-from .common import (RichTable, colorbar, finish, hide_axes, instance_colors, label_image, overlay_labels, subplots,
+from .common import (RichTable, finish, instance_colors, label_image, overlay_labels, panels, stable_format,
                      titled)
-from .style import stable_format
 
 #: Short column titles of the seven figures, in the paper's table order.
-METRIC_TITLES = {"overlap_precision": "O-P", "overlap_recall": "O-R", "overlap_f": "O-F",
-                 "boundary_precision": "B-P", "boundary_recall": "B-R", "boundary_f": "B-F",
-                 "f_at_075": "F@.75"}
+METRIC_TITLES = dict(zip(METRIC_KEYS, ("O-P", "O-R", "O-F", "B-P", "B-R", "B-F", "F@.75")))
 
 
 def toy_example() -> tuple[np.ndarray, np.ndarray]:
@@ -39,29 +34,14 @@ def toy_example() -> tuple[np.ndarray, np.ndarray]:
     pred : numpy.ndarray of int32, shape (6, 10)
         The predicted label map.
     """
-    gt = np.zeros((6, 10), np.int32)
-    gt[0:4, 0:3] = 1
-    gt[0:4, 4:7] = 2
-    gt[4:6, 5:10] = 3
-    pred = np.zeros((6, 10), np.int32)
-    pred[0:4, 0:4] = 1
-    pred[0:3, 4:7] = 2
-    pred[3, 4:7] = 3
-    pred[4:6, 0:4] = 4
+    gt = np.array([list(row) for row in ["1110222000"] * 4 + ["0000033333"] * 2]).astype(np.int32)
+    pred = np.array([list(row) for row in ["1111222000"] * 3 + ["1111333000"] + ["4444000000"] * 2]).astype(np.int32)
     return gt, pred
 
 
-@dataclass
-class Matching:
-    """The pairwise overlap of every (ground truth j, prediction i) pair and the Hungarian match."""
-
-    gt_ids: np.ndarray
-    pred_ids: np.ndarray
-    tp: np.ndarray            # (n_gt, n_pred) |g_j & p_i|
-    pred_area: np.ndarray
-    gt_area: np.ndarray
-    f: np.ndarray             # (n_gt, n_pred) pairwise overlap F
-    pairs: list = field(default_factory=list)   # [(gt index, pred index)]
+#: The pairwise overlap of every (ground truth j, prediction i) pair and the Hungarian match: the ids,
+#: tp (n_gt, n_pred) = |g_j & p_i|, the areas, the pairwise overlap F and the [(gt index, pred index)] pairs.
+Matching = namedtuple("Matching", "gt_ids pred_ids tp pred_area gt_area f pairs")
 
 
 def match(prediction, ground_truth) -> Matching:
@@ -83,12 +63,10 @@ def match(prediction, ground_truth) -> Matching:
     """
     pred = as_label_map(prediction, "prediction")
     gt = as_label_map(ground_truth, "ground_truth", pred.shape)
-    pred_ids, gt_ids = np.unique(pred[pred > 0]), np.unique(gt[gt > 0])
-    tp, pred_area, gt_area = pairwise_overlap(np.asarray(relabel_sequential(pred)[0], np.int64), len(pred_ids),
-                                              np.asarray(relabel_sequential(gt)[0], np.int64), len(gt_ids))
+    tp, pred_area, gt_area = pairwise_overlap(*compact_labels(pred), *compact_labels(gt))
     f = pairwise_f_measure(tp, pred_area, gt_area)
-    rows, cols = match_objects(f) if f.size else (np.zeros(0, int), np.zeros(0, int))
-    return Matching(gt_ids, pred_ids, tp, pred_area, gt_area, f, [(int(r), int(c)) for r, c in zip(rows, cols)])
+    return Matching(np.unique(gt[gt > 0]), np.unique(pred[pred > 0]), tp, pred_area, gt_area, f,
+                    [(int(r), int(c)) for r, c in zip(*match_objects(f))])
 
 
 def matched_colors(prediction, ground_truth) -> dict:
@@ -134,26 +112,21 @@ def toy_hand_computation(ground_truth, prediction) -> str:
     """
     m = match(prediction, ground_truth)
     lines = ["matched pairs (Hungarian, maximising the sum of pairwise F):"]
-    for j, i in m.pairs:
-        note = " (0 px shared: as good as unmatched)" if m.tp[j, i] == 0 else ""
-        lines.append(f"  gt {m.gt_ids[j]} <-> pred {m.pred_ids[i]}: |g & p| = {m.tp[j, i]}, |p| = {m.pred_area[i]}, "
-                     f"|g| = {m.gt_area[j]}, F = {m.f[j, i]:.3f}{note}")
-    unmatched = sorted(set(range(len(m.pred_ids))) - {i for _, i in m.pairs})
-    if unmatched:
-        lines.append("  unmatched predictions: " + ", ".join(f"pred {m.pred_ids[i]} (|p| = {m.pred_area[i]})"
-                                                           for i in unmatched))
-    hits = sum(int(m.tp[j, i]) for j, i in m.pairs)
-    p_tot, g_tot = int(m.pred_area.sum()), int(m.gt_area.sum())
-    precision, recall = hits / p_tot, hits / g_tot
-    f = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
+    lines += [f"  gt {m.gt_ids[j]} <-> pred {m.pred_ids[i]}: |g & p| = {m.tp[j, i]}, |p| = {m.pred_area[i]}, "
+              f"|g| = {m.gt_area[j]}, F = {m.f[j, i]:.3f}{'' if m.tp[j, i] else ' (0 px shared: as good as unmatched)'}"
+              for j, i in m.pairs]
+    unmatched = [f"pred {p} (|p| = {area})" for i, (p, area) in enumerate(zip(m.pred_ids, m.pred_area))
+                 if i not in {i for _, i in m.pairs}]
+    lines += ["  unmatched predictions: " + ", ".join(unmatched)] if unmatched else []
+    hits, p_tot, g_tot = sum(int(m.tp[j, i]) for j, i in m.pairs), int(m.pred_area.sum()), int(m.gt_area.sum())
     good = sum(1 for j, i in m.pairs if m.f[j, i] > 0.75)
-    lines += [f"P = sum|p & g(p)| / sum|p| = {hits}/{p_tot} = {precision:.3f}",
-              f"R = sum|p & g(p)| / sum|g| = {hits}/{g_tot} = {recall:.3f}",
-              f"F = 2PR / (P + R) = {f:.3f}",
-              f"F@.75 = objects with matched F > 0.75 / objects = {good}/{len(m.gt_ids)} = {good / len(m.gt_ids):.3f}"]
     result = evaluate_frame(prediction, ground_truth)
-    lines.append("evaluate_frame: " + ", ".join(f"{METRIC_TITLES[k]} {result[k]:.3f}" for k in METRIC_KEYS[:3]))
-    lines.append("                " + ", ".join(f"{METRIC_TITLES[k]} {result[k]:.3f}" for k in METRIC_KEYS[3:]))
+    lines += [f"P = sum|p & g(p)| / sum|p| = {hits}/{p_tot} = {hits / p_tot:.3f}",
+              f"R = sum|p & g(p)| / sum|g| = {hits}/{g_tot} = {hits / g_tot:.3f}",
+              f"F = 2PR / (P + R) = {f_measure(hits / p_tot, hits / g_tot):.3f}",
+              f"F@.75 = objects with matched F > 0.75 / objects = {good}/{len(m.gt_ids)} = {good / len(m.gt_ids):.3f}",
+              "evaluate_frame: " + ", ".join(f"{METRIC_TITLES[k]} {result[k]:.3f}" for k in METRIC_KEYS[:3]),
+              "                " + ", ".join(f"{METRIC_TITLES[k]} {result[k]:.3f}" for k in METRIC_KEYS[3:])]
     return "\n".join(lines)
 
 
@@ -177,18 +150,17 @@ def show_matching(ground_truth, prediction, title: str = "Hungarian matching on 
     matplotlib.figure.Figure
         The figure (three panels).
     """
-    gt = as_label_map(ground_truth, "ground_truth")
-    pred = as_label_map(prediction, "prediction", gt.shape)
-    m = match(pred, gt)
-    fig, axes = subplots(1, 3, figsize=(9.6, 3.4), gridspec_kw={"width_ratios": [1, 1, 1.0]})
-    colors = matched_colors(pred, gt)
-    for ax, lab, name, table in ((axes[0], gt, "ground truth", None), (axes[1], pred, "prediction", colors)):
-        ax.imshow(label_image(lab, table))
+    m = match(prediction, ground_truth)       # checks both maps
+    gt, pred = np.asarray(ground_truth), np.asarray(prediction)
+    maps = ((gt, "ground truth", None), (pred, "prediction", matched_colors(pred, gt)))
+    fig, axes = panels([(f"{name}: {len(np.unique(lab[lab > 0]))} objects, 0 = background", label_image(lab, table))
+                        for lab, name, table in maps]
+                       + [("pairwise overlap F\n(red: matched; grey: F = 0)", m.f,
+                           {"cmap": "Greens", "vmin": 0, "vmax": 1, "label": "overlap F"})], title=title)
+    for ax, lab in zip(axes, (gt, pred)):
         for (r, c), v in np.ndenumerate(lab):
             ax.text(c, r, str(v), ha="center", va="center", color="white" if v == 0 else "black")
-        ax.set_title(f"{name}: {len(np.unique(lab[lab > 0]))} objects, 0 = background")
-        hide_axes(ax)
-    colorbar(axes[2], axes[2].imshow(m.f, cmap="Greens", vmin=0, vmax=1), "overlap F")
+    axes[2].set_axis_on()                      # the F matrix keeps its ticks: the ids of the pairs
     for (j, i), v in np.ndenumerate(m.f):
         axes[2].text(i, j, f"{v:.2f}", ha="center", va="center")
     for j, i in m.pairs:
@@ -199,12 +171,10 @@ def show_matching(ground_truth, prediction, title: str = "Hungarian matching on 
                                     lw=2.5, ls="-" if useful else "--"))
     axes[2].set_xticks(range(len(m.pred_ids)), [f"p{i}" for i in m.pred_ids])
     axes[2].set_yticks(range(len(m.gt_ids)), [f"g{j}" for j in m.gt_ids])
-    axes[2].set_title("pairwise overlap F\n(red: matched; grey: F = 0)")
-    fig.suptitle(title)
     return finish(fig)
 
 
-def metrics_table(evaluations, keys=METRIC_KEYS, mean: bool = True) -> RichTable:
+def metrics_table(evaluations) -> RichTable:
     """Per-scene metrics (in %, one decimal, as the paper's tables), the object counts, and the mean over scenes.
 
     Parameters
@@ -212,22 +182,16 @@ def metrics_table(evaluations, keys=METRIC_KEYS, mean: bool = True) -> RichTable
     evaluations : list of SceneEvaluation
         Evaluations as :func:`~zisvfm_lite.lessons.evaluate_scenes` returns them
         (``scene``, ``result``, ``metrics``).
-    keys : sequence of str, default METRIC_KEYS
-        The metrics to show (keys of :data:`METRIC_TITLES`).
-    mean : bool, default True
-        Add a last row with the mean over scenes.
 
     Returns
     -------
     RichTable
-        One row per scene (and the mean).
+        One row per scene and a last row with the mean over scenes.
     """
-    columns = [METRIC_TITLES[k] for k in keys]
-    rows = [{"scene": getattr(e.scene, "name", str(e.scene)),
-             **{c: 100 * float(e.metrics[k]) for c, k in zip(columns, keys)},
+    columns = [METRIC_TITLES[k] for k in METRIC_KEYS]
+    rows = [{"scene": e.scene.name, **{METRIC_TITLES[k]: 100 * float(e.metrics[k]) for k in METRIC_KEYS},
              "#pred": int(e.metrics["n_pred"]), "#gt": int(e.metrics["n_gt"])} for e in evaluations]
-    if mean and rows:
-        rows.append({"scene": "mean", **{c: float(np.mean([r[c] for r in rows])) for c in columns}})
+    rows += [{"scene": "mean", **{c: float(np.mean([r[c] for r in rows])) for c in columns}}] if rows else []
     return RichTable(rows, ["scene"] + columns + ["#pred", "#gt"])
 
 
@@ -260,19 +224,13 @@ def show_predictions(evaluations, source=None, max_scenes: int = 6):
     evaluations = list(evaluations)[:max_scenes]
     if not evaluations:
         raise ValueError("evaluations: expected at least one evaluated scene, got none")
-    fig, axes = subplots(len(evaluations), 3, figsize=(9.6, 2.9 * len(evaluations)), squeeze=False)
-    for row, e in zip(axes, evaluations):
-        s, r, mtr = e.scene, e.result, e.metrics
-        row[0].imshow(s.rgb)
-        row[0].set_title(s.name)
-        row[1].imshow(overlay_labels(s.rgb, s.labels))
-        row[1].set_title(f"ground truth: {mtr['n_gt']} objects")
-        row[2].imshow(overlay_labels(s.rgb, r.labels, colors=matched_colors(r.labels, s.labels)))
-        row[2].set_title(f"prediction: {mtr['n_pred']} masks\nO-F {stable_format(mtr['overlap_f'], 1, 100)} %, "
-                         f"F@.75 {stable_format(mtr['f_at_075'], 1, 100)} %")
-    hide_axes(axes)
-    fig.suptitle(titled("ZISVFM on the scenes", source if source is not None else evaluations[0].result))
-    return finish(fig)
+    entries = [e for s, r, mtr in ((ev.scene, ev.result, ev.metrics) for ev in evaluations) for e in (
+        (s.name, s.rgb), (f"ground truth: {mtr['n_gt']} objects", overlay_labels(s.rgb, s.labels)),
+        (f"prediction: {mtr['n_pred']} masks\nO-F {stable_format(mtr['overlap_f'], 1, 100)} %, "
+         f"F@.75 {stable_format(mtr['f_at_075'], 1, 100)} %",
+         overlay_labels(s.rgb, r.labels, colors=matched_colors(r.labels, s.labels))))]
+    title = titled("ZISVFM on the scenes", source if source is not None else evaluations[0].result)
+    return finish(panels(entries, (len(evaluations), 3), (9.6, 2.9 * len(evaluations)), title)[0])
 
 
 # ----------------------------------------------------------------------------- failure cases
@@ -304,19 +262,16 @@ def failure_cases(prediction, ground_truth, share: float = 0.5, min_part: float 
         "missed": [gt ids], "false_positive": [pred ids]}``.
     """
     m = match(prediction, ground_truth)
-    pred = as_label_map(prediction, "prediction")
-    gt = as_label_map(ground_truth, "ground_truth", pred.shape)
     inside = m.tp / np.maximum(m.pred_area[None, :], 1)        # share of prediction i inside gt j
     covers = m.tp / np.maximum(m.gt_area[:, None], 1)          # share of gt j covered by prediction i
-    over = [int(m.gt_ids[j]) for j in range(len(m.gt_ids))
-            if np.count_nonzero((inside[j] > share) & (covers[j] >= min_part)) >= 2]
-    under = [(int(m.pred_ids[i]), [int(g) for g in m.gt_ids[covers[:, i] > share]])
-             for i in range(len(m.pred_ids)) if np.count_nonzero(covers[:, i] > share) >= 2]
-    covered = np.array([np.count_nonzero((gt == g) & (pred > 0)) for g in m.gt_ids]) / np.maximum(m.gt_area, 1)
-    missed = [int(g) for g, c in zip(m.gt_ids, covered) if c <= share]
-    on_background = np.array([np.count_nonzero((pred == p) & (gt == 0)) for p in m.pred_ids]) \
-        / np.maximum(m.pred_area, 1)
-    false_positive = [int(p) for p, b in zip(m.pred_ids, on_background) if b > 1 - share]
+    over = [int(g) for g, share_in, cover in zip(m.gt_ids, inside, covers)
+            if np.count_nonzero((share_in > share) & (cover >= min_part)) >= 2]
+    under = [(int(p), [int(g) for g in m.gt_ids[cover > share]]) for p, cover in zip(m.pred_ids, covers.T)
+             if np.count_nonzero(cover > share) >= 2]
+    # label maps are disjoint: the covered part of an object is the sum of its intersections
+    missed = [int(g) for g in m.gt_ids[m.tp.sum(axis=1) / np.maximum(m.gt_area, 1) <= share]]
+    on_background = (m.pred_area - m.tp.sum(axis=0)) / np.maximum(m.pred_area, 1)
+    false_positive = [int(p) for p in m.pred_ids[on_background > 1 - share]]
     return {"over": over, "under": under, "missed": missed, "false_positive": false_positive}
 
 
@@ -368,18 +323,14 @@ def show_failure_cases(evaluation, source=None):
         return np.where(np.isin(labels, ids), labels, 0)
 
     over_preds = np.unique(r.labels[np.isin(s.labels, f["over"]) & (r.labels > 0)])
-    panels = [(f"over-segmented: {len(f['over'])}", only(r.labels, over_preds)),
+    cases = [(f"over-segmented: {len(f['over'])}", only(r.labels, over_preds)),
               (f"under-segmented (merges): {len(f['under'])}", only(r.labels, [p for p, _ in f["under"]])),
               (f"missed objects: {len(f['missed'])}", only(s.labels, f["missed"])),
               (f"false positives: {len(f['false_positive'])}", only(r.labels, f["false_positive"]))]
-    fig, axes = subplots(2, 2, figsize=(7.2, 6.4))
     colors = matched_colors(r.labels, s.labels)
-    for ax, (name, lab), table in zip(axes.ravel(), panels, (colors, colors, None, colors)):
-        ax.imshow(overlay_labels(s.rgb, lab, alpha=0.65, colors=table))
-        ax.set_title(name)
-    hide_axes(axes)
-    fig.suptitle(titled(f"{s.name}: failure cases (Sec. IV-F)", source if source is not None else r))
-    return finish(fig)
+    return finish(panels([(name, overlay_labels(s.rgb, lab, alpha=0.65, colors=table))
+                          for (name, lab), table in zip(cases, (colors, colors, None, colors))], (2, 2), (7.2, 6.4),
+                         titled(f"{s.name}: failure cases (Sec. IV-F)", source if source is not None else r))[0])
 
 
 def worst_scene(evaluations, key: str = "overlap_f"):
@@ -403,10 +354,9 @@ def worst_scene(evaluations, key: str = "overlap_f"):
     ValueError
         If ``evaluations`` is empty.
     """
-    evaluations = list(evaluations)
     if not evaluations:
         raise ValueError("evaluations: expected at least one evaluated scene, got none")
-    return evaluations[int(np.argmin([e.metrics[key] for e in evaluations]))]
+    return min(evaluations, key=lambda e: e.metrics[key])
 
 
 def show_boundaries(ground_truth, prediction, title: str = "boundary P / R: contours within a tolerance"):
@@ -437,15 +387,7 @@ def show_boundaries(ground_truth, prediction, title: str = "boundary P / R: cont
     g, p = (np.logical_or.reduce([np.zeros(gt.shape, bool)] + [outer_contour_map(lab == v)
                                                                for v in np.unique(lab[lab > 0])]) for lab in (gt, pred))
     band = cv2.dilate(g.astype(np.uint8), disk(radius).astype(np.uint8)).astype(bool)
-    picture = np.zeros(gt.shape + (3,))
-    picture[band] = (0.25, 0.25, 0.25)
-    picture[g] = (1.0, 1.0, 1.0)
-    picture[p & band] = (0.1, 0.9, 0.1)
-    picture[p & ~band] = (1.0, 0.1, 0.1)
-    fig, ax = subplots(figsize=(6, 4.9))
-    ax.imshow(picture)
-    ax.set_title(f"white: gt contour; grey: tolerance {radius} px;\npredicted contour inside (green) / "
-                 f"outside (red)")
-    hide_axes(ax)
-    fig.suptitle(title)
-    return finish(fig)
+    code = np.select([p & ~band, p & band, g, band], [4, 3, 2, 1], 0)       # the first that holds wins
+    picture = np.array([(0, 0, 0), (0.25, 0.25, 0.25), (1, 1, 1), (0.1, 0.9, 0.1), (1, 0.1, 0.1)])[code]
+    return finish(panels([(f"white: gt contour; grey: tolerance {radius} px;\npredicted contour inside (green) / "
+                           f"outside (red)", picture)], figsize=(6, 4.9), title=title)[0])

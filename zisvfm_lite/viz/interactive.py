@@ -1,26 +1,105 @@
-"""Sliders for the lessons (ipywidgets): tau over stored background scores (notebook 02) and
-theta / k_max of Algorithm 1 (notebook 01).
+"""What a lesson notebook needs around its figures: the set-up (seeds, threads, the one figure
+style, sharp inline pictures), the figure saver, and the sliders (ipywidgets): tau over stored
+background scores (notebook 02) and theta / k_max of Algorithm 1 (notebook 01).
 
-Each widget redraws its figure when a slider moves. Its saved output also carries a PNG of the
-figure at the sliders' start values, so a headless run (papermill, nbval, ``./kit site``) and a
-page without the widget code show that figure. The widget's plain-text form (what nbval compares)
-is one fixed sentence.
+In a notebook, :func:`apply_style` makes the inline pictures :data:`~zisvfm_lite.viz.common.HIDPI_SCALE`
+times as dense (sharp on high-DPI screens, shown at the same size) and quantizes them to 256
+colours, so that the lessons' saved outputs stay small (PNG only, never JPEG: label maps keep
+sharp edges).
+
+Each slider widget redraws its figure when a slider moves. Its saved output also carries a PNG of
+the figure at the sliders' start values, so a headless run (papermill, nbval, ``./kit site``) and
+a page without the widget code show that figure. The widget's plain-text form (what nbval
+compares) is one fixed sentence.
 """
-from __future__ import annotations
 
 import base64
+import io
+import random
+import re
+from pathlib import Path
 
+import cv2
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+import torch
+from matplotlib.figure import Figure
+from PIL import Image
+from threadpoolctl import threadpool_limits
 
-from .._lazy import import_extra
 from ..constants import ALGORITHM1_K_MAX, ALGORITHM1_THETA, PAPER_TAU
-from ..validation import as_mask_stack
+from ..validation import as_mask_stack, import_extra
+from .common import FIGURE_DPI, HIDPI_SCALE, MIN_FONT_PT
 from .stage1 import show_union_masks, union_report
 from .stage2 import show_kept_removed
 
+#: The matplotlib settings of every lesson figure: constrained layout keeps titles, the figure
+#: title and colour bars apart; saved files are HIDPI_SCALE times denser than the layout.
+FIGURE_STYLE = {
+    "figure.dpi": FIGURE_DPI, "savefig.dpi": HIDPI_SCALE * FIGURE_DPI, "font.size": MIN_FONT_PT,
+    "axes.titlesize": 11, "axes.labelsize": MIN_FONT_PT, "xtick.labelsize": MIN_FONT_PT,
+    "ytick.labelsize": MIN_FONT_PT, "legend.fontsize": MIN_FONT_PT, "legend.title_fontsize": MIN_FONT_PT,
+    "figure.titlesize": 12, "image.interpolation": "nearest", "figure.max_open_warning": 0, "axes.titlepad": 4.0,
+    "figure.constrained_layout.use": True,
+}
 
-def figure_png(fig) -> bytes:
-    """``fig`` as PNG bytes (tight bounding box, the figure's own dpi), then closed.
+
+
+
+def setup_notebook(seed: int = 0, output_dir=None, threads: int = 1) -> "FigureSaver":
+    """Make a notebook's run reproducible and return the :class:`FigureSaver` for ``output_dir``.
+
+    Seeds Python's, NumPy's and torch's generators with ``seed``, fixes OpenCV's, torch's and
+    BLAS's thread counts to ``threads`` (parallel reductions may otherwise round differently from run
+    to run) and sets the kit's figure style (:func:`apply_style`).
+
+    Parameters
+    ----------
+    seed : int, default 0
+        Seed of Python's, NumPy's and torch's random generators.
+    output_dir : str or pathlib.Path, optional
+        Folder the returned saver writes figures to (None or "": figures are not saved).
+    threads : int, default 1
+        Thread count of OpenCV, torch and BLAS.
+
+    Returns
+    -------
+    FigureSaver
+        The saver for ``output_dir``.
+    """
+    random.seed(int(seed))
+    np.random.seed(int(seed))
+    torch.manual_seed(int(seed))
+    cv2.setNumThreads(int(threads))
+    torch.set_num_threads(int(threads))
+    threadpool_limits(int(threads))
+    apply_style()
+    np.set_printoptions(precision=3, suppress=True)
+    return FigureSaver(output_dir)
+
+
+def apply_style() -> None:
+    """Set :data:`FIGURE_STYLE` in ``matplotlib.rcParams`` and, in IPython, draw figures with :func:`hidpi_png`.
+
+    The notebooks call it through :func:`setup_notebook`.
+    """
+    matplotlib.rcParams.update(FIGURE_STYLE)
+    try:
+        from IPython import get_ipython    # optional: only a notebook has a display to format for
+    except ImportError:                     # pragma: no cover - IPython comes with the lessons' extra
+        return
+    shell = get_ipython()
+    if shell is not None and hasattr(shell, "display_formatter"):
+        plt.switch_backend(plt.get_backend())   # loads the inline backend, which sets its own formatter, first
+        shell.display_formatter.formatters["image/png"].for_type(Figure, hidpi_png)
+
+
+def hidpi_png(fig):
+    """A figure as a :data:`HIDPI_SCALE` times dense PNG of 256 colours with its display size, for IPython.
+
+    The palette comes from a fast octree without dithering (deterministic; at 2x the file is
+    smaller than a plain 100 dpi PNG).
 
     Parameters
     ----------
@@ -29,16 +108,57 @@ def figure_png(fig) -> bytes:
 
     Returns
     -------
-    bytes
-        The PNG file's bytes.
+    tuple of (str, dict)
+        The base64 PNG and ``{"width", "height"}`` in layout pixels.
     """
-    import matplotlib.pyplot as plt
-    from IPython.core.pylabtools import print_figure
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=HIDPI_SCALE * fig.dpi, bbox_inches="tight", facecolor=fig.get_facecolor())
+    image = Image.open(buffer).convert("RGB").quantize(256, Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
+    out = io.BytesIO()
+    image.save(out, format="png", optimize=True)
+    return (base64.b64encode(out.getvalue()).decode("ascii"),
+            {"width": image.width // HIDPI_SCALE, "height": image.height // HIDPI_SCALE})
 
-    try:
-        return print_figure(fig, "png", bbox_inches="tight")
-    finally:
-        plt.close(fig)
+
+class FigureSaver:
+    """Saves figures as ``<output_dir>/<name>.png``; does nothing when ``output_dir`` is None/empty.
+
+    The notebooks receive ``output_dir`` from their ``parameters`` cell (``./kit run`` sets
+    it to ``runs/.../figures/<notebook>``). ``saved`` lists the files written so far.
+
+    Parameters
+    ----------
+    output_dir : str or pathlib.Path, optional
+        Where the figures go.
+    """
+
+    def __init__(self, output_dir=None):
+        self.output_dir = Path(output_dir) if output_dir not in (None, "") else None
+        self.saved: list[Path] = []
+
+    def save(self, fig, name: str) -> None:
+        """Write ``fig`` to ``<output_dir>/<name>.png`` (``name`` may only hold [A-Za-z0-9_.-]).
+
+        Parameters
+        ----------
+        fig : matplotlib.figure.Figure
+            The figure to save (``bbox_inches="tight"``, at the style's ``savefig.dpi``).
+        name : str
+            File stem of letters, digits, ``_``, ``.`` and ``-``.
+
+        Raises
+        ------
+        ValueError
+            If ``name`` holds any other character.
+        """
+        if not re.fullmatch(r"[A-Za-z0-9_.-]+", str(name)):
+            raise ValueError(f"name: expected a file stem of letters, digits, '_', '.', '-', got {name!r}")
+        if self.output_dir is None:
+            return
+        self.output_dir.mkdir(parents=True, exist_ok=True)
+        path = self.output_dir / f"{name}.png"
+        fig.savefig(path, bbox_inches="tight")
+        self.saved.append(path)
 
 
 def _explorer(controls, summary: str, draw):
@@ -46,11 +166,12 @@ def _explorer(controls, summary: str, draw):
 
     ``draw()`` returns ``(status text, figure)`` for the sliders' current values; it runs once at
     creation (the saved PNG) and on every slider change. Its ``repr`` is ``summary``."""
-    import matplotlib.pyplot as plt
     from IPython.display import display
 
     widgets = import_extra("ipywidgets", "lessons")
-    png = base64.b64encode(figure_png(draw()[1])).decode("ascii")
+    start = draw()[1]
+    png = hidpi_png(start)[0]
+    plt.close(start)
 
     class Explorer(widgets.VBox):
         def __repr__(self) -> str:
@@ -61,7 +182,6 @@ def _explorer(controls, summary: str, draw):
 
     status = widgets.HTML(value="move a slider to redraw")
     out = widgets.Output()
-    box = Explorer([widgets.HBox(controls), status, out])
 
     def on_change(_change):
         status.value, fig = draw()
@@ -72,7 +192,7 @@ def _explorer(controls, summary: str, draw):
 
     for control in controls:
         control.observe(on_change, names="value")
-    return box
+    return Explorer([widgets.HBox(controls), status, out])
 
 
 def tau_slider(rgb, masks, scores, tau: float = PAPER_TAU, source=None):

@@ -4,77 +4,47 @@ Camera-frame points (x right, y down, z forward) are drawn with matplotlib's 3D 
 (x, z, -y), so that the picture's vertical is the image's vertical and depth goes into the
 screen. Point clouds are thinned (every k-th point) so the figures stay light.
 """
-from __future__ import annotations
+
+import math
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib import patheffects
 
-from .common import finish, hide_axes, instance_colors, overlay_labels, subplots, titled
+from .common import finish, instance_colors, overlay_labels, panels, titled
 
 #: Most points drawn per object.
 MAX_POINTS_PER_OBJECT = 1500
+#: Clouds wider than this (a wall or the table taken for an object) are left out of the 3D picture.
+MAX_OBJECT_EXTENT_M = 0.6
 #: Colours of feasible and refused grasp candidates.
 FEASIBLE_COLOUR, REFUSED_COLOUR = "black", "dimgray"
 
 
 def _to_plot(points) -> np.ndarray:
     """Camera frame (x, y, z) -> plotting frame (x, z, -y)."""
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    return np.stack([points[:, 0], points[:, 2], -points[:, 1]], axis=1)
+    return np.asarray(points, dtype=np.float64).reshape(-1, 3)[:, [0, 2, 1]] * (1, 1, -1)
 
 
-def _thin(points, limit: int) -> np.ndarray:
-    step = max(1, int(np.ceil(len(points) / max(int(limit), 1))))
-    return points[::step]
-
-
-def _gripper_segments(grasp, finger_m: float = 0.04) -> tuple[list[np.ndarray], np.ndarray]:
-    """A parallel-jaw gripper at ``grasp`` as line segments (2, 3): ([finger, finger, palm], approach).
+def _gripper(grasp, finger_m: float = 0.04) -> tuple:
+    """(colour, [finger, finger, palm], approach line) of a parallel-jaw gripper at ``grasp``, each segment (2, 3).
 
     The fingertips sit at the grasp position +- half the opening along the closing direction;
     the approach line runs from the pre-grasp point (10 cm back) to the palm.
     """
-    half = 0.5 * grasp.width_m * grasp.closing
-    tips = [grasp.position - half, grasp.position + half]
-    bases = [t - finger_m * grasp.approach for t in tips]
-    palm_centre = 0.5 * (bases[0] + bases[1])
-    return ([np.stack([bases[0], tips[0]]), np.stack([bases[1], tips[1]]), np.stack(bases)],
-            np.stack([grasp.pregrasp(0.10), palm_centre]))
+    tips = grasp.position + np.outer([-0.5, 0.5], grasp.width_m * grasp.closing)
+    bases = tips - finger_m * grasp.approach
+    jaw = [np.stack([bases[0], tips[0]]), np.stack([bases[1], tips[1]]), bases]
+    return FEASIBLE_COLOUR if grasp.feasible else REFUSED_COLOUR, jaw, np.stack([grasp.pregrasp(0.10), bases.mean(0)])
 
 
-def _set_equal_3d(ax, points) -> None:
-    low, high = points.min(axis=0), points.max(axis=0)
-    centre, radius = 0.5 * (low + high), 0.5 * float((high - low).max()) or 0.1
-    for set_lim, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
-        set_lim(c - radius, c + radius)
-
-
-def _draw_grippers(ax, grasps, shown) -> None:
-    """Each grasp of an object in ``shown`` as a parallel-jaw gripper and its dashed approach line."""
-    for g in [g for g in grasps or [] if g.label in shown]:
-        jaw, approach = _gripper_segments(g)
-        colour = FEASIBLE_COLOUR if g.feasible else REFUSED_COLOUR
-        for segment, width, style in [(s, 3.0, "-") for s in jaw] + [(approach, 1.2, "--")]:
-            seg = _to_plot(segment)
-            ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], color=colour, lw=width, ls=style, zorder=10)
-
-
-def _draw_up_arrow(ax, plane, everything) -> None:
-    """The support plane's normal as a red arrow "up" from a corner of the scene, out of the way."""
-    low, high = everything.min(axis=0), everything.max(axis=0)
-    start = np.array([low[0], 0.5 * (low[1] + high[1]), low[2]])
-    arrow = _to_plot(0.12 * plane.normal)[0]
-    ax.quiver(*start, *arrow, color="tab:red", lw=2.5, zorder=11)
-    ax.text(*(start + 1.1 * arrow), "up", color="tab:red", weight="bold")
-
-
-def show_object_clouds(clouds, grasps=None, plane=None, source=None, title: str = "object point clouds",
-                       max_points: int = MAX_POINTS_PER_OBJECT, max_extent_m: float = 0.6, elev: float = 20.0,
-                       azim: float = -70.0):
+def show_object_clouds(clouds, grasps=None, plane=None, source=None, title: str = "object point clouds"):
     """Every object's points in 3D, in its instance colour, with its grasp candidate and the support normal.
 
-    "Objects" wider than ``max_extent_m`` (a wall or the table taken for an object) are not
-    drawn, so the real ones stay visible; the legend names them with their size.
+    At most :data:`MAX_POINTS_PER_OBJECT` points of each object are drawn, and "objects" wider
+    than :data:`MAX_OBJECT_EXTENT_M` (a wall or the table taken for an object) are not drawn,
+    so the real ones stay visible; the legend names them with their size. The view looks 20
+    degrees down, from 70 degrees left of the camera.
 
     Parameters
     ----------
@@ -88,12 +58,6 @@ def show_object_clouds(clouds, grasps=None, plane=None, source=None, title: str 
         Tags the title with the backend (stand-in or SAM + DINOv2).
     title : str, default "object point clouds"
         Start of the axes title.
-    max_points : int, default MAX_POINTS_PER_OBJECT
-        Most points drawn per object.
-    max_extent_m : float, default 0.6
-        Clouds whose largest extent exceeds this are left out of the picture (and named).
-    elev, azim : float, default 20.0 and -70.0
-        The 3D view, in degrees.
 
     Returns
     -------
@@ -103,24 +67,27 @@ def show_object_clouds(clouds, grasps=None, plane=None, source=None, title: str 
     fig = plt.figure(figsize=(9.6, 7.2), layout="constrained")
     ax = fig.add_subplot(projection="3d", computed_zorder=False)  # grippers drawn over the points
     colours = instance_colors(max([c.label for c in clouds], default=0))
-    drawn, shown = [np.zeros((0, 3))], set()
+    drawn = {}
     for c in clouds:
-        if c.valid and float(np.max(c.extent)) > max_extent_m:
+        if c.valid and float(np.max(c.extent)) > MAX_OBJECT_EXTENT_M:
             ax.plot([], [], " ", label=f"object {c.label}: {np.max(c.extent):.1f} m across, not drawn")
             continue
-        pts = _to_plot(_thin(c.points, max_points))
-        drawn.append(pts)
-        shown.add(c.label)
-        ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], s=2.0, color=colours[c.label - 1], depthshade=False,
-                   label=f"object {c.label}")
-    _draw_grippers(ax, grasps, shown)
-    everything = np.concatenate(drawn)
+        drawn[c.label] = _to_plot(c.points[::math.ceil(len(c.points) / MAX_POINTS_PER_OBJECT) or 1])
+        ax.scatter(*drawn[c.label].T, s=2.0, color=colours[c.label - 1], depthshade=False, label=f"object {c.label}")
+    for colour, jaw, approach in [_gripper(g) for g in grasps or [] if g.label in drawn]:
+        for segment, width, style in [(s, 3.0, "-") for s in jaw] + [(approach, 1.2, "--")]:
+            ax.plot(*_to_plot(segment).T, color=colour, lw=width, ls=style, zorder=10)
+    everything = np.concatenate([np.zeros((0, 3)), *drawn.values()])
     if len(everything):
-        _set_equal_3d(ax, everything)
-        if plane is not None:
-            _draw_up_arrow(ax, plane, everything)
+        low, high = everything.min(axis=0), everything.max(axis=0)
+        centre, radius = 0.5 * (low + high), 0.5 * float((high - low).max()) or 0.1
+        ax.set(**{f"{axis}lim": (c - radius, c + radius) for axis, c in zip("xyz", centre)})
+        if plane is not None:           # the support's normal as a red arrow "up" from a corner, out of the way
+            start, arrow = np.array([low[0], centre[1], low[2]]), _to_plot(0.12 * plane.normal)[0]
+            ax.quiver(*start, *arrow, color="tab:red", lw=2.5, zorder=11)
+            ax.text(*(start + 1.1 * arrow), "up", color="tab:red", weight="bold")
     ax.set(xlabel="x (m, right)", ylabel="z (m, away from camera)", zlabel="-y (m, up in the image)")
-    ax.view_init(elev=elev, azim=azim)
+    ax.view_init(elev=20.0, azim=-70.0)
     ax.set_box_aspect((1, 1, 1), zoom=0.9)
     ax.set_title(titled(title + "\nand grasp candidates (black: feasible, grey: refused)", source))
     if clouds:
@@ -143,10 +110,8 @@ def project(points, intrinsics) -> np.ndarray:
     numpy.ndarray of float64, shape (N, 2)
         ``(u, v)`` per point; NaN for points with z <= 0.
     """
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    z = np.where(points[:, 2] > 0, points[:, 2], np.nan)
-    return np.stack([intrinsics.fx * points[:, 0] / z + intrinsics.cx,
-                     intrinsics.fy * points[:, 1] / z + intrinsics.cy], axis=1)
+    uvz = np.asarray(points, dtype=np.float64).reshape(-1, 3) @ intrinsics.matrix.T
+    return uvz[:, :2] / np.where(uvz[:, 2:] > 0, uvz[:, 2:], np.nan)
 
 
 def show_grasps_on_image(rgb, labels, grasps, intrinsics, source=None, title: str = "grasp candidates"):
@@ -176,24 +141,18 @@ def show_grasps_on_image(rgb, labels, grasps, intrinsics, source=None, title: st
         The figure.
     """
     h, w = np.asarray(labels).shape
-    fig, ax = subplots(figsize=(7.0, 7.0 * h / w))
-    ax.imshow(overlay_labels(rgb, labels, alpha=0.45))
+    fig, (ax,) = panels([(titled(title + " (black: feasible, grey: refused)", source),
+                          overlay_labels(rgb, labels, alpha=0.45))], figsize=(7.0, 7.0 * h / w))
     for g in grasps:
-        colour = FEASIBLE_COLOUR if g.feasible else REFUSED_COLOUR
-        jaw, approach = _gripper_segments(g)
-        uv = project(approach, intrinsics)
-        ax.plot(uv[:, 0], uv[:, 1], color=colour, lw=1.2, ls="--")
-        for segment in jaw:
-            uv = project(segment, intrinsics)
-            ax.plot(uv[:, 0], uv[:, 1], color="white", lw=4.5, solid_capstyle="round")
-            ax.plot(uv[:, 0], uv[:, 1], color=colour, lw=2.5, solid_capstyle="round")
+        colour, jaw, approach = _gripper(g)
+        ax.plot(*project(approach, intrinsics).T, color=colour, lw=1.2, ls="--")
+        for segment in jaw:             # a white edge keeps the jaws visible on dark and grey objects
+            ax.plot(*project(segment, intrinsics).T, color=colour, lw=2.5, solid_capstyle="round",
+                    path_effects=[patheffects.withStroke(linewidth=4.5, foreground="white")])
         u, v = project(g.position, intrinsics)[0]
         ax.text(u + 6, v - 6, str(g.label), color="white", fontsize=10, weight="bold",
                 bbox={"facecolor": colour, "edgecolor": "none", "pad": 1.0})
-    ax.set_xlim(0, w - 1)
-    ax.set_ylim(h - 1, 0)
-    hide_axes(ax)
-    ax.set_title(titled(title + " (black: feasible, grey: refused)", source))
+    ax.set(xlim=(0, w - 1), ylim=(h - 1, 0))
     return finish(fig)
 
 
@@ -214,10 +173,10 @@ def graspnet_file_summary(data: dict) -> str:
     valid = depth[depth > 0]
     ids = np.unique(segmap[segmap > 0])
     K = np.asarray(data["K"])
-    lines = [f"rgb     {tuple(np.shape(data['rgb']))} {np.asarray(data['rgb']).dtype}",
-             f"depth   {depth.shape} {depth.dtype}, metres: {valid.min():.2f} to {valid.max():.2f} "
-             f"({100.0 * np.mean(depth == 0):.1f} % holes = 0)" if valid.size else f"depth   {depth.shape}: all holes",
-             f"segmap  {segmap.shape} {segmap.dtype}, 0 = background, objects {ids.min()}..{ids.max()} ({len(ids)})"
-             if len(ids) else f"segmap  {segmap.shape} {segmap.dtype}: no objects",
-             f"K       fx = {K[0, 0]:g}, fy = {K[1, 1]:g}, cx = {K[0, 2]:g}, cy = {K[1, 2]:g}"]
-    return "\n".join(lines)
+    return "\n".join([
+        f"rgb     {tuple(np.shape(data['rgb']))} {np.asarray(data['rgb']).dtype}",
+        f"depth   {depth.shape} {depth.dtype}, metres: {valid.min():.2f} to {valid.max():.2f} "
+        f"({100.0 * np.mean(depth == 0):.1f} % holes = 0)" if valid.size else f"depth   {depth.shape}: all holes",
+        f"segmap  {segmap.shape} {segmap.dtype}, 0 = background, objects {ids.min()}..{ids.max()} ({len(ids)})"
+        if len(ids) else f"segmap  {segmap.shape} {segmap.dtype}: no objects",
+        f"K       fx = {K[0, 0]:g}, fy = {K[1, 1]:g}, cx = {K[0, 2]:g}, cy = {K[1, 2]:g}"])

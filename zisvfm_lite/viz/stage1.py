@@ -1,5 +1,4 @@
 """Figures for notebook 01, stage 1: colorized depth, the automatic mask generator, Algorithm 1."""
-from __future__ import annotations
 
 from collections import Counter
 
@@ -8,15 +7,13 @@ import numpy as np
 import torch
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
-from matplotlib.lines import Line2D
 from segment_anything.utils.amg import build_point_grid, calculate_stability_score
 
 from ..algorithms.depth_colormap import INVERSE_DEPTH_OFFSET, RELEASED_COLORIZATION, colorize_depth
 from ..algorithms.independent_masks import find_union_masks
-from ..constants import ALGORITHM1_K_MAX, ALGORITHM1_THETA
 from ..validation import as_mask_stack
-from .common import (RichTable, colorbar, depth_colorbar, finish, hide_axes, image_grid, instance_colors,
-                     overlay_masks, subplots, titled)
+from .common import (RichTable, colorbar, depth_colorbar, finish, grid_size, instance_colors, note_figure,
+                     overlay_masks, panels, titled)
 
 #: Colours of the point-grid statuses reported by the stand-in generator.
 STATUS_COLORS = {"kept": "lime", "nms": "orange", "duplicate": "white", "unstable": "red",
@@ -43,18 +40,14 @@ def show_colorizations(depth, title: str = "what SAM sees: depth as a colour ima
         The figure (three panels).
     """
     inverse = 1.0 / (np.asarray(depth, np.float64) + INVERSE_DEPTH_OFFSET)
-    fig, axes = subplots(1, 3, figsize=(9.6, 3.0))
-    axes[0].imshow(colorize_depth(depth, "gray", hole_color=(220, 30, 30)))
-    axes[0].set_title("raw depth as grey\n(near dark, holes red)")
+    grey = colorize_depth(depth, "gray", hole_color=(220, 30, 30))
+    fig, axes = panels([("raw depth as grey\n(near dark, holes red)", grey),
+                        ("paper: viridis on depth\n(holes black)", colorize_depth(depth, "viridis")),
+                        ("released code: inferno\non 1/depth", colorize_depth(depth, **RELEASED_COLORIZATION))],
+                       figsize=(9.6, 3.0), title=title)
     depth_colorbar(axes[0], depth, "gray")
-    axes[1].imshow(colorize_depth(depth, "viridis"))
-    axes[1].set_title("paper: viridis on depth\n(holes black)")
     depth_colorbar(axes[1], depth)
-    axes[2].imshow(colorize_depth(depth, **RELEASED_COLORIZATION))
-    axes[2].set_title("released code: inferno\non 1/depth")
     colorbar(axes[2], ScalarMappable(Normalize(inverse.min(), inverse.max()), "inferno"), "1 / depth (1/mm)")
-    hide_axes(axes)
-    fig.suptitle(title)
     return finish(fig)
 
 
@@ -76,28 +69,22 @@ def show_rgb_vs_depth_edges(rgb, depth, title: str = "texture edges (RGB) vs geo
     matplotlib.figure.Figure
         The figure (two panels, each titled with its share of edge pixels).
     """
-    grays = [cv2.cvtColor(np.asarray(image, np.uint8), cv2.COLOR_RGB2GRAY)
+    edges = [cv2.Canny(cv2.cvtColor(np.asarray(image, np.uint8), cv2.COLOR_RGB2GRAY), 50, 150) > 0
              for image in (rgb, colorize_depth(depth, "viridis"))]
-    fig, axes = subplots(1, 2, figsize=(8, 3.2))
-    for ax, gray, name in zip(axes, grays, ("RGB", "colorized depth")):
-        edges = cv2.Canny(gray, 50, 150) > 0
-        ax.imshow(~edges, cmap="gray")
-        ax.set_title(f"Canny edges of the {name}:\n{100 * edges.mean():.1f} % of pixels")
-    hide_axes(axes)
-    fig.suptitle(title)
-    return finish(fig)
+    return finish(panels([(f"Canny edges of the {name}:\n{100 * e.mean():.1f} % of pixels", ~e, {"cmap": "gray"})
+                          for name, e in zip(("RGB", "colorized depth"), edges)], figsize=(8, 3.2), title=title)[0])
 
 
 def generator_point_grid(generator, shape) -> np.ndarray:
     """The (N, 2) pixel (x, y) point prompts that the automatic mask generator lays on the image.
 
-    Uses the generator's own ``point_grid`` when it has one (the stand-in), otherwise SAM's
-    ``build_point_grid`` with the generator's ``points_per_side`` (32 by default).
+    SAM's ``build_point_grid`` with the generator's ``points_per_side`` (32 by default); the stand-in
+    lays the same grid.
 
     Parameters
     ----------
     generator : object
-        A mask generator: the stand-in (with ``point_grid``) or SAM's ``SamAutomaticMaskGenerator``.
+        A mask generator: the stand-in or SAM's ``SamAutomaticMaskGenerator``.
     shape : tuple of int
         ``(H, W)`` of the image.
 
@@ -106,26 +93,21 @@ def generator_point_grid(generator, shape) -> np.ndarray:
     numpy.ndarray, shape (N, 2)
         Pixel coordinates (x, y) of the points.
     """
-    if hasattr(generator, "point_grid"):
-        return np.asarray(generator.point_grid(tuple(shape)))
-    n = int(getattr(generator, "points_per_side", None) or 32)
-    return build_point_grid(n) * np.array([shape[1], shape[0]], dtype=np.float64)
+    return build_point_grid(int(getattr(generator, "points_per_side", None) or 32)) * np.array(shape[::-1], float)
 
 
-def _point_details(generator, granularity=None):
-    """(granularity names, the chosen granularity, its point details) of the generator's last run."""
+def _point_details(generator):
+    """(the generator's point details of its last run, their granularity names in order)."""
     details = list(getattr(generator, "last_point_details", None) or [])
-    names = list(dict.fromkeys(d.granularity for d in details))
-    chosen = granularity or (names[1] if len(names) > 1 else names[0]) if names else None
-    return names, chosen, [d for d in details if d.granularity == chosen]
+    return details, list(dict.fromkeys(d.granularity for d in details))
 
 
-def show_point_grid(colorized, generator, granularity: str | None = None, source=None):
+def show_point_grid(colorized, generator, source=None):
     """The generator's grid of point prompts on the colorized depth.
 
     When the generator reports what happened to each point (the stand-in's
-    ``last_point_details``), every point is coloured by its fate at ``granularity`` (default: the
-    second reported, else the first), with a legend of :data:`STATUS_COLORS`.
+    ``last_point_details``), every point is coloured by its fate at the second reported
+    granularity (else the first), with a legend of :data:`STATUS_COLORS`.
 
     Parameters
     ----------
@@ -133,8 +115,6 @@ def show_point_grid(colorized, generator, granularity: str | None = None, source
         The colorized depth.
     generator : object
         The mask generator (see :func:`generator_point_grid`).
-    granularity : str, optional
-        Which granularity's fates to show.
     source : object or bool, optional
         What the title's backend tag is for (:func:`~zisvfm_lite.viz.common.backend_tag`).
 
@@ -144,22 +124,20 @@ def show_point_grid(colorized, generator, granularity: str | None = None, source
         The figure.
     """
     grid = generator_point_grid(generator, np.asarray(colorized).shape[:2])
-    _, granularity, chosen = _point_details(generator, granularity)
-    fig, ax = subplots(figsize=(8.4, 4.6) if chosen else (6, 4.9))
-    ax.imshow(colorized)
+    details, names = _point_details(generator)
+    granularity = names[min(1, len(names) - 1)] if names else None
+    chosen = [d for d in details if d.granularity == granularity]
+    text = (f"{len(grid)} point prompts, fate at granularity '{granularity}'" if chosen
+            else f"{len(grid)} point prompts ({int(round(np.sqrt(len(grid))))} per side)")
+    fig, (ax,) = panels([(titled(text, source), colorized)], figsize=(8.4, 4.6) if chosen else (6, 4.9))
+    for status, colour in STATUS_COLORS.items() if chosen else ():    # one scatter, one legend entry per status
+        xy = np.array([d.point for d in chosen if d.status == status]).reshape(-1, 2)
+        if len(xy):
+            ax.scatter(*xy.T, s=9, c=colour, edgecolors="k", linewidths=0.3, label=f"{status} ({len(xy)})")
     if chosen:
-        pts = np.array([d.point for d in chosen])
-        ax.scatter(pts[:, 0], pts[:, 1], s=9, c=[STATUS_COLORS.get(d.status, "gray") for d in chosen],
-                   edgecolors="k", linewidths=0.3)
-        counts = Counter(d.status for d in chosen)
-        handles = [Line2D([], [], marker="o", ls="", color=STATUS_COLORS[s], markeredgecolor="k",
-                          label=f"{s} ({counts[s]})") for s in STATUS_COLORS if counts[s]]
-        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="fate of the point")
-        ax.set_title(titled(f"{len(grid)} point prompts, fate at granularity '{granularity}'", source))
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), title="fate of the point", markerscale=2)
     else:
         ax.scatter(grid[:, 0], grid[:, 1], s=6, c="white", edgecolors="k", linewidths=0.3)
-        ax.set_title(titled(f"{len(grid)} point prompts ({int(round(np.sqrt(len(grid))))} per side)", source))
-    hide_axes(ax)
     return finish(fig)
 
 
@@ -181,88 +159,24 @@ def point_status_table(generator):
         One row per granularity and a last row ``all``, or a one-line note when the generator
         does not report per-point details.
     """
-    names, _, _ = _point_details(generator)
+    details, names = _point_details(generator)
     if not names:
         return "(this generator does not report per-point details)"
-    details = generator.last_point_details
     statuses = [s for s in STATUS_COLORS if any(d.status == s for d in details)]
-    rows = [{"granularity": name, **Counter(d.status for d in details if d.granularity == name)} for name in names]
-    rows = [{"granularity": r["granularity"], **{s: r.get(s, 0) for s in statuses}} for r in rows]
+    counts = [(name, Counter(d.status for d in details if d.granularity == name)) for name in names]
+    rows = [{"granularity": name, **{s: count[s] for s in statuses}} for name, count in counts]
     rows.append({"granularity": "all", **{s: sum(r[s] for r in rows) for s in statuses}})
     return RichTable(rows, ["granularity"] + statuses)
 
 
-def _crop_box(mask, margin: int) -> tuple[slice, slice]:
-    """Rows and columns of ``mask``'s bounding box plus ``margin`` px (the whole image when empty)."""
-    rows, cols = np.nonzero(mask) if mask.any() else ([0, mask.shape[0] - 1], [0, mask.shape[1] - 1])
-    return (slice(max(min(rows) - margin, 0), min(max(rows) + margin + 1, mask.shape[0])),
-            slice(max(min(cols) - margin, 0), min(max(cols) + margin + 1, mask.shape[1])))
+def show_stability_of(generator, records, source=None):
+    """SAM's stability score on the seed point of the kept proposal with the lowest stability score.
 
-
-def show_stability(generator, point, granularity: str = "object", source=None, margin: int = 25):
-    """SAM's stability score on one seed point: the mask logits thresholded at +offset (tight)
-    and at -offset (loose), and their IoU (``segment_anything.utils.amg.calculate_stability_score``).
-
-    The panels are cropped to the loose mask's box (plus ``margin`` px). Needs a generator
-    exposing ``soft_logits``, ``stability_offset`` and ``stability_score_thresh`` (the stand-in);
-    SAM's own logits are internal to its generator.
-
-    Parameters
-    ----------
-    generator : object
-        The stand-in generator.
-    point : tuple of float
-        The seed point ``(x, y)`` in pixels.
-    granularity : str, default "object"
-        The granularity passed to ``soft_logits``.
-    source : object or bool, optional
-        What the title's backend tag is for (:func:`~zisvfm_lite.viz.common.backend_tag`).
-    margin : int, default 25
-        Pixels added around the loose mask's box.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-        The figure (logits, tight mask, loose mask).
-
-    Raises
-    ------
-    TypeError
-        If ``generator`` has no ``soft_logits``.
-    """
-    if not hasattr(generator, "soft_logits"):
-        raise TypeError(f"generator: expected a generator with soft_logits() (the stand-in), got "
-                        f"{type(generator).__name__}")
-    logits = generator.soft_logits(point, granularity)
-    off = float(generator.stability_offset)
-    score = float(calculate_stability_score(torch.from_numpy(logits[None]).float(), 0.0, off)[0])
-    crop = _crop_box(logits > -off, margin)
-    logits = logits[crop]
-    tight, loose = logits > off, logits > -off
-    picture = np.zeros(tight.shape + (3,))
-    picture[loose] = (1.0, 0.45, 0.0)
-    picture[tight] = (1.0, 1.0, 1.0)
-    fig, axes = subplots(1, 3, figsize=(9.6, 3.4))
-    colorbar(axes[0], axes[0].imshow(np.clip(logits, -1.0, 1.0), cmap="RdBu_r", vmin=-1, vmax=1),
-             "logit (clipped to +-1)")
-    axes[0].set_title(f"logits from the seed\n({granularity})")
-    axes[1].imshow(tight, cmap="gray", vmin=0, vmax=1)
-    axes[1].set_title(f"tight: logit > +{off:g}\n{int(tight.sum())} px")
-    axes[2].imshow(picture)
-    axes[2].set_title(f"loose: logit > -{off:g}, {int(loose.sum())} px\n(orange: not in tight)")
-    for ax in axes:
-        ax.plot(point[0] - crop[1].start, point[1] - crop[0].start, "y*", ms=12, mec="k")
-    hide_axes(axes)
-    fig.suptitle(titled(f"stability score = IoU(tight, loose) = {score:.3f} "
-                        f"(kept when >= {generator.stability_score_thresh})", source))
-    return finish(fig)
-
-
-def show_stability_of(generator, records, index: int | None = None, source=None):
-    """:func:`show_stability` for the seed point of proposal ``index`` at its granularity.
-
-    The default proposal is the kept one with the lowest stability score, the closest call; a
-    figure saying so is returned when the generator does not expose its logits (SAM).
+    The mask logits thresholded at +offset (tight) and at -offset (loose), and their IoU
+    (``segment_anything.utils.amg.calculate_stability_score``), cropped to the loose mask's box
+    plus 25 px, at the proposal's granularity: the closest call. It needs a generator exposing
+    ``soft_logits``, ``stability_offset`` and ``stability_score_thresh`` (the stand-in); for SAM,
+    whose logits are internal to its generator, a figure saying so is returned.
 
     Parameters
     ----------
@@ -270,38 +184,45 @@ def show_stability_of(generator, records, index: int | None = None, source=None)
         The mask generator that produced ``records``.
     records : sequence of dict
         One per proposal, with ``stability_score``, ``point_coords`` and optionally ``granularity``.
-    index : int, optional
-        The proposal whose seed point is shown (default: lowest stability score).
     source : object or bool, optional
         What the title's backend tag is for (:func:`~zisvfm_lite.viz.common.backend_tag`).
 
     Returns
     -------
     matplotlib.figure.Figure
-        The figure.
+        The figure (logits, tight mask, loose mask).
     """
     if not hasattr(generator, "soft_logits") or not records:
-        return _note_figure("this generator does not expose its mask logits")
-    index = int(np.argmin([r["stability_score"] for r in records])) if index is None else int(index)
-    record = records[index]
-    return show_stability(generator, tuple(record["point_coords"][0]), record.get("granularity", "object"), source)
+        return note_figure("this generator does not expose its mask logits")
+    record = min(records, key=lambda r: r["stability_score"])
+    point, granularity = tuple(record["point_coords"][0]), record.get("granularity", "object")
+    logits = generator.soft_logits(point, granularity)
+    off = float(generator.stability_offset)
+    score = float(calculate_stability_score(torch.from_numpy(logits[None]).float(), 0.0, off)[0])
+    rows, cols = np.nonzero(logits > -off) if (logits > -off).any() else np.indices(logits.shape).reshape(2, -1)
+    crop = (slice(max(min(rows) - 25, 0), max(rows) + 26), slice(max(min(cols) - 25, 0), max(cols) + 26))   # + 25 px
+    logits = logits[crop]
+    tight, loose = logits > off, logits > -off
+    picture = np.array([(0.0, 0.0, 0.0), (1.0, 0.45, 0.0), (1.0, 1.0, 1.0)])[loose.astype(int) + tight]
+    fig, axes = panels([(f"logits from the seed\n({granularity})", np.clip(logits, -1.0, 1.0),
+                         {"cmap": "RdBu_r", "vmin": -1, "vmax": 1, "label": "logit (clipped to +-1)"}),
+                        (f"tight: logit > +{off:g}\n{int(tight.sum())} px", tight,
+                         {"cmap": "gray", "vmin": 0, "vmax": 1}),
+                        (f"loose: logit > -{off:g}, {int(loose.sum())} px\n(orange: not in tight)", picture)],
+                       title=titled(f"stability score = IoU(tight, loose) = {score:.3f} "
+                                    f"(kept when >= {generator.stability_score_thresh})", source))
+    for ax in axes:
+        ax.plot(point[0] - crop[1].start, point[1] - crop[0].start, "y*", ms=12, mec="k")
+    return finish(fig)
 
 
-def _note_figure(text: str):
-    fig, ax = subplots(figsize=(5, 1.2))
-    ax.text(0.5, 0.5, text, ha="center", va="center")
-    hide_axes(ax)
-    return fig
-
-
-def show_proposal_gallery(image, masks, records=None, max_masks: int = 24, ncols: int = 5,
-                          title: str = "raw proposals", source=None):
+def show_proposal_gallery(image, masks, records=None, max_masks: int = 24, source=None):
     """One thumbnail per proposal (the first ``max_masks``), with its area and, when SAM-style
-    ``records`` are given, its predicted IoU and stability score.
+    ``records`` are given, its predicted IoU and stability score; five a row.
 
     Parameters
     ----------
-    image : array_like, shape (H, W, 3) uint8 or (H, W)
+    image : array_like of uint8, shape (H, W, 3)
         The picture the masks are drawn on (RGB or colorized depth).
     masks : array_like of bool, shape (M, H, W)
         The proposals.
@@ -309,10 +230,6 @@ def show_proposal_gallery(image, masks, records=None, max_masks: int = 24, ncols
         One per mask, with ``predicted_iou`` and ``stability_score`` (SAM's generator records).
     max_masks : int, default 24
         Draw at most this many proposals.
-    ncols : int, default 5
-        Columns of the grid.
-    title : str, default "raw proposals"
-        The figure title (the count is appended).
     source : object or bool, optional
         What the title's backend tag is for (:func:`~zisvfm_lite.viz.common.backend_tag`).
 
@@ -322,40 +239,19 @@ def show_proposal_gallery(image, masks, records=None, max_masks: int = 24, ncols
         The figure.
     """
     m = as_mask_stack(masks)
-    n = min(len(m), int(max_masks))
-    fig, axes = image_grid(max(n, 1), ncols, cell=1.92, title_lines=2 if records is not None else 1)
-    colors = instance_colors(len(m))
-    for i, ax in enumerate(axes[:n]):
-        ax.imshow(overlay_masks(image, m[i:i + 1], alpha=0.65, colors=colors[i:i + 1], dim=0.35))
-        text = f"#{i}: {int(m[i].sum())} px"
-        if records is not None:
-            text += f"\nIoU {records[i]['predicted_iou']:.2f}, st. {records[i]['stability_score']:.2f}"
-        ax.set_title(text)
-    if n == 0:
-        axes[0].text(0.5, 0.5, "no proposals", ha="center", va="center", transform=axes[0].transAxes)
+    n, colors = min(len(m), int(max_masks)), instance_colors(len(m))
+    scores = ([f"\nIoU {r['predicted_iou']:.2f}, st. {r['stability_score']:.2f}" for r in records[:n]]
+              if records is not None else [""] * n)
+    entries = [(f"#{i}: {int(m[i].sum())} px" + scores[i],
+                overlay_masks(image, m[i:i + 1], alpha=0.65, colors=colors[i:i + 1], dim=0.35)) for i in range(n)]
     more = f" (first {n} of {len(m)})" if len(m) > n else f" ({len(m)})"
-    fig.suptitle(titled(title + more, source))
-    return finish(fig)
+    grid, figsize = grid_size(max(n, 1), 5, 1.92, 1 + (records is not None))
+    return finish(panels(entries or [("", "no proposals")], grid, figsize, titled("raw proposals" + more, source))[0])
 
 
-def union_report(masks, iou_threshold: float = ALGORITHM1_THETA, max_combination: int = ALGORITHM1_K_MAX):
-    """Part 1 of Algorithm 1 on ``masks`` (see ``find_union_masks``), for the drawings below.
-
-    Parameters
-    ----------
-    masks : array_like of bool, shape (M, H, W)
-        The proposals.
-    iou_threshold : float, default ALGORITHM1_THETA
-        theta (paper 0.8).
-    max_combination : int, default ALGORITHM1_K_MAX
-        k_max (paper 3).
-
-    Returns
-    -------
-    UnionMaskReport
-        As :func:`~zisvfm_lite.algorithms.independent_masks.find_union_masks` returns.
-    """
-    return find_union_masks(masks, iou_threshold, max_combination)
+#: Part 1 of Algorithm 1 on proposals (theta and k_max default to the paper's 0.8 and 3): the report the
+#: drawings below read, under the name the lessons use.
+union_report = find_union_masks
 
 
 def union_table(report) -> str:
@@ -382,7 +278,7 @@ def show_union_masks(image, masks, report, max_rows: int = 4, source=None):
 
     Parameters
     ----------
-    image : array_like, shape (H, W, 3) uint8 or (H, W)
+    image : array_like of uint8, shape (H, W, 3)
         The picture the masks are drawn on (RGB or colorized depth).
     masks : array_like of bool, shape (M, H, W)
         The proposals ``report`` was computed on.
@@ -401,19 +297,18 @@ def show_union_masks(image, masks, report, max_rows: int = 4, source=None):
     m = as_mask_stack(masks)
     rows = list(report.union_indices)[:int(max_rows)]
     if not rows:
-        return _note_figure("no union masks found")
-    width = 1 + max(len(report.combinations[i]) for i in rows)
-    fig, axes = subplots(len(rows), width, figsize=(2.4 * width, 2.2 * len(rows) + 0.6), squeeze=False)
-    hide_axes(axes)
-    colors = instance_colors(len(m))
-    for row, i in zip(axes, rows):
-        row[0].imshow(overlay_masks(image, m[i:i + 1], alpha=0.7, colors=[[1.0, 0.2, 0.2]], dim=0.4))
-        row[0].set_title(f"union #{i} (IoU {report.ious[i]:.2f})")
-        for col, j in enumerate(report.combinations[i], start=1):
-            row[col].imshow(overlay_masks(image, m[j:j + 1], alpha=0.7, colors=colors[j:j + 1], dim=0.4))
-            row[col].set_title(("= " if col == 1 else "+ ") + f"#{j}")
-    fig.suptitle(titled(f"Part 1: {len(report.union_indices)} union masks removed (showing {len(rows)})", source))
-    return finish(fig)
+        return note_figure("no union masks found")
+    width, colors = 1 + max(len(report.combinations[i]) for i in rows), instance_colors(len(m))
+
+    def one(j, colour):
+        return overlay_masks(image, m[j:j + 1], alpha=0.7, colors=[colour], dim=0.4)
+
+    entries = [e for i, parts in ((i, report.combinations[i]) for i in rows)
+               for e in [(f"union #{i} (IoU {report.ious[i]:.2f})", one(i, (1.0, 0.2, 0.2)))]
+               + [(("+ " if col else "= ") + f"#{j}", one(j, colors[j])) for col, j in enumerate(parts)]
+               + [None] * (width - 1 - len(parts))]
+    title = f"Part 1: {len(report.union_indices)} union masks removed (showing {len(rows)})"
+    return finish(panels(entries, (len(rows), width), (2.4 * width, 2.2 * len(rows) + 0.6), titled(title, source))[0])
 
 
 def show_overlap_removal(image, survivors, independent, source=None):
@@ -422,7 +317,7 @@ def show_overlap_removal(image, survivors, independent, source=None):
 
     Parameters
     ----------
-    image : array_like, shape (H, W, 3) uint8 or (H, W)
+    image : array_like of uint8, shape (H, W, 3)
         The picture the masks are drawn on (RGB or colorized depth).
     survivors : array_like of bool, shape (K, H, W)
         The masks after Part 1 (overlapping).
@@ -438,17 +333,11 @@ def show_overlap_removal(image, survivors, independent, source=None):
     """
     s, ind = as_mask_stack(survivors), as_mask_stack(independent)
     coverage = s.sum(axis=0) if len(s) else np.zeros(ind.shape[1:], int)
-    fig, axes = subplots(1, 3, figsize=(9.6, 3.3))
-    colorbar(axes[0], axes[0].imshow(coverage, cmap="magma", vmin=0, vmax=max(3, int(coverage.max()))),
-             "masks per pixel")
-    axes[0].set_title(f"before: {int((coverage > 1).sum())} px\nin more than 1 mask")
-    axes[1].imshow(overlay_masks(image, s, alpha=0.35))
-    axes[1].set_title(f"{len(s)} masks after Part 1\n(overlapping)")
-    axes[2].imshow(overlay_masks(image, ind, alpha=0.6))
-    axes[2].set_title(f"{len(ind)} independent masks\n(disjoint)")
-    hide_axes(axes)
-    fig.suptitle(titled("Part 2: subtract overlaps, smallest mask first", source))
-    return finish(fig)
+    return finish(panels([(f"before: {int((coverage > 1).sum())} px\nin more than 1 mask", coverage,
+                           {"cmap": "magma", "vmin": 0, "vmax": max(3, coverage.max()), "label": "masks per pixel"}),
+                          (f"{len(s)} masks after Part 1\n(overlapping)", overlay_masks(image, s, alpha=0.35)),
+                          (f"{len(ind)} independent masks\n(disjoint)", overlay_masks(image, ind, alpha=0.6))],
+                         figsize=(9.6, 3.3), title=titled("Part 2: subtract overlaps, smallest mask first", source))[0])
 
 
 def algorithm1_counts(raw, report, independent) -> str:
@@ -469,8 +358,6 @@ def algorithm1_counts(raw, report, independent) -> str:
         Five aligned lines of counts.
     """
     n_raw, n_union, n_ind = len(as_mask_stack(raw)), len(report.union_indices), len(as_mask_stack(independent))
-    return (f"raw proposals:               {n_raw}\n"
-            f"union masks removed (Part 1): {n_union}\n"
-            f"after Part 1:                {n_raw - n_union}\n"
-            f"emptied by Part 2:           {n_raw - n_union - n_ind}\n"
-            f"independent masks M':        {n_ind}")
+    counts = {"raw proposals:": n_raw, "union masks removed (Part 1):": n_union, "after Part 1:": n_raw - n_union,
+              "emptied by Part 2:": n_raw - n_union - n_ind, "independent masks M':": n_ind}
+    return "\n".join(f"{name:<30}{n}" for name, n in counts.items())

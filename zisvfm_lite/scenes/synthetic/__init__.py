@@ -34,10 +34,10 @@ Regenerate them (bit for bit) with::
 
 or call :func:`regenerate_bundled` / :func:`generate_scene`.
 
-Modules: :mod:`.numerics` (platform-independent maths and random numbers),
-:mod:`.primitives` (materials, primitives, :class:`SceneSpec`), :mod:`.raycast`
-(:func:`render`, the sensor model), :mod:`.recipes` (the seeded scene recipes) and
-:mod:`.bundled` (the scenes in ``data/``: regenerate / check).
+Modules: :mod:`.primitives` (platform-independent maths and random numbers, materials,
+primitives, :class:`SceneSpec`), :mod:`.raycast` (:func:`render`, the sensor model),
+:mod:`.stress` (the tuning set's recipes) and :mod:`.recipes` (the other seeded scene
+recipes, and the scenes in ``data/``: regenerate / check).
 
 Reproducibility: the per-pixel arithmetic uses only +, -, *, /, sqrt, floor, min and max
 (IEEE-exact in numpy on every platform), never sin / cos / exp / pow (whose last bit can
@@ -47,12 +47,11 @@ output of numpy's PCG64 bit generator, whose stream is stable across numpy versi
 converted with exact integer and float operations. Depth is quantised to whole millimetres
 and colours to uint8 before writing.
 """
-from .bundled import array_digest, bundled_arrays, check_bundled, regenerate_bundled
-from .numerics import _cos_sin_deg, value_noise
 from .primitives import (CX, CY, FX, FY, HEIGHT, PALETTE, TEXTURES, WIDTH, Box, Cylinder, Ellipsoid, Material, Plane,
-                         SceneObject, SceneSpec, Sphere)
+                         SceneObject, SceneSpec, Sphere, _cos_sin_deg, value_noise)
 from .raycast import camera_frame, render
-from .recipes import BUNDLED, GENERATOR_VERSION, RECIPES, STRESS, generate_scene, make_spec
+from .recipes import (BUNDLED, GENERATOR_VERSION, RECIPES, STRESS, array_digest, bundled_arrays, check_bundled,
+                      generate_scene, make_spec, regenerate_bundled)
 
 __all__ = ["BUNDLED", "RECIPES", "STRESS", "GENERATOR_VERSION", "WIDTH", "HEIGHT", "FX", "FY", "CX", "CY", "PALETTE",
            "TEXTURES", "Material", "Plane", "Box", "Cylinder", "Ellipsoid", "Sphere", "SceneObject", "SceneSpec",

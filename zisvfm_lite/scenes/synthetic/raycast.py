@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..scene import relabel_consecutive
-from .numerics import _Rand, _cross, _normalize, value_noise
-from .primitives import _SHADOW_OFFSET, SceneSpec
+from .primitives import _SHADOW_OFFSET, SceneSpec, _cross, _normalize, _Rand, value_noise
 
 
 def camera_frame(position, target) -> tuple[tuple, tuple, tuple]:
@@ -31,18 +30,12 @@ def camera_frame(position, target) -> tuple[tuple, tuple, tuple]:
     return right, down, forward
 
 
-def _as_rays(o, d):
-    # 0-d / 1-d float64 arrays, so a zero direction component divides to inf, not ZeroDivisionError.
-    return tuple(np.asarray(c, np.float64) for c in o), tuple(np.asarray(c, np.float64) for c in d)
-
-
 def _bounded_intersect(prim, o, d, n: int) -> np.ndarray:
     """``prim.intersect`` evaluated only on the rays that pass its bounding sphere (a speed-up
     only: the culled rays miss, and the kept ones get exactly the same elementwise arithmetic)."""
-    bound = prim.bound() if hasattr(prim, "bound") else None
-    if bound is None:
+    if not hasattr(prim, "bound"):
         return np.broadcast_to(prim.intersect(o, d), (n,))
-    (cx, cy, cz), radius = bound
+    (cx, cy, cz), radius = prim.bound  # a sphere that holds the primitive
     wx, wy, wz = cx - o[0], cy - o[1], cz - o[2]
     proj = wx * d[0] + wy * d[1] + wz * d[2]
     dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
@@ -56,53 +49,30 @@ def _bounded_intersect(prim, o, d, n: int) -> np.ndarray:
     return t
 
 
-def _first_hit(primitives, o, d):
-    o, d = _as_rays(o, d)
+def _ray_params(primitives, o, d) -> np.ndarray:
+    """(primitives, rays): the ray parameter t of each primitive's nearest hit, ``inf`` where it misses."""
+    # 0-d / 1-d float64 arrays, so a zero direction component divides to inf, not ZeroDivisionError.
+    o, d = (tuple(np.asarray(c, np.float64) for c in v) for v in (o, d))
     n = np.broadcast(o[0], d[0]).size
-    t_best = np.full(n, np.inf)
-    index = np.full(n, -1, np.int64)
-    for k, prim in enumerate(primitives):
-        t = _bounded_intersect(prim, o, d, n)
-        closer = t < t_best
-        t_best = np.where(closer, t, t_best)
-        index[closer] = k
-    return t_best, index
-
-
-def _any_hit(primitives, o, d, t_max=None):
-    o, d = _as_rays(o, d)
-    n = np.broadcast(o[0], d[0]).size
-    blocked = np.zeros(n, bool)
-    for prim in primitives:
-        t = _bounded_intersect(prim, o, d, n)
-        blocked |= np.isfinite(t) if t_max is None else (t < t_max)
-    return blocked
+    return np.array([_bounded_intersect(prim, o, d, n) for prim in primitives])
 
 
 def _surface_attributes(primitives, index, p, d, n_pixels: int):
     """Per pixel: the unit normal (facing the camera; planes are two-sided), the albedo, the
     specular strength and whether the material drops structured-light depth."""
-    n = [np.zeros(n_pixels) for _ in range(3)]
-    albedo = [np.full(n_pixels, 0.5) for _ in range(3)]
-    specular = np.zeros(n_pixels)
-    reflective = np.zeros(n_pixels, bool)
+    n, albedo = np.zeros((3, n_pixels)), np.full((3, n_pixels), 0.5)
+    specular, reflective = np.zeros(n_pixels), np.zeros(n_pixels, bool)
     for kprim, prim in enumerate(primitives):
         sel = index == kprim
         if not sel.any():
             continue
         ps = tuple(c[sel] for c in p)
-        nk = prim.normal(ps)
-        for i in range(3):
-            n[i][sel] = nk[i]
-        lk = prim.local(ps)
-        ak = prim.material.albedo(*lk)
-        for i in range(3):
-            albedo[i][sel] = ak[i]
+        n[:, sel] = prim.normal(ps)
+        albedo[:, sel] = prim.material.albedo(*prim.local(ps))
         specular[sel] = prim.material.specular
         reflective[sel] = prim.material.reflective_holes
     facing = n[0] * d[0] + n[1] * d[1] + n[2] * d[2]
-    flip = np.where(facing > 0, -1.0, 1.0)
-    return [c * flip for c in n], albedo, specular, reflective
+    return n * np.where(facing > 0, -1.0, 1.0), albedo, specular, reflective
 
 
 def render(spec: SceneSpec) -> dict[str, np.ndarray]:
@@ -123,22 +93,18 @@ def render(spec: SceneSpec) -> dict[str, np.ndarray]:
     h, w = spec.height, spec.width
     k = spec.intrinsics
     right, down, forward = camera_frame(spec.camera_position, spec.camera_target)
-    u = np.tile(np.arange(w, dtype=np.float64), h)
-    v = np.repeat(np.arange(h, dtype=np.float64), w)
+    v, u = (a.ravel().astype(np.float64) for a in np.indices((h, w)))
     xn, yn = (u - k.cx) / k.fx, (v - k.cy) / k.fy
     # Ray directions with a unit forward component, so the ray parameter t *is* the camera z.
     d = tuple(right[i] * xn + down[i] * yn + forward[i] for i in range(3))
     o = tuple(float(c) for c in spec.camera_position)
 
-    primitives, prim_labels = [], []
-    for obj in spec.objects:
-        for prim in obj.primitives:
-            primitives.append(prim)
-            prim_labels.append(obj.label)
-    prim_labels = np.asarray(prim_labels, np.int64)
-
-    t, index = _first_hit(primitives, o, d)
+    primitives = [prim for obj in spec.objects for prim in obj.primitives]
+    prim_labels = np.array([obj.label for obj in spec.objects for _ in obj.primitives], np.int64)
+    ts = _ray_params(primitives, o, d)
+    t = ts.min(axis=0)
     hit = np.isfinite(t)
+    index = np.where(hit, ts.argmin(axis=0), -1)
     labels = np.where(hit, prim_labels[np.maximum(index, 0)], 0)
     p = tuple(o[i] + np.where(hit, t, 0.0) * d[i] for i in range(3))
 
@@ -148,15 +114,12 @@ def render(spec: SceneSpec) -> dict[str, np.ndarray]:
     rgb8 = _colour_sensor(spec, rng, rgb, h, w)
 
     z = np.where(hit, t, 0.0)
-    depth = z.copy()
-    if spec.sensor == "structured_light":
-        depth = _structured_light(spec, rng, primitives, z, hit, origin, right, reflective, highlight,
-                                  p, index)
-    elif spec.sensor != "clean":
+    if spec.sensor not in ("clean", "structured_light"):
         raise ValueError(f"sensor: expected 'clean' or 'structured_light', got {spec.sensor!r}")
-    depth16 = np.clip(np.floor(depth + 0.5), 0, 65535).astype(np.uint16).reshape(h, w)
-    labels = relabel_consecutive(labels.reshape(h, w))
-    return {"rgb": rgb8, "depth": depth16, "labels": labels, "depth_clean": z.reshape(h, w)}
+    depth = z if spec.sensor == "clean" else _structured_light(spec, rng, primitives, z, hit, origin, right,
+                                                               reflective, highlight, p)
+    return {"rgb": rgb8, "depth": np.clip(np.floor(depth + 0.5), 0, 65535).astype(np.uint16).reshape(h, w),
+            "labels": relabel_consecutive(labels.reshape(h, w)), "depth_clean": z.reshape(h, w)}
 
 
 def _shade(spec: SceneSpec, primitives, hit, p, d, n, albedo, specular):
@@ -165,31 +128,26 @@ def _shade(spec: SceneSpec, primitives, hit, p, d, n, albedo, specular):
     Returns the (h * w, 3) colours in [0, 1] (0 where no ray hits), the shadow rays' origins (each hit
     point moved off its surface along the normal) and the highlight term, which the depth sensor reuses.
     """
-    h, w = spec.height, spec.width
     light = _normalize(spec.light_direction)
     lambert = np.maximum(n[0] * light[0] + n[1] * light[1] + n[2] * light[2], 0.0)
     origin = tuple(p[i] + _SHADOW_OFFSET * n[i] for i in range(3))
     lit_candidates = hit & (lambert > 0)
-    shadow = np.ones(h * w, bool)
+    shadow = np.ones(hit.shape, bool)
     if lit_candidates.any():
         sub_o = tuple(c[lit_candidates] for c in origin)
-        shadow[lit_candidates] = _any_hit(primitives, sub_o, light)
+        shadow[lit_candidates] = np.isfinite(_ray_params(primitives, sub_o, light)).any(axis=0)
     lit = np.where(shadow, 0.0, 1.0)
 
     # Blinn-Phong highlight: half vector between the light and the view direction.
     inv_len = 1.0 / np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
     hv = [light[i] - d[i] * inv_len for i in range(3)]
     hv_len = np.sqrt(hv[0] * hv[0] + hv[1] * hv[1] + hv[2] * hv[2])
-    n_dot_h = np.maximum((n[0] * hv[0] + n[1] * hv[1] + n[2] * hv[2]) / hv_len, 0.0)
-    highlight = n_dot_h
+    highlight = np.maximum((n[0] * hv[0] + n[1] * hv[1] + n[2] * hv[2]) / hv_len, 0.0)  # n.h
     for _ in range(5):  # (n.h)^32 by repeated squaring (exact, no pow)
         highlight = highlight * highlight
 
     shade = spec.ambient + (1.0 - spec.ambient) * lambert * lit
-    rgb = np.empty((h * w, 3), np.float64)
-    for i in range(3):
-        linear = albedo[i] * albedo[i] * shade + specular * highlight * lit
-        rgb[:, i] = np.sqrt(np.clip(linear, 0.0, 1.0))
+    rgb = np.sqrt(np.clip(albedo * albedo * shade + specular * highlight * lit, 0.0, 1.0)).T.copy()
     rgb[~hit] = 0.0
     return rgb, origin, highlight
 
@@ -199,8 +157,7 @@ def _colour_sensor(spec: SceneSpec, rng: _Rand, rgb: np.ndarray, h: int, w: int)
     integer jitter of every channel and, when ``chroma_noise`` > 0, the 4:2:0 chroma noise."""
     rgb8 = np.floor(rgb * 255.0 + 0.5)
     if spec.rgb_noise:
-        jitter = np.floor(rng.random((h * w, 3)) * (2 * spec.rgb_noise + 1)) - spec.rgb_noise
-        rgb8 = rgb8 + jitter
+        rgb8 = rgb8 + (np.floor(rng.random((h * w, 3)) * (2 * spec.rgb_noise + 1)) - spec.rgb_noise)
     if spec.chroma_noise > 0:
         rgb8 = rgb8 + _chroma_noise(h, w, spec.chroma_noise, _Rand(spec.seed * 7919 + 23))
     return np.clip(np.floor(rgb8 + 0.5), 0, 255).astype(np.uint8).reshape(h, w, 3)
@@ -214,16 +171,14 @@ def _chroma_noise(h: int, w: int, sigma: float, rng: _Rand) -> np.ndarray:
     drawn per block and turned into R, G, B offsets that leave the BT.601 luma unchanged
     (own random stream, so the depth noise of a scene does not change with it)."""
     bh, bw = (h + 1) // 2, (w + 1) // 2
-    cb = sigma * rng.normal((bh, bw))
-    cr = sigma * rng.normal((bh, bw))
-    cb = np.repeat(np.repeat(cb, 2, axis=0), 2, axis=1)[:h, :w].ravel()
-    cr = np.repeat(np.repeat(cr, 2, axis=0), 2, axis=1)[:h, :w].ravel()
+    cb, cr = (np.repeat(np.repeat(sigma * rng.normal((bh, bw)), 2, axis=0), 2, axis=1)[:h, :w].ravel()
+              for _ in range(2))
     dr, db = 1.402 * cr, 1.772 * cb
     dg = -(0.299 * dr + 0.114 * db) / 0.587
     return np.stack([dr, dg, db], axis=1)
 
 
-def _structured_light(spec, rng, primitives, z, hit, origin, right, reflective, highlight, p, index):
+def _structured_light(spec, rng, primitives, z, hit, origin, right, reflective, highlight, p):
     """A Kinect / Xtion-like depth sensor on top of the exact depth ``z`` (mm).
 
     * projector shadow: points the projector (75 mm to the right of the camera) cannot see
@@ -242,14 +197,13 @@ def _structured_light(spec, rng, primitives, z, hit, origin, right, reflective, 
       borders (as in registered Kinect / Xtion frames).
     """
     h, w = spec.height, spec.width
-    fx = spec.intrinsics.fx
-    baseline = 75.0
+    fx, baseline = spec.intrinsics.fx, 75.0  # the projector sits 75 mm to the right of the camera
     projector = tuple(spec.camera_position[i] + baseline * right[i] for i in range(3))
     valid = hit.copy()
     sel = np.flatnonzero(hit)
     sub_o = tuple(c[sel] for c in origin)
     to_proj = tuple(projector[i] - sub_o[i] for i in range(3))
-    valid[sel] &= ~_any_hit(primitives, sub_o, to_proj, t_max=1.0)
+    valid[sel] &= ~(_ray_params(primitives, sub_o, to_proj) < 1.0).any(axis=0)
 
     disparity = np.where(valid, fx * baseline / np.where(valid, z, 1.0), 0.0)
     if spec.disparity_window > 1:
@@ -267,20 +221,16 @@ def _structured_light(spec, rng, primitives, z, hit, origin, right, reflective, 
     zz = z.reshape(h, w)
     edge = np.zeros((h, w), bool)
     threshold = np.maximum(20.0, 0.03 * zz)
-    dv = np.abs(zz[1:, :] - zz[:-1, :]) > np.minimum(threshold[1:, :], threshold[:-1, :])
-    dh = np.abs(zz[:, 1:] - zz[:, :-1]) > np.minimum(threshold[:, 1:], threshold[:, :-1])
-    edge[1:, :] |= dv
-    edge[:-1, :] |= dv
-    edge[:, 1:] |= dh
-    edge[:, :-1] |= dh
+    for zs, ts, es in ((zz, threshold, edge), (zz.T, threshold.T, edge.T)):  # rows, then columns (views)
+        step = np.abs(zs[1:] - zs[:-1]) > np.minimum(ts[1:], ts[:-1])
+        es[1:] |= step
+        es[:-1] |= step
     drop = (edge.ravel() & (rng.random(h * w) < 0.5)) | (rng.random(h * w) < 0.002)
     if reflective.any():
-        patches = np.zeros(h * w)
         rsel = np.flatnonzero(reflective)
-        patches[rsel] = value_noise(p[0][rsel], p[1][rsel], p[2][rsel], 25.0, spec.seed + 99)
-        drop |= reflective & ((highlight > 0.2) | (patches > 0.68))
-    depth = np.where(drop, 0.0, depth)
-    depth = np.where((depth < 450.0) | (depth > spec.max_range_mm), 0.0, depth).reshape(h, w)
+        patches = value_noise(p[0][rsel], p[1][rsel], p[2][rsel], 25.0, spec.seed + 99)
+        drop[rsel] |= (highlight[rsel] > 0.2) | (patches > 0.68)
+    depth = np.where(drop | (depth < 450.0) | (depth > spec.max_range_mm), 0.0, depth).reshape(h, w)
     # Registration border: the depth-to-colour warp leaves no depth in a few edge columns / rows.
     border = max(1, w // 80)
     depth[:, :border] = 0.0
@@ -298,8 +248,7 @@ def _window_mean(values: np.ndarray, valid: np.ndarray, window: int) -> np.ndarr
     pad = ((r0, window - 1 - r0), (r0, window - 1 - r0))
     pv = np.pad(np.where(valid, values, 0.0), pad)
     pc = np.pad(valid.astype(np.float64), pad)
-    total = np.zeros((h, w))
-    count = np.zeros((h, w))
+    total, count = np.zeros((h, w)), np.zeros((h, w))
     for dy in range(window):
         for dx in range(window):
             total = total + pv[dy:dy + h, dx:dx + w]

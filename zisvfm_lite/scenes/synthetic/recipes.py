@@ -1,27 +1,23 @@
-"""Scene recipes: seeded functions that build a :class:`~.primitives.SceneSpec`."""
+"""Scene recipes: seeded functions that build a :class:`~.primitives.SceneSpec`, and the bundled
+scenes in ``data/``: regenerate them from their seeds, or check them bit for bit."""
 from __future__ import annotations
 
+import hashlib
+import json
 import math
+import time
+from pathlib import Path
 
 import numpy as np
 
-from ..scene import Scene, SceneSource
-from .numerics import _cos_sin_deg, _Rand
-from .primitives import (Box, Cylinder, Ellipsoid, Material, Plane, SceneObject, SceneSpec, Sphere, _Materials,
-                         _table, _wood)
+from ...constants import data_dir as _data_dir
+from ..scene import Scene, SceneSource, read_depth, read_label, read_rgb, save_scene
+from .primitives import (CX, CY, FX, FY, HEIGHT, WIDTH, Box, Cylinder, Ellipsoid, Material, SceneObject, SceneSpec,
+                         Sphere, _cos_sin_deg, _Materials, _noise, _Rand, _room, _table, _wood)
 from .raycast import render
 from .stress import recipe_fruit_on_dark_table, recipe_household_clutter
 
 GENERATOR_VERSION = 1
-
-
-def _room(rng: _Rand, floor_z: float, wall_y: float) -> list[SceneObject]:
-    floor = Plane((0.0, 0.0, floor_z), (0.0, 0.0, 1.0),
-                  Material((0.55, 0.55, 0.58), (0.42, 0.42, 0.46), "noise", 30.0, seed=rng.integer(0, 1 << 30)))
-    wall = Plane((0.0, wall_y, 0.0), (0.0, -1.0, 0.0),
-                 Material((0.86, 0.84, 0.78), (0.78, 0.76, 0.70), "noise", 80.0, amount=0.6,
-                          seed=rng.integer(0, 1 << 30)))
-    return [SceneObject([floor], 0, "floor"), SceneObject([wall], 0, "wall")]
 
 
 def _along(base, yaw: float, dx: float, dy: float = 0.0):
@@ -60,8 +56,7 @@ def recipe_tabletop_stacked(seed: int) -> SceneSpec:
     objects.append(SceneObject([Sphere((60.0 + j(), -80.0 + j(), 45.0), 45.0, mats.object())], 4, "ball"))
     yaw_e = -20.0 + j(10.0)
     e_center = (230.0 + j(), 120.0 + j())
-    cs, sn = _cos_sin_deg(yaw_e)
-    objects.append(SceneObject([Cylinder((*e_center, 30.0), 30.0, 80.0, mats.object(), axis=(cs, sn, 0.0))], 5,
+    objects.append(SceneObject([Cylinder((*e_center, 30.0), 30.0, 80.0, mats.object(), yaw=yaw_e)], 5,
                                "can lying on its side"))
     # Sphere of radius 32 resting on the table and touching the lying cylinder (radius 30).
     reach = math.sqrt(62.0 * 62.0 - 2.0 * 2.0)  # centre distance 30 + 32, height difference 2
@@ -94,26 +89,23 @@ def recipe_cabinet_two_levels(seed: int) -> SceneSpec:
     mats = _Materials(rng)
     j = lambda s=10.0: rng.uniform(-s, s)  # noqa: E731
     objects = _room(rng, 0.0, 420.0)
-    cab = Material((0.93, 0.91, 0.86), (0.84, 0.82, 0.76), "noise", 40.0, amount=0.5, seed=rng.integer(0, 1 << 30))
-    panels = [
+    cab = _noise(rng, (0.93, 0.91, 0.86), (0.84, 0.82, 0.76), 40.0, 0.5)
+    objects.append(SceneObject([
         Box((-391.0, 200.0, 500.0), (9.0, 200.0, 500.0), cab), Box((391.0, 200.0, 500.0), (9.0, 200.0, 500.0), cab),
         Box((0.0, 391.0, 500.0), (382.0, 9.0, 500.0), cab), Box((0.0, 200.0, 991.0), (400.0, 200.0, 9.0), cab),
         Box((0.0, 200.0, 20.0), (382.0, 200.0, 20.0), cab),
         Box((0.0, 200.0, 291.0), (382.0, 191.0, 9.0), cab),   # lower shelf, top at z = 300
         Box((0.0, 200.0, 631.0), (382.0, 191.0, 9.0), cab),   # upper shelf, top at z = 640
-    ]
-    objects.append(SceneObject(panels, 0, "cabinet"))
+    ], 0, "cabinet"))
     drawer_mat = _wood(rng.integer(0, 1 << 30), (0.70, 0.55, 0.38), (0.55, 0.40, 0.26))
-    handle = Material((0.25, 0.25, 0.27), specular=0.4)
-    drawer = [
+    objects.append(SceneObject([
         Box((0.0, -40.0, 56.0), (360.0, 280.0, 6.0), drawer_mat),         # bottom (y -320..240), top at z = 62
         Box((0.0, -311.0, 125.0), (380.0, 9.0, 85.0), drawer_mat),        # front panel, z 40..210
         Box((-351.0, -40.0, 126.0), (9.0, 280.0, 64.0), drawer_mat),      # side walls, z 62..190
         Box((351.0, -40.0, 126.0), (9.0, 280.0, 64.0), drawer_mat),
         Box((0.0, 231.0, 126.0), (342.0, 9.0, 64.0), drawer_mat),
-        Box((0.0, -326.0, 170.0), (70.0, 6.0, 9.0), handle),
-    ]
-    objects.append(SceneObject(drawer, 0, "drawer"))
+        Box((0.0, -326.0, 170.0), (70.0, 6.0, 9.0), Material((0.25, 0.25, 0.27), specular=0.4)),  # handle
+    ], 0, "drawer"))
     # In the open drawer (its floor is at z = 62).
     objects.append(SceneObject([Box((-150.0 + j(), -170.0 + j(), 62.0 + 55.0), (60.0, 40.0, 55.0), mats.object(),
                                     10.0 + j(10.0))], 1, "box in the drawer"))
@@ -159,8 +151,7 @@ def recipe_tabletop_structured_light(seed: int) -> SceneSpec:
     mats = _Materials(rng)
     j = lambda s=10.0: rng.uniform(-s, s)  # noqa: E731
     objects = _room(rng, -760.0, 1400.0) + [_table(rng)]
-    bag = Material((0.20, 0.22, 0.30), (0.35, 0.38, 0.50), "noise", 30.0, amount=0.6, seed=rng.integer(0, 1 << 30),
-                   specular=0.8, reflective_holes=True)
+    bag = _noise(rng, (0.20, 0.22, 0.30), (0.35, 0.38, 0.50), 30.0, 0.6, specular=0.8, reflective_holes=True)
     objects.append(SceneObject([Ellipsoid((-160.0 + j(), 60.0 + j(), 60.0), (110.0, 70.0, 60.0), bag, 20.0 + j(10.0))],
                                1, "shiny bag (depth drops out on its highlights)"))
     objects.append(SceneObject([Box((60.0 + j(), 170.0 + j(), 140.0), (95.0, 35.0, 140.0), mats.object("stripes"),
@@ -169,9 +160,9 @@ def recipe_tabletop_structured_light(seed: int) -> SceneSpec:
     objects.append(SceneObject([Sphere((-10.0 + j(), -130.0 + j(), 40.0), 40.0, mats.object())], 4, "ball"))
     objects.append(SceneObject([Box((250.0 + j(), 90.0 + j(), 25.0), (40.0, 30.0, 25.0), mats.object(), j(30.0))], 5,
                                "small box"))
-    cs, sn = _cos_sin_deg(60.0 + j(10.0))
+    yaw = 60.0 + j(10.0)
     objects.append(SceneObject([Cylinder((-250.0 + j(), -140.0 + j(), 25.0), 25.0, 90.0, mats.object(),
-                                         axis=(cs, sn, 0.0))], 6, "lying tube"))
+                                         yaw=yaw)], 6, "lying tube"))
     return SceneSpec("tabletop_structured_light", "tabletop_structured_light", seed, (-80.0, -650.0, 600.0),
                      (0.0, 60.0, 30.0), objects, sensor="structured_light",
                      description="6 objects on a table, depth from a simulated structured-light camera: projector "
@@ -198,9 +189,9 @@ def recipe_flat_and_thin(seed: int) -> SceneSpec:
     j = lambda s=8.0: rng.uniform(-s, s)  # noqa: E731
     table = _table(rng)
     objects = _room(rng, -760.0, 1400.0) + [table]
-    cs, sn = _cos_sin_deg(25.0 + j(10.0))
+    yaw = 25.0 + j(10.0)
     objects.append(SceneObject([Cylinder((-120.0 + j(), -130.0 + j(), 5.0), 5.0, 70.0,
-                                         Material((0.10, 0.18, 0.55), specular=0.3), axis=(cs, sn, 0.0))], 1,
+                                         Material((0.10, 0.18, 0.55), specular=0.3), yaw=yaw)], 1,
                                "pen (radius 5 mm)"))
     objects.append(SceneObject([Box((-140.0 + j(), 140.0 + j(), 12.0), (105.0, 75.0, 12.0), mats.object("stripes"),
                                     -8.0 + j(4.0))], 2, "book lying flat (24 mm)"))
@@ -224,6 +215,14 @@ def recipe_flat_and_thin(seed: int) -> SceneSpec:
                                 "depth-only cue (table-coloured box)", "elongated object"])
 
 
+def _free(placed, x: float, y: float, radius: float) -> bool:
+    """Whether a footprint circle at (x, y) stays on the visible floor and clear of ``placed``."""
+    if abs(x) > 360.0 or y < -230.0 or y > 300.0:
+        return False
+    return all((x - qx) * (x - qx) + (y - qy) * (y - qy) >= (radius + qr) * (radius + qr) - 1e-6
+               for qx, qy, qr in placed)
+
+
 def recipe_floor_clutter(seed: int, n_objects: int = 12) -> SceneSpec:
     """Small objects on the floor placed at random from the seed (OCID-like), some touching.
 
@@ -243,8 +242,7 @@ def recipe_floor_clutter(seed: int, n_objects: int = 12) -> SceneSpec:
     mats = _Materials(rng)
     objects = _room(rng, 0.0, 2500.0)
     placed: list[tuple[float, float, float]] = []  # (x, y, footprint radius)
-    label = 0
-    attempts = 0
+    label = attempts = 0
     while label < n_objects and attempts < 2000:
         attempts += 1
         kind = ("box", "cylinder", "sphere", "lying")[rng.integer(0, 4)]
@@ -259,30 +257,23 @@ def recipe_floor_clutter(seed: int, n_objects: int = 12) -> SceneSpec:
         else:
             cyl_r, cyl_h = rng.uniform(12.0, 25.0), rng.uniform(40.0, 80.0)
             radius = math.sqrt(cyl_h * cyl_h + cyl_r * cyl_r)
-        if placed and rng.random() < 0.35:
-            # Touch a previous object: bounding circles tangent (real contact for balls and cans).
+        if placed and rng.random() < 0.35:  # touch a previous object: footprints tangent (balls and cans touch)
             px, py, pr = placed[rng.integer(0, len(placed))]
             c, s = _cos_sin_deg(rng.uniform(-180.0, 180.0))
             x, y = px + (pr + radius) * c, py + (pr + radius) * s
         else:
             x, y = rng.uniform(-330.0, 330.0), rng.uniform(-200.0, 260.0)
-        if abs(x) > 360.0 or y < -230.0 or y > 300.0:
-            continue
-        if any((x - qx) * (x - qx) + (y - qy) * (y - qy) < (radius + qr) * (radius + qr) - 1e-6
-               for qx, qy, qr in placed):
+        if not _free(placed, x, y, radius):
             continue
         label += 1
-        mat = mats.object()
-        yaw = rng.uniform(-90.0, 90.0)
+        mat, yaw = mats.object(), rng.uniform(-90.0, 90.0)
         if kind == "box":
             prim = Box((x, y, half[2]), half, mat, yaw)
-        elif kind == "cylinder":
-            prim = Cylinder((x, y, cyl_h), cyl_r, cyl_h, mat)
         elif kind == "sphere":
             prim = Sphere((x, y, radius), radius, mat)
-        else:
-            c, s = _cos_sin_deg(yaw)
-            prim = Cylinder((x, y, cyl_r), cyl_r, cyl_h, mat, axis=(c, s, 0.0))
+        else:  # a "cylinder" stands on its end, a "lying" one lies on its side at yaw
+            standing = kind == "cylinder"
+            prim = Cylinder((x, y, cyl_h if standing else cyl_r), cyl_r, cyl_h, mat, yaw=None if standing else yaw)
         objects.append(SceneObject([prim], label, kind))
         placed.append((x, y, radius))
     return SceneSpec("floor_clutter", "floor_clutter", seed, (0.0, -480.0, 700.0), (0.0, 40.0, 0.0), objects,
@@ -291,28 +282,17 @@ def recipe_floor_clutter(seed: int, n_objects: int = 12) -> SceneSpec:
                      exercises=["dense clutter (OCID-like)", "many small objects (attention spread, Sec. IV-C)"])
 
 
-RECIPES = {
-    "tabletop_stacked": recipe_tabletop_stacked,
-    "cabinet_two_levels": recipe_cabinet_two_levels,
-    "tabletop_structured_light": recipe_tabletop_structured_light,
-    "flat_and_thin": recipe_flat_and_thin,
-    "floor_clutter": recipe_floor_clutter,
-    "household_clutter": recipe_household_clutter,
-    "fruit_on_dark_table": recipe_fruit_on_dark_table,
-}
+RECIPES = {f.__name__.removeprefix("recipe_"): f for f in (
+    recipe_tabletop_stacked, recipe_cabinet_two_levels, recipe_tabletop_structured_light, recipe_flat_and_thin,
+    recipe_floor_clutter, recipe_household_clutter, recipe_fruit_on_dark_table)}
 
 #: The stand-ins' tuning set (not bundled): name -> (recipe, seed); see :mod:`.stress`.
 STRESS = {**{f"household_clutter_{seed}": ("household_clutter", seed) for seed in range(4)},
           **{f"fruit_on_dark_table_{seed}": ("fruit_on_dark_table", seed) for seed in range(3)}}
 
-#: The scenes committed under ``data/``: name -> (recipe, seed).
-BUNDLED = {
-    "tabletop_stacked": ("tabletop_stacked", 1),
-    "cabinet_two_levels": ("cabinet_two_levels", 2),
-    "tabletop_structured_light": ("tabletop_structured_light", 3),
-    "flat_and_thin": ("flat_and_thin", 4),
-    "floor_clutter": ("floor_clutter", 5),
-}
+#: The scenes committed under ``data/``: name -> (recipe, seed); each is its recipe's scene for seeds 1-5.
+BUNDLED = {name: (name, seed) for seed, name in enumerate(
+    ("tabletop_stacked", "cabinet_two_levels", "tabletop_structured_light", "flat_and_thin", "floor_clutter"), 1)}
 
 
 def make_spec(recipe: str, seed: int, size: tuple[int, int] | None = None, **kwargs) -> SceneSpec:
@@ -378,3 +358,142 @@ def generate_scene(recipe: str, seed: int = 0, size: tuple[int, int] | None = No
     return Scene(rgb=out["rgb"], depth=out["depth"].astype(np.float32), labels=out["labels"],
                  intrinsics=spec.intrinsics, name=name or spec.name,
                  source=SceneSource("synthetic", f"{recipe}?seed={seed}&v={GENERATOR_VERSION}"))
+
+
+def array_digest(array: np.ndarray) -> str:
+    """sha256 of an array's values (little-endian, C order), independent of the PNG encoder.
+
+    Parameters
+    ----------
+    array : numpy.ndarray
+        Any array.
+
+    Returns
+    -------
+    str
+        Hex sha256 digest of the values.
+    """
+    array = np.ascontiguousarray(array)
+    little = array.astype(array.dtype.newbyteorder("<"), copy=False)
+    return hashlib.sha256(little.tobytes()).hexdigest()
+
+
+def bundled_arrays(name: str) -> dict[str, np.ndarray]:
+    """The exact arrays of bundled scene ``name`` as written to ``data/`` (rgb, depth uint16, label uint8).
+
+    Parameters
+    ----------
+    name : str
+        One of ``BUNDLED``.
+
+    Returns
+    -------
+    dict
+        ``rgb`` (H, W, 3) uint8, ``depth`` (H, W) uint16 mm, ``label`` (H, W) uint8.
+    """
+    if name not in BUNDLED:
+        raise ValueError(f"name: expected one of {sorted(BUNDLED)}, got {name!r}")
+    recipe, seed = BUNDLED[name]
+    out = render(make_spec(recipe, seed))
+    return {"rgb": out["rgb"], "depth": out["depth"], "label": out["labels"].astype(np.uint8)}
+
+
+def _manifest_entry(spec, scene: Scene, arrays: dict, paths: dict) -> dict:
+    """The ``scenes.json`` entry of one written scene (seed, counts, files, array digests)."""
+    return {
+        "name": scene.name, "recipe": spec.recipe, "seed": spec.seed, "width": spec.width, "height": spec.height,
+        "num_objects": scene.num_objects, "designed_objects": spec.designed_objects,
+        "description": spec.description, "exercises": spec.exercises, "sensor": spec.sensor,
+        "holes_percent": round(100.0 * float(np.mean(arrays["depth"] == 0)), 2),
+        "files": {key: path.name for key, path in paths.items()},
+        "bytes": {key: path.stat().st_size for key, path in paths.items()},
+        "sha256": {key: array_digest(arrays[key]) for key in ("rgb", "depth", "label")},
+    }
+
+
+def regenerate_bundled(out_dir=None, names=None, verbose: bool = False) -> dict:
+    """Render the bundled scenes and write ``<name>_{rgb,depth,label}.png`` and ``scenes.json``.
+
+    out_dir: target folder (default: the repository's ``data/``). names: subset of
+    ``BUNDLED`` (default all). Returns the manifest (also written as ``scenes.json``),
+    with seeds, generator version, object counts and array digests (sha256 of the pixel
+    values, so they do not depend on the PNG encoder; the file sizes do).
+
+    Parameters
+    ----------
+    out_dir : path or None
+        Target folder (default: the repository's ``data/``).
+    names : list of str or None
+        Subset of ``BUNDLED`` (default all).
+    verbose : bool
+        Print one line per scene.
+
+    Returns
+    -------
+    dict
+        The manifest written as ``scenes.json``.
+    """
+    out_dir = Path(out_dir) if out_dir is not None else _data_dir()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    names = list(BUNDLED) if names is None else list(names)
+    entries = []
+    for name in names:
+        recipe, seed = BUNDLED[name]
+        start = time.perf_counter()
+        spec = make_spec(recipe, seed)
+        arrays = bundled_arrays(name)
+        seconds = time.perf_counter() - start
+        scene = Scene(rgb=arrays["rgb"], depth=arrays["depth"].astype(np.float32), labels=arrays["label"],
+                      intrinsics=spec.intrinsics, name=name)
+        entry = _manifest_entry(spec, scene, arrays, save_scene(scene, out_dir, name))
+        entries.append(entry)
+        if verbose:
+            total = sum(entry["bytes"].values()) / 1024
+            print(f"{name:28s} seed {seed}: {scene.num_objects:2d} objects, {total:7.1f} KiB, {seconds:5.2f} s")
+    manifest_path = out_dir / "scenes.json"
+    previous = {}
+    if manifest_path.is_file() and set(names) != set(BUNDLED):
+        previous = {e["name"]: e for e in json.loads(manifest_path.read_text()).get("scenes", [])}
+    merged = {**previous, **{e["name"]: e for e in entries}}
+    manifest = {
+        "generator": "zisvfm_lite.scenes.synthetic", "generator_version": GENERATOR_VERSION,
+        "regenerate": "python -m zisvfm_lite scenes --regenerate",
+        "camera": {"fx": FX, "fy": FY, "cx": CX, "cy": CY, "width": WIDTH, "height": HEIGHT},
+        "conventions": {"depth": "uint16 millimetres, 0 = hole", "label": "uint8, 0 = not an object, 1..K objects",
+                        "rgb": "8-bit RGB"},
+        "scenes": [merged[n] for n in BUNDLED if n in merged],
+    }
+    manifest_path.write_text(json.dumps(manifest, indent=2) + "\n")
+    return manifest
+
+
+def check_bundled(data_dir=None, names=None) -> list[str]:
+    """Regenerate bundled scenes in memory and compare with the PNGs in ``data_dir``.
+
+    Returns a list of problems (empty when every array matches bit for bit).
+
+    Parameters
+    ----------
+    data_dir : path or None
+        Folder with the PNGs (default: the repository's ``data/``).
+    names : list of str or None
+        Subset of ``BUNDLED`` (default all).
+
+    Returns
+    -------
+    list of str
+        The problems found (empty when every array matches bit for bit).
+    """
+    data_dir = Path(data_dir) if data_dir is not None else _data_dir()
+    problems = []
+    for name in (list(BUNDLED) if names is None else names):
+        arrays = bundled_arrays(name)
+        stored = {"rgb": read_rgb(data_dir / f"{name}_rgb.png"),
+                  "depth": read_depth(data_dir / f"{name}_depth.png").astype(np.uint16),
+                  "label": read_label(data_dir / f"{name}_label.png").astype(np.uint8)}
+        for key, new in arrays.items():
+            old, same_shape = stored[key], stored[key].shape == new.shape
+            if not (same_shape and np.array_equal(old, new)):
+                differing = int(np.sum((old != new).reshape(*new.shape[:2], -1).any(-1))) if same_shape else "shape"
+                problems.append(f"{name}: {key} differs from the regenerated array ({differing} pixels)")
+    return problems

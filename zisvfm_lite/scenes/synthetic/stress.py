@@ -41,9 +41,8 @@ Not bundled: render with ``generate_scene("household_clutter", seed)`` or
 """
 from __future__ import annotations
 
-from .numerics import _cos_sin_deg, _Rand
-from .primitives import (Box, Cylinder, Ellipsoid, Material, Plane, SceneObject, SceneSpec, Sphere, _Materials, _table,
-                         _wood)
+from .primitives import (Box, Cylinder, Ellipsoid, Material, SceneObject, SceneSpec, Sphere, _cos_sin_deg, _Materials,
+                         _noise, _Rand, _room, _table, _wood)
 
 #: The tuning set's sensor, calibrated to what real Xtion-class frames (OCID, HIOD) show on
 #: smooth surfaces: matching noise shared over a 9 px correlation window and disparity
@@ -54,6 +53,9 @@ CALIBRATED_SUBPIXEL = 32
 #: The tuning set's colour camera: Cb / Cr noise of this deviation (8-bit units) shared by each
 #: 2 x 2 block (``SceneSpec.chroma_noise``), matched to the real frames' colour noise.
 CALIBRATED_CHROMA_NOISE = 1.5
+#: Both stress recipes' sensors, as ``SceneSpec`` fields.
+_CALIBRATED_SENSORS = dict(sensor="structured_light", noise_window=CALIBRATED_NOISE_WINDOW,
+                           subpixel=CALIBRATED_SUBPIXEL, chroma_noise=CALIBRATED_CHROMA_NOISE)
 
 
 class _Placer:
@@ -75,8 +77,6 @@ class _Placer:
                 return x, y
         return None
 
-    def reserve(self, x: float, y: float, r: float) -> None:
-        self.placed.append((x, y, r))
 
 
 def _fruit_row(rng: _Rand, placer: _Placer, colours, first_label: int) -> list[SceneObject]:
@@ -94,8 +94,7 @@ def _fruit_row(rng: _Rand, placer: _Placer, colours, first_label: int) -> list[S
         along = offset + r
         offset += 2.0 * r
         x, y = start[0] + c * along, start[1] + s * along
-        mat = Material(colours[k % len(colours)], texture="noise", scale=12.0, amount=0.3,
-                       seed=rng.integer(0, 1 << 30), specular=0.25)
+        mat = _noise(rng, colours[k % len(colours)], None, 12.0, 0.3, specular=0.25)
         objects.append(SceneObject([Sphere((x, y, r), r, mat)], first_label + k, "ball touching its neighbour"))
     return objects
 
@@ -104,9 +103,8 @@ def _thin_things(rng: _Rand, placer: _Placer, mats, first_label: int) -> list[Sc
     out = []
     spot = placer.place(75.0)
     if spot is not None:
-        c, s = _cos_sin_deg(rng.uniform(-90.0, 90.0))
         out.append(SceneObject([Cylinder((*spot, 5.0), 5.0, 70.0, Material((0.85, 0.85, 0.88), specular=0.3),
-                                         axis=(c, s, 0.0))], first_label, "pen (radius 5 mm)"))
+                                         yaw=rng.uniform(-90.0, 90.0))], first_label, "pen (radius 5 mm)"))
     spot = placer.place(120.0)
     if spot is not None:
         out.append(SceneObject([Box((*spot, 7.0), (100.0, 70.0, 7.0), mats.object("stripes"), rng.uniform(-30, 30))],
@@ -133,24 +131,17 @@ def recipe_household_clutter(seed: int) -> SceneSpec:
     """
     rng = _Rand(seed)
     mats = _Materials(rng)
-    floor = Plane((0.0, 0.0, -760.0), (0.0, 0.0, 1.0),
-                  Material((0.50, 0.50, 0.54), (0.40, 0.40, 0.44), "noise", 40.0, seed=rng.integer(0, 1 << 30)))
-    wall = Plane((0.0, 9000.0 + rng.uniform(-300.0, 300.0), 0.0), (0.0, -1.0, 0.0),
-                 Material((0.86, 0.86, 0.84), (0.80, 0.80, 0.78), "noise", 300.0, amount=0.5,
-                          seed=rng.integer(0, 1 << 30)))
+    room = _room(rng, -760.0, 9000.0, ((0.50, 0.50, 0.54), (0.40, 0.40, 0.44), 40.0),
+                 ((0.86, 0.86, 0.84), (0.80, 0.80, 0.78), 300.0, 0.5), 300.0, "wall at ~9 m")
     table = _table(rng, center=(0.0, 150.0), half=(700.0, 420.0))
-    if rng.random() < 0.5:
-        table.primitives[0].material = Material((0.90, 0.86, 0.78), (0.84, 0.80, 0.72), "noise", 50.0, amount=0.4,
-                                                seed=rng.integer(0, 1 << 30))
-    else:
-        table.primitives[0].material = _wood(rng.integer(0, 1 << 30))
-    objects = [SceneObject([floor], 0, "floor"), SceneObject([wall], 0, "wall at ~9 m"), table]
+    table.primitives[0].material = (_noise(rng, (0.90, 0.86, 0.78), (0.84, 0.80, 0.72), 50.0, 0.4)
+                                    if rng.random() < 0.5 else _wood(rng.integer(0, 1 << 30)))
+    objects = room + [table]
     placer = _Placer(rng)
-    label = 1
     fruit = [(0.95, 0.55, 0.10), (0.85, 0.15, 0.12), (0.95, 0.85, 0.20), (0.45, 0.70, 0.20), (0.60, 0.20, 0.25)]
-    row = _fruit_row(rng, placer, fruit, label)
+    row = _fruit_row(rng, placer, fruit, 1)
     objects += row
-    label += len(row)
+    label = 1 + len(row)
     spot = placer.place(80.0)
     if spot is not None:
         half = (rng.uniform(45.0, 65.0), rng.uniform(35.0, 50.0), rng.uniform(30.0, 50.0))
@@ -160,8 +151,7 @@ def recipe_household_clutter(seed: int) -> SceneSpec:
         objects.append(SceneObject([Sphere((spot[0] + rng.uniform(-10, 10), spot[1] + rng.uniform(-8, 8),
                                             2.0 * half[2] + r), r, mats.object())], label + 1, "ball on the box"))
         label += 2
-    thin = _thin_things(rng, placer, mats, label)
-    objects += thin
+    objects += _thin_things(rng, placer, mats, label)
     label += 3
     spot = placer.place(70.0)
     if spot is not None:
@@ -170,8 +160,7 @@ def recipe_household_clutter(seed: int) -> SceneSpec:
     label += 1
     spot = placer.place(95.0)
     if spot is not None:
-        bag = Material((0.22, 0.24, 0.32), (0.35, 0.38, 0.50), "noise", 30.0, amount=0.6, seed=rng.integer(0, 1 << 30),
-                       specular=0.8, reflective_holes=True)
+        bag = _noise(rng, (0.22, 0.24, 0.32), (0.35, 0.38, 0.50), 30.0, 0.6, specular=0.8, reflective_holes=True)
         objects.append(SceneObject([Ellipsoid((*spot, 50.0), (90.0, 60.0, 50.0), bag, rng.uniform(-40, 40))], label,
                                    "shiny bag (depth drops out)"))
     label += 1
@@ -183,9 +172,7 @@ def recipe_household_clutter(seed: int) -> SceneSpec:
     height = 480.0 + rng.uniform(-40.0, 60.0)
     target_y = 260.0 + rng.uniform(-40.0, 40.0)
     return SceneSpec("household_clutter", "household_clutter", seed, (rng.uniform(-60.0, 60.0), -820.0, height),
-                     (0.0, target_y, 0.0), objects, sensor="structured_light", max_range_mm=10000.0,
-                     noise_window=CALIBRATED_NOISE_WINDOW, subpixel=CALIBRATED_SUBPIXEL,
-                     chroma_noise=CALIBRATED_CHROMA_NOISE,
+                     (0.0, target_y, 0.0), objects, max_range_mm=10000.0, **_CALIBRATED_SENSORS,
                      light_direction=(-0.2 + 0.4 * rng.random(), -0.5, 1.0),
                      description="household clutter on a table, far floor and a wall at ~9 m: touching balls, a "
                      "ball on a box, a pen, a book, a card, a dark box, a shiny bag, a tall box",
@@ -203,8 +190,7 @@ def _fruit_pile(rng: _Rand, centre, colours, first_label: int) -> list[SceneObje
         row, col = divmod(k, 4)
         x = centre[0] + (2.0 * col + row) * r                # hexagonal packing: rows offset by r
         y = centre[1] + 1.7320508075688772 * row * r
-        mat = Material(colours[k % len(colours)], texture="noise", scale=10.0, amount=0.35,
-                       seed=rng.integer(0, 1 << 30), specular=0.3)
+        mat = _noise(rng, colours[k % len(colours)], None, 10.0, 0.35, specular=0.3)
         # Equal radii resting on the table, centres 2r apart: every neighbour is in contact.
         objects.append(SceneObject([Sphere((x, y, r), r, mat)], first_label + k, "ball in a touching pile"))
     return objects
@@ -233,22 +219,16 @@ def recipe_fruit_on_dark_table(seed: int) -> SceneSpec:
     rng = _Rand(seed)
     mats = _Materials(rng)
     grey = 0.26 + 0.08 * rng.random()
-    floor = Plane((0.0, 0.0, -760.0), (0.0, 0.0, 1.0),
-                  Material((0.42, 0.42, 0.45), (0.34, 0.34, 0.37), "noise", 40.0, seed=rng.integer(0, 1 << 30)))
-    wall = Plane((0.0, 1800.0 + rng.uniform(-200.0, 200.0), 0.0), (0.0, -1.0, 0.0),
-                 Material((0.80, 0.80, 0.78), (0.72, 0.72, 0.70), "noise", 120.0, amount=0.5,
-                          seed=rng.integer(0, 1 << 30)))
+    objects = _room(rng, -760.0, 1800.0, ((0.42, 0.42, 0.45), (0.34, 0.34, 0.37), 40.0),
+                    ((0.80, 0.80, 0.78), (0.72, 0.72, 0.70), 120.0, 0.5), 200.0)
     top = Box((0.0, 200.0, -20.0), (650.0, 420.0, 20.0),
-              Material((grey, grey, grey + 0.02), (grey * 0.8, grey * 0.8, grey * 0.82), "noise", 25.0, amount=0.5,
-                       seed=rng.integer(0, 1 << 30)))
-    objects = [SceneObject([floor], 0, "floor"), SceneObject([wall], 0, "wall"),
-               SceneObject([top], 0, "dark table, front edge in view")]
+              _noise(rng, (grey, grey, grey + 0.02), (grey * 0.8, grey * 0.8, grey * 0.82), 25.0, 0.5))
+    objects.append(SceneObject([top], 0, "dark table, front edge in view"))
     fruit = [(0.92, 0.50, 0.10), (0.80, 0.14, 0.12), (0.90, 0.82, 0.22), (0.42, 0.66, 0.20), (0.62, 0.22, 0.28),
              (0.95, 0.70, 0.35)]
-    label = 1
-    pile = _fruit_pile(rng, (-320.0 + rng.uniform(-30, 30), -60.0 + rng.uniform(-30, 30)), fruit, label)
+    pile = _fruit_pile(rng, (-320.0 + rng.uniform(-30, 30), -60.0 + rng.uniform(-30, 30)), fruit, 1)
     objects += pile
-    label += len(pile)
+    label = 1 + len(pile)
     # A tall box with a low box standing against its front face, two balls on the low box.
     bx, by = 120.0 + rng.uniform(-40, 40), 240.0 + rng.uniform(-30, 30)
     tall_h, low_h = rng.uniform(100.0, 140.0), rng.uniform(35.0, 50.0)
@@ -259,8 +239,7 @@ def recipe_fruit_on_dark_table(seed: int) -> SceneSpec:
     for k, dx in enumerate((-60.0, 5.0)):
         r = rng.uniform(22.0, 28.0)
         objects.append(SceneObject([Sphere((bx - 20.0 + dx, by - 80.0, 2.0 * low_h + r), r,
-                                           Material(fruit[(k + 2) % len(fruit)], texture="noise", scale=10.0,
-                                                    amount=0.35, seed=rng.integer(0, 1 << 30)))],
+                                           _noise(rng, fruit[(k + 2) % len(fruit)], None, 10.0, 0.35))],
                                    label + 2 + k, "ball resting on the low box"))
     label += 4
     dark = Material((0.07, 0.07, 0.08), specular=0.2)
@@ -269,17 +248,15 @@ def recipe_fruit_on_dark_table(seed: int) -> SceneSpec:
     objects.append(SceneObject([Box((-80.0 + rng.uniform(-30, 30), 430.0, 15.0), (130.0, 95.0, 15.0),
                                     Material((0.16, 0.20, 0.18)), rng.uniform(-20, 20))], label + 1,
                                "dark binder lying flat (30 mm)"))
-    c, s = _cos_sin_deg(rng.uniform(-60.0, 60.0))
+    yaw = rng.uniform(-60.0, 60.0)
     objects.append(SceneObject([Cylinder((0.0 + rng.uniform(-40, 40), -120.0, 8.0), 8.0, 65.0,
-                                         Material((0.20, 0.35, 0.85)), axis=(c, s, 0.0))], label + 2,
+                                         Material((0.20, 0.35, 0.85)), yaw=yaw)], label + 2,
                                "marker (radius 8 mm)"))
     objects.append(SceneObject([Box((330.0, 330.0, 1.5), (110.0, 80.0, 1.5), Material((0.55, 0.30, 0.70)),
                                     rng.uniform(-20, 20))], label + 3, "coloured sheet (3 mm)"))
     height = 620.0 + rng.uniform(-40.0, 40.0)
     return SceneSpec("fruit_on_dark_table", "fruit_on_dark_table", seed, (rng.uniform(-50.0, 50.0), -700.0, height),
-                     (0.0, 170.0 + rng.uniform(-30.0, 30.0), 0.0), objects, sensor="structured_light",
-                     disparity_window=7, noise_window=CALIBRATED_NOISE_WINDOW, subpixel=CALIBRATED_SUBPIXEL,
-                     chroma_noise=CALIBRATED_CHROMA_NOISE,
+                     (0.0, 170.0 + rng.uniform(-30.0, 30.0), 0.0), objects, disparity_window=7, **_CALIBRATED_SENSORS,
                      light_direction=(-0.2 + 0.4 * rng.random(), -0.5, 1.0),
                      description="a pile of touching fruit, balls on a low box against a tall box, dark objects, "
                      "a marker and a sheet on a dark grey table whose front edge is in view",
