@@ -9,16 +9,16 @@ with no arguments it ablates the parts that stayed. Every figure is stand-in out
 Measured for issue 26 (moved here from the README), overlap F in %, "synthetic" = the 5 bundled
 and the 7 tuning frames together. The parts removed then: RANSAC support planes (removing them
 gained 0.7), contact walls (-0.1), the internal-wall penalty of unions (-0.4), the filling of
-dropouts (-0.8). Last measured after issue 29's bounded descriptor keys (``KEY_BOUND``) and
-floor_clutter's row of boxes (``python -m tests.standin_ablation``, one thread)::
+dropouts (-0.8). Last measured after issue 29's bounded descriptor keys (``KEY_BOUND``)
+(``python -m tests.standin_ablation``, one thread)::
 
     switched off                               bundled  tuning  real  synthetic
-    nothing (default)                             90.3    87.2  81.3       88.5
-    descriptor_detrend=False                      88.8    80.7  81.3       84.1
-    proposals_min_thickness_px=0 (no sliver)      89.2    86.5  81.0       87.6
-    proposals_smoothing_sigma=2.0 (no terrace)    87.2    87.2  81.3       87.2
-    descriptor_common_share=None                  60.6    88.5  55.2       76.9
-    descriptor_rarity_radius=None                 91.4    81.6  81.3       85.7
+    nothing (default)                             90.6    87.2  81.3       88.6
+    descriptor_detrend=False                      89.1    80.7  81.3       84.2
+    proposals_min_thickness_px=0 (no sliver)      89.5    86.5  81.0       87.7
+    proposals_smoothing_sigma=2.0 (no terrace)    87.6    87.2  81.3       87.4
+    descriptor_common_share=None                  60.9    88.5  55.2       77.0
+    descriptor_rarity_radius=None                 91.7    81.6  81.3       85.8
 
 The real frames are only checked, never tuned on.
 """
