@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from zisvfm_lite import PipelineConfig, ZISVFM, evaluate_frame, robot, viz  # noqa: E402
+from zisvfm_lite import PipelineConfig, ZISVFM, evaluate_frame, find_union_masks, robot, viz  # noqa: E402
 from zisvfm_lite.scenes.datasets import load_scenes, pick_scene  # noqa: E402
 from zisvfm_lite.viz import ablations, common, interactive  # noqa: E402
 from zisvfm_lite.viz import robot as robot_viz  # noqa: E402
@@ -73,7 +73,7 @@ def lesson_inputs():
     evaluations = [SimpleNamespace(scene=s, result=r, metrics=evaluate_frame(r.labels, s.labels))
                    for s, r in ((scene, result), (floor, floor_result))]
     return SimpleNamespace(scenes=scenes, model=model, scene=scene, floor=floor, result=result, raw=raw,
-                           colorized=colorized, records=records, report=viz.union_report(raw), clouds=clouds,
+                           colorized=colorized, records=records, report=find_union_masks(raw), clouds=clouds,
                            plane=plane, grasps=robot.top_down_grasps(clouds, up=plane.normal),
                            evaluations=evaluations)
 

@@ -10,7 +10,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from zisvfm_lite import evaluate_frame  # noqa: E402
+from zisvfm_lite import evaluate_frame, find_union_masks  # noqa: E402
 from zisvfm_lite.models.interfaces import PatchFeatures  # noqa: E402
 from zisvfm_lite.lessons import experiments  # noqa: E402
 from zisvfm_lite.viz import common, evaluation, interactive, stage1, stage2  # noqa: E402
@@ -134,7 +134,7 @@ def test_union_table_names_the_parts_of_a_union_mask():
     masks[0, :, :5] = True
     masks[1, :, 5:] = True
     masks[2] = masks[0] | masks[1]                           # exactly the union of 0 and 1
-    report = stage1.union_report(masks)
+    report = find_union_masks(masks)
     assert stage1.union_table(report) == "mask   2 = 0 + 1   IoU 1.000"
     fig = stage1.show_union_masks(np.zeros((10, 10, 3), np.uint8), masks, report, source=True)
     assert common.STANDIN_TAG in fig._suptitle.get_text()

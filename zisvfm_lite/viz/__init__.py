@@ -32,7 +32,7 @@ from .data import (backend_table, label_conventions, ocid_label_demo, scene_summ
 from .evaluation import (failure_table, match, metrics_table, show_boundaries, show_failure_cases, show_matching,
                          show_predictions, toy_example, toy_hand_computation, worst_scene)
 from .stage1 import (algorithm1_counts, point_status_table, show_colorizations, show_overlap_removal, show_point_grid,
-                     show_proposal_gallery, show_rgb_vs_depth_edges, show_stability_of, show_union_masks, union_report,
+                     show_proposal_gallery, show_rgb_vs_depth_edges, show_stability_of, show_union_masks,
                      union_table)
 from .stage2 import (edge_change_table, head_weights_table, prompting_gain_table, score_table, show_attention_heads,
                      show_background_patch, show_edge_changes, show_entropy_weights, show_kept_removed,

@@ -28,10 +28,11 @@ from matplotlib.figure import Figure
 from PIL import Image
 from threadpoolctl import threadpool_limits
 
+from ..algorithms.independent_masks import find_union_masks
 from ..constants import ALGORITHM1_K_MAX, ALGORITHM1_THETA, PAPER_TAU
 from ..validation import as_mask_stack, import_extra
 from .common import FIGURE_DPI, HIDPI_SCALE, MIN_FONT_PT
-from .stage1 import show_union_masks, union_report
+from .stage1 import show_union_masks
 from .stage2 import show_kept_removed
 
 #: The matplotlib settings of every lesson figure: constrained layout keeps titles, the figure
@@ -271,7 +272,7 @@ def algorithm1_slider(image, masks, theta: float = ALGORITHM1_THETA, k_max: int 
     k_slider = widgets.IntSlider(value=int(k_max), min=2, max=4, description="k_max", continuous_update=False)
 
     def draw():
-        report = union_report(m, theta_slider.value, k_slider.value)
+        report = find_union_masks(m, theta_slider.value, k_slider.value)
         return (f"theta = {theta_slider.value:.2f}, k_max = {k_slider.value}: "
                 f"{len(report.union_indices)} of {len(m)} masks are unions",
                 show_union_masks(image, m, report, source=source))

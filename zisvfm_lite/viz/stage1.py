@@ -10,7 +10,6 @@ from matplotlib.colors import Normalize
 from segment_anything.utils.amg import build_point_grid, calculate_stability_score
 
 from ..algorithms.depth_colormap import INVERSE_DEPTH_OFFSET, RELEASED_COLORIZATION, colorize_depth
-from ..algorithms.independent_masks import find_union_masks
 from ..validation import as_mask_stack
 from .common import (RichTable, colorbar, depth_colorbar, finish, grid_size, instance_colors, note_figure,
                      overlay_masks, panels, titled)
@@ -249,18 +248,13 @@ def show_proposal_gallery(image, masks, records=None, max_masks: int = 24, sourc
     return finish(panels(entries or [("", "no proposals")], grid, figsize, titled("raw proposals" + more, source))[0])
 
 
-#: Part 1 of Algorithm 1 on proposals (theta and k_max default to the paper's 0.8 and 3): the report the
-#: drawings below read, under the name the lessons use.
-union_report = find_union_masks
-
-
 def union_table(report) -> str:
     """One line per union mask: ``mask i = j + k (+ l)`` and the IoU that removed it.
 
     Parameters
     ----------
     report : UnionMaskReport
-        What :func:`union_report` returned.
+        What :func:`~zisvfm_lite.algorithms.independent_masks.find_union_masks` returned.
 
     Returns
     -------
@@ -283,7 +277,7 @@ def show_union_masks(image, masks, report, max_rows: int = 4, source=None):
     masks : array_like of bool, shape (M, H, W)
         The proposals ``report`` was computed on.
     report : UnionMaskReport
-        What :func:`union_report` returned.
+        What :func:`~zisvfm_lite.algorithms.independent_masks.find_union_masks` returned.
     max_rows : int, default 4
         Draw at most this many union masks, one per row.
     source : object or bool, optional
